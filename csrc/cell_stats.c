@@ -1,0 +1,121 @@
+/* cell_stats.c - area-weighted statistics of a PV cell: mean with standard
+ * error, min, max, Acc_min/Acc_max and the weighted MAD/G mismatch metric. */
+#include "cell_stats.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "context.h"
+
+typedef struct weighted_value {
+    double value, weight;
+} weighted_value;
+
+static int by_value(const void *a, const void *b)
+{
+    double x = ((const weighted_value *)a)->value, y = ((const weighted_value *)b)->value;
+    return (x > y) - (x < y);
+}
+
+/* sum_i sum_j w_i w_j |G_i - G_j| in O(n log n): after sorting, element k
+ * contributes w_k G_k (W_below - W_above). */
+static double weighted_abs_difference_sum(weighted_value *values, size_t n)
+{
+    qsort(values, n, sizeof *values, by_value);
+    double total_weight = 0, below = 0, sum = 0;
+    for (size_t k = 0; k < n; ++k) total_weight += values[k].weight;
+    for (size_t k = 0; k < n; ++k) {
+        double above = total_weight - below - values[k].weight;
+        sum += values[k].weight * values[k].value * (below - above);
+        below += values[k].weight;
+    }
+    return 2 * sum;
+}
+
+int pv_cell_statistics(size_t count, const double *acc, const double *acc_stderr, const double *sf,
+                       const double *sf_stderr, const double *weights, const uint32_t *cells,
+                       uint32_t cell_count, pvacc_cell_result *out_cells)
+{
+    /* Group the points of each cell (counting sort). */
+    size_t *start = calloc((size_t)cell_count + 1, sizeof *start);
+    size_t *order = malloc(sizeof *order * (count ? count : 1));
+    weighted_value *scratch = malloc(sizeof *scratch * (count ? count : 1));
+    if (!start || !order || !scratch) {
+        free(start), free(order), free(scratch);
+        return 0;
+    }
+    for (size_t i = 0; i < count; ++i) start[(cells ? cells[i] : 0) + 1]++;
+    for (uint32_t c = 0; c < cell_count; ++c) start[c + 1] += start[c];
+    size_t *fill = calloc((size_t)cell_count, sizeof *fill);
+    if (!fill) {
+        free(start), free(order), free(scratch);
+        return 0;
+    }
+    for (size_t i = 0; i < count; ++i) {
+        uint32_t c = cells ? cells[i] : 0;
+        order[start[c] + fill[c]++] = i;
+    }
+    free(fill);
+
+    for (uint32_t c = 0; c < cell_count; ++c) {
+        pvacc_cell_result *r = &out_cells[c];
+        memset(r, 0, sizeof *r);
+        size_t n = start[c + 1] - start[c];
+        if (!n) continue;
+        double w_sum = 0, acc_sum = 0, acc_var = 0, sf_sum = 0, sf_var = 0;
+        double lo = INFINITY, hi = -INFINITY;
+        for (size_t k = 0; k < n; ++k) {
+            size_t i = order[start[c] + k];
+            double w = weights ? weights[i] : 1.0;
+            w_sum += w;
+            acc_sum += w * acc[i];
+            if (acc_stderr) acc_var += w * w * acc_stderr[i] * acc_stderr[i];
+            if (sf) sf_sum += w * sf[i];
+            if (sf_stderr) sf_var += w * w * sf_stderr[i] * sf_stderr[i];
+            if (acc[i] < lo) lo = acc[i];
+            if (acc[i] > hi) hi = acc[i];
+            scratch[k].value = acc[i];
+            scratch[k].weight = w;
+        }
+        r->point_count = n;
+        r->weight = w_sum;
+        r->acc_min = lo;
+        r->acc_max = hi;
+        r->acc_min_over_max = hi > 0 ? lo / hi : 0;
+        if (w_sum > 0) {
+            r->acc_mean = acc_sum / w_sum;
+            r->acc_mean_stderr = sqrt(acc_var) / w_sum;
+            r->sf_mean = sf_sum / w_sum;
+            r->sf_mean_stderr = sqrt(sf_var) / w_sum;
+            if (r->acc_mean > 0)
+                r->mad_g = weighted_abs_difference_sum(scratch, n) / (w_sum * w_sum * r->acc_mean) * 100;
+        }
+    }
+    free(start), free(order), free(scratch);
+    return 1;
+}
+
+pvacc_status pvacc_cell_statistics(pvacc_context *context, size_t count, const double *acc,
+                                   const double *acc_stderr, const double *sf, const double *sf_stderr,
+                                   const double *weights, const uint32_t *cells, uint32_t cell_count,
+                                   pvacc_cell_result *out_cells)
+{
+    if (!out_cells || (count && !acc) || cell_count == 0)
+        return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT,
+                       "cell statistics: NULL acc/out_cells or zero cell_count");
+    for (size_t i = 0; i < count; ++i) {
+        if (!isfinite(acc[i]))
+            return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT, "cell statistics: acc[%zu] = %g is not finite",
+                           i, acc[i]);
+        if (weights && !(weights[i] >= 0 && isfinite(weights[i])))
+            return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT,
+                           "cell statistics: weight[%zu] = %g must be finite and >= 0", i, weights[i]);
+        if (cells && cells[i] >= cell_count)
+            return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT,
+                           "cell statistics: point %zu has cell %u but cell_count is %u", i, cells[i], cell_count);
+    }
+    if (!pv_cell_statistics(count, acc, acc_stderr, sf, sf_stderr, weights, cells, cell_count, out_cells))
+        return pv_fail(context, PVACC_ERROR_OUT_OF_MEMORY, "cell statistics: out of memory");
+    return PVACC_OK;
+}

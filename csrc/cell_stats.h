@@ -1,0 +1,12 @@
+/* cell_stats.h - internal: per-cell statistics over per-point values. */
+#ifndef PVACC_CELL_STATS_H
+#define PVACC_CELL_STATS_H
+
+#include "pvacc.h"
+
+/* Inputs already validated; returns 0 on allocation failure. */
+int pv_cell_statistics(size_t count, const double *acc, const double *acc_stderr, const double *sf,
+                       const double *sf_stderr, const double *weights, const uint32_t *cells,
+                       uint32_t cell_count, pvacc_cell_result *out_cells);
+
+#endif

@@ -1,0 +1,59 @@
+/* estimator.h - internal: the Monte Carlo estimate of Acc at one point
+ * (DESIGN.md section 3).  Shared constants live in pv_estimator; per-thread
+ * caches and counters in pv_worker_state. */
+#ifndef PVACC_ESTIMATOR_H
+#define PVACC_ESTIMATOR_H
+
+#include <stdatomic.h>
+
+#include "embree_compat.h"
+#include "pvacc.h"
+
+/* Per-point importance table over the cosine-warped unit square. */
+#define PV_TABLE_RINGS 8
+#define PV_TABLE_SECTORS 16
+/* Share of the uniform (cosine) density mixed into the importance density:
+ * keeps the estimator unbiased where the table misses light, and bounded. */
+#define PV_DEFENSIVE_MIX 0.1
+
+typedef struct pv_estimator {
+    RTCScene scene;
+    const pvacc_sky *sky;
+    double center[3];
+    double half_extent;
+    pvacc_sampler sampler;     /* resolved: never AUTO */
+    uint32_t batch_size;       /* hemisphere samples per batch (replicate) */
+    uint32_t min_batches, max_batches;
+    double target_stderr;      /* 0 = fixed number of batches (max_batches) */
+    uint32_t sun_samples;      /* per batch; 0 without a beam */
+    uint64_t seed;
+    double inverse_reference;  /* 1 / E_ref */
+    double sample_bound;       /* largest value a batch mean can take */
+} pv_estimator;
+
+typedef struct pv_worker_state {
+    int have_cache;
+    double cached_normal[3];
+    double cached_open;        /* E_open / E_ref for cached_normal */
+    double cell_probability[PV_TABLE_RINGS * PV_TABLE_SECTORS];
+    double ring_probability[PV_TABLE_RINGS];
+    uint64_t sky_rays, ground_rays, sun_rays, skipped, samples;
+} pv_worker_state;
+
+typedef struct pv_point_estimate {
+    double acc, acc_stderr, sf, sf_stderr;
+    uint32_t samples;
+} pv_point_estimate;
+
+/* Estimates one point; index keys its random numbers.  Returns 0 if cancel
+ * became non-zero before the point finished. */
+int pv_estimate_point(const pv_estimator *estimator, pv_worker_state *state, uint64_t index,
+                      const double position[3], const double normal[3], double size,
+                      const atomic_int *cancel, pv_point_estimate *out);
+
+/* The ray origin: the point lifted along its unit normal by a distance that
+ * scales with the float precision of its coordinates and of its face, so the
+ * origin clears its own surface at any scale and distance from the origin. */
+void pv_ray_origin(const double relative_position[3], const double normal[3], double size, float origin[3]);
+
+#endif

@@ -1,0 +1,378 @@
+/* job.c - a job over N sample points: validation, the worker threads, the
+ * progress counter, cancellation and the results. */
+#include <math.h>
+#include <pthread.h>
+#include <stdatomic.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "cell_stats.h"
+#include "estimator.h"
+#include "scene.h"
+#include "sky.h"
+
+/* Points are handed out in chunks; small enough to balance two cores on a
+ * few hundred points, large enough that the shared counter is not contended. */
+#define PV_CHUNK 16
+
+typedef enum job_state { JOB_READY, JOB_RUNNING, JOB_DONE, JOB_CANCELLED } job_state;
+
+struct pvacc_job {
+    pvacc_context *context;
+    pv_estimator estimator;
+    pvacc_settings settings;
+    size_t count;
+    uint32_t cell_count;
+    double *positions, *normals, *weights, *sizes;
+    uint32_t *cells;
+    /* results, written by the workers, visible only after success */
+    double *acc, *acc_stderr, *sf, *sf_stderr;
+    uint32_t *samples;
+    pvacc_cell_result *cell_results;
+    job_state state;
+    atomic_int cancel;
+    atomic_uint_fast64_t next_point;
+    atomic_uint_fast64_t points_done;
+    pthread_mutex_t stats_lock;
+    pvacc_job_stats stats;
+    pthread_t *threads;
+    uint32_t thread_count, threads_started;
+    struct timespec started;
+};
+
+void pvacc_settings_init(pvacc_settings *settings)
+{
+    if (!settings) return;
+    memset(settings, 0, sizeof *settings);
+    settings->sampler = PVACC_SAMPLER_AUTO;
+    settings->samples = 256;
+    settings->target_stderr = 0;
+    settings->min_samples = 128;
+    settings->max_samples = 4096;
+    settings->sun_samples_per_batch = 8;
+    settings->seed = 1;
+    settings->threads = 0;
+}
+
+static uint32_t floor_power_of_two(uint32_t x)
+{
+    uint32_t p = 1;
+    while (p <= x / 2) p *= 2;
+    return p;
+}
+
+static pvacc_status configure(pvacc_job *job, const pvacc_scene *scene, const pvacc_sky *sky)
+{
+    pvacc_context *ctx = job->context;
+    const pvacc_settings *s = &job->settings;
+    pv_estimator *e = &job->estimator;
+    memset(e, 0, sizeof *e);
+    if (s->sampler < PVACC_SAMPLER_AUTO || s->sampler > PVACC_SAMPLER_SKY_IMPORTANCE)
+        return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "settings: unknown sampler %d", (int)s->sampler);
+    e->sampler = s->sampler;
+    if (e->sampler == PVACC_SAMPLER_AUTO)
+        e->sampler = pv_sky_is_piecewise_uniform(sky) ? PVACC_SAMPLER_COSINE_STRATIFIED : PVACC_SAMPLER_SKY_IMPORTANCE;
+    const int adaptive = s->target_stderr != 0;
+    if (adaptive) {
+        if (!(s->target_stderr > 0) || !isfinite(s->target_stderr))
+            return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "settings: target_stderr %g must be > 0 and finite",
+                           s->target_stderr);
+        if (s->min_samples < 1 || s->max_samples < s->min_samples)
+            return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT,
+                           "settings: need 1 <= min_samples (%u) <= max_samples (%u)", s->min_samples, s->max_samples);
+    } else if (s->samples < 1) {
+        return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "settings: samples must be >= 1 (got 0)");
+    }
+    /* Batches: about 8 of them at the smallest sample count, so that the
+     * standard error has some degrees of freedom; independent sampling needs
+     * no larger batches than one ray packet. */
+    uint32_t base = adaptive ? s->min_samples : s->samples;
+    uint32_t batch = floor_power_of_two(base >= 8 ? base / 8 : 1);
+    uint32_t cap = e->sampler == PVACC_SAMPLER_COSINE ? 8 : 64;
+    if (batch > cap) batch = cap;
+    if (base < 8 && e->sampler == PVACC_SAMPLER_COSINE) batch = 1;
+    e->batch_size = batch;
+    if (adaptive) {
+        e->min_batches = (s->min_samples + batch - 1) / batch;
+        e->max_batches = (s->max_samples + batch - 1) / batch;
+        if (e->min_batches < 2 && e->max_batches >= 2) e->min_batches = 2;
+        e->target_stderr = s->target_stderr;
+    } else {
+        e->min_batches = e->max_batches = (s->samples + batch - 1) / batch;
+    }
+    const pv_beam *beam = pv_sky_beam(sky);
+    if (beam->enabled) {
+        if (s->sun_samples_per_batch < 1)
+            return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "settings: the sun beam needs sun_samples_per_batch >= 1");
+        e->sun_samples = s->sun_samples_per_batch;
+    }
+    e->scene = pv_scene_embree(scene);
+    e->sky = sky;
+    pv_scene_frame(scene, e->center, &e->half_extent);
+    e->seed = s->seed;
+    e->inverse_reference = 1 / pv_sky_reference(sky);
+    double largest = M_PI * pv_sky_max_radiance(sky) * e->inverse_reference;
+    if (e->sampler == PVACC_SAMPLER_SKY_IMPORTANCE) largest /= PV_DEFENSIVE_MIX;
+    if (beam->enabled) largest += beam->normal_irradiance * e->inverse_reference;
+    e->sample_bound = largest;
+    return PVACC_OK;
+}
+
+static pvacc_status copy_points(pvacc_job *job, const pvacc_points *p)
+{
+    pvacc_context *ctx = job->context;
+    size_t n = p->count;
+    if (n && (!p->positions || !p->normals))
+        return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "points: positions and normals are required");
+    job->cell_count = p->cell_count ? p->cell_count : 1;
+    if (!p->cells && p->cell_count > 1)
+        return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "points: cell_count is %u but no cells array was given",
+                       p->cell_count);
+    for (size_t i = 0; i < n; ++i) {
+        const double *x = p->positions + 3 * i, *nn = p->normals + 3 * i;
+        for (int k = 0; k < 3; ++k) {
+            if (!isfinite(x[k]))
+                return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "point %zu: position %c = %g is not finite", i,
+                               "xyz"[k], x[k]);
+            if (!isfinite(nn[k]))
+                return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "point %zu: normal %c = %g is not finite", i,
+                               "xyz"[k], nn[k]);
+        }
+        double length2 = nn[0] * nn[0] + nn[1] * nn[1] + nn[2] * nn[2];
+        if (!(length2 > 1e-300))
+            return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT,
+                           "point %zu: zero-length normal (%g, %g, %g); its face is degenerate", i, nn[0], nn[1], nn[2]);
+        if (p->weights && !(p->weights[i] >= 0 && isfinite(p->weights[i])))
+            return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "point %zu: weight %g must be finite and >= 0", i,
+                           p->weights[i]);
+        if (p->sizes && !(p->sizes[i] >= 0 && isfinite(p->sizes[i])))
+            return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "point %zu: size %g must be finite and >= 0", i,
+                           p->sizes[i]);
+        if (p->cells && p->cells[i] >= job->cell_count)
+            return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "point %zu: cell %u is out of range (cell_count %u)", i,
+                           p->cells[i], job->cell_count);
+    }
+    size_t m = n ? n : 1;
+    job->count = n;
+    job->positions = malloc(sizeof(double) * 3 * m);
+    job->normals = malloc(sizeof(double) * 3 * m);
+    job->weights = malloc(sizeof(double) * m);
+    job->sizes = malloc(sizeof(double) * m);
+    job->cells = malloc(sizeof(uint32_t) * m);
+    job->acc = malloc(sizeof(double) * m);
+    job->acc_stderr = malloc(sizeof(double) * m);
+    job->sf = malloc(sizeof(double) * m);
+    job->sf_stderr = malloc(sizeof(double) * m);
+    job->samples = malloc(sizeof(uint32_t) * m);
+    job->cell_results = malloc(sizeof(pvacc_cell_result) * job->cell_count);
+    if (!job->positions || !job->normals || !job->weights || !job->sizes || !job->cells || !job->acc ||
+        !job->acc_stderr || !job->sf || !job->sf_stderr || !job->samples || !job->cell_results)
+        return pv_fail(ctx, PVACC_ERROR_OUT_OF_MEMORY, "points: out of memory for %zu points", n);
+    if (!n) return PVACC_OK;
+    memcpy(job->positions, p->positions, sizeof(double) * 3 * n);
+    memcpy(job->normals, p->normals, sizeof(double) * 3 * n);
+    for (size_t i = 0; i < n; ++i) {
+        job->weights[i] = p->weights ? p->weights[i] : 1.0;
+        job->sizes[i] = p->sizes ? p->sizes[i] : 0.0;
+        job->cells[i] = p->cells ? p->cells[i] : 0;
+    }
+    return PVACC_OK;
+}
+
+pvacc_status pvacc_job_create(pvacc_context *context, const pvacc_scene *scene, const pvacc_sky *sky,
+                              const pvacc_points *points, const pvacc_settings *settings, pvacc_job **out_job)
+{
+    if (!context || !out_job) return PVACC_ERROR_INVALID_ARGUMENT;
+    *out_job = NULL;
+    if (!scene || !sky || !points)
+        return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT, "job: scene, sky and points are required");
+    if (!pv_scene_is_committed(scene))
+        return pv_fail(context, PVACC_ERROR_INVALID_STATE, "job: the scene is not committed");
+    pvacc_job *job = calloc(1, sizeof *job);
+    if (!job) return pv_fail(context, PVACC_ERROR_OUT_OF_MEMORY, "job: out of memory");
+    job->context = context;
+    pthread_mutex_init(&job->stats_lock, NULL);
+    if (settings)
+        job->settings = *settings;
+    else
+        pvacc_settings_init(&job->settings);
+    pvacc_status status = configure(job, scene, sky);
+    if (status == PVACC_OK) status = copy_points(job, points);
+    if (status != PVACC_OK) {
+        pvacc_job_destroy(job);
+        return status;
+    }
+    job->state = JOB_READY;
+    *out_job = job;
+    return PVACC_OK;
+}
+
+static void *worker(void *argument)
+{
+    pvacc_job *job = argument;
+    pv_worker_state state;
+    memset(&state, 0, sizeof state);
+    for (;;) {
+        uint64_t first = atomic_fetch_add(&job->next_point, PV_CHUNK);
+        if (first >= job->count || atomic_load(&job->cancel)) break;
+        uint64_t last = first + PV_CHUNK < job->count ? first + PV_CHUNK : job->count;
+        for (uint64_t i = first; i < last; ++i) {
+            pv_point_estimate r;
+            if (!pv_estimate_point(&job->estimator, &state, i, job->positions + 3 * i, job->normals + 3 * i,
+                                   job->sizes[i], &job->cancel, &r))
+                goto done;
+            job->acc[i] = r.acc;
+            job->acc_stderr[i] = r.acc_stderr;
+            job->sf[i] = r.sf;
+            job->sf_stderr[i] = r.sf_stderr;
+            job->samples[i] = r.samples;
+            atomic_fetch_add_explicit(&job->points_done, 1, memory_order_relaxed);
+        }
+    }
+done:
+    pthread_mutex_lock(&job->stats_lock);
+    job->stats.hemisphere_samples += state.samples;
+    job->stats.sky_rays += state.sky_rays;
+    job->stats.ground_rays += state.ground_rays;
+    job->stats.sun_rays += state.sun_rays;
+    job->stats.skipped_samples += state.skipped;
+    pthread_mutex_unlock(&job->stats_lock);
+    return NULL;
+}
+
+static uint32_t default_threads(void)
+{
+    long cores = sysconf(_SC_NPROCESSORS_ONLN);
+    return cores > 0 ? (uint32_t)cores : 1;
+}
+
+pvacc_status pvacc_job_start(pvacc_job *job)
+{
+    if (!job) return PVACC_ERROR_INVALID_ARGUMENT;
+    if (job->state == JOB_RUNNING) return pv_fail(job->context, PVACC_ERROR_INVALID_STATE, "job: already running");
+    memset(&job->stats, 0, sizeof job->stats);
+    atomic_store(&job->cancel, 0);
+    atomic_store(&job->next_point, 0);
+    atomic_store(&job->points_done, 0);
+    job->thread_count = job->settings.threads ? job->settings.threads : default_threads();
+    if (job->thread_count > 1024) job->thread_count = 1024;
+    free(job->threads);
+    job->threads = calloc(job->thread_count, sizeof(pthread_t));
+    if (!job->threads) return pv_fail(job->context, PVACC_ERROR_OUT_OF_MEMORY, "job: out of memory for threads");
+    clock_gettime(CLOCK_MONOTONIC, &job->started);
+    job->state = JOB_RUNNING;
+    job->threads_started = 0;
+    for (uint32_t t = 0; t < job->thread_count; ++t) {
+        if (pthread_create(&job->threads[t], NULL, worker, job) != 0) {
+            atomic_store(&job->cancel, 1);
+            for (uint32_t k = 0; k < job->threads_started; ++k) pthread_join(job->threads[k], NULL);
+            job->state = JOB_READY;
+            return pv_fail(job->context, PVACC_ERROR_THREAD, "job: could not start worker thread %u", t);
+        }
+        job->threads_started++;
+    }
+    return PVACC_OK;
+}
+
+pvacc_status pvacc_job_wait(pvacc_job *job)
+{
+    if (!job) return PVACC_ERROR_INVALID_ARGUMENT;
+    if (job->state != JOB_RUNNING)
+        return job->state == JOB_DONE        ? PVACC_OK
+               : job->state == JOB_CANCELLED ? PVACC_ERROR_CANCELLED
+                                             : pv_fail(job->context, PVACC_ERROR_INVALID_STATE, "job: not started");
+    for (uint32_t t = 0; t < job->threads_started; ++t) pthread_join(job->threads[t], NULL);
+    job->threads_started = 0;
+    struct timespec now;
+    clock_gettime(CLOCK_MONOTONIC, &now);
+    job->stats.seconds = (now.tv_sec - job->started.tv_sec) + 1e-9 * (now.tv_nsec - job->started.tv_nsec);
+    job->stats.points = job->count;
+    job->stats.sampler = job->estimator.sampler;
+    if (atomic_load(&job->cancel)) {
+        job->state = JOB_CANCELLED;
+        return pv_fail(job->context, PVACC_ERROR_CANCELLED, "job: cancelled after %llu of %zu points",
+                       (unsigned long long)atomic_load(&job->points_done), job->count);
+    }
+    if (!pv_cell_statistics(job->count, job->acc, job->acc_stderr, job->sf, job->sf_stderr, job->weights, job->cells,
+                            job->cell_count, job->cell_results)) {
+        job->state = JOB_CANCELLED;
+        return pv_fail(job->context, PVACC_ERROR_OUT_OF_MEMORY, "job: out of memory for cell statistics");
+    }
+    job->state = JOB_DONE;
+    return PVACC_OK;
+}
+
+pvacc_status pvacc_job_run(pvacc_job *job)
+{
+    pvacc_status status = pvacc_job_start(job);
+    return status != PVACC_OK ? status : pvacc_job_wait(job);
+}
+
+void pvacc_job_cancel(pvacc_job *job)
+{
+    if (job) atomic_store(&job->cancel, 1);
+}
+
+void pvacc_job_progress(const pvacc_job *job, uint64_t *out_points_done, uint64_t *out_points_total)
+{
+    if (!job) return;
+    if (out_points_done) *out_points_done = atomic_load((atomic_uint_fast64_t *)&job->points_done);
+    if (out_points_total) *out_points_total = job->count;
+}
+
+static pvacc_status require_done(const pvacc_job *job, const char *what)
+{
+    if (job->state == JOB_DONE) return PVACC_OK;
+    if (job->state == JOB_CANCELLED)
+        return pv_fail(job->context, PVACC_ERROR_CANCELLED, "%s: the job was cancelled; there are no results", what);
+    return pv_fail(job->context, PVACC_ERROR_INVALID_STATE, "%s: the job has not finished", what);
+}
+
+pvacc_status pvacc_job_get_point_results(const pvacc_job *job, double *acc, double *acc_stderr, double *sf,
+                                         double *sf_stderr, uint32_t *samples)
+{
+    if (!job) return PVACC_ERROR_INVALID_ARGUMENT;
+    pvacc_status status = require_done(job, "point results");
+    if (status != PVACC_OK) return status;
+    size_t n = job->count;
+    if (acc) memcpy(acc, job->acc, sizeof(double) * n);
+    if (acc_stderr) memcpy(acc_stderr, job->acc_stderr, sizeof(double) * n);
+    if (sf) memcpy(sf, job->sf, sizeof(double) * n);
+    if (sf_stderr) memcpy(sf_stderr, job->sf_stderr, sizeof(double) * n);
+    if (samples) memcpy(samples, job->samples, sizeof(uint32_t) * n);
+    return PVACC_OK;
+}
+
+pvacc_status pvacc_job_get_cell_results(const pvacc_job *job, pvacc_cell_result *out_cells)
+{
+    if (!job || !out_cells) return PVACC_ERROR_INVALID_ARGUMENT;
+    pvacc_status status = require_done(job, "cell results");
+    if (status != PVACC_OK) return status;
+    memcpy(out_cells, job->cell_results, sizeof(pvacc_cell_result) * job->cell_count);
+    return PVACC_OK;
+}
+
+pvacc_status pvacc_job_get_stats(const pvacc_job *job, pvacc_job_stats *out_stats)
+{
+    if (!job || !out_stats) return PVACC_ERROR_INVALID_ARGUMENT;
+    pvacc_status status = require_done(job, "job stats");
+    if (status != PVACC_OK) return status;
+    *out_stats = job->stats;
+    return PVACC_OK;
+}
+
+void pvacc_job_destroy(pvacc_job *job)
+{
+    if (!job) return;
+    if (job->state == JOB_RUNNING) {
+        pvacc_job_cancel(job);
+        pvacc_job_wait(job);
+    }
+    free(job->positions), free(job->normals), free(job->weights), free(job->sizes), free(job->cells);
+    free(job->acc), free(job->acc_stderr), free(job->sf), free(job->sf_stderr), free(job->samples);
+    free(job->cell_results), free(job->threads);
+    pthread_mutex_destroy(&job->stats_lock);
+    free(job);
+}

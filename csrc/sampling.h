@@ -1,0 +1,95 @@
+/* sampling.h - random and low-discrepancy numbers and the direction warps of
+ * the estimator.  Everything is a pure function of its inputs (counter-based),
+ * so results do not depend on which thread computes which point. */
+#ifndef PVACC_SAMPLING_H
+#define PVACC_SAMPLING_H
+
+#include <math.h>
+#include <stdint.h>
+
+/* A strong 64-bit mixer (splitmix64 finaliser). */
+static inline uint64_t pv_mix64(uint64_t x)
+{
+    x += 0x9E3779B97F4A7C15ull;
+    x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+    x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+    return x ^ (x >> 31);
+}
+
+static inline uint64_t pv_hash3(uint64_t a, uint64_t b, uint64_t c)
+{
+    return pv_mix64(pv_mix64(pv_mix64(a) ^ b) ^ c);
+}
+
+/* Uniform double in [0, 1) from the top 53 bits. */
+static inline double pv_unit(uint64_t bits) { return (double)(bits >> 11) * 0x1.0p-53; }
+
+static inline uint32_t pv_reverse_bits(uint32_t x)
+{
+    x = ((x >> 1) & 0x55555555u) | ((x & 0x55555555u) << 1);
+    x = ((x >> 2) & 0x33333333u) | ((x & 0x33333333u) << 2);
+    x = ((x >> 4) & 0x0F0F0F0Fu) | ((x & 0x0F0F0F0Fu) << 4);
+    x = ((x >> 8) & 0x00FF00FFu) | ((x & 0x00FF00FFu) << 8);
+    return (x >> 16) | (x << 16);
+}
+
+/* First two Sobol dimensions as 32-bit fractions: van der Corput, and the
+ * second dimension from its direction numbers (v_{k+1} = v_k ^ v_k >> 1). */
+static inline uint32_t pv_sobol0(uint32_t i) { return pv_reverse_bits(i); }
+static inline uint32_t pv_sobol1(uint32_t i)
+{
+    uint32_t r = 0;
+    for (uint32_t v = 1u << 31; i; i >>= 1, v ^= v >> 1)
+        if (i & 1) r ^= v;
+    return r;
+}
+
+/* Owen scrambling by a hash-based nested uniform permutation
+ * (Laine-Karras construction with the constants of Burley, JCGT 2020). */
+static inline uint32_t pv_owen_scramble(uint32_t x, uint32_t seed)
+{
+    x = pv_reverse_bits(x);
+    x += seed;
+    x ^= x * 0x6c50b47cu;
+    x ^= x * 0xb82f1e52u;
+    x ^= x * 0xc7afe638u;
+    x ^= x * 0x8d22f6e6u;
+    return pv_reverse_bits(x);
+}
+
+/* Point i of an Owen-scrambled 2-D Sobol net, in [0, 1)^2. */
+static inline void pv_owen_sobol2(uint32_t i, uint64_t seed, double *u, double *v)
+{
+    uint32_t s0 = (uint32_t)seed, s1 = (uint32_t)(seed >> 32);
+    /* Each seed is an independent random scramble: replicates are iid nets. */
+    *u = pv_owen_scramble(pv_sobol0(i), s0) * 0x1.0p-32;
+    *v = pv_owen_scramble(pv_sobol1(i), s1) * 0x1.0p-32;
+}
+
+/* Orthonormal basis (t, b) around unit n (Duff et al., JCGT 2017). */
+static inline void pv_basis(const double n[3], double t[3], double b[3])
+{
+    double sign = copysign(1.0, n[2]);
+    double a = -1.0 / (sign + n[2]);
+    double c = n[0] * n[1] * a;
+    t[0] = 1.0 + sign * n[0] * n[0] * a, t[1] = sign * c, t[2] = -sign * n[0];
+    b[0] = c, b[1] = sign + n[1] * n[1] * a, b[2] = -n[1];
+}
+
+/* Cosine-weighted warp: (u, v) -> local direction with density cos/pi;
+ * u selects the ring (equal projected solid angle), v the azimuth. */
+static inline void pv_cosine_local(double u, double v, double out[3])
+{
+    double r = sqrt(u), phi = 2 * M_PI * v;
+    out[0] = r * cos(phi);
+    out[1] = r * sin(phi);
+    out[2] = sqrt(fmax(0.0, 1 - u));
+}
+
+static inline void pv_to_world(const double local[3], const double t[3], const double b[3], const double n[3],
+                               double out[3])
+{
+    for (int k = 0; k < 3; ++k) out[k] = local[0] * t[k] + local[1] * b[k] + local[2] * n[k];
+}
+
+#endif

@@ -1,0 +1,14 @@
+/* scene.h - internal view of a committed scene, for the job. */
+#ifndef PVACC_SCENE_H
+#define PVACC_SCENE_H
+
+#include "context.h"
+
+/* The Embree scene holds coordinates relative to center (in float); the
+ * re-centring itself is done in double. */
+RTCScene pv_scene_embree(const pvacc_scene *scene);
+void pv_scene_frame(const pvacc_scene *scene, double center[3], double *half_extent);
+int pv_scene_is_committed(const pvacc_scene *scene);
+pvacc_context *pv_scene_context(const pvacc_scene *scene);
+
+#endif

@@ -1,0 +1,420 @@
+/* sky.c - sky luminance models (uniform, CIE General Sky 1-15, Moon & Spencer,
+ * tabulated), the ground, the sun beam, and their deterministic integrals. */
+#include "sky.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "quadrature.h"
+
+typedef enum pv_sky_kind { PV_SKY_UNIFORM, PV_SKY_CIE, PV_SKY_MOON_SPENCER, PV_SKY_TABULATED } pv_sky_kind;
+
+/* ISO 15469:2004 / CIE S 011/E:2003 gradation (a, b) and indicatrix (c, d, e). */
+static const double cie_parameters[15][5] = {
+    {4.0, -0.70, 0, -1.0, 0},      {4.0, -0.70, 2, -1.5, 0.15},   {1.1, -0.80, 0, -1.0, 0},
+    {1.1, -0.80, 2, -1.5, 0.15},   {0.0, -1.00, 0, -1.0, 0},      {0.0, -1.00, 2, -1.5, 0.15},
+    {0.0, -1.00, 5, -2.5, 0.30},   {0.0, -1.00, 10, -3.0, 0.45},  {-1.0, -0.55, 2, -1.5, 0.15},
+    {-1.0, -0.55, 5, -2.5, 0.30},  {-1.0, -0.55, 10, -3.0, 0.45}, {-1.0, -0.32, 10, -3.0, 0.45},
+    {-1.0, -0.32, 16, -3.0, 0.30}, {-1.0, -0.15, 16, -3.0, 0.30}, {-1.0, -0.15, 24, -2.8, 0.15},
+};
+
+/* Hemisphere rule for E_open: 4 * (4*8)^2 = 4096 nodes, sun aligned. */
+#define PV_OPEN_PANELS 4
+#define PV_OPEN_ORDER 8
+/* Rule for E_ref: 4 * (8*16)^2 = 65536 nodes. */
+#define PV_REF_PANELS 8
+#define PV_REF_ORDER 16
+
+struct pvacc_sky {
+    pvacc_context *context;
+    pv_sky_kind kind;
+    int cie_type;
+    double a, b, c, d, e;
+    double sun[3];           /* CIE sun direction (unit) */
+    double cie_norm;         /* 1 / (f(Zs) phi(0)) */
+    double albedo;
+    pv_beam beam;
+    float *map;              /* tabulated radiance */
+    uint32_t map_width, map_height;
+    /* Derived, recomputed by update_derived(): */
+    double diffuse_horizontal; /* integral of L cos over the sky (upper) */
+    double ground_radiance;    /* model skies: constant radiance below the horizon */
+    double reference;          /* E_ref */
+    double max_radiance;
+    pv_direction_node *open_nodes; /* weight already multiplied by L */
+    size_t open_node_count;
+    pv_direction_node *lower_nodes; /* tabulated: the lower hemisphere, weight * L */
+    size_t lower_node_count;
+    float table[PV_SKY_TABLE_ROWS * PV_SKY_TABLE_COLS];
+};
+
+pvacc_context *pv_sky_context(const pvacc_sky *sky) { return sky->context; }
+const pv_beam *pv_sky_beam(const pvacc_sky *sky) { return &sky->beam; }
+double pv_sky_reference(const pvacc_sky *sky) { return sky->reference; }
+double pv_sky_max_radiance(const pvacc_sky *sky) { return sky->max_radiance; }
+int pv_sky_ground_is_black(const pvacc_sky *sky)
+{
+    return sky->kind == PV_SKY_TABULATED ? 0 : sky->ground_radiance == 0;
+}
+int pv_sky_is_piecewise_uniform(const pvacc_sky *sky)
+{
+    return sky->kind == PV_SKY_UNIFORM || (sky->kind == PV_SKY_CIE && sky->cie_type == 5);
+}
+
+static double azimuth_of(const double d[3])
+{
+    double az = atan2(d[0], d[1]);
+    return az < 0 ? az + 2 * M_PI : az;
+}
+
+static double map_lookup(const pvacc_sky *sky, const double d[3])
+{
+    double zenith = acos(fmin(1.0, fmax(-1.0, d[2])));
+    uint32_t row = (uint32_t)(zenith / M_PI * sky->map_height);
+    uint32_t col = (uint32_t)(azimuth_of(d) / (2 * M_PI) * sky->map_width);
+    if (row >= sky->map_height) row = sky->map_height - 1;
+    if (col >= sky->map_width) col = sky->map_width - 1;
+    return sky->map[(size_t)row * sky->map_width + col];
+}
+
+/* Radiance of the sky part for z > 0, relative to the zenith for model skies. */
+static double sky_part(const pvacc_sky *sky, const double d[3])
+{
+    switch (sky->kind) {
+    case PV_SKY_UNIFORM: return 1.0;
+    case PV_SKY_MOON_SPENCER: return (1 + 2 * fmin(d[2], 1.0)) / 3;
+    case PV_SKY_TABULATED: return map_lookup(sky, d);
+    case PV_SKY_CIE: {
+        double cos_z = fmin(fmax(d[2], 0.0), 1.0);
+        /* phi -> 1 at the horizon; b < 0 so exp(b / cos Z) -> 0 smoothly. */
+        double phi = cos_z > 0 ? 1 + sky->a * exp(sky->b / cos_z) : 1;
+        /* chi by atan2 keeps full precision near the sun. */
+        double cx = d[1] * sky->sun[2] - d[2] * sky->sun[1];
+        double cy = d[2] * sky->sun[0] - d[0] * sky->sun[2];
+        double cz = d[0] * sky->sun[1] - d[1] * sky->sun[0];
+        double cos_chi = d[0] * sky->sun[0] + d[1] * sky->sun[1] + d[2] * sky->sun[2];
+        double chi = atan2(sqrt(cx * cx + cy * cy + cz * cz), cos_chi);
+        double f = 1 + sky->c * (exp(sky->d * chi) - exp(sky->d * M_PI / 2)) + sky->e * cos_chi * cos_chi;
+        return f * phi * sky->cie_norm;
+    }
+    }
+    return 0;
+}
+
+double pv_sky_radiance(const pvacc_sky *sky, const double d[3])
+{
+    if (sky->kind == PV_SKY_TABULATED) return map_lookup(sky, d);
+    return d[2] > 0 ? sky_part(sky, d) : sky->ground_radiance;
+}
+
+float pv_sky_table_lookup(const pvacc_sky *sky, const double d[3])
+{
+    /* Rows of equal solid angle (uniform in z): no acos in the per-point loop. */
+    int row = (int)((1 - d[2]) * 0.5 * PV_SKY_TABLE_ROWS);
+    int col = (int)(azimuth_of(d) * (PV_SKY_TABLE_COLS / (2 * M_PI)));
+    if (row < 0) row = 0;
+    if (row >= PV_SKY_TABLE_ROWS) row = PV_SKY_TABLE_ROWS - 1;
+    if (col >= PV_SKY_TABLE_COLS) col = PV_SKY_TABLE_COLS - 1;
+    return sky->table[row * PV_SKY_TABLE_COLS + col];
+}
+
+static double sun_cos_zenith(const pvacc_sky *sky)
+{
+    if (sky->kind == PV_SKY_CIE) return sky->sun[2];
+    return 0.5;
+}
+
+static double sun_azimuth(const pvacc_sky *sky)
+{
+    return sky->kind == PV_SKY_CIE ? azimuth_of(sky->sun) : 0.0;
+}
+
+/* Exact integral of a piecewise-constant map's upper half times cos Z. */
+static double tabulated_horizontal(const pvacc_sky *sky)
+{
+    double total = 0, dphi = 2 * M_PI / sky->map_width;
+    for (uint32_t row = 0; row < sky->map_height; ++row) {
+        double z0 = M_PI * row / sky->map_height, z1 = M_PI * (row + 1) / sky->map_height;
+        if (z0 >= M_PI / 2) break;
+        z1 = fmin(z1, M_PI / 2);
+        double band = 0.5 * (sin(z1) * sin(z1) - sin(z0) * sin(z0)) * dphi; /* int cos sin dZ dphi */
+        double sum = 0;
+        for (uint32_t col = 0; col < sky->map_width; ++col) sum += sky->map[(size_t)row * sky->map_width + col];
+        total += sum * band;
+    }
+    return total;
+}
+
+/* Recomputes E_ref, the ground, the node sets and the importance table. */
+static pvacc_status update_derived(pvacc_sky *sky)
+{
+    if (sky->kind == PV_SKY_TABULATED) {
+        sky->diffuse_horizontal = tabulated_horizontal(sky);
+    } else if (sky->kind == PV_SKY_UNIFORM) {
+        sky->diffuse_horizontal = M_PI;
+    } else {
+        size_t count = 0;
+        pv_direction_node *rule = pv_hemisphere_rule(sun_cos_zenith(sky), sun_azimuth(sky), PV_REF_PANELS,
+                                                     PV_REF_ORDER, &count);
+        if (!rule) return pv_fail(sky->context, PVACC_ERROR_OUT_OF_MEMORY, "sky: out of memory");
+        double sum = 0;
+        for (size_t i = 0; i < count; ++i) sum += rule[i].weight * sky_part(sky, rule[i].d) * rule[i].d[2];
+        free(rule);
+        sky->diffuse_horizontal = sum;
+    }
+    double beam_horizontal = sky->beam.enabled ? sky->beam.normal_irradiance * fmax(0.0, sky->beam.direction[2]) : 0;
+    sky->reference = sky->diffuse_horizontal + beam_horizontal;
+    sky->ground_radiance = sky->kind == PV_SKY_TABULATED ? 0 : sky->albedo * sky->reference / M_PI;
+
+    /* Node set for E_open over the sky (and the lower half of a map). */
+    free(sky->open_nodes);
+    free(sky->lower_nodes);
+    sky->open_nodes = sky->lower_nodes = NULL;
+    sky->open_node_count = sky->lower_node_count = 0;
+    if (!pv_sky_is_piecewise_uniform(sky)) {
+        sky->open_nodes = pv_hemisphere_rule(sun_cos_zenith(sky), sun_azimuth(sky), PV_OPEN_PANELS,
+                                             PV_OPEN_ORDER, &sky->open_node_count);
+        if (!sky->open_nodes) return pv_fail(sky->context, PVACC_ERROR_OUT_OF_MEMORY, "sky: out of memory");
+        for (size_t i = 0; i < sky->open_node_count; ++i)
+            sky->open_nodes[i].weight *= sky_part(sky, sky->open_nodes[i].d);
+        if (sky->kind == PV_SKY_TABULATED) {
+            sky->lower_nodes = pv_hemisphere_rule(0.5, 0, PV_OPEN_PANELS, PV_OPEN_ORDER, &sky->lower_node_count);
+            if (!sky->lower_nodes) return pv_fail(sky->context, PVACC_ERROR_OUT_OF_MEMORY, "sky: out of memory");
+            for (size_t i = 0; i < sky->lower_node_count; ++i) {
+                sky->lower_nodes[i].d[2] = -sky->lower_nodes[i].d[2];
+                sky->lower_nodes[i].weight *= map_lookup(sky, sky->lower_nodes[i].d);
+            }
+        }
+    }
+
+    /* Importance table: radiance at cell centres (and the brightest corner, so
+     * that small bright features are not missed). */
+    sky->max_radiance = sky->ground_radiance;
+    for (int row = 0; row < PV_SKY_TABLE_ROWS; ++row)
+        for (int col = 0; col < PV_SKY_TABLE_COLS; ++col) {
+            double best = 0;
+            for (int probe = 0; probe < 5; ++probe) {
+                double fr = probe == 0 ? 0.5 : (probe & 1 ? 0.02 : 0.98), fc = probe == 0 ? 0.5 : (probe & 2 ? 0.02 : 0.98);
+                double z = 1 - 2 * (row + fr) / PV_SKY_TABLE_ROWS, s = sqrt(fmax(0.0, 1 - z * z));
+                double az = 2 * M_PI * (col + fc) / PV_SKY_TABLE_COLS;
+                double d[3] = {s * sin(az), s * cos(az), z};
+                double value = pv_sky_radiance(sky, d);
+                if (value > best) best = value;
+            }
+            sky->table[row * PV_SKY_TABLE_COLS + col] = (float)best;
+            if (best > sky->max_radiance) sky->max_radiance = best;
+        }
+    if (sky->kind == PV_SKY_CIE) { /* the peak itself, at the sun */
+        double peak = sky_part(sky, sky->sun);
+        if (peak > sky->max_radiance) sky->max_radiance = peak;
+    }
+    if (sky->kind == PV_SKY_TABULATED)
+        for (size_t i = 0; i < (size_t)sky->map_width * sky->map_height; ++i)
+            if (sky->map[i] > sky->max_radiance) sky->max_radiance = sky->map[i];
+    return PVACC_OK;
+}
+
+double pv_sky_open_diffuse(const pvacc_sky *sky, const double n[3])
+{
+    double ground_part = sky->ground_radiance * M_PI * 0.5 * (1 - n[2]);
+    if (pv_sky_is_piecewise_uniform(sky)) return M_PI * 0.5 * (1 + n[2]) + ground_part;
+    double sum = 0;
+    for (size_t i = 0; i < sky->open_node_count; ++i) {
+        const pv_direction_node *node = &sky->open_nodes[i];
+        double c = n[0] * node->d[0] + n[1] * node->d[1] + n[2] * node->d[2];
+        if (c > 0) sum += node->weight * c;
+    }
+    for (size_t i = 0; i < sky->lower_node_count; ++i) {
+        const pv_direction_node *node = &sky->lower_nodes[i];
+        double c = n[0] * node->d[0] + n[1] * node->d[1] + n[2] * node->d[2];
+        if (c > 0) sum += node->weight * c;
+    }
+    return sum + ground_part;
+}
+
+static pvacc_status new_sky(pvacc_context *context, pv_sky_kind kind, pvacc_sky **out_sky)
+{
+    *out_sky = NULL;
+    pvacc_sky *sky = calloc(1, sizeof *sky);
+    if (!sky) return pv_fail(context, PVACC_ERROR_OUT_OF_MEMORY, "sky: out of memory");
+    sky->context = context;
+    sky->kind = kind;
+    *out_sky = sky;
+    return PVACC_OK;
+}
+
+static pvacc_status finish(pvacc_sky *sky, pvacc_sky **out_sky)
+{
+    pvacc_status status = update_derived(sky);
+    if (status != PVACC_OK) {
+        pvacc_sky_destroy(sky);
+        *out_sky = NULL;
+    }
+    return status;
+}
+
+static void direction_from_angles(double altitude_deg, double azimuth_deg, double d[3])
+{
+    double alt = altitude_deg * M_PI / 180, az = azimuth_deg * M_PI / 180;
+    d[0] = cos(alt) * sin(az);
+    d[1] = cos(alt) * cos(az);
+    d[2] = sin(alt);
+}
+
+static pvacc_status check_sun(pvacc_context *context, const char *what, double altitude_deg, double azimuth_deg)
+{
+    if (!isfinite(altitude_deg) || !isfinite(azimuth_deg))
+        return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT, "%s: sun altitude %g / azimuth %g is not finite",
+                       what, altitude_deg, azimuth_deg);
+    if (altitude_deg < 0)
+        return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT,
+                       "%s: sun altitude %g deg is below the horizon (the CIE standard covers 0..90 deg)",
+                       what, altitude_deg);
+    if (altitude_deg > 90)
+        return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT, "%s: sun altitude %g deg is above 90 deg", what,
+                       altitude_deg);
+    return PVACC_OK;
+}
+
+pvacc_status pvacc_sky_create_uniform(pvacc_context *context, pvacc_sky **out_sky)
+{
+    if (!context || !out_sky) return PVACC_ERROR_INVALID_ARGUMENT;
+    pvacc_status status = new_sky(context, PV_SKY_UNIFORM, out_sky);
+    return status != PVACC_OK ? status : finish(*out_sky, out_sky);
+}
+
+pvacc_status pvacc_sky_create_moon_spencer(pvacc_context *context, pvacc_sky **out_sky)
+{
+    if (!context || !out_sky) return PVACC_ERROR_INVALID_ARGUMENT;
+    pvacc_status status = new_sky(context, PV_SKY_MOON_SPENCER, out_sky);
+    return status != PVACC_OK ? status : finish(*out_sky, out_sky);
+}
+
+pvacc_status pvacc_sky_create_cie(pvacc_context *context, int cie_type, double sun_altitude_deg,
+                                  double sun_azimuth_deg, pvacc_sky **out_sky)
+{
+    if (!context || !out_sky) return PVACC_ERROR_INVALID_ARGUMENT;
+    *out_sky = NULL;
+    if (cie_type < 1 || cie_type > 15)
+        return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT, "CIE sky: unknown sky type %d (valid: 1..15)",
+                       cie_type);
+    pvacc_status status = check_sun(context, "CIE sky", sun_altitude_deg, sun_azimuth_deg);
+    if (status != PVACC_OK) return status;
+    status = new_sky(context, PV_SKY_CIE, out_sky);
+    if (status != PVACC_OK) return status;
+    pvacc_sky *sky = *out_sky;
+    const double *p = cie_parameters[cie_type - 1];
+    sky->cie_type = cie_type;
+    sky->a = p[0], sky->b = p[1], sky->c = p[2], sky->d = p[3], sky->e = p[4];
+    direction_from_angles(sun_altitude_deg, sun_azimuth_deg, sky->sun);
+    double zs = (90 - sun_altitude_deg) * M_PI / 180;
+    double f_zs = 1 + sky->c * (exp(sky->d * zs) - exp(sky->d * M_PI / 2)) + sky->e * cos(zs) * cos(zs);
+    double phi0 = 1 + sky->a * exp(sky->b);
+    sky->cie_norm = 1 / (f_zs * phi0);
+    return finish(sky, out_sky);
+}
+
+pvacc_status pvacc_sky_create_tabulated(pvacc_context *context, const float *radiance, uint32_t width,
+                                        uint32_t height, pvacc_sky **out_sky)
+{
+    if (!context || !out_sky) return PVACC_ERROR_INVALID_ARGUMENT;
+    *out_sky = NULL;
+    if (!radiance || width < 1 || height < 1)
+        return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT, "tabulated sky: empty map (%u x %u)", width, height);
+    if ((uint64_t)width * height > (1u << 28))
+        return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT, "tabulated sky: map of %u x %u is too large",
+                       width, height);
+    for (size_t i = 0; i < (size_t)width * height; ++i)
+        if (!isfinite(radiance[i]) || radiance[i] < 0)
+            return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT,
+                           "tabulated sky: pixel (row %zu, column %zu) has radiance %g (must be finite and >= 0)",
+                           i / width, i % width, (double)radiance[i]);
+    pvacc_status status = new_sky(context, PV_SKY_TABULATED, out_sky);
+    if (status != PVACC_OK) return status;
+    pvacc_sky *sky = *out_sky;
+    sky->map = malloc(sizeof(float) * (size_t)width * height);
+    if (!sky->map) {
+        pvacc_sky_destroy(sky);
+        *out_sky = NULL;
+        return pv_fail(context, PVACC_ERROR_OUT_OF_MEMORY, "tabulated sky: out of memory");
+    }
+    memcpy(sky->map, radiance, sizeof(float) * (size_t)width * height);
+    sky->map_width = width;
+    sky->map_height = height;
+    status = finish(sky, out_sky);
+    if (status == PVACC_OK && (*out_sky)->diffuse_horizontal <= 0) {
+        pvacc_sky_destroy(*out_sky);
+        *out_sky = NULL;
+        return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT,
+                       "tabulated sky: the upper half of the map is black (E_ref = 0, Acc undefined)");
+    }
+    return status;
+}
+
+void pvacc_sky_destroy(pvacc_sky *sky)
+{
+    if (!sky) return;
+    free(sky->map);
+    free(sky->open_nodes);
+    free(sky->lower_nodes);
+    free(sky);
+}
+
+pvacc_status pvacc_sky_set_ground_albedo(pvacc_sky *sky, double albedo)
+{
+    if (!sky) return PVACC_ERROR_INVALID_ARGUMENT;
+    if (!(albedo >= 0 && albedo <= 1))
+        return pv_fail(sky->context, PVACC_ERROR_INVALID_ARGUMENT, "ground albedo %g is outside [0, 1]", albedo);
+    if (sky->kind == PV_SKY_TABULATED && albedo != 0)
+        return pv_fail(sky->context, PVACC_ERROR_INVALID_ARGUMENT,
+                       "ground albedo: a tabulated sky carries its own ground (its lower half)");
+    sky->albedo = albedo;
+    return update_derived(sky);
+}
+
+pvacc_status pvacc_sky_set_sun_beam(pvacc_sky *sky, double sun_altitude_deg, double sun_azimuth_deg,
+                                    double direct_normal_over_diffuse_horizontal)
+{
+    if (!sky) return PVACC_ERROR_INVALID_ARGUMENT;
+    double ratio = direct_normal_over_diffuse_horizontal;
+    if (!(ratio >= 0) || !isfinite(ratio))
+        return pv_fail(sky->context, PVACC_ERROR_INVALID_ARGUMENT,
+                       "sun beam: direct normal / diffuse horizontal ratio %g must be finite and >= 0", ratio);
+    if (ratio == 0) {
+        memset(&sky->beam, 0, sizeof sky->beam);
+        return update_derived(sky);
+    }
+    pvacc_status status = check_sun(sky->context, "sun beam", sun_altitude_deg, sun_azimuth_deg);
+    if (status != PVACC_OK) return status;
+    sky->beam.enabled = 1;
+    direction_from_angles(sun_altitude_deg, sun_azimuth_deg, sky->beam.direction);
+    /* diffuse_horizontal does not depend on the beam: it is already known. */
+    sky->beam.normal_irradiance = ratio * sky->diffuse_horizontal;
+    return update_derived(sky);
+}
+
+double pvacc_sky_radiance(const pvacc_sky *sky, double x, double y, double z)
+{
+    if (!sky) return NAN;
+    double length = sqrt(x * x + y * y + z * z);
+    if (!(length > 0)) return NAN;
+    double d[3] = {x / length, y / length, z / length};
+    return pv_sky_radiance(sky, d);
+}
+
+double pvacc_sky_reference_irradiance(const pvacc_sky *sky) { return sky ? sky->reference : NAN; }
+
+double pvacc_sky_open_accessibility(const pvacc_sky *sky, double nx, double ny, double nz)
+{
+    if (!sky) return NAN;
+    double length = sqrt(nx * nx + ny * ny + nz * nz);
+    if (!(length > 0)) return NAN;
+    double n[3] = {nx / length, ny / length, nz / length};
+    double open = pv_sky_open_diffuse(sky, n);
+    if (sky->beam.enabled) {
+        const double *s = sky->beam.direction;
+        open += sky->beam.normal_irradiance * fmax(0.0, n[0] * s[0] + n[1] * s[1] + n[2] * s[2]);
+    }
+    return open / sky->reference;
+}

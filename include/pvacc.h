@@ -1,0 +1,280 @@
+/*
+ * pvacc.h - accessibility of light (Acc) on PV surfaces, the public C API.
+ *
+ * Acc(p) = E(p) / E_ref: the sky- (and optionally sun-) weighted irradiance at a
+ * point p with front-face normal n, including occlusion by the scene, divided by
+ * the irradiance on an unobstructed horizontal surface under the same sky.
+ * SF(p) = E(p) / E_open(p, n) is the shading factor (the same integral without
+ * occluders).  Definitions: shared/DESIGN.md sections 1-3.
+ *
+ * Conventions: world space, +Z up (zenith), +Y north, +X east; azimuths in
+ * degrees from north towards east; altitudes in degrees above the horizon.
+ *
+ * Objects are opaque handles with explicit create/destroy.  Every function that
+ * can fail returns a pvacc_status; the message of the last failure on a context
+ * is returned by pvacc_context_last_error().  There is no global state.
+ *
+ * Thread safety: distinct handles may be used from distinct threads freely.  A
+ * committed scene and a sky are immutable and may be shared by many jobs at
+ * once.  pvacc_job_progress() and pvacc_job_cancel() may be called from any
+ * thread while the job runs; every other call on one handle must be serialised
+ * by the caller.
+ */
+#ifndef PVACC_H
+#define PVACC_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#if defined(_WIN32)
+#define PVACC_API __declspec(dllexport)
+#else
+#define PVACC_API __attribute__((visibility("default")))
+#endif
+
+#define PVACC_VERSION_MAJOR 0
+#define PVACC_VERSION_MINOR 1
+#define PVACC_VERSION_PATCH 0
+
+typedef enum pvacc_status {
+    PVACC_OK = 0,
+    PVACC_ERROR_INVALID_ARGUMENT = 1, /* a value at fault: the message names it */
+    PVACC_ERROR_OUT_OF_MEMORY = 2,
+    PVACC_ERROR_EMBREE = 3,           /* Embree reported an error */
+    PVACC_ERROR_INVALID_STATE = 4,    /* e.g. adding to a committed scene */
+    PVACC_ERROR_CANCELLED = 5,        /* the job was cancelled; no results */
+    PVACC_ERROR_THREAD = 6            /* a worker thread could not be started */
+} pvacc_status;
+
+/* A static, human readable name of a status code ("invalid argument", ...). */
+PVACC_API const char *pvacc_status_string(pvacc_status status);
+
+/* Version of the library at run time, e.g. "0.1.0 (Embree 3.13.5)". */
+PVACC_API const char *pvacc_version_string(void);
+
+/* ------------------------------------------------------------------ context */
+
+/* A context owns the Embree device and the last error message.  All other
+ * objects are created from a context and must be destroyed before it. */
+typedef struct pvacc_context pvacc_context;
+
+PVACC_API pvacc_status pvacc_context_create(pvacc_context **out_context);
+PVACC_API void pvacc_context_destroy(pvacc_context *context);
+/* The message of the last failed call on this context ("" if none). */
+PVACC_API const char *pvacc_context_last_error(const pvacc_context *context);
+
+/* -------------------------------------------------------------------- scene */
+
+/* Occluders: meshes of float32 vertices (object space) and uint32 triangles,
+ * each placed by one or more instances with a double precision 3x4 affine
+ * transform (row-major: x' = m[0]x + m[1]y + m[2]z + m[3], ...).  The scene is
+ * re-centred in double precision before it is handed to Embree in float, so
+ * objects far from the origin keep their precision.  A mesh placed once is
+ * flattened into world space; a mesh placed several times is stored once and
+ * instanced. */
+typedef struct pvacc_scene pvacc_scene;
+
+PVACC_API pvacc_status pvacc_scene_create(pvacc_context *context, pvacc_scene **out_scene);
+PVACC_API void pvacc_scene_destroy(pvacc_scene *scene);
+
+/* Copies the arrays.  vertices: 3 * vertex_count floats; triangles:
+ * 3 * triangle_count indices.  Fails, naming the value, on a non-finite vertex
+ * or an index >= vertex_count.  Degenerate triangles are allowed (they are
+ * never hit).  The name (may be NULL) is used in error messages. */
+PVACC_API pvacc_status pvacc_scene_add_mesh(pvacc_scene *scene, const char *name,
+                                            const float *vertices, uint32_t vertex_count,
+                                            const uint32_t *triangles, uint32_t triangle_count,
+                                            uint32_t *out_mesh_id);
+
+/* Places mesh mesh_id with transform (12 doubles, see above; NULL = identity). */
+PVACC_API pvacc_status pvacc_scene_add_instance(pvacc_scene *scene, uint32_t mesh_id,
+                                                const double *transform,
+                                                uint32_t *out_instance_id);
+
+/* Builds the ray tracing structures.  After this the scene is immutable. */
+PVACC_API pvacc_status pvacc_scene_commit(pvacc_scene *scene);
+
+typedef struct pvacc_scene_info {
+    uint32_t mesh_count;
+    uint32_t instance_count;
+    uint32_t flattened_instance_count; /* meshes placed once, stored in world space */
+    uint32_t embree_instance_count;    /* placements kept as Embree instances */
+    uint64_t stored_triangle_count;    /* triangles held in memory */
+    uint64_t world_triangle_count;     /* triangles the scene represents */
+    double center[3];                  /* re-centring origin (world) */
+    double half_extent;                /* largest half side of the world bounds */
+} pvacc_scene_info;
+
+PVACC_API pvacc_status pvacc_scene_get_info(const pvacc_scene *scene, pvacc_scene_info *out_info);
+
+/* ---------------------------------------------------------------------- sky */
+
+/* The luminance (radiance) distribution of the sky and ground. */
+typedef struct pvacc_sky pvacc_sky;
+
+/* Uniform dome, L = 1 over the upper hemisphere. */
+PVACC_API pvacc_status pvacc_sky_create_uniform(pvacc_context *context, pvacc_sky **out_sky);
+/* CIE General Sky (ISO 15469) type 1..15 for a sun at the given position.  A
+ * sun below the horizon (altitude < 0) or above 90 degrees is refused. */
+PVACC_API pvacc_status pvacc_sky_create_cie(pvacc_context *context, int cie_type,
+                                            double sun_altitude_deg, double sun_azimuth_deg,
+                                            pvacc_sky **out_sky);
+/* Traditional CIE overcast sky (Moon & Spencer): L = Lz (1 + 2 cos Z) / 3. */
+PVACC_API pvacc_status pvacc_sky_create_moon_spencer(pvacc_context *context, pvacc_sky **out_sky);
+/* Tabulated radiance over the whole sphere, equirectangular, row-major,
+ * width * height non-negative floats (copied).  Row 0 is the zenith, the last
+ * row the nadir (rows are bands of equal zenith-angle width); column 0 starts at
+ * north and columns advance towards east.  Values are piecewise constant per
+ * pixel.  The map itself gives the ground (its lower half): the ground albedo
+ * does not apply. */
+PVACC_API pvacc_status pvacc_sky_create_tabulated(pvacc_context *context, const float *radiance,
+                                                  uint32_t width, uint32_t height,
+                                                  pvacc_sky **out_sky);
+PVACC_API void pvacc_sky_destroy(pvacc_sky *sky);
+
+/* Ground albedo rho in [0, 1] (default 0, a black ground).  The ground then has
+ * radiance rho * E_global_horizontal / pi below the horizon. */
+PVACC_API pvacc_status pvacc_sky_set_ground_albedo(pvacc_sky *sky, double albedo);
+
+/* Adds a sun beam: direct normal irradiance = ratio * diffuse horizontal
+ * irradiance of the sky (ratio > 0; 0 removes the beam).  The beam is sampled
+ * over the 0.533 degree solar disc.  A sun below the horizon is refused.  With a
+ * beam, E_ref is the global (diffuse + beam) horizontal irradiance. */
+PVACC_API pvacc_status pvacc_sky_set_sun_beam(pvacc_sky *sky, double sun_altitude_deg,
+                                              double sun_azimuth_deg,
+                                              double direct_normal_over_diffuse_horizontal);
+
+/* Radiance of the sky model towards unit direction (x, y, z) (ground included),
+ * in the model's own units (L_zenith = 1 for CIE and Moon & Spencer skies). */
+PVACC_API double pvacc_sky_radiance(const pvacc_sky *sky, double x, double y, double z);
+
+/* E_ref: irradiance on an unobstructed horizontal surface (diffuse, plus beam
+ * if set), by deterministic quadrature, in the units of pvacc_sky_radiance. */
+PVACC_API double pvacc_sky_reference_irradiance(const pvacc_sky *sky);
+
+/* E_open(n)/E_ref for an unobstructed plane with unit normal n, by a
+ * deterministic quadrature (the denominator of SF). */
+PVACC_API double pvacc_sky_open_accessibility(const pvacc_sky *sky, double nx, double ny, double nz);
+
+/* --------------------------------------------------------------------- job */
+
+typedef enum pvacc_sampler {
+    PVACC_SAMPLER_AUTO = 0,               /* the cheapest unbiased choice for the sky */
+    PVACC_SAMPLER_COSINE = 1,             /* independent, cosine-weighted around n */
+    PVACC_SAMPLER_COSINE_STRATIFIED = 2,  /* Owen-scrambled Sobol, cosine-weighted */
+    PVACC_SAMPLER_SKY_IMPORTANCE = 3      /* density ~ L * cos per point, stratified */
+} pvacc_sampler;
+
+typedef struct pvacc_settings {
+    pvacc_sampler sampler;
+    /* Fixed mode (target_stderr == 0): every point takes exactly `samples`
+     * hemisphere directions.  Adaptive mode (target_stderr > 0): a point stops
+     * once the standard error of its Acc is <= target_stderr, after at least
+     * min_samples and at most max_samples. */
+    uint32_t samples;
+    double target_stderr;
+    uint32_t min_samples;
+    uint32_t max_samples;
+    /* Rays towards the solar disc per batch of hemisphere samples (beam only). */
+    uint32_t sun_samples_per_batch;
+    uint64_t seed;     /* results are bitwise identical for one seed, any thread count */
+    uint32_t threads;  /* 0 = all cores */
+} pvacc_settings;
+
+/* Fills defaults: AUTO sampler, 256 samples, not adaptive, min 64, max 4096,
+ * 8 sun rays per batch, seed 1, all cores. */
+PVACC_API void pvacc_settings_init(pvacc_settings *settings);
+
+/* Sample points, structure of arrays (all copied by pvacc_job_create).
+ * positions, normals: 3 * count doubles, world space; normals are the front
+ * faces (need not be unit length, must not be zero).  weights: area each point
+ * stands for (NULL = 1).  cells: cell index < cell_count per point (NULL = all
+ * in cell 0).  sizes: the size of the face each point lies on, used to offset
+ * ray origins safely (NULL or 0 = the scene's half extent: always safe, coarse
+ * for tiny details in a large scene). */
+typedef struct pvacc_points {
+    size_t count;
+    const double *positions;
+    const double *normals;
+    const double *weights;
+    const uint32_t *cells;
+    const double *sizes;
+    uint32_t cell_count;
+} pvacc_points;
+
+typedef struct pvacc_job pvacc_job;
+
+/* Validates and copies the points; the scene must be committed.  scene and sky
+ * must outlive the job. */
+PVACC_API pvacc_status pvacc_job_create(pvacc_context *context, const pvacc_scene *scene,
+                                        const pvacc_sky *sky, const pvacc_points *points,
+                                        const pvacc_settings *settings, pvacc_job **out_job);
+PVACC_API void pvacc_job_destroy(pvacc_job *job);
+
+/* Synchronous: runs on settings.threads threads and returns when done. */
+PVACC_API pvacc_status pvacc_job_run(pvacc_job *job);
+/* Asynchronous: starts the worker threads and returns at once. */
+PVACC_API pvacc_status pvacc_job_start(pvacc_job *job);
+/* Waits for a started job; returns its final status (PVACC_ERROR_CANCELLED if
+ * it was cancelled). */
+PVACC_API pvacc_status pvacc_job_wait(pvacc_job *job);
+/* Any thread: asks the workers to stop as soon as possible. */
+PVACC_API void pvacc_job_cancel(pvacc_job *job);
+/* Any thread: points finished so far and in all. */
+PVACC_API void pvacc_job_progress(const pvacc_job *job, uint64_t *out_points_done,
+                                  uint64_t *out_points_total);
+
+/* Per point results of a finished job, copied into caller arrays of count
+ * elements; any pointer may be NULL.  samples: hemisphere directions used. */
+PVACC_API pvacc_status pvacc_job_get_point_results(const pvacc_job *job, double *acc,
+                                                   double *acc_stderr, double *sf,
+                                                   double *sf_stderr, uint32_t *samples);
+
+typedef struct pvacc_cell_result {
+    uint64_t point_count;
+    double weight;            /* sum of point weights (area) */
+    double acc_mean;          /* weighted mean */
+    double acc_mean_stderr;
+    double acc_min;
+    double acc_max;
+    double acc_min_over_max;  /* 0 if acc_max == 0 */
+    double mad_g;             /* weighted sum_ij w_i w_j |G_i - G_j| / (W^2 mean) * 100 */
+    double sf_mean;
+    double sf_mean_stderr;
+} pvacc_cell_result;
+
+/* cell_count results (cells without points have point_count 0 and zeros). */
+PVACC_API pvacc_status pvacc_job_get_cell_results(const pvacc_job *job,
+                                                  pvacc_cell_result *out_cells);
+
+typedef struct pvacc_job_stats {
+    uint64_t points;
+    uint64_t hemisphere_samples;  /* directions drawn */
+    uint64_t sky_rays;            /* rays traced towards the sky (z > 0) */
+    uint64_t ground_rays;         /* rays traced towards a bright ground */
+    uint64_t sun_rays;            /* rays traced towards the solar disc */
+    uint64_t skipped_samples;     /* directions of zero radiance: not traced */
+    double seconds;               /* wall time of the run */
+    pvacc_sampler sampler;        /* the sampler actually used */
+} pvacc_job_stats;
+
+PVACC_API pvacc_status pvacc_job_get_stats(const pvacc_job *job, pvacc_job_stats *out_stats);
+
+/* Per-cell statistics of arbitrary per-point values (e.g. from several jobs):
+ * the same computation pvacc_job_get_cell_results uses.  sf/sf_stderr/
+ * acc_stderr may be NULL. */
+PVACC_API pvacc_status pvacc_cell_statistics(pvacc_context *context, size_t count,
+                                             const double *acc, const double *acc_stderr,
+                                             const double *sf, const double *sf_stderr,
+                                             const double *weights, const uint32_t *cells,
+                                             uint32_t cell_count, pvacc_cell_result *out_cells);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* PVACC_H */

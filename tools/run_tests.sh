@@ -1,0 +1,20 @@
+#!/usr/bin/env bash
+# The one test command (README, .ci/run): installs what is missing, builds, and
+# runs every test: C (ctest), pure Python (pytest) and Blender (blender -b).
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+"$root/tools/install_deps.sh"
+"$root/tools/build.sh"
+build=${PVACC_BUILD_DIR:-$root/build}
+start=$(date +%s)
+echo "== C tests (ctest)"
+ctest --test-dir "$build" --output-on-failure -j 2
+if [ -d "$root/tests/python" ] && ls "$root"/tests/python/test_*.py >/dev/null 2>&1; then
+  echo "== Python tests (pytest)"
+  PVACC_LIBRARY="$build/libpvacc.so" /usr/bin/python3 -m pytest -q "$root/tests/python"
+fi
+if [ -x "$root/tests/blender/run.sh" ]; then
+  echo "== Blender tests (blender -b)"
+  PVACC_LIBRARY="$build/libpvacc.so" "$root/tests/blender/run.sh"
+fi
+echo "== all tests passed in $(( $(date +%s) - start )) s (after build)"
