@@ -57,7 +57,9 @@ if(PVACC_BUILD_TESTS)
 endif()
 
 if(PVACC_BUILD_BENCH)
-  add_executable(pvacc_bench bench/bench_engine.c)
+  # The ray-origin rule is compiled in so the raw side can regenerate the
+  # engine's exact rays.
+  add_executable(pvacc_bench bench/bench_engine.c csrc/ray_origin.c)
   target_include_directories(pvacc_bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/csrc)
   target_compile_definitions(pvacc_bench PRIVATE _DEFAULT_SOURCE)
   target_link_libraries(pvacc_bench PRIVATE pvacc ${PVACC_EMBREE_TARGET} Threads::Threads m)

@@ -16,12 +16,10 @@
 #include "sky.h"
 
 #define PV_PACKET 8
-/* Solar disc of 0.533 degrees diameter. */
-#define PV_SUN_HALF_ANGLE (0.2665 * M_PI / 180)
 
 typedef struct pv_packet {
     struct RTCRay8 rays;
-    int valid[PV_PACKET];
+    _Alignas(32) int valid[PV_PACKET]; /* Embree loads the mask with aligned vector loads */
     double value[PV_PACKET];
     int count;
 } pv_packet;
@@ -135,9 +133,7 @@ static double open_accessibility(const pv_estimator *e, const double n[3])
 {
     const pv_beam *beam = pv_sky_beam(e->sky);
     double open = pv_sky_open_diffuse(e->sky, n);
-    if (beam->enabled)
-        open += beam->normal_irradiance *
-                fmax(0.0, n[0] * beam->direction[0] + n[1] * beam->direction[1] + n[2] * beam->direction[2]);
+    if (beam->enabled) open += beam->normal_irradiance * pv_beam_disc_cosine(beam, n);
     return open * e->inverse_reference;
 }
 

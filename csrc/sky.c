@@ -119,6 +119,34 @@ float pv_sky_table_lookup(const pvacc_sky *sky, const double d[3])
     return sky->table[row * PV_SKY_TABLE_COLS + col];
 }
 
+double pv_beam_disc_cosine(const pv_beam *beam, const double n[3])
+{
+    enum { RINGS = 8, SECTORS = 16 };
+    const double *s = beam->direction;
+    double t[3], b[3];
+    /* any basis around s */
+    if (fabs(s[2]) < 0.9) {
+        t[0] = s[1], t[1] = -s[0], t[2] = 0;
+    } else {
+        t[0] = 0, t[1] = s[2], t[2] = -s[1];
+    }
+    double l = sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]);
+    for (int k = 0; k < 3; ++k) t[k] /= l;
+    b[0] = s[1] * t[2] - s[2] * t[1], b[1] = s[2] * t[0] - s[0] * t[2], b[2] = s[0] * t[1] - s[1] * t[0];
+    const double cos_max = cos(PV_SUN_HALF_ANGLE);
+    double sum = 0;
+    for (int i = 0; i < RINGS; ++i) { /* rings of equal solid angle */
+        double cos_theta = 1 - (i + 0.5) / RINGS * (1 - cos_max), sin_theta = sqrt(1 - cos_theta * cos_theta);
+        for (int j = 0; j < SECTORS; ++j) {
+            double phi = 2 * M_PI * (j + 0.5) / SECTORS, d[3];
+            for (int k = 0; k < 3; ++k) d[k] = cos_theta * s[k] + sin_theta * (cos(phi) * t[k] + sin(phi) * b[k]);
+            double c = n[0] * d[0] + n[1] * d[1] + n[2] * d[2];
+            if (c > 0 && d[2] > 0) sum += c;
+        }
+    }
+    return sum / (RINGS * SECTORS);
+}
+
 static double sun_cos_zenith(const pvacc_sky *sky)
 {
     if (sky->kind == PV_SKY_CIE) return sky->sun[2];
@@ -163,7 +191,8 @@ static pvacc_status update_derived(pvacc_sky *sky)
         free(rule);
         sky->diffuse_horizontal = sum;
     }
-    double beam_horizontal = sky->beam.enabled ? sky->beam.normal_irradiance * fmax(0.0, sky->beam.direction[2]) : 0;
+    const double up[3] = {0, 0, 1};
+    double beam_horizontal = sky->beam.enabled ? sky->beam.normal_irradiance * pv_beam_disc_cosine(&sky->beam, up) : 0;
     sky->reference = sky->diffuse_horizontal + beam_horizontal;
     sky->ground_radiance = sky->kind == PV_SKY_TABULATED ? 0 : sky->albedo * sky->reference / M_PI;
 
@@ -412,9 +441,6 @@ double pvacc_sky_open_accessibility(const pvacc_sky *sky, double nx, double ny, 
     if (!(length > 0)) return NAN;
     double n[3] = {nx / length, ny / length, nz / length};
     double open = pv_sky_open_diffuse(sky, n);
-    if (sky->beam.enabled) {
-        const double *s = sky->beam.direction;
-        open += sky->beam.normal_irradiance * fmax(0.0, n[0] * s[0] + n[1] * s[1] + n[2] * s[2]);
-    }
+    if (sky->beam.enabled) open += sky->beam.normal_irradiance * pv_beam_disc_cosine(&sky->beam, n);
     return open / sky->reference;
 }

@@ -2,6 +2,8 @@
 #ifndef PVACC_SKY_H
 #define PVACC_SKY_H
 
+#include <math.h>
+
 #include "context.h"
 
 /* Coarse radiance table over the sphere (rows uniform in z, columns in azimuth:
@@ -15,6 +17,13 @@ typedef struct pv_beam {
     double direction[3];      /* unit, towards the sun */
     double normal_irradiance; /* E_bn in radiance units (L_z = 1) */
 } pv_beam;
+
+/* Solar disc of 0.533 degrees diameter. */
+#define PV_SUN_HALF_ANGLE (0.2665 * M_PI / 180)
+
+/* Mean over the solar disc of max(0, n.d), counting only directions above the
+ * horizon (a setting sun is cut by the ground), by a fixed midpoint rule. */
+double pv_beam_disc_cosine(const pv_beam *beam, const double n[3]);
 
 /* Exact model radiance towards unit direction d (ground below the horizon). */
 double pv_sky_radiance(const pvacc_sky *sky, const double d[3]);

@@ -137,8 +137,11 @@ static void albedo_and_beam_change_the_reference(void **state)
     /* A vertical plane: half the sky plus half of the ground (rho E_h / pi * pi / 2). */
     ASSERT_NEAR("uniform + albedo 0.2, vertical", pvacc_sky_open_accessibility(sky, 1, 0, 0), 0.5 + 0.2 * 0.5, 1e-12);
     ASSERT_OK(context, pvacc_sky_set_sun_beam(sky, 30, 180, 2.0));
-    /* E_ref = pi + 2 pi sin 30 = 2 pi */
-    ASSERT_NEAR("beam ratio 2 at 30 deg: E_ref", pvacc_sky_reference_irradiance(sky), 2 * M_PI, 1e-9);
+    /* E_ref = pi + 2 pi sin 30 <cos theta> over the 0.533 deg disc, whose mean
+     * cosine about its centre is (1 + cos 0.2665 deg) / 2. */
+    double disc = (1 + cos(0.2665 * M_PI / 180)) / 2;
+    ASSERT_NEAR("beam ratio 2 at 30 deg: E_ref", pvacc_sky_reference_irradiance(sky), M_PI + 2 * M_PI * 0.5 * disc,
+                1e-9);
     pvacc_sky_destroy(sky);
 }
 

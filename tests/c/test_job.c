@@ -1,0 +1,293 @@
+/* test_job.c - the job machinery: bitwise determinism across thread counts,
+ * progress and prompt cancellation that leaves caller buffers untouched,
+ * adaptive sampling, ray accounting, and bad input with clear messages. */
+#include <time.h>
+
+#include "test_common.h"
+
+static pvacc_context *context;
+static pvacc_sky *sky;
+static pvacc_scene *well;
+
+static int setup(void **state)
+{
+    (void)state;
+    if (pvacc_context_create(&context) != PVACC_OK) return -1;
+    if (pvacc_sky_create_cie(context, 12, 40, 150, &sky) != PVACC_OK) return -1;
+    well = ref_well_scene(context, 1, 1, 0.5, 1, NULL);
+    return 0;
+}
+
+static int teardown(void **state)
+{
+    (void)state;
+    pvacc_scene_destroy(well);
+    pvacc_sky_destroy(sky);
+    pvacc_context_destroy(context);
+    return 0;
+}
+
+/* count points on the well floor, the last few tilted, in 3 cells */
+static void make_points(size_t count, double *positions, double *normals, uint32_t *cells)
+{
+    for (size_t i = 0; i < count; ++i) {
+        double u = (i % 97 + 0.5) / 97, v = ((i * 31) % 89 + 0.5) / 89;
+        positions[3 * i] = u, positions[3 * i + 1] = v, positions[3 * i + 2] = 0;
+        normals[3 * i] = i % 5 == 0 ? 0.3 : 0, normals[3 * i + 1] = 0, normals[3 * i + 2] = 1;
+        cells[i] = (uint32_t)(i % 3);
+    }
+}
+
+static double now(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return t.tv_sec + 1e-9 * t.tv_nsec;
+}
+
+static void bitwise_identical_for_any_thread_count(void **state)
+{
+    (void)state;
+    enum { N = 500 };
+    static double positions[3 * N], normals[3 * N], acc[3][N], se[3][N];
+    static uint32_t cells[N];
+    make_points(N, positions, normals, cells);
+    pvacc_points points = {N, positions, normals, NULL, cells, NULL, 3};
+    const uint32_t threads[3] = {1, 2, 8};
+    const pvacc_sampler samplers[] = {PVACC_SAMPLER_COSINE, PVACC_SAMPLER_COSINE_STRATIFIED,
+                                      PVACC_SAMPLER_SKY_IMPORTANCE};
+    for (int s = 0; s < 3; ++s) {
+        for (int t = 0; t < 3; ++t) {
+            pvacc_settings settings;
+            pvacc_settings_init(&settings);
+            settings.sampler = samplers[s];
+            settings.samples = 128;
+            settings.seed = 42;
+            settings.threads = threads[t];
+            ASSERT_OK(context, ref_run(context, well, sky, &points, &settings, acc[t], se[t], NULL));
+        }
+        assert_memory_equal(acc[0], acc[1], sizeof acc[0]);
+        assert_memory_equal(acc[0], acc[2], sizeof acc[0]);
+        assert_memory_equal(se[0], se[2], sizeof se[0]);
+        printf("  sampler %d: 1, 2 and 8 threads give bitwise identical Acc and stderr\n", s + 1);
+    }
+    /* ... and another seed gives other numbers */
+    pvacc_settings settings;
+    pvacc_settings_init(&settings);
+    settings.samples = 128;
+    settings.seed = 43;
+    ASSERT_OK(context, ref_run(context, well, sky, &points, &settings, acc[1], se[1], NULL));
+    assert_memory_not_equal(acc[0], acc[1], sizeof acc[0]);
+}
+
+static void cancel_is_prompt_and_leaves_buffers_untouched(void **state)
+{
+    (void)state;
+    enum { N = 20000 };
+    static double positions[3 * N], normals[3 * N], acc[N];
+    static uint32_t cells[N];
+    make_points(N, positions, normals, cells);
+    pvacc_points points = {N, positions, normals, NULL, cells, NULL, 3};
+    pvacc_settings settings;
+    pvacc_settings_init(&settings);
+    settings.samples = 1 << 14; /* ~3e8 rays: tens of seconds if not cancelled */
+    pvacc_job *job;
+    ASSERT_OK(context, pvacc_job_create(context, well, sky, &points, &settings, &job));
+    ASSERT_OK(context, pvacc_job_start(job));
+    uint64_t done = 0, total = 0, previous = 0;
+    double start = now();
+    while (done < 20 && now() - start < 30) {
+        pvacc_job_progress(job, &done, &total);
+        assert_true(done >= previous); /* monotone */
+        previous = done;
+    }
+    assert_int_equal(total, N);
+    assert_true(done >= 20);
+    double t0 = now();
+    pvacc_job_cancel(job);
+    assert_int_equal(pvacc_job_wait(job), PVACC_ERROR_CANCELLED);
+    double latency = now() - t0;
+    printf("  cancelled after %llu of %d points; wait returned in %.1f ms\n", (unsigned long long)done, N,
+           1e3 * latency);
+    assert_true(latency < 0.5);
+    for (int i = 0; i < N; ++i) acc[i] = -123.0;
+    pvacc_cell_result cell_results[3];
+    memset(cell_results, 0x5a, sizeof cell_results);
+    assert_int_equal(pvacc_job_get_point_results(job, acc, NULL, NULL, NULL, NULL), PVACC_ERROR_CANCELLED);
+    assert_int_equal(pvacc_job_get_cell_results(job, cell_results), PVACC_ERROR_CANCELLED);
+    for (int i = 0; i < N; ++i) assert_true(acc[i] == -123.0);
+    for (size_t i = 0; i < sizeof cell_results; ++i) assert_int_equal(((unsigned char *)cell_results)[i], 0x5a);
+    pvacc_job_destroy(job);
+}
+
+static void adaptive_sampling_spends_rays_where_needed(void **state)
+{
+    (void)state;
+    /* An unobstructed horizontal point (beside the well, under the uniform dome,
+     * cosine sampling: zero variance) and a point deep in the well's corner. */
+    pvacc_sky *dome;
+    ASSERT_OK(context, pvacc_sky_create_uniform(context, &dome));
+    double positions[] = {3, 3, 0.5, 0.02, 0.02, 0};
+    double normals[] = {0, 0, 1, 0, 0, 1};
+    pvacc_points points = {2, positions, normals, NULL, NULL, NULL, 1};
+    pvacc_settings settings;
+    pvacc_settings_init(&settings);
+    settings.sampler = PVACC_SAMPLER_COSINE_STRATIFIED;
+    settings.target_stderr = 0.002;
+    settings.min_samples = 128;
+    settings.max_samples = 1 << 16;
+    pvacc_job *job;
+    double acc[2], se[2];
+    uint32_t used[2];
+    ASSERT_OK(context, pvacc_job_create(context, well, dome, &points, &settings, &job));
+    ASSERT_OK(context, pvacc_job_run(job));
+    ASSERT_OK(context, pvacc_job_get_point_results(job, acc, se, NULL, NULL, used));
+    pvacc_job_destroy(job);
+    printf("  open point: %u samples, Acc %.5f +- %.5f; corner point: %u samples, Acc %.5f +- %.5f\n", used[0],
+           acc[0], se[0], used[1], acc[1], se[1]);
+    assert_true(acc[0] == 1.0);
+    /* it stops as soon as the resolution term 1/N is below the target: N >= 500 */
+    assert_true(used[0] <= 512);
+    assert_true(used[1] > used[0]);
+    assert_true(se[1] <= 0.002);
+    ASSERT_MC("adaptive corner point", acc[1], se[1], ref_point_view_factor(1, 1, 0.5, 0.02, 0.02), 0.002);
+    pvacc_sky_destroy(dome);
+}
+
+static void rays_are_counted_per_term(void **state)
+{
+    (void)state;
+    double positions[] = {0.5, 0.5, 0, 0.5, 0.5, 0.2};
+    double normals[] = {0, 0, 1, 1, 0, 0}; /* floor, and a vertical point in the well */
+    pvacc_points points = {2, positions, normals, NULL, NULL, NULL, 1};
+    pvacc_settings settings;
+    pvacc_settings_init(&settings);
+    settings.sampler = PVACC_SAMPLER_COSINE;
+    settings.samples = 256;
+    pvacc_sky *dome;
+    ASSERT_OK(context, pvacc_sky_create_uniform(context, &dome));
+    for (int with_ground = 0; with_ground < 2; ++with_ground) {
+        ASSERT_OK(context, pvacc_sky_set_ground_albedo(dome, with_ground ? 0.2 : 0.0));
+        pvacc_job *job;
+        ASSERT_OK(context, pvacc_job_create(context, well, dome, &points, &settings, &job));
+        ASSERT_OK(context, pvacc_job_run(job));
+        pvacc_job_stats stats;
+        ASSERT_OK(context, pvacc_job_get_stats(job, &stats));
+        pvacc_job_destroy(job);
+        printf("  albedo %.1f: %llu samples, %llu sky rays, %llu ground rays, %llu skipped, %llu sun rays\n",
+               with_ground ? 0.2 : 0.0, (unsigned long long)stats.hemisphere_samples,
+               (unsigned long long)stats.sky_rays, (unsigned long long)stats.ground_rays,
+               (unsigned long long)stats.skipped_samples, (unsigned long long)stats.sun_rays);
+        assert_int_equal(stats.hemisphere_samples, 512);
+        assert_int_equal(stats.sun_rays, 0);
+        assert_int_equal(stats.sky_rays + stats.ground_rays + stats.skipped_samples, 512);
+        if (!with_ground) {
+            assert_int_equal(stats.ground_rays, 0); /* a black ground costs no rays */
+            assert_true(stats.skipped_samples > 64);
+        } else {
+            assert_true(stats.ground_rays > 64);
+        }
+    }
+    pvacc_sky_destroy(dome);
+}
+
+static void bad_input_gives_clear_errors(void **state)
+{
+    (void)state;
+    pvacc_scene *scene;
+    ASSERT_OK(context, pvacc_scene_create(context, &scene));
+    const float good[] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+    float bad[] = {0, 0, 0, 1, NAN, 0, 0, 1, 0};
+    const uint32_t tri[] = {0, 1, 2}, out_of_range[] = {0, 1, 3};
+    uint32_t mesh;
+    assert_int_equal(pvacc_scene_add_mesh(scene, "Roof", bad, 3, tri, 1, &mesh), PVACC_ERROR_INVALID_ARGUMENT);
+    printf("  %s\n", pvacc_context_last_error(context));
+    assert_non_null(strstr(pvacc_context_last_error(context), "mesh 'Roof': vertex 1"));
+    bad[4] = INFINITY;
+    assert_int_equal(pvacc_scene_add_mesh(scene, "Roof", bad, 3, tri, 1, &mesh), PVACC_ERROR_INVALID_ARGUMENT);
+    assert_int_equal(pvacc_scene_add_mesh(scene, "Wall", good, 3, out_of_range, 1, &mesh),
+                     PVACC_ERROR_INVALID_ARGUMENT);
+    printf("  %s\n", pvacc_context_last_error(context));
+    assert_non_null(strstr(pvacc_context_last_error(context), "triangle 0 uses vertex index 3"));
+    assert_int_equal(pvacc_scene_add_instance(scene, 7, NULL, NULL), PVACC_ERROR_INVALID_ARGUMENT);
+    ASSERT_OK(context, pvacc_scene_add_mesh(scene, "Wall", good, 3, tri, 1, &mesh));
+    double m[12] = {1, 0, 0, NAN, 0, 1, 0, 0, 0, 0, 1, 0};
+    assert_int_equal(pvacc_scene_add_instance(scene, mesh, m, NULL), PVACC_ERROR_INVALID_ARGUMENT);
+    assert_non_null(strstr(pvacc_context_last_error(context), "'Wall'"));
+
+    /* a job on an uncommitted scene */
+    double p[3] = {0, 0, 0}, n[3] = {0, 0, 1};
+    pvacc_points points = {1, p, n, NULL, NULL, NULL, 1};
+    pvacc_job *job = NULL;
+    assert_int_equal(pvacc_job_create(context, scene, sky, &points, NULL, &job), PVACC_ERROR_INVALID_STATE);
+    assert_null(job);
+    ASSERT_OK(context, pvacc_scene_commit(scene));
+    assert_int_equal(pvacc_scene_add_mesh(scene, "Late", good, 3, tri, 1, &mesh), PVACC_ERROR_INVALID_STATE);
+
+    double zero[3] = {0, 0, 0}, nan_point[3] = {0, NAN, 0};
+    points.normals = zero;
+    assert_int_equal(pvacc_job_create(context, scene, sky, &points, NULL, &job), PVACC_ERROR_INVALID_ARGUMENT);
+    printf("  %s\n", pvacc_context_last_error(context));
+    assert_non_null(strstr(pvacc_context_last_error(context), "point 0: zero-length normal"));
+    points.normals = n;
+    points.positions = nan_point;
+    assert_int_equal(pvacc_job_create(context, scene, sky, &points, NULL, &job), PVACC_ERROR_INVALID_ARGUMENT);
+    assert_non_null(strstr(pvacc_context_last_error(context), "point 0: position y"));
+    points.positions = p;
+    uint32_t cell = 5;
+    points.cells = &cell;
+    points.cell_count = 2;
+    assert_int_equal(pvacc_job_create(context, scene, sky, &points, NULL, &job), PVACC_ERROR_INVALID_ARGUMENT);
+    assert_non_null(strstr(pvacc_context_last_error(context), "cell 5 is out of range"));
+    points.cells = NULL;
+    points.cell_count = 1;
+    pvacc_settings settings;
+    pvacc_settings_init(&settings);
+    settings.sampler = (pvacc_sampler)9;
+    assert_int_equal(pvacc_job_create(context, scene, sky, &points, &settings, &job), PVACC_ERROR_INVALID_ARGUMENT);
+    assert_non_null(strstr(pvacc_context_last_error(context), "unknown sampler 9"));
+    pvacc_settings_init(&settings);
+    settings.samples = 0;
+    assert_int_equal(pvacc_job_create(context, scene, sky, &points, &settings, &job), PVACC_ERROR_INVALID_ARGUMENT);
+    pvacc_settings_init(&settings);
+    settings.target_stderr = -1;
+    assert_int_equal(pvacc_job_create(context, scene, sky, &points, &settings, &job), PVACC_ERROR_INVALID_ARGUMENT);
+    assert_null(job);
+    /* results before running */
+    ASSERT_OK(context, pvacc_job_create(context, scene, sky, &points, NULL, &job));
+    double acc = -1;
+    assert_int_equal(pvacc_job_get_point_results(job, &acc, NULL, NULL, NULL, NULL), PVACC_ERROR_INVALID_STATE);
+    assert_true(acc == -1);
+    pvacc_job_destroy(job);
+    pvacc_scene_destroy(scene);
+}
+
+static void empty_scene_and_empty_job(void **state)
+{
+    (void)state;
+    pvacc_scene *scene;
+    ASSERT_OK(context, pvacc_scene_create(context, &scene));
+    ASSERT_OK(context, pvacc_scene_commit(scene));
+    pvacc_points none = {0, NULL, NULL, NULL, NULL, NULL, 1};
+    pvacc_job *job;
+    ASSERT_OK(context, pvacc_job_create(context, scene, sky, &none, NULL, &job));
+    ASSERT_OK(context, pvacc_job_run(job));
+    pvacc_cell_result cell;
+    ASSERT_OK(context, pvacc_job_get_cell_results(job, &cell));
+    assert_int_equal(cell.point_count, 0);
+    pvacc_job_destroy(job);
+    pvacc_scene_destroy(scene);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(bitwise_identical_for_any_thread_count),
+        cmocka_unit_test(cancel_is_prompt_and_leaves_buffers_untouched),
+        cmocka_unit_test(adaptive_sampling_spends_rays_where_needed),
+        cmocka_unit_test(rays_are_counted_per_term),
+        cmocka_unit_test(bad_input_gives_clear_errors),
+        cmocka_unit_test(empty_scene_and_empty_job),
+    };
+    return cmocka_run_group_tests(tests, setup, teardown);
+}

@@ -1,0 +1,123 @@
+/* test_well.c - the recessed cell (DESIGN.md 5.2): a horizontal 1 x 1 cell at
+ * the bottom of a black 1 x 1 x c well under the uniform sky.  The cell mean
+ * is compared with the mean of the exact pointwise view factor over the same
+ * points (Monte Carlo error only), that mean with Hottel's closed form
+ * (discretisation budget, deterministic), and single points with the
+ * differential-element formula. */
+#include "test_common.h"
+
+static pvacc_context *context;
+static pvacc_sky *sky;
+
+static int setup(void **state)
+{
+    (void)state;
+    if (pvacc_context_create(&context) != PVACC_OK) return -1;
+    return pvacc_sky_create_uniform(context, &sky) == PVACC_OK ? 0 : -1;
+}
+
+static int teardown(void **state)
+{
+    (void)state;
+    pvacc_sky_destroy(sky);
+    pvacc_context_destroy(context);
+    return 0;
+}
+
+enum { G = 16, N = G * G };
+
+static void cell_mean_against_hottel(double depth, pvacc_sampler sampler)
+{
+    pvacc_scene *scene = ref_well_scene(context, 1, 1, depth, 1, NULL);
+    static double positions[3 * N], normals[3 * N], weights[N], acc[N], se[N];
+    double grid_exact = 0;
+    for (int i = 0; i < N; ++i) {
+        double x = (i % G + 0.5) / G, y = (i / G + 0.5) / G;
+        positions[3 * i] = x, positions[3 * i + 1] = y, positions[3 * i + 2] = 0;
+        normals[3 * i] = 0, normals[3 * i + 1] = 0, normals[3 * i + 2] = 1;
+        weights[i] = 1.0 / N;
+        grid_exact += ref_point_view_factor(1, 1, depth, x, y) / N;
+    }
+    pvacc_points points = {N, positions, normals, weights, NULL, NULL, 1};
+    pvacc_settings settings;
+    pvacc_settings_init(&settings);
+    settings.sampler = sampler;
+    settings.samples = 256;
+    settings.seed = 11;
+    pvacc_cell_result cell;
+    ASSERT_OK(context, ref_run(context, scene, sky, &points, &settings, acc, se, &cell));
+    double hottel = ref_parallel_rectangles(1, 1, depth);
+    char label[96];
+    snprintf(label, sizeof label, "well c=%.2f %s cell mean vs exact grid mean", depth,
+             sampler == PVACC_SAMPLER_COSINE ? "cosine" : "stratified");
+    ASSERT_MC(label, cell.acc_mean, cell.acc_mean_stderr, grid_exact, 0.002);
+    /* 16 x 16 midpoint rule of a smooth function: budget 2e-3 (printed). */
+    snprintf(label, sizeof label, "well c=%.2f 16x16 grid mean vs Hottel", depth);
+    ASSERT_NEAR(label, grid_exact, hottel, 2e-3);
+    snprintf(label, sizeof label, "well c=%.2f cell mean vs Hottel (4 sigma + budget)", depth);
+    ASSERT_NEAR(label, cell.acc_mean, hottel, 4 * cell.acc_mean_stderr + 2e-3);
+    assert_true(cell.acc_min < cell.acc_mean && cell.acc_mean < cell.acc_max);
+    pvacc_scene_destroy(scene);
+}
+
+static void hottel_closed_form(void **state)
+{
+    (void)state;
+    ASSERT_NEAR("Hottel F(1,1,1) (DESIGN.md 5.2)", ref_parallel_rectangles(1, 1, 1), 0.199825, 1e-6);
+}
+
+static void well_depth_1(void **state)
+{
+    (void)state;
+    cell_mean_against_hottel(1.0, PVACC_SAMPLER_COSINE);
+    cell_mean_against_hottel(1.0, PVACC_SAMPLER_COSINE_STRATIFIED);
+}
+
+static void well_depth_half(void **state)
+{
+    (void)state;
+    cell_mean_against_hottel(0.5, PVACC_SAMPLER_COSINE_STRATIFIED);
+}
+
+static void well_depth_quarter(void **state)
+{
+    (void)state;
+    cell_mean_against_hottel(0.25, PVACC_SAMPLER_COSINE_STRATIFIED);
+}
+
+/* Centre (the maximum) and near-corner (the minimum) points. */
+static void centre_and_corner_points(void **state)
+{
+    (void)state;
+    const double depths[] = {1.0, 0.5};
+    for (int d = 0; d < 2; ++d) {
+        pvacc_scene *scene = ref_well_scene(context, 1, 1, depths[d], 1, NULL);
+        const double eps = 1e-3;
+        double positions[] = {0.5, 0.5, 0, eps, eps, 0, 1 - eps, 0.5, 0};
+        double normals[] = {0, 0, 1, 0, 0, 1, 0, 0, 1};
+        pvacc_points points = {3, positions, normals, NULL, NULL, NULL, 1};
+        pvacc_settings settings;
+        pvacc_settings_init(&settings);
+        settings.sampler = PVACC_SAMPLER_COSINE_STRATIFIED;
+        settings.samples = 1 << 16;
+        double acc[3], se[3];
+        ASSERT_OK(context, ref_run(context, scene, sky, &points, &settings, acc, se, NULL));
+        const char *names[] = {"centre", "corner (1e-3 inside)", "edge midpoint (1e-3 inside)"};
+        for (int i = 0; i < 3; ++i) {
+            double exact = ref_point_view_factor(1, 1, depths[d], positions[3 * i], positions[3 * i + 1]);
+            char label[96];
+            snprintf(label, sizeof label, "well c=%.1f %s", depths[d], names[i]);
+            ASSERT_MC(label, acc[i], se[i], exact, 1e-3);
+        }
+        pvacc_scene_destroy(scene);
+    }
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(hottel_closed_form), cmocka_unit_test(well_depth_1),          cmocka_unit_test(well_depth_half),
+        cmocka_unit_test(well_depth_quarter), cmocka_unit_test(centre_and_corner_points),
+    };
+    return cmocka_run_group_tests(tests, setup, teardown);
+}
