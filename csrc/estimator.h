@@ -10,8 +10,8 @@
 #include "pvacc.h"
 
 /* Per-point importance table over the cosine-warped unit square. */
-#define PV_TABLE_RINGS 8
-#define PV_TABLE_SECTORS 16
+#define PV_TABLE_RINGS 16
+#define PV_TABLE_SECTORS 32
 /* Share of the uniform (cosine) density mixed into the importance density:
  * keeps the estimator unbiased where the table misses light, and bounded. */
 #define PV_DEFENSIVE_MIX 0.1

@@ -238,9 +238,19 @@ static pvacc_status update_derived(pvacc_sky *sky)
         double peak = sky_part(sky, sky->sun);
         if (peak > sky->max_radiance) sky->max_radiance = peak;
     }
-    if (sky->kind == PV_SKY_TABULATED)
-        for (size_t i = 0; i < (size_t)sky->map_width * sky->map_height; ++i)
-            if (sky->map[i] > sky->max_radiance) sky->max_radiance = sky->map[i];
+    if (sky->kind == PV_SKY_TABULATED) /* a small bright source must not fall between probes */
+        for (uint32_t row = 0; row < sky->map_height; ++row)
+            for (uint32_t col = 0; col < sky->map_width; ++col) {
+                float value = sky->map[(size_t)row * sky->map_width + col];
+                double zenith = M_PI * (row + 0.5) / sky->map_height, az = 2 * M_PI * (col + 0.5) / sky->map_width;
+                double d[3] = {sin(zenith) * sin(az), sin(zenith) * cos(az), cos(zenith)};
+                int r = (int)((1 - d[2]) * 0.5 * PV_SKY_TABLE_ROWS), c = (int)(az / (2 * M_PI) * PV_SKY_TABLE_COLS);
+                if (r >= PV_SKY_TABLE_ROWS) r = PV_SKY_TABLE_ROWS - 1;
+                if (c >= PV_SKY_TABLE_COLS) c = PV_SKY_TABLE_COLS - 1;
+                float *cell = &sky->table[r * PV_SKY_TABLE_COLS + c];
+                if (value > *cell) *cell = value;
+                if (value > sky->max_radiance) sky->max_radiance = value;
+            }
     return PVACC_OK;
 }
 

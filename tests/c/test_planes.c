@@ -170,12 +170,76 @@ static void anisotropic_skies_open_planes(void **state)
     }
 }
 
+/* A measured-sky-like map: dim sky, grey ground, and a 2 x 2 pixel "sun"
+ * 2000 times brighter than the sky.  For a piecewise-constant map the exact
+ * irradiance on a plane is a sum of per-pixel closed forms when no pixel
+ * straddles the plane's horizon (true here for n = up and n = north). */
+enum { MW = 256, MH = 128 };
+
+static double pixel_integral(int row, int col, const double n[3])
+{
+    double z0 = M_PI * row / MH, z1 = M_PI * (row + 1) / MH, a0 = 2 * M_PI * col / MW, a1 = 2 * M_PI * (col + 1) / MW;
+    if (n[2] == 1) /* int cos z sin z dz da */
+        return z1 <= M_PI / 2 ? 0.5 * (sin(z1) * sin(z1) - sin(z0) * sin(z0)) * (a1 - a0) : 0;
+    /* north-facing: int sin^2 z dz * int cos a da, where cos a > 0 */
+    double front = (sin(a1) - sin(a0));
+    double polar = (z1 - z0) / 2 - (sin(2 * z1) - sin(2 * z0)) / 4;
+    return front > 0 && cos(0.5 * (a0 + a1)) > 0 ? front * polar : 0;
+}
+
+static void tabulated_sky_with_a_small_bright_sun(void **state)
+{
+    (void)state;
+    static float map[MW * MH];
+    for (int r = 0; r < MH; ++r)
+        for (int c = 0; c < MW; ++c) map[r * MW + c] = r < MH / 2 ? 1.0f : 0.2f;
+    const int sun_row = 28, sun_col = 20; /* about 40 deg altitude, 29 deg east of north */
+    for (int r = sun_row; r < sun_row + 2; ++r)
+        for (int c = sun_col; c < sun_col + 2; ++c) map[r * MW + c] = 2000.0f;
+    pvacc_sky *sky;
+    ASSERT_OK(context, pvacc_sky_create_tabulated(context, map, MW, MH, &sky));
+    const double up[3] = {0, 0, 1}, north[3] = {0, 1, 0};
+    double e_ref = 0, e_north = 0;
+    for (int r = 0; r < MH; ++r)
+        for (int c = 0; c < MW; ++c) {
+            e_ref += map[r * MW + c] * pixel_integral(r, c, up);
+            e_north += map[r * MW + c] * pixel_integral(r, c, north);
+        }
+    ASSERT_NEAR("tabulated: E_ref vs per-pixel closed form", pvacc_sky_reference_irradiance(sky), e_ref, 1e-9 * e_ref);
+    const double *normals[2] = {up, north};
+    const double exact[2] = {1.0, e_north / e_ref};
+    for (int k = 0; k < 2; ++k) {
+        plane p;
+        make_plane(&p, normals[k]);
+        const pvacc_sampler samplers[] = {PVACC_SAMPLER_COSINE_STRATIFIED, PVACC_SAMPLER_SKY_IMPORTANCE};
+        for (int s = 0; s < 2; ++s) {
+            pvacc_settings settings;
+            pvacc_settings_init(&settings);
+            settings.sampler = samplers[s];
+            settings.samples = 2048;
+            pvacc_cell_result cell;
+            double acc[POINTS], se[POINTS];
+            ASSERT_OK(context, ref_run(context, p.scene, sky, &p.points, &settings, acc, se, &cell));
+            char label[96];
+            snprintf(label, sizeof label, "tabulated sun map, %s plane, %s", k ? "north" : "horizontal",
+                     sampler_name(samplers[s]));
+            /* The sun carries 43 % of E_ref through 4 of 32768 pixels: cosine
+             * sampling rarely finds it (sigma ~0.05 at 2048 samples, asserted
+             * unbiased only); sky importance must be an order of magnitude better. */
+            ASSERT_MC(label, cell.acc_mean, cell.acc_mean_stderr, exact[k], s ? 0.005 : 0.1);
+        }
+        pvacc_scene_destroy(p.scene);
+    }
+    pvacc_sky_destroy(sky);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(uniform_black_ground),
         cmocka_unit_test(uniform_with_albedo),
         cmocka_unit_test(anisotropic_skies_open_planes),
+        cmocka_unit_test(tabulated_sky_with_a_small_bright_sun),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
