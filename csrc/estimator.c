@@ -200,7 +200,8 @@ static double run_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
 }
 
 int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, uint64_t index, const double position[3],
-                      const double normal[3], double size, const atomic_int *cancel, pv_point_estimate *out)
+                      const double normal[3], double size, double target_stderr, const atomic_int *cancel,
+                      pv_point_estimate *out)
 {
     double length = sqrt(normal[0] * normal[0] + normal[1] * normal[1] + normal[2] * normal[2]);
     double n[3] = {normal[0] / length, normal[1] / length, normal[2] / length}, t[3], b[3];
@@ -237,7 +238,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, uint64_t index,
             /* All batches alike does not prove convergence: a rare occluder may
              * not have been hit yet, so add the resolution of the sample count. */
             double resolution = mean / ((double)batches * e->batch_size);
-            if (variance_of_mean + resolution * resolution <= e->target_stderr * e->target_stderr) break;
+            if (variance_of_mean + resolution * resolution <= target_stderr * target_stderr) break;
         }
     }
     double stderr_acc = batches > 1 ? sqrt(m2 / (batches - 1) / batches)

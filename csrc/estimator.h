@@ -45,10 +45,11 @@ typedef struct pv_point_estimate {
     uint32_t samples;
 } pv_point_estimate;
 
-/* Estimates one point; index keys its random numbers.  Returns 0 if cancel
+/* Estimates one point; index keys its random numbers; target_stderr applies
+ * in adaptive mode (estimator->target_stderr > 0).  Returns 0 if cancel
  * became non-zero before the point finished. */
 int pv_estimate_point(const pv_estimator *estimator, pv_worker_state *state, uint64_t index,
-                      const double position[3], const double normal[3], double size,
+                      const double position[3], const double normal[3], double size, double target_stderr,
                       const atomic_int *cancel, pv_point_estimate *out);
 
 /* The ray origin: the point lifted along its unit normal by a distance that

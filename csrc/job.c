@@ -26,6 +26,7 @@ struct pvacc_job {
     size_t count;
     uint32_t cell_count;
     double *positions, *normals, *weights, *sizes;
+    double *targets; /* per point, NULL = settings.target_stderr */
     uint32_t *cells;
     /* results, written by the workers, visible only after success */
     double *acc, *acc_stderr, *sf, *sf_stderr;
@@ -226,7 +227,9 @@ static void *worker(void *argument)
         for (uint64_t i = first; i < last; ++i) {
             pv_point_estimate r;
             if (!pv_estimate_point(&job->estimator, &state, i, job->positions + 3 * i, job->normals + 3 * i,
-                                   job->sizes[i], &job->cancel, &r))
+                                   job->sizes[i],
+                                   job->targets ? job->targets[i] : job->estimator.target_stderr, &job->cancel,
+                                   &r))
                 goto done;
             job->acc[i] = r.acc;
             job->acc_stderr[i] = r.acc_stderr;
@@ -309,6 +312,25 @@ pvacc_status pvacc_job_wait(pvacc_job *job)
     return PVACC_OK;
 }
 
+pvacc_status pvacc_job_set_point_targets(pvacc_job *job, const double *target_stderr)
+{
+    if (!job || !target_stderr) return PVACC_ERROR_INVALID_ARGUMENT;
+    if (job->state == JOB_RUNNING) return pv_fail(job->context, PVACC_ERROR_INVALID_STATE, "point targets: job running");
+    if (!(job->estimator.target_stderr > 0))
+        return pv_fail(job->context, PVACC_ERROR_INVALID_STATE,
+                       "point targets: the job is not adaptive (settings.target_stderr is 0)");
+    for (size_t i = 0; i < job->count; ++i)
+        if (!(target_stderr[i] > 0) || !isfinite(target_stderr[i]))
+            return pv_fail(job->context, PVACC_ERROR_INVALID_ARGUMENT,
+                           "point %zu: target standard error %g must be > 0 and finite", i, target_stderr[i]);
+    double *copy = malloc(sizeof(double) * (job->count ? job->count : 1));
+    if (!copy) return pv_fail(job->context, PVACC_ERROR_OUT_OF_MEMORY, "point targets: out of memory");
+    memcpy(copy, target_stderr, sizeof(double) * job->count);
+    free(job->targets);
+    job->targets = copy;
+    return PVACC_OK;
+}
+
 pvacc_status pvacc_job_run(pvacc_job *job)
 {
     pvacc_status status = pvacc_job_start(job);
@@ -375,7 +397,7 @@ void pvacc_job_destroy(pvacc_job *job)
         pvacc_job_cancel(job);
         pvacc_job_wait(job);
     }
-    free(job->positions), free(job->normals), free(job->weights), free(job->sizes), free(job->cells);
+    free(job->positions), free(job->normals), free(job->weights), free(job->sizes), free(job->cells), free(job->targets);
     free(job->acc), free(job->acc_stderr), free(job->sf), free(job->sf_stderr), free(job->samples);
     free(job->cell_results), free(job->threads);
     pthread_mutex_destroy(&job->stats_lock);

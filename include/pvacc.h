@@ -215,6 +215,11 @@ PVACC_API pvacc_status pvacc_job_create(pvacc_context *context, const pvacc_scen
                                         const pvacc_settings *settings, pvacc_job **out_job);
 PVACC_API void pvacc_job_destroy(pvacc_job *job);
 
+/* Adaptive mode only: a target standard error per point (count doubles, each
+ * > 0; copied), replacing settings.target_stderr for that point.  Lets a caller
+ * meet a target on a cell mean as well as on single points. */
+PVACC_API pvacc_status pvacc_job_set_point_targets(pvacc_job *job, const double *target_stderr);
+
 /* Synchronous: runs on settings.threads threads and returns when done. */
 PVACC_API pvacc_status pvacc_job_run(pvacc_job *job);
 /* Asynchronous: starts the worker threads and returns at once. */

@@ -154,6 +154,35 @@ static void adaptive_sampling_spends_rays_where_needed(void **state)
     pvacc_sky_destroy(dome);
 }
 
+static void per_point_targets(void **state)
+{
+    (void)state;
+    double positions[] = {0.1, 0.1, 0, 0.1, 0.1, 0};
+    double normals[] = {0, 0, 1, 0, 0, 1};
+    pvacc_points points = {2, positions, normals, NULL, NULL, NULL, 1};
+    pvacc_settings settings;
+    pvacc_settings_init(&settings);
+    pvacc_job *job;
+    const double targets[2] = {0.01, 0.002}, bad[2] = {0.01, NAN};
+    ASSERT_OK(context, pvacc_job_create(context, well, sky, &points, &settings, &job));
+    assert_int_equal(pvacc_job_set_point_targets(job, targets), PVACC_ERROR_INVALID_STATE); /* not adaptive */
+    pvacc_job_destroy(job);
+    settings.target_stderr = 0.005;
+    settings.max_samples = 1 << 17;
+    ASSERT_OK(context, pvacc_job_create(context, well, sky, &points, &settings, &job));
+    assert_int_equal(pvacc_job_set_point_targets(job, bad), PVACC_ERROR_INVALID_ARGUMENT);
+    assert_non_null(strstr(pvacc_context_last_error(context), "point 1: target"));
+    ASSERT_OK(context, pvacc_job_set_point_targets(job, targets));
+    ASSERT_OK(context, pvacc_job_run(job));
+    double acc[2], se[2];
+    uint32_t used[2];
+    ASSERT_OK(context, pvacc_job_get_point_results(job, acc, se, NULL, NULL, used));
+    pvacc_job_destroy(job);
+    printf("  target 0.01: %u samples, se %.4f; target 0.002: %u samples, se %.4f\n", used[0], se[0], used[1], se[1]);
+    assert_true(se[0] <= 0.01 && se[1] <= 0.002);
+    assert_true(used[1] > 4 * used[0]);
+}
+
 static void rays_are_counted_per_term(void **state)
 {
     (void)state;
@@ -285,6 +314,7 @@ int main(void)
         cmocka_unit_test(bitwise_identical_for_any_thread_count),
         cmocka_unit_test(cancel_is_prompt_and_leaves_buffers_untouched),
         cmocka_unit_test(adaptive_sampling_spends_rays_where_needed),
+        cmocka_unit_test(per_point_targets),
         cmocka_unit_test(rays_are_counted_per_term),
         cmocka_unit_test(bad_input_gives_clear_errors),
         cmocka_unit_test(empty_scene_and_empty_job),
