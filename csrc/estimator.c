@@ -68,15 +68,51 @@ static double packet_flush(const pv_estimator *e, pv_packet *packet)
     return sum;
 }
 
+/* The highest world z reached inside the cell u in [u0, u1], phi in [p0, p1]
+ * of the cosine-warped square, and the direction where it is reached.  z =
+ * r A cos(phi - phi*) + sqrt(1 - r^2) n_z with r = sqrt(u): maximise over phi
+ * on the arc, then over r (concave in r when n_z >= 0, else an endpoint). */
+static double highest_z(double u0, double u1, double p0, double p1, const double t[3], const double b[3],
+                        const double n[3], double out[3])
+{
+    double amplitude = hypot(t[2], b[2]), peak = atan2(b[2], t[2]);
+    double best_phi = p0, best_cos = cos(p0 - peak);
+    double shifted = peak - floor((peak - p0) / (2 * M_PI)) * 2 * M_PI; /* peak mapped into [p0, p0 + 2 pi) */
+    if (shifted <= p1) {
+        best_phi = shifted, best_cos = 1;
+    } else if (cos(p1 - peak) > best_cos) {
+        best_phi = p1, best_cos = cos(p1 - peak);
+    }
+    double c = amplitude * best_cos, r0 = sqrt(u0), r1 = sqrt(u1);
+    double candidates[3] = {r0, r1, r0};
+    if (n[2] >= 0 && c > 0) {
+        double r_star = c / hypot(c, n[2]);
+        if (r_star > r0 && r_star < r1) candidates[2] = r_star;
+    }
+    double best = -2, best_r = r0;
+    for (int k = 0; k < 3; ++k) {
+        double r = candidates[k], z = r * c + sqrt(fmax(0.0, 1 - r * r)) * n[2];
+        if (z > best) best = z, best_r = r;
+    }
+    double local[3] = {best_r * cos(best_phi), best_r * sin(best_phi), sqrt(fmax(0.0, 1 - best_r * best_r))};
+    pv_to_world(local, t, b, n, out);
+    return best;
+}
+
 /* Builds the per-point density over (ring, sector) cells of the cosine-warped
- * square from the sky's radiance table: the brightest of each cell's centre
- * and corners, mixed with the uniform density. */
+ * square from the sky's radiance table: the brightest of each cell's centre,
+ * corners and highest direction, mixed with a uniform density over the cells
+ * that can see any light.  Over a black ground, a cell entirely below the
+ * horizon has zero radiance everywhere and gets probability 0; every other
+ * cell keeps a share of the uniform density, so the estimator stays unbiased
+ * and its weights bounded (no rare, huge samples). */
 static void build_table(const pv_estimator *e, pv_worker_state *s, const double t[3], const double b[3],
                         const double n[3])
 {
     enum { R = PV_TABLE_RINGS, S = PV_TABLE_SECTORS };
     float corner[(R + 1) * S];
     double local[3], d[3];
+    const int black_ground = pv_sky_ground_is_black(e->sky);
     for (int i = 0; i <= R; ++i)
         for (int j = 0; j < S; ++j) {
             pv_cosine_local(fmin((double)i / R, 1.0), (double)j / S, local);
@@ -84,25 +120,37 @@ static void build_table(const pv_estimator *e, pv_worker_state *s, const double 
             corner[i * S + j] = pv_sky_table_lookup(e->sky, d);
         }
     double total = 0;
+    int lit = 0;
     for (int i = 0; i < R; ++i)
         for (int j = 0; j < S; ++j) {
+            double top = highest_z((double)i / R, (double)(i + 1) / R, 2 * M_PI * j / S, 2 * M_PI * (j + 1) / S, t,
+                                   b, n, d);
+            if (black_ground && top <= 0) { /* nothing but black ground in this cell */
+                s->cell_probability[i * S + j] = -1;
+                continue;
+            }
+            double value = pv_sky_table_lookup(e->sky, d);
             pv_cosine_local((i + 0.5) / R, (j + 0.5) / S, local);
             pv_to_world(local, t, b, n, d);
-            double value = pv_sky_table_lookup(e->sky, d);
+            value = fmax(value, pv_sky_table_lookup(e->sky, d));
             int j1 = (j + 1) % S;
             const float c4[4] = {corner[i * S + j], corner[i * S + j1], corner[(i + 1) * S + j],
                                  corner[(i + 1) * S + j1]};
-            for (int k = 0; k < 4; ++k)
-                if (c4[k] > value) value = c4[k];
+            for (int k = 0; k < 4; ++k) value = fmax(value, c4[k]);
             s->cell_probability[i * S + j] = value;
             total += value;
+            lit++;
         }
-    const double uniform = 1.0 / (R * S);
     for (int i = 0; i < R; ++i) {
         double ring = 0;
         for (int j = 0; j < S; ++j) {
             double *p = &s->cell_probability[i * S + j];
-            *p = total > 0 ? (1 - PV_DEFENSIVE_MIX) * *p / total + PV_DEFENSIVE_MIX * uniform : uniform;
+            if (!lit) /* no light at all: any density will do, nothing is traced */
+                *p = 1.0 / (R * S);
+            else if (*p < 0)
+                *p = 0;
+            else
+                *p = total > 0 ? (1 - PV_DEFENSIVE_MIX) * *p / total + PV_DEFENSIVE_MIX / lit : 1.0 / lit;
             ring += *p;
         }
         s->ring_probability[i] = ring;
@@ -116,6 +164,7 @@ static double warp_by_table(const pv_worker_state *s, double *u, double *v)
     double x = *u, cumulative = 0;
     int i = 0;
     while (i < R - 1 && x >= cumulative + s->ring_probability[i]) cumulative += s->ring_probability[i++];
+    while (s->ring_probability[i] == 0) cumulative -= s->ring_probability[--i]; /* rounding at the end */
     double ring = s->ring_probability[i];
     double within = fmin(fmax((x - cumulative) / ring, 0.0), 1.0);
     double y = *v * ring;
@@ -123,6 +172,7 @@ static double warp_by_table(const pv_worker_state *s, double *u, double *v)
     int j = 0;
     const double *cells = &s->cell_probability[i * S];
     while (j < S - 1 && y >= cumulative + cells[j]) cumulative += cells[j++];
+    while (cells[j] == 0) cumulative -= cells[--j];
     double across = fmin(fmax((y - cumulative) / cells[j], 0.0), 1.0);
     *u = fmin((i + within) / R, 1.0);
     *v = (j + across) / S;
@@ -199,6 +249,29 @@ static double run_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
     return estimate;
 }
 
+typedef struct batch_stats {
+    double mean, m2; /* Welford, in double: no drift at a million samples */
+    uint32_t count;
+} batch_stats;
+
+/* Runs batches first .. first + count - 1 into fresh statistics. */
+static int run_batches(const pv_estimator *e, pv_worker_state *s, pv_packet *packet, uint64_t point_seed,
+                       uint32_t first, uint32_t count, const double t[3], const double b[3], const double n[3],
+                       const atomic_int *cancel, batch_stats *out)
+{
+    out->mean = out->m2 = 0;
+    out->count = 0;
+    for (uint32_t k = 0; k < count; ++k) {
+        if (atomic_load_explicit(cancel, memory_order_relaxed)) return 0;
+        double x = run_batch(e, s, packet, point_seed, first + k, t, b, n);
+        out->count++;
+        double delta = x - out->mean;
+        out->mean += delta / out->count;
+        out->m2 += delta * (x - out->mean);
+    }
+    return 1;
+}
+
 int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, uint64_t index, const double position[3],
                       const double normal[3], double size, double target_stderr, const atomic_int *cancel,
                       pv_point_estimate *out)
@@ -222,31 +295,49 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, uint64_t index,
     packet_reset(&packet, origin);
 
     const uint64_t point_seed = pv_hash3(e->seed, index, 0x9e3779b9ull);
-    /* Welford over batch means, in double: no drift at a million samples. */
-    double mean = 0, m2 = 0;
-    uint32_t batches = 0;
-    for (;;) {
-        if (atomic_load_explicit(cancel, memory_order_relaxed)) return 0;
-        double x = run_batch(e, s, &packet, point_seed, batches, t, b, n);
-        batches++;
-        double delta = x - mean;
-        mean += delta / batches;
-        m2 += delta * (x - mean);
-        if (batches >= e->max_batches) break;
-        if (e->target_stderr > 0 && batches >= e->min_batches) {
-            double variance_of_mean = m2 / (batches - 1) / batches;
-            /* All batches alike does not prove convergence: a rare occluder may
-             * not have been hit yet, so add the resolution of the sample count. */
-            double resolution = mean / ((double)batches * e->batch_size);
-            if (variance_of_mean + resolution * resolution <= target_stderr * target_stderr) break;
+    batch_stats stats;
+    uint32_t traced = 0; /* batches drawn, pilot included */
+    if (!run_batches(e, s, &packet, point_seed, 0, e->max_batches > e->min_batches && e->target_stderr > 0
+                                                        ? e->min_batches : e->max_batches,
+                     t, b, n, cancel, &stats))
+        return 0;
+    traced = stats.count;
+    if (e->target_stderr > 0 && e->max_batches > e->min_batches) {
+        /* Two-stage adaptive sampling.  Stopping as soon as the running error
+         * looks small biases the estimate (points that happen to miss their
+         * occluders early stop early, high) and the error bar (it is smallest
+         * exactly when it is underestimated).  So the pilot only sizes the run:
+         * the fewest batches R with s^2/R + (mean/(R M))^2 <= target^2, the
+         * second term being the resolution of R M samples (all-equal batches
+         * do not prove that a small occluder is absent).  The estimate and its
+         * error then come from R fresh batches alone. */
+        double var_batch = stats.count > 1 ? stats.m2 / (stats.count - 1) : 0;
+        double res = stats.mean / e->batch_size, t2 = target_stderr * target_stderr;
+        double needed = (var_batch + sqrt(var_batch * var_batch + 4 * t2 * res * res)) / (2 * t2);
+        uint32_t room = e->max_batches - traced;
+        uint32_t fresh = needed >= room ? room : (uint32_t)ceil(needed);
+        if (fresh < e->min_batches) fresh = e->min_batches < room ? e->min_batches : room;
+        if (fresh >= 2) {
+            if (!run_batches(e, s, &packet, point_seed, traced, fresh, t, b, n, cancel, &stats)) return 0;
+            traced += fresh;
         }
     }
+    double mean = stats.mean, m2 = stats.m2;
+    uint32_t batches = stats.count;
     double stderr_acc = batches > 1 ? sqrt(m2 / (batches - 1) / batches)
                                     : e->sample_bound / 2 / sqrt((double)e->batch_size);
-    s->samples += (uint64_t)batches * e->batch_size;
+    /* The spread of N samples under-reports rare events: when a few rays
+     * decide the estimate (a thin sliver of horizon, a small occluder), the
+     * count of such rays is Poisson with a small mean and its plain variance
+     * collapses exactly when the estimate is off.  As in the Agresti-Coull
+     * interval, add two pseudo-events of the estimate's size, (mean/N)^2 each,
+     * negligible once many rays carry the variance. */
+    double resolution = fabs(mean) / ((double)batches * e->batch_size);
+    stderr_acc = sqrt(stderr_acc * stderr_acc + 2 * resolution * resolution);
+    s->samples += (uint64_t)traced * e->batch_size;
     out->acc = mean;
     out->acc_stderr = stderr_acc;
-    out->samples = batches * e->batch_size;
+    out->samples = traced * e->batch_size;
     if (s->cached_open > 0) {
         out->sf = mean / s->cached_open;
         out->sf_stderr = stderr_acc / s->cached_open;

@@ -90,14 +90,14 @@ static pvacc_status configure(pvacc_job *job, const pvacc_scene *scene, const pv
     } else if (s->samples < 1) {
         return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "settings: samples must be >= 1 (got 0)");
     }
-    /* Batches: about 8 of them at the smallest sample count, so that the
-     * standard error has some degrees of freedom; independent sampling needs
-     * no larger batches than one ray packet. */
+    /* Batches: 16 of them at the smallest sample count, so that the standard
+     * error has 15 degrees of freedom (2-sigma coverage 0.94 for one point,
+     * more for cell means); independent sampling needs no larger batches than
+     * one ray packet. */
     uint32_t base = adaptive ? s->min_samples : s->samples;
-    uint32_t batch = floor_power_of_two(base >= 8 ? base / 8 : 1);
+    uint32_t batch = floor_power_of_two(base >= 16 ? base / 16 : 1);
     uint32_t cap = e->sampler == PVACC_SAMPLER_COSINE ? 8 : 64;
     if (batch > cap) batch = cap;
-    if (base < 8 && e->sampler == PVACC_SAMPLER_COSINE) batch = 1;
     e->batch_size = batch;
     if (adaptive) {
         e->min_batches = (s->min_samples + batch - 1) / batch;

@@ -171,10 +171,13 @@ typedef enum pvacc_sampler {
 
 typedef struct pvacc_settings {
     pvacc_sampler sampler;
-    /* Fixed mode (target_stderr == 0): every point takes exactly `samples`
-     * hemisphere directions.  Adaptive mode (target_stderr > 0): a point stops
-     * once the standard error of its Acc is <= target_stderr, after at least
-     * min_samples and at most max_samples. */
+    /* Fixed mode (target_stderr == 0): every point takes `samples` hemisphere
+     * directions (rounded up to whole batches).  Adaptive mode (target_stderr
+     * > 0): a pilot of min_samples sizes the run so that the standard error of
+     * the point's Acc is expected to equal target_stderr (the reported error
+     * scatters around it by about 20 %), then that many fresh samples give the
+     * estimate and its error; the pilot is not reused, which keeps both
+     * unbiased.  max_samples caps the total, pilot included. */
     uint32_t samples;
     double target_stderr;
     uint32_t min_samples;

@@ -146,10 +146,12 @@ static void adaptive_sampling_spends_rays_where_needed(void **state)
     printf("  open point: %u samples, Acc %.5f +- %.5f; corner point: %u samples, Acc %.5f +- %.5f\n", used[0],
            acc[0], se[0], used[1], acc[1], se[1]);
     assert_true(acc[0] == 1.0);
-    /* it stops as soon as the resolution term 1/N is below the target: N >= 500 */
-    assert_true(used[0] <= 512);
-    assert_true(used[1] > used[0]);
-    assert_true(se[1] <= 0.002);
+    /* it needs only the resolution term 1/N below the target: a pilot of 128
+     * and 63 fresh batches of 8 (N >= 500) */
+    assert_true(used[0] <= 640);
+    assert_true(used[1] > 10 * used[0]);
+    /* the run is sized for the target; the reported error scatters around it */
+    assert_true(se[1] <= 1.5 * 0.002);
     ASSERT_MC("adaptive corner point", acc[1], se[1], ref_point_view_factor(1, 1, 0.5, 0.02, 0.02), 0.002);
     pvacc_sky_destroy(dome);
 }
@@ -179,7 +181,7 @@ static void per_point_targets(void **state)
     ASSERT_OK(context, pvacc_job_get_point_results(job, acc, se, NULL, NULL, used));
     pvacc_job_destroy(job);
     printf("  target 0.01: %u samples, se %.4f; target 0.002: %u samples, se %.4f\n", used[0], se[0], used[1], se[1]);
-    assert_true(se[0] <= 0.01 && se[1] <= 0.002);
+    assert_true(se[0] <= 1.5 * 0.01 && se[1] <= 1.5 * 0.002);
     assert_true(used[1] > 4 * used[0]);
 }
 

@@ -1,0 +1,215 @@
+"""Calibration of the reported standard errors (issue 4, item 2).
+
+Over many independent seeds, on cases with an exact answer, counts how often
+an estimate lies within 2 reported sigma of the exact value, per point and per
+cell mean, for each sampler and quality preset.  Writes docs/calibration.md and
+docs/calibration.png.  Runs without Blender (ctypes + numpy):
+
+    /usr/bin/python3 bench/calibration.py [--seeds 50] [--out docs]
+"""
+import argparse
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(ROOT, "addon"))
+from pvacc import engine  # noqa: E402
+
+GRID = 8  # points per side on each PV surface
+
+
+def corner_view_factor(a, b, c):
+    x, y = a / c, b / c
+    sx, sy = math.sqrt(1 + x * x), math.sqrt(1 + y * y)
+    return (x / sx * math.atan(y / sx) + y / sy * math.atan(x / sy)) / (2 * math.pi)
+
+
+def point_view_factor(x, y, c):
+    return sum(corner_view_factor(w, h, c) for w in (x, 1 - x) for h in (y, 1 - y) if w > 0 and h > 0)
+
+
+def cie_radiance(params, sun, d):
+    """ISO 15469 relative luminance, written again here (independent of csrc)."""
+    a, b, c, dd, e = params
+    cz = d[..., 2]
+    chi = np.arccos(np.clip(d @ sun, -1, 1))
+    zs = math.acos(sun[2])
+    f = lambda x: 1 + c * (np.exp(dd * x) - math.exp(dd * math.pi / 2)) + e * np.cos(x) ** 2
+    return f(chi) * (1 + a * np.exp(b / cz)) / (f(zs) * (1 + a * math.exp(b)))
+
+
+def well_floor_under_sky(x, y, depth, radiance, order=96):
+    """E at floor point (x, y) of a 1 x 1 x depth well: integral over the opening
+    of L(w) cos^2 / r^2 dA = L depth^2 / r^4 dA (Gauss-Legendre)."""
+    g, w = np.polynomial.legendre.leggauss(order)
+    u, wu = 0.5 * (g + 1), 0.5 * w
+    qx, qy = np.meshgrid(u, u, indexing="ij")
+    wx = np.outer(wu, wu)
+    vx, vy = qx - x, qy - y
+    r2 = vx * vx + vy * vy + depth * depth
+    d = np.stack([vx, vy, np.full_like(vx, depth)], axis=-1) / np.sqrt(r2)[..., None]
+    return float(np.sum(wx * radiance(d) * depth * depth / (r2 * r2)))
+
+
+def well_case(ctx, depth):
+    s = engine.Scene(ctx)
+    v = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0],
+                  [0, 0, depth], [1, 0, depth], [1, 1, depth], [0, 1, depth]], dtype=np.float32)
+    t = np.array([[0, 1, 2], [0, 2, 3], [0, 1, 5], [0, 5, 4], [1, 2, 6], [1, 6, 5],
+                  [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7]], dtype=np.uint32)
+    s.add_instance(s.add_mesh("well", v, t))
+    s.commit()
+    c = (np.arange(GRID) + 0.5) / GRID
+    xx, yy = np.meshgrid(c, c, indexing="ij")
+    pos = np.stack([xx.ravel(), yy.ravel(), np.zeros(GRID * GRID)], axis=1)
+    nrm = np.tile([0.0, 0.0, 1.0], (GRID * GRID, 1))
+    return s, pos, nrm
+
+
+def plane_case(ctx, tilt_deg):
+    b = math.radians(tilt_deg)
+    n = np.array([0, -math.sin(b), math.cos(b)])
+    t = np.array([1.0, 0, 0])
+    bb = np.cross(n, t)
+    corners = np.array([-t - bb, t - bb, t + bb, -t + bb], dtype=np.float32)
+    s = engine.Scene(ctx)
+    s.add_instance(s.add_mesh("plane", corners, np.array([[0, 1, 2], [0, 2, 3]], dtype=np.uint32)))
+    s.commit()
+    c = np.linspace(-0.8, 0.8, GRID)
+    uu, vv = np.meshgrid(c, c, indexing="ij")
+    pos = uu.ravel()[:, None] * t + vv.ravel()[:, None] * bb
+    return s, pos, np.tile(n, (GRID * GRID, 1))
+
+
+CIE_12 = (-1.0, -0.32, 10, -3.0, 0.45)
+
+
+def cases(ctx):
+    sun = np.array([0.0, -math.cos(math.radians(30)), math.sin(math.radians(30))])
+    cie = lambda d: cie_radiance(CIE_12, sun, d)
+    # E_ref of the CIE sky by the same opening quadrature on a very shallow, wide "well":
+    # use the library-independent hemisphere rule instead: integrate over (cos Z, az).
+    g, w = np.polynomial.legendre.leggauss(200)
+    mu, wm = 0.5 * (g + 1), 0.5 * w
+    az, wa = math.pi * (g + 1), math.pi * w
+    M, A = np.meshgrid(mu, az, indexing="ij")
+    S = np.sqrt(1 - M * M)
+    d = np.stack([S * np.sin(A), S * np.cos(A), M], axis=-1)
+    e_ref = float(np.sum(np.outer(wm, wa) * cie(d) * M))
+
+    out = []
+    scene, pos, nrm = well_case(ctx, 1.0)
+    exact = np.array([point_view_factor(x, y, 1.0) for x, y, _ in pos])
+    out.append(("well 1x1x1, uniform sky", scene, pos, nrm, engine.Sky(ctx, "uniform"), exact))
+    scene2, pos2, nrm2 = well_case(ctx, 0.5)
+    exact2 = np.array([well_floor_under_sky(x, y, 0.5, cie) for x, y, _ in pos2]) / e_ref
+    out.append(("well 1x1x0.5, CIE 12 sun 30 deg S", scene2, pos2, nrm2,
+                engine.Sky(ctx, "cie:12", sun_altitude=30, sun_azimuth=180), exact2))
+    scene3, pos3, nrm3 = plane_case(ctx, 60)
+    exact3 = np.full(len(pos3), (1 + math.cos(math.radians(60))) / 2)
+    out.append(("open plane tilted 60 deg, uniform", scene3, pos3, nrm3, engine.Sky(ctx, "uniform"), exact3))
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=50)
+    ap.add_argument("--out", default=os.path.join(ROOT, "docs"))
+    ap.add_argument("--presets", default=",".join(engine.QUALITY_PRESETS))
+    args = ap.parse_args()
+    ctx = engine.Context()
+    samplers = ["cosine", "cosine-stratified", "sky-importance"]
+    presets = args.presets.split(",")
+    rows = []
+    for name, scene, pos, nrm, sky, exact in cases(ctx):
+        for sampler in samplers:
+            for preset in presets:
+                inside_p = inside_c = total_p = 0
+                err2 = sig2 = 0.0
+                samples = 0
+                t0 = time.perf_counter()
+                cell_err = []
+                for seed in range(1, args.seeds + 1):
+                    settings = engine.Settings(quality=preset, seed=seed, sampler=sampler)
+                    job = engine.Job(ctx, scene, sky, pos, nrm, settings=settings)
+                    job.run()
+                    r = job.point_results()
+                    c = job.cell_results()[0]
+                    job.close()
+                    e = r["acc"] - exact
+                    inside_p += int(np.sum(np.abs(e) <= 2 * r["acc_stderr"]))
+                    total_p += len(e)
+                    err2 += float(np.sum(e * e))
+                    sig2 += float(np.sum(r["acc_stderr"] ** 2))
+                    samples += int(np.sum(r["samples"]))
+                    ce = c["acc_mean"] - float(np.mean(exact))
+                    cell_err.append((ce, c["acc_mean_stderr"]))
+                    inside_c += abs(ce) <= 2 * c["acc_mean_stderr"]
+                seconds = time.perf_counter() - t0
+                ce = np.array(cell_err)
+                rows.append(dict(case=name, sampler=sampler, preset=preset,
+                                 target=engine.QUALITY_PRESETS[preset]["target_stderr"],
+                                 samples=samples / total_p, rms=math.sqrt(err2 / total_p),
+                                 sigma=math.sqrt(sig2 / total_p), cover_p=inside_p / total_p,
+                                 cell_rms=float(np.sqrt(np.mean(ce[:, 0] ** 2))),
+                                 cell_sigma=float(np.sqrt(np.mean(ce[:, 1] ** 2))),
+                                 cover_c=inside_c / args.seeds, seconds=seconds))
+                r = rows[-1]
+                print("%-34s %-10s %-8s samples %7.0f  rms %.4f sigma %.4f  2s-cover %.3f | cell rms %.5f "
+                      "sigma %.5f cover %.2f  (%.1fs)" % (name, sampler, preset, r["samples"], r["rms"], r["sigma"],
+                                                         r["cover_p"], r["cell_rms"], r["cell_sigma"], r["cover_c"],
+                                                         seconds), flush=True)
+    write_report(rows, args)
+
+
+def write_report(rows, args):
+    os.makedirs(args.out, exist_ok=True)
+    lines = ["# Calibration of the reported standard errors", "",
+             "Generated by `/usr/bin/python3 bench/calibration.py --seeds %d`; every figure was measured in the run "
+             "that wrote this file. Each row: %d independent seeds x %d points per case; exact values from closed "
+             "forms (well: differential-element view factor; open plane: (1 + cos b)/2) or, for the CIE sky in the "
+             "well, a 96x96 Gauss-Legendre quadrature over the well's opening of an independent implementation of "
+             "the CIE formula." % (args.seeds, args.seeds, GRID * GRID), "",
+             "- *2s cover (points)*: share of per-point estimates within 2 reported sigma of the exact value "
+             "(ideal 0.954).", "- *rms / sigma*: observed RMS error over the reported RMS sigma (ideal 1).",
+             "- *cell*: the same for the cell mean (area-weighted mean of the points).", "",
+             "| case | sampler | preset | target sigma | samples/point | rms error | reported sigma | rms/sigma | "
+             "2s cover (points) | cell rms | cell sigma | 2s cover (cells) |",
+             "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        lines.append("| %s | %s | %s | %.3g | %.0f | %.5f | %.5f | %.2f | %.3f | %.6f | %.6f | %.2f |" % (
+            r["case"], r["sampler"], r["preset"], r["target"], r["samples"], r["rms"], r["sigma"],
+            r["rms"] / r["sigma"] if r["sigma"] > 0 else float("nan"), r["cover_p"], r["cell_rms"],
+            r["cell_sigma"], r["cover_c"]))
+    with open(os.path.join(args.out, "calibration.md"), "w") as f:
+        f.write("\n".join(lines) + "\n")
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    labels = ["%s\n%s" % (r["sampler"], r["preset"]) for r in rows if r["case"] == rows[0]["case"]]
+    cases_ = list(dict.fromkeys(r["case"] for r in rows))
+    width = 0.8 / len(cases_)
+    for k, case in enumerate(cases_):
+        vals = [r["cover_p"] for r in rows if r["case"] == case]
+        ax.bar(np.arange(len(vals)) + k * width, vals, width, label=case)
+    ax.axhline(0.954, color="k", lw=1, ls="--", label="ideal 0.954")
+    ax.set_xticks(np.arange(len(labels)) + 0.4 - width / 2)
+    ax.set_xticklabels(labels, fontsize=7)
+    ax.set_ylim(0.5, 1.0)
+    ax.set_ylabel("share of points within 2 reported sigma")
+    ax.legend(fontsize=7, loc="lower right")
+    ax.set_title("Coverage of the reported standard error")
+    fig.tight_layout()
+    fig.savefig(os.path.join(args.out, "calibration.png"), dpi=120)
+
+
+if __name__ == "__main__":
+    main()
