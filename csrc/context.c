@@ -2,6 +2,8 @@
 #include "context.h"
 
 #include <stdarg.h>
+#include <stdbool.h>
+#include <sys/types.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -11,6 +13,13 @@ static void embree_error_callback(void *user, enum RTCError code, const char *me
     pvacc_context *context = user;
     snprintf(context->embree_error, sizeof context->embree_error, "Embree error %d: %s", (int)code,
              message ? message : "");
+}
+
+static bool embree_memory_monitor(void *user, ssize_t bytes, bool post)
+{
+    pvacc_context *context = user;
+    atomic_fetch_add(&context->embree_bytes, (long long)bytes);
+    return true;
 }
 
 pvacc_status pv_fail(pvacc_context *context, pvacc_status status, const char *format, ...)
@@ -40,6 +49,7 @@ pvacc_status pvacc_context_create(pvacc_context **out_context)
         return PVACC_ERROR_EMBREE;
     }
     rtcSetDeviceErrorFunction(context->device, embree_error_callback, context);
+    rtcSetDeviceMemoryMonitorFunction(context->device, embree_memory_monitor, context);
     *out_context = context;
     return PVACC_OK;
 }

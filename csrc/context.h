@@ -3,6 +3,7 @@
 #define PVACC_CONTEXT_H
 
 #include <pthread.h>
+#include <stdatomic.h>
 
 #include "embree_compat.h"
 #include "pvacc.h"
@@ -12,6 +13,7 @@ struct pvacc_context {
     pthread_mutex_t error_lock; /* jobs may fail on worker threads */
     char last_error[512];
     char embree_error[256];     /* set by Embree's error callback */
+    atomic_llong embree_bytes;  /* Embree's live allocations, from its memory monitor */
 };
 
 /* Records a printf-style message on the context and returns status. */

@@ -243,6 +243,7 @@ pvacc_status pvacc_scene_commit(pvacc_scene *scene)
     pvacc_context *ctx = scene->context;
     if (scene->committed) return pv_fail(ctx, PVACC_ERROR_INVALID_STATE, "the scene is already committed");
     ctx->embree_error[0] = 0;
+    long long bytes_before = atomic_load(&ctx->embree_bytes);
     compute_frame(scene);
     memset(&scene->info, 0, sizeof scene->info);
     for (uint32_t i = 0; i < scene->instance_count; ++i) scene->meshes[scene->instances[i].mesh].placements++;
@@ -306,6 +307,8 @@ pvacc_status pvacc_scene_commit(pvacc_scene *scene)
     scene->info.instance_count = scene->instance_count;
     memcpy(scene->info.center, scene->center, sizeof scene->center);
     scene->info.half_extent = scene->half_extent;
+    long long bytes = atomic_load(&ctx->embree_bytes) - bytes_before;
+    scene->info.embree_bytes = bytes > 0 ? (uint64_t)bytes : 0;
     scene->committed = 1;
     return PVACC_OK;
 }

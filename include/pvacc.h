@@ -107,6 +107,8 @@ typedef struct pvacc_scene_info {
     uint64_t world_triangle_count;     /* triangles the scene represents */
     double center[3];                  /* re-centring origin (world) */
     double half_extent;                /* largest half side of the world bounds */
+    uint64_t embree_bytes;             /* memory Embree allocated to build it (approximate
+                                          if the context builds other scenes at the same time) */
 } pvacc_scene_info;
 
 PVACC_API pvacc_status pvacc_scene_get_info(const pvacc_scene *scene, pvacc_scene_info *out_info);

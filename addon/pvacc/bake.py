@@ -1,0 +1,428 @@
+"""The bake, Blender side: gathers the evaluated scene with numpy
+(foreach_get), runs the native job, and - only once everything succeeded -
+writes images, materials and the results table.  Used by the operators and by
+the headless CLI."""
+import math
+import time
+
+import bpy
+import numpy as np
+
+from . import engine, falsecolor, geometry
+from .geometry import BakeInputError
+
+ATTRIBUTE = "pv_cell"
+IMAGE_PREFIX = "PVACC"
+LEGEND_NAME = "PVACC Legend"
+
+
+class BakeError(RuntimeError):
+    """A bake that cannot run or failed; the message is one line, naming the
+    object, face or value at fault."""
+
+
+# ------------------------------------------------------------- mesh arrays
+
+def _get(collection, attr, n, dtype, width=1):
+    a = np.empty(n * width, dtype=dtype)
+    if n:
+        collection.foreach_get(attr, a)
+    return a.reshape(-1, width) if width > 1 else a
+
+
+def mesh_arrays(me):
+    """Vertices (object space), loop triangles and polygons of a mesh, as numpy."""
+    me.calc_loop_triangles()
+    nv, nt = len(me.vertices), len(me.loop_triangles)
+    return {
+        "co": _get(me.vertices, "co", nv, np.float32, 3),
+        "tri_verts": _get(me.loop_triangles, "vertices", nt, np.int32, 3),
+        "tri_loops": _get(me.loop_triangles, "loops", nt, np.int32, 3),
+        "tri_poly": _get(me.loop_triangles, "polygon_index", nt, np.int32),
+    }
+
+
+def face_cells(me):
+    """The pv_cell value of every polygon (zeros without the attribute)."""
+    n = len(me.polygons)
+    attr = me.attributes.get(ATTRIBUTE)
+    if attr is None or attr.domain != 'FACE' or attr.data_type != 'INT':
+        return np.zeros(n, dtype=np.int32)
+    return _get(attr.data, "value", n, np.int32)
+
+
+def pick_uv_layer(me, name):
+    if name:
+        return me.uv_layers.get(name)
+    for layer in me.uv_layers:
+        if layer.active_render:
+            return layer
+    return me.uv_layers.active
+
+
+def uv_array(layer, n_loops):
+    return _get(layer.data, "uv", n_loops, np.float32, 2)
+
+
+def matrix_np(m):
+    return np.array([list(row) for row in m], dtype=np.float64)
+
+
+def _has_modifiers(ob):
+    return any(m.show_render for m in getattr(ob, "modifiers", ())) or \
+        (ob.type == 'MESH' and ob.data.shape_keys is not None)
+
+
+def _object_excluded(ob, opts):
+    return ob.name in opts.excluded or bool(getattr(getattr(ob, "pvacc", None), "exclude", False))
+
+
+# ----------------------------------------------------------------- gathering
+
+class Prepared:
+    pass
+
+
+def gather(context, opts):
+    """Reads the evaluated scene.  Raises BakeError on bad input.  Changes nothing."""
+    depsgraph = context.evaluated_depsgraph_get()
+    meshes = {}       # key -> dict(name, co, tris)
+    instances = []    # (key, matrix, label)
+    included, excluded, instance_labels = [], [], []
+    plans = []
+    pv_seen = set()
+
+    for inst in depsgraph.object_instances:
+        ob = inst.object
+        if ob.type != 'MESH':
+            continue
+        orig = ob.original
+        parent = inst.parent.original if inst.is_instance and inst.parent else None
+        label = orig.name if not inst.is_instance else "%s (instanced by %s)" % (
+            orig.name, parent.name if parent else "?")
+        if orig.hide_render or (parent is not None and parent.hide_render):
+            continue
+        is_excluded = _object_excluded(orig, opts) or (
+            parent is not None and _object_excluded(parent, opts))
+        if is_excluded:
+            excluded.append(label)
+        else:
+            _add_occluder(inst, ob, orig, label, meshes, instances, included, instance_labels)
+
+        # PV faces are baked even on objects excluded as occluders
+        if inst.is_instance or orig.name in pv_seen:
+            continue
+        pv_seen.add(orig.name)
+        plan = _plan_pv_object(ob, orig, inst.matrix_world, opts)
+        if plan is not None:
+            plans.append(plan)
+
+    if not plans:
+        raise BakeError("no PV faces: mark faces with the '%s' face attribute "
+                        "(Mark as New Cell) on a visible, renderable mesh object" % ATTRIBUTE)
+    p = Prepared()
+    p.plans, p.meshes, p.instances = plans, meshes, instances
+    p.included, p.excluded, p.instanced = included, excluded, instance_labels
+    return p
+
+
+def _add_occluder(inst, ob, orig, label, meshes, instances, included, instance_labels):
+    if inst.is_instance:
+        key = ("object", orig.name)
+    elif _has_modifiers(orig):
+        key = ("object", orig.name)
+    else:
+        key = ("data", orig.data.name)
+    if key not in meshes:
+        me = ob.to_mesh()
+        try:
+            arr = mesh_arrays(me)
+            geometry.check_vertices(orig.name, arr["co"].astype(np.float64))
+            meshes[key] = {"name": orig.name, "co": arr["co"],
+                           "tris": arr["tri_verts"].astype(np.uint32)}
+        except BakeInputError as e:
+            raise BakeError(str(e)) from None
+        finally:
+            ob.to_mesh_clear()
+    instances.append((key, matrix_np(inst.matrix_world), label))
+    (instance_labels if inst.is_instance else included).append(label)
+
+
+def _plan_pv_object(ob, orig, matrix_world, opts):
+    me = ob.to_mesh()
+    try:
+        cells = face_cells(me)
+        if not (cells > 0).any():
+            if (cells < 0).any():
+                f = int(np.flatnonzero(cells < 0)[0])
+                raise BakeError("object %r: face %d has %s %d (must be 0 or positive)"
+                                % (orig.name, f, ATTRIBUTE, cells[f]))
+            return None
+        arr = mesh_arrays(me)
+        m = matrix_np(matrix_world)
+        co = arr["co"].astype(np.float64)
+        world = co @ m[:3, :3].T + m[:3, 3]
+        tv, tl = arr["tri_verts"], arr["tri_loops"]
+        if np.linalg.det(m[:3, :3]) < 0:   # mirrored: keep the front faces in front
+            tv, tl = tv[:, [0, 2, 1]], tl[:, [0, 2, 1]]
+        layer = pick_uv_layer(me, opts.uv_map)
+        uv = None if layer is None else uv_array(layer, len(me.loops))
+        uv_name = layer.name if layer is not None else opts.uv_map
+        if np.isfinite(co).all() and not np.isfinite(world).all():
+            raise BakeError("object %r: its transform makes vertices non-finite" % orig.name)
+        plan = geometry.plan_object(orig.name, world, tv, tl, arr["tri_poly"], cells, uv,
+                                    uv_name, opts.texel_size, margin=opts.margin,
+                                    max_side=opts.max_image_side)
+        return plan
+    except BakeInputError as e:
+        raise BakeError(str(e)) from None
+    finally:
+        ob.to_mesh_clear()
+
+
+# -------------------------------------------------------------------- running
+
+class BakeRun:
+    """One bake: the native scene, sky and job built from a Prepared scene."""
+
+    def __init__(self, prepared, opts):
+        self.prepared, self.opts = prepared, opts
+        self.t0 = time.perf_counter()
+        try:
+            self.ctx = engine.Context()
+            self.scene = engine.Scene(self.ctx)
+            ids = {}
+            for key, m in prepared.meshes.items():
+                ids[key] = self.scene.add_mesh(m["name"], m["co"], m["tris"])
+            for key, mat, _ in prepared.instances:
+                self.scene.add_instance(ids[key], mat)
+            self.scene.commit()
+            self.sky = engine.Sky(self.ctx, opts.sky, opts.sun_altitude, opts.sun_azimuth,
+                                  opts.albedo, opts.sun_beam_ratio if opts.sun_beam else 0.0)
+            arrays, self.keys = geometry.assemble_points(prepared.plans)
+            self.settings = opts.settings()
+            self.job = engine.Job(self.ctx, self.scene, self.sky, arrays["positions"],
+                                  arrays["normals"], arrays["weights"], arrays["cells"],
+                                  len(self.keys), arrays["sizes"], self.settings)
+        except engine.PvaccError as e:
+            raise BakeError(str(e)) from None
+        self.cancelled = False
+
+    def start(self):
+        try:
+            self.job.start()
+        except engine.PvaccError as e:
+            raise BakeError(str(e)) from None
+
+    def progress(self):
+        return self.job.progress()
+
+    def cancel(self):
+        self.cancelled = True
+        self.job.cancel()
+
+    def wait(self):
+        try:
+            self.job.wait()
+        except engine.CancelledError:
+            raise
+        except engine.PvaccError as e:
+            raise BakeError(str(e)) from None
+
+    def close(self):
+        for name in ("job", "sky", "scene", "ctx"):
+            obj = getattr(self, name, None)
+            if obj is not None:
+                obj.close()
+
+    def results(self):
+        """After a successful wait: the report and the image arrays (nothing is
+        written to Blender here)."""
+        prep = self.prepared
+        pts = self.job.point_results()
+        cells = self.job.cell_results()
+        stats = self.job.stats()
+        faces, area = geometry.cell_geometry(prep.plans, self.keys)
+        rows = []
+        for i, (obj, cell) in enumerate(self.keys):
+            c = cells[i]
+            rows.append({"object": obj, "cell": cell, "faces": int(faces[i]),
+                         "area": float(area[i]), "acc_mean": c["acc_mean"],
+                         "acc_mean_stderr": c["acc_mean_stderr"], "acc_min": c["acc_min"],
+                         "acc_max": c["acc_max"], "acc_min_over_max": c["acc_min_over_max"],
+                         "mad_g": c["mad_g"], "sf_mean": c["sf_mean"],
+                         "sf_mean_stderr": c["sf_mean_stderr"], "points": c["point_count"]})
+        images = []
+        offset = 0
+        for plan in prep.plans:
+            n = len(plan.positions)
+            acc = pts["acc"][offset:offset + n]
+            offset += n
+            img, written = geometry.texel_image(plan, acc)
+            images.append({"object": plan.name, "uv_map": plan.uv_name, "acc": img,
+                           "written": written, "colour": falsecolor.false_colour(img),
+                           "width": plan.width, "height": plan.height})
+        texels = int(sum(len(p.covered) for p in prep.plans))
+        extra = int(sum(int(p.extra.sum()) for p in prep.plans))
+        report = {
+            "sky": self.opts.sky_description(),
+            "samples": dict(self.settings.describe(),
+                            hemisphere_samples=stats["hemisphere_samples"],
+                            mean_per_point=(stats["hemisphere_samples"] / max(stats["points"], 1))),
+            "rays_traced": stats["sky_rays"] + stats["ground_rays"] + stats["sun_rays"],
+            "rays": {k: stats[k] for k in ("sky_rays", "ground_rays", "sun_rays",
+                                           "skipped_samples")},
+            "seconds": time.perf_counter() - self.t0,
+            "job_seconds": stats["seconds"],
+            "texel_size": self.opts.texel_size,
+            "modelled": {
+                "objects_included": sorted(set(prep.included)),
+                "instances_included": prep.instanced,
+                "objects_excluded": sorted(set(prep.excluded)),
+                "pv_objects": [p.name for p in prep.plans],
+                "texels_traced": texels,
+                "extra_points": extra,
+                "points": int(stats["points"]),
+                "images": [{"object": im["object"], "uv_map": im["uv_map"],
+                            "width": im["width"], "height": im["height"]} for im in images],
+                "scene": self._scene_info(),
+            },
+            "library": engine.version(),
+            "cells": rows,
+        }
+        return report, images
+
+    def _scene_info(self):
+        info = self.scene.info()
+        return {k: info[k] for k in ("mesh_count", "instance_count", "flattened_instance_count",
+                                      "embree_instance_count", "world_triangle_count")}
+
+
+def run_sync(context, opts, progress=None, poll_seconds=0.25):
+    """Gathers, bakes and returns (report, images) without touching Blender data.
+    progress(done, total) is called while the job runs; if it returns False the
+    job is cancelled (raises engine.CancelledError)."""
+    opts.validate()
+    prepared = gather(context, opts)
+    run = BakeRun(prepared, opts)
+    try:
+        run.start()
+        while True:
+            done, total = run.progress()
+            if progress is not None and progress(done, total) is False:
+                run.cancel()
+                break
+            if done >= total:
+                break
+            time.sleep(poll_seconds)
+        run.wait()
+        if run.cancelled:
+            raise engine.CancelledError("bake cancelled")
+        return run.results()
+    finally:
+        run.close()
+
+
+# -------------------------------------------------------------------- writing
+
+def image_names(obj_name, uv_name):
+    base = "%s %s %s" % (IMAGE_PREFIX, obj_name, uv_name)
+    return base[:56] + " Acc", base[:53] + " Colour"
+
+
+def _swap_image(name, width, height, pixels, is_float, colorspace):
+    """Writes pixels into image `name`: a new datablock that takes over the
+    users of an existing one (so materials keep working)."""
+    old = bpy.data.images.get(name)
+    new = bpy.data.images.new(name + ".pvacc_tmp", width, height, alpha=True,
+                              float_buffer=is_float)
+    new.colorspace_settings.name = colorspace
+    new.pixels.foreach_set(np.ascontiguousarray(pixels, dtype=np.float32).ravel())
+    new.file_format = 'OPEN_EXR' if is_float else 'PNG'
+    new.update()
+    new.pack()
+    if old is not None:
+        old.user_remap(new)
+        bpy.data.images.remove(old)
+    new.name = name
+    new.use_fake_user = True  # results survive save/load even before anything uses them
+    return new
+
+
+def preview_material(obj_name, uv_name, colour_image):
+    name = "PVACC Preview %s" % obj_name
+    mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
+    mat.use_fake_user = True
+    mat.use_nodes = True
+    nt = mat.node_tree
+    nt.nodes.clear()
+    out = nt.nodes.new("ShaderNodeOutputMaterial")
+    out.location = (400, 0)
+    emit = nt.nodes.new("ShaderNodeEmission")
+    emit.location = (200, 0)
+    tex = nt.nodes.new("ShaderNodeTexImage")
+    tex.location = (-100, 0)
+    tex.image = colour_image
+    tex.interpolation = 'Closest'
+    uvn = nt.nodes.new("ShaderNodeUVMap")
+    uvn.location = (-300, 0)
+    uvn.uv_map = uv_name
+    nt.links.new(uvn.outputs["UV"], tex.inputs["Vector"])
+    nt.links.new(tex.outputs["Color"], emit.inputs["Color"])
+    nt.links.new(emit.outputs["Emission"], out.inputs["Surface"])
+    return mat
+
+
+def apply_results(context, report, images):
+    """The only step that changes Blender data; runs after a successful bake."""
+    import json
+    written = []
+    for im in images:
+        acc_name, col_name = image_names(im["object"], im["uv_map"])
+        acc = _swap_image(acc_name, im["width"], im["height"], im["acc"], True, 'Non-Color')
+        col = _swap_image(col_name, im["width"], im["height"], im["colour"], False, 'sRGB')
+        mat = preview_material(im["object"], im["uv_map"], col)
+        written.append({"object": im["object"], "acc": acc.name, "colour": col.name,
+                        "material": mat.name})
+    leg = falsecolor.legend()
+    _swap_image(LEGEND_NAME, leg.shape[1], leg.shape[0], leg, False, 'sRGB')
+    props = getattr(context.scene, "pvacc", None)
+    if props is not None:
+        props.results.clear()
+        for row in report["cells"]:
+            item = props.results.add()
+            for k in ("object", "cell", "faces", "area", "acc_mean", "acc_mean_stderr",
+                      "acc_min", "acc_max", "acc_min_over_max", "mad_g", "sf_mean"):
+                setattr(item, k, row[k])
+        props.last_report = json.dumps({k: v for k, v in report.items() if k != "cells"})
+    return written
+
+
+def save_images(images, directory):
+    """Writes <object>_<uv>_acc.exr (float) and _colour.png per object, and the legend."""
+    import os
+    os.makedirs(directory, exist_ok=True)
+    paths = []
+
+    def safe(s):
+        return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in s)
+
+    def write(pixels, path, fmt, is_float):
+        h, w = pixels.shape[:2]
+        img = bpy.data.images.new("pvacc_save_tmp", w, h, alpha=True, float_buffer=is_float)
+        try:
+            img.colorspace_settings.name = 'Non-Color' if is_float else 'sRGB'
+            img.pixels.foreach_set(np.ascontiguousarray(pixels, dtype=np.float32).ravel())
+            img.filepath_raw = path
+            img.file_format = fmt
+            img.save()
+        finally:
+            bpy.data.images.remove(img)
+        paths.append(path)
+
+    for im in images:
+        base = os.path.join(directory, safe("%s_%s" % (im["object"], im["uv_map"])))
+        write(im["acc"], base + "_acc.exr", 'OPEN_EXR', True)
+        write(im["colour"], base + "_colour.png", 'PNG', False)
+    write(falsecolor.legend(), os.path.join(directory, "legend.png"), 'PNG', False)
+    return paths

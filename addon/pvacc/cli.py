@@ -1,0 +1,131 @@
+"""Headless bake (stable command line; the project's checks depend on it):
+
+    blender -b SCENE.blend --python-exit-code 1 -P addon/pvacc/cli.py -- [options]
+
+Prints progress and a per-cell table, optionally writes the float images
+(OpenEXR), false-colour PNGs and a JSON report.  Exits non-zero with a one-line
+reason on any error.  Run with --help for the options.
+"""
+import argparse
+import os
+import sys
+import time
+
+_ADDON_DIR = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def build_parser():
+    p = argparse.ArgumentParser(
+        prog="blender -b SCENE.blend --python-exit-code 1 -P addon/pvacc/cli.py --",
+        description="Bake the accessibility of light (Acc) on the PV cells of a scene.")
+    p.add_argument("--sky", default="uniform", help="uniform | moon-spencer | cie:N (N = 1..15)")
+    p.add_argument("--sun-altitude", type=float, default=45.0, metavar="DEG",
+                   help="sun altitude above the horizon (CIE skies, sun beam)")
+    p.add_argument("--sun-azimuth", type=float, default=180.0, metavar="DEG",
+                   help="sun azimuth from north towards east")
+    p.add_argument("--albedo", type=float, default=0.0, metavar="R", help="ground albedo 0..1")
+    p.add_argument("--sun-beam", type=float, default=0.0, metavar="RATIO",
+                   help="add the sun beam: direct normal / diffuse horizontal irradiance (0 = off)")
+    q = p.add_mutually_exclusive_group()
+    q.add_argument("--samples", type=int, metavar="N", help="fixed directions per texel")
+    q.add_argument("--quality", choices=("draft", "preview", "final"),
+                   help="adaptive sampling to a target standard error (default preview)")
+    p.add_argument("--target-stderr", type=float, default=0.0, metavar="E",
+                   help="override the quality preset's target standard error per texel")
+    p.add_argument("--texel-size", type=float, default=None, metavar="METRES",
+                   help="texel side in world units (default: the scene's setting, else 0.01)")
+    p.add_argument("--margin", type=int, default=2, metavar="TEXELS")
+    p.add_argument("--uv-map", default="", help="UV map name (default: active render UV map)")
+    p.add_argument("--exclude", action="append", default=[], metavar="OBJECT",
+                   help="object not used as an occluder (repeatable)")
+    p.add_argument("--max-image-side", type=int, default=8192, metavar="TEXELS")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--threads", type=int, default=0, help="0 = all cores")
+    p.add_argument("--images", metavar="DIR", help="write float OpenEXR + false-colour PNG images")
+    p.add_argument("--json", metavar="OUT", help="write the JSON report")
+    return p
+
+
+def fail(msg):
+    print("pvacc: error: %s" % " ".join(str(msg).split()), file=sys.stderr, flush=True)
+    sys.stdout.flush()
+    os._exit(1)   # Blender otherwise may keep running the command line
+
+
+def main(argv=None):
+    if argv is None:
+        argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
+    parser = build_parser()
+    parser.error = fail  # one line, non-zero
+    args = parser.parse_args(argv)
+
+    if _ADDON_DIR not in sys.path:
+        sys.path.insert(0, _ADDON_DIR)
+    try:
+        import bpy
+        import pvacc
+        from pvacc import bake, engine, stats_io
+        from pvacc.options import BakeOptions
+    except Exception as e:  # noqa: BLE001 - any import failure is a one-line error
+        fail("cannot load the add-on: %s" % e)
+    if not hasattr(bpy.types.Scene, "pvacc"):
+        pvacc.register()
+
+    scene = bpy.context.scene
+    texel = args.texel_size if args.texel_size is not None else scene.pvacc.texel_size
+    opts = BakeOptions(sky=args.sky, sun_altitude=args.sun_altitude,
+                       sun_azimuth=args.sun_azimuth, albedo=args.albedo,
+                       sun_beam=args.sun_beam > 0, sun_beam_ratio=args.sun_beam,
+                       samples=args.samples or 0, quality=args.quality or "preview",
+                       target_stderr=args.target_stderr, texel_size=texel, margin=args.margin,
+                       uv_map=args.uv_map, seed=args.seed, threads=args.threads,
+                       max_image_side=args.max_image_side,
+                       excluded=list(args.exclude) + [o.name for o in scene.objects
+                                                      if o.pvacc.exclude])
+    missing = [n for n in args.exclude if n not in bpy.data.objects]
+    if missing:
+        fail("--exclude: no object named %s" % ", ".join(repr(n) for n in missing))
+
+    t0 = time.monotonic()
+    last = [0.0]
+
+    def progress(done, total):
+        now = time.monotonic()
+        if now - last[0] >= 1.0 or done >= total:
+            last[0] = now
+            print("pvacc: %d/%d points (%3.0f%%) %.1f s"
+                  % (done, total, 100.0 * done / max(total, 1), now - t0), flush=True)
+
+    try:
+        opts.validate()
+        print("pvacc: %s, sky %s, texel %g m, %s" % (
+            os.path.basename(bpy.data.filepath) or "(unsaved)", opts.sky, opts.texel_size,
+            "%d samples" % opts.samples if opts.samples else "quality %s" % opts.quality),
+            flush=True)
+        report, images = bake.run_sync(bpy.context, opts, progress)
+        report["blend"] = bpy.data.filepath
+        if args.images:
+            report["images_written"] = bake.save_images(images, args.images)
+    except (bake.BakeError, engine.PvaccError, ValueError, OSError) as e:
+        fail(e)
+
+    m = report["modelled"]
+    print("pvacc: %d texels (+%d points for faces smaller than a texel), %d rays, %.2f s"
+          % (m["texels_traced"], m["extra_points"], report["rays_traced"], report["seconds"]))
+    print(stats_io.format_table(report["cells"]), flush=True)
+    if args.images:
+        print("pvacc: images in %s" % os.path.abspath(args.images))
+    if args.json:
+        try:
+            d = os.path.dirname(os.path.abspath(args.json))
+            os.makedirs(d, exist_ok=True)
+            with open(args.json, "w") as f:
+                stats_io.to_json(report, f)
+        except OSError as e:
+            fail("--json %s: %s" % (args.json, e))
+        print("pvacc: wrote %s" % args.json)
+    sys.stdout.flush()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,552 @@
+"""ctypes binding of the native pvacc library (include/pvacc.h, include/pvacc_texels.h).
+
+Pure Python + numpy: no bpy here, so it is testable outside Blender.  ctypes.CDLL
+releases the GIL during every call, so a job running in the library does not
+freeze Blender's UI thread while we poll its progress.
+"""
+import ctypes
+import os
+
+import numpy as np
+
+__all__ = (
+    "PvaccError", "find_library", "load", "Context", "Scene", "Sky", "Settings", "Job",
+    "rasterize", "extra_samples", "dilate", "SAMPLERS",
+)
+
+_HERE = os.path.dirname(os.path.abspath(__file__))
+LIBRARY_NAME = "libpvacc.so"
+
+# pvacc_status
+OK = 0
+ERROR_INVALID_ARGUMENT = 1
+ERROR_OUT_OF_MEMORY = 2
+ERROR_EMBREE = 3
+ERROR_INVALID_STATE = 4
+ERROR_CANCELLED = 5
+ERROR_THREAD = 6
+
+SAMPLERS = {"auto": 0, "cosine": 1, "cosine-stratified": 2, "sky-importance": 3}
+SAMPLER_NAMES = {v: k for k, v in SAMPLERS.items()}
+
+
+class PvaccError(RuntimeError):
+    """A failure reported by the library (status code and message)."""
+
+    def __init__(self, message, status=None):
+        super().__init__(message)
+        self.status = status
+
+
+class CancelledError(PvaccError):
+    pass
+
+
+def find_library():
+    """Where libpvacc.so is: $PVACC_LIBRARY, else next to this package (the
+    installable zip), else build/libpvacc.so of the source tree."""
+    env = os.environ.get("PVACC_LIBRARY")
+    if env:
+        if not os.path.isfile(env):
+            raise PvaccError("PVACC_LIBRARY=%s: no such file" % env)
+        return env
+    candidates = [
+        os.path.join(_HERE, LIBRARY_NAME),
+        os.path.join(os.path.dirname(os.path.dirname(_HERE)), "build", LIBRARY_NAME),
+    ]
+    for c in candidates:
+        if os.path.isfile(c):
+            return c
+    raise PvaccError("the pvacc library was not found (looked for $PVACC_LIBRARY, %s); "
+                     "build it with tools/build.sh" % ", ".join(candidates))
+
+
+# ----------------------------------------------------------------- structures
+
+class SettingsStruct(ctypes.Structure):
+    _fields_ = [("sampler", ctypes.c_int), ("samples", ctypes.c_uint32),
+                ("target_stderr", ctypes.c_double), ("min_samples", ctypes.c_uint32),
+                ("max_samples", ctypes.c_uint32), ("sun_samples_per_batch", ctypes.c_uint32),
+                ("seed", ctypes.c_uint64), ("threads", ctypes.c_uint32)]
+
+
+class PointsStruct(ctypes.Structure):
+    _fields_ = [("count", ctypes.c_size_t),
+                ("positions", ctypes.POINTER(ctypes.c_double)),
+                ("normals", ctypes.POINTER(ctypes.c_double)),
+                ("weights", ctypes.POINTER(ctypes.c_double)),
+                ("cells", ctypes.POINTER(ctypes.c_uint32)),
+                ("sizes", ctypes.POINTER(ctypes.c_double)),
+                ("cell_count", ctypes.c_uint32)]
+
+
+class CellResultStruct(ctypes.Structure):
+    _fields_ = [("point_count", ctypes.c_uint64), ("weight", ctypes.c_double),
+                ("acc_mean", ctypes.c_double), ("acc_mean_stderr", ctypes.c_double),
+                ("acc_min", ctypes.c_double), ("acc_max", ctypes.c_double),
+                ("acc_min_over_max", ctypes.c_double), ("mad_g", ctypes.c_double),
+                ("sf_mean", ctypes.c_double), ("sf_mean_stderr", ctypes.c_double)]
+
+
+class JobStatsStruct(ctypes.Structure):
+    _fields_ = [("points", ctypes.c_uint64), ("hemisphere_samples", ctypes.c_uint64),
+                ("sky_rays", ctypes.c_uint64), ("ground_rays", ctypes.c_uint64),
+                ("sun_rays", ctypes.c_uint64), ("skipped_samples", ctypes.c_uint64),
+                ("seconds", ctypes.c_double), ("sampler", ctypes.c_int)]
+
+
+class SceneInfoStruct(ctypes.Structure):
+    _fields_ = [("mesh_count", ctypes.c_uint32), ("instance_count", ctypes.c_uint32),
+                ("flattened_instance_count", ctypes.c_uint32),
+                ("embree_instance_count", ctypes.c_uint32),
+                ("stored_triangle_count", ctypes.c_uint64),
+                ("world_triangle_count", ctypes.c_uint64),
+                ("center", ctypes.c_double * 3), ("half_extent", ctypes.c_double),
+                ("embree_bytes", ctypes.c_uint64)]
+
+
+class OverlapStruct(ctypes.Structure):
+    _fields_ = [("texels", ctypes.c_uint64), ("first_triangle", ctypes.c_uint32),
+                ("second_triangle", ctypes.c_uint32)]
+
+
+CELL_FIELDS = [f[0] for f in CellResultStruct._fields_]
+
+_vp = ctypes.c_void_p
+_u32 = ctypes.c_uint32
+_int = ctypes.c_int
+_dbl = ctypes.c_double
+_P = ctypes.POINTER
+
+_PROTOTYPES = {
+    "pvacc_status_string": (ctypes.c_char_p, [_int]),
+    "pvacc_version_string": (ctypes.c_char_p, []),
+    "pvacc_context_create": (_int, [_P(_vp)]),
+    "pvacc_context_destroy": (None, [_vp]),
+    "pvacc_context_last_error": (ctypes.c_char_p, [_vp]),
+    "pvacc_scene_create": (_int, [_vp, _P(_vp)]),
+    "pvacc_scene_destroy": (None, [_vp]),
+    "pvacc_scene_add_mesh": (_int, [_vp, ctypes.c_char_p, _vp, _u32, _vp, _u32, _P(_u32)]),
+    "pvacc_scene_add_instance": (_int, [_vp, _u32, _vp, _P(_u32)]),
+    "pvacc_scene_commit": (_int, [_vp]),
+    "pvacc_scene_get_info": (_int, [_vp, _P(SceneInfoStruct)]),
+    "pvacc_sky_create_uniform": (_int, [_vp, _P(_vp)]),
+    "pvacc_sky_create_cie": (_int, [_vp, _int, _dbl, _dbl, _P(_vp)]),
+    "pvacc_sky_create_moon_spencer": (_int, [_vp, _P(_vp)]),
+    "pvacc_sky_destroy": (None, [_vp]),
+    "pvacc_sky_set_ground_albedo": (_int, [_vp, _dbl]),
+    "pvacc_sky_set_sun_beam": (_int, [_vp, _dbl, _dbl, _dbl]),
+    "pvacc_sky_radiance": (_dbl, [_vp, _dbl, _dbl, _dbl]),
+    "pvacc_sky_reference_irradiance": (_dbl, [_vp]),
+    "pvacc_sky_open_accessibility": (_dbl, [_vp, _dbl, _dbl, _dbl]),
+    "pvacc_settings_init": (None, [_P(SettingsStruct)]),
+    "pvacc_job_create": (_int, [_vp, _vp, _vp, _P(PointsStruct), _P(SettingsStruct), _P(_vp)]),
+    "pvacc_job_destroy": (None, [_vp]),
+    "pvacc_job_run": (_int, [_vp]),
+    "pvacc_job_start": (_int, [_vp]),
+    "pvacc_job_wait": (_int, [_vp]),
+    "pvacc_job_cancel": (None, [_vp]),
+    "pvacc_job_progress": (None, [_vp, _P(ctypes.c_uint64), _P(ctypes.c_uint64)]),
+    "pvacc_job_get_point_results": (_int, [_vp, _vp, _vp, _vp, _vp, _vp]),
+    "pvacc_job_get_cell_results": (_int, [_vp, _P(CellResultStruct)]),
+    "pvacc_job_get_stats": (_int, [_vp, _P(JobStatsStruct)]),
+    "pvacc_texels_rasterize": (_int, [_u32, _u32, _vp, _u32, _vp, _vp, _P(OverlapStruct)]),
+    "pvacc_texels_extra_samples": (_int, [_u32, _u32, _vp, _u32, _vp, _u32, _vp, _vp, _vp,
+                                          _vp, _vp, _P(ctypes.c_size_t)]),
+    "pvacc_texels_dilate": (_int, [_u32, _u32, _u32, _vp, _vp, _u32]),
+}
+
+_lib = None
+_lib_path = None
+
+
+def load(path=None):
+    """Loads (once) and returns the library; prototypes that the library does not
+    export are simply absent (so the texel functions can be tested alone)."""
+    global _lib, _lib_path
+    if _lib is not None and (path is None or path == _lib_path):
+        return _lib
+    path = path or find_library()
+    lib = ctypes.CDLL(path)
+    for name, (restype, argtypes) in _PROTOTYPES.items():
+        try:
+            fn = getattr(lib, name)
+        except AttributeError:
+            continue
+        fn.restype = restype
+        fn.argtypes = argtypes
+    _lib, _lib_path = lib, path
+    return lib
+
+
+def library_path():
+    load()
+    return _lib_path
+
+
+def version():
+    return load().pvacc_version_string().decode()
+
+
+def _status_string(status):
+    lib = load()
+    try:
+        return lib.pvacc_status_string(status).decode()
+    except AttributeError:
+        return "status %d" % status
+
+
+def _ptr(a):
+    return None if a is None else a.ctypes.data_as(ctypes.c_void_p)
+
+
+def _dptr(a):
+    return None if a is None else a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+
+# -------------------------------------------------------------------- context
+
+class Context:
+    """Owns the Embree device and the last error message."""
+
+    def __init__(self):
+        self.lib = load()
+        h = ctypes.c_void_p()
+        st = self.lib.pvacc_context_create(ctypes.byref(h))
+        if st != OK:
+            raise PvaccError("pvacc_context_create failed: %s" % _status_string(st), st)
+        self.handle = h
+
+    def check(self, status, what):
+        if status == OK:
+            return
+        msg = self.lib.pvacc_context_last_error(self.handle)
+        msg = msg.decode(errors="replace") if msg else ""
+        text = "%s: %s" % (what, msg or _status_string(status))
+        if status == ERROR_CANCELLED:
+            raise CancelledError(text, status)
+        raise PvaccError(text, status)
+
+    def close(self):
+        if self.handle:
+            self.lib.pvacc_context_destroy(self.handle)
+            self.handle = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass
+
+
+class Scene:
+    def __init__(self, ctx):
+        self.ctx = ctx
+        h = ctypes.c_void_p()
+        ctx.check(ctx.lib.pvacc_scene_create(ctx.handle, ctypes.byref(h)), "creating the scene")
+        self.handle = h
+
+    def add_mesh(self, name, vertices, triangles):
+        v = np.ascontiguousarray(vertices, dtype=np.float32).reshape(-1, 3)
+        t = np.ascontiguousarray(triangles, dtype=np.uint32).reshape(-1, 3)
+        out = ctypes.c_uint32()
+        self.ctx.check(self.ctx.lib.pvacc_scene_add_mesh(
+            self.handle, (name or "").encode(), _ptr(v), len(v), _ptr(t), len(t),
+            ctypes.byref(out)), "mesh %r" % name)
+        return out.value
+
+    def add_instance(self, mesh_id, matrix=None):
+        """matrix: 4x4 or 3x4 affine transform (row-major), None = identity."""
+        m = None
+        if matrix is not None:
+            m = np.ascontiguousarray(np.asarray(matrix, dtype=np.float64)[:3, :4])
+        out = ctypes.c_uint32()
+        self.ctx.check(self.ctx.lib.pvacc_scene_add_instance(
+            self.handle, mesh_id, _ptr(m), ctypes.byref(out)), "instance of mesh %d" % mesh_id)
+        return out.value
+
+    def commit(self):
+        self.ctx.check(self.ctx.lib.pvacc_scene_commit(self.handle), "committing the scene")
+
+    def info(self):
+        s = SceneInfoStruct()
+        self.ctx.check(self.ctx.lib.pvacc_scene_get_info(self.handle, ctypes.byref(s)),
+                       "scene info")
+        d = {f[0]: getattr(s, f[0]) for f in SceneInfoStruct._fields_}
+        d["center"] = list(s.center)
+        return d
+
+    def close(self):
+        if self.handle:
+            self.ctx.lib.pvacc_scene_destroy(self.handle)
+            self.handle = None
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass
+
+
+class Sky:
+    """kind: 'uniform', 'moon-spencer' or 'cie:N' (N = 1..15)."""
+
+    def __init__(self, ctx, kind="uniform", sun_altitude=45.0, sun_azimuth=180.0, albedo=0.0,
+                 sun_beam_ratio=0.0):
+        self.ctx = ctx
+        lib = ctx.lib
+        h = ctypes.c_void_p()
+        kind = parse_sky(kind)
+        if kind == "uniform":
+            st = lib.pvacc_sky_create_uniform(ctx.handle, ctypes.byref(h))
+        elif kind == "moon-spencer":
+            st = lib.pvacc_sky_create_moon_spencer(ctx.handle, ctypes.byref(h))
+        else:
+            st = lib.pvacc_sky_create_cie(ctx.handle, int(kind[4:]), float(sun_altitude),
+                                          float(sun_azimuth), ctypes.byref(h))
+        ctx.check(st, "sky %s" % kind)
+        self.handle = h
+        self.kind = kind
+        if albedo:
+            ctx.check(lib.pvacc_sky_set_ground_albedo(h, float(albedo)),
+                      "ground albedo %r" % albedo)
+        if sun_beam_ratio:
+            ctx.check(lib.pvacc_sky_set_sun_beam(h, float(sun_altitude), float(sun_azimuth),
+                                                 float(sun_beam_ratio)),
+                      "sun beam at altitude %r" % sun_altitude)
+
+    def open_accessibility(self, normal):
+        n = [float(x) for x in normal]
+        return self.ctx.lib.pvacc_sky_open_accessibility(self.handle, *n)
+
+    def reference_irradiance(self):
+        return self.ctx.lib.pvacc_sky_reference_irradiance(self.handle)
+
+    def close(self):
+        if self.handle:
+            self.ctx.lib.pvacc_sky_destroy(self.handle)
+            self.handle = None
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass
+
+
+def parse_sky(kind):
+    """Normalises and validates a sky name; raises ValueError with the reason."""
+    k = str(kind).strip().lower()
+    if k in ("uniform", "moon-spencer"):
+        return k
+    if k.startswith("cie:"):
+        try:
+            n = int(k[4:])
+        except ValueError:
+            n = 0
+        if 1 <= n <= 15:
+            return "cie:%d" % n
+        raise ValueError("sky %r: the CIE type must be an integer 1..15" % kind)
+    raise ValueError("sky %r: expected uniform, moon-spencer or cie:N (N = 1..15)" % kind)
+
+
+# Quality presets: adaptive sampling to a target standard error of Acc per point.
+QUALITY_PRESETS = {
+    "draft": dict(target_stderr=0.02, min_samples=32, max_samples=512),
+    "preview": dict(target_stderr=0.01, min_samples=64, max_samples=2048),
+    "final": dict(target_stderr=0.003, min_samples=128, max_samples=8192),
+}
+
+
+class Settings:
+    """Plain Python mirror of pvacc_settings."""
+
+    def __init__(self, samples=None, quality=None, target_stderr=None, min_samples=None,
+                 max_samples=None, seed=1, threads=0, sampler="auto", sun_samples_per_batch=None):
+        lib = load()
+        s = SettingsStruct()
+        lib.pvacc_settings_init(ctypes.byref(s))
+        s.sampler = SAMPLERS[sampler]
+        if quality is not None:
+            p = QUALITY_PRESETS[quality]
+            s.target_stderr = p["target_stderr"]
+            s.min_samples = p["min_samples"]
+            s.max_samples = p["max_samples"]
+        if samples is not None:
+            s.samples = int(samples)
+            s.target_stderr = 0.0
+        if target_stderr is not None:
+            s.target_stderr = float(target_stderr)
+        if min_samples is not None:
+            s.min_samples = int(min_samples)
+        if max_samples is not None:
+            s.max_samples = int(max_samples)
+        if sun_samples_per_batch is not None:
+            s.sun_samples_per_batch = int(sun_samples_per_batch)
+        s.seed = int(seed)
+        s.threads = int(threads)
+        self.struct = s
+        self.quality = quality
+
+    def describe(self):
+        s = self.struct
+        if s.target_stderr > 0:
+            return {"mode": "adaptive", "quality": self.quality, "target_stderr": s.target_stderr,
+                    "min_samples": s.min_samples, "max_samples": s.max_samples,
+                    "seed": s.seed, "threads": s.threads,
+                    "sampler": SAMPLER_NAMES.get(s.sampler, s.sampler)}
+        return {"mode": "fixed", "samples": s.samples, "seed": s.seed, "threads": s.threads,
+                "sampler": SAMPLER_NAMES.get(s.sampler, s.sampler)}
+
+
+class Job:
+    """A bake job over sample points.  Arrays: positions (N,3), normals (N,3),
+    weights (N,), cells (N,) uint32 < cell_count, sizes (N,)."""
+
+    def __init__(self, ctx, scene, sky, positions, normals, weights=None, cells=None,
+                 cell_count=1, sizes=None, settings=None):
+        self.ctx = ctx
+        self.scene, self.sky = scene, sky  # must outlive the job
+        pos = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 3)
+        nrm = np.ascontiguousarray(normals, dtype=np.float64).reshape(-1, 3)
+        n = len(pos)
+        if len(nrm) != n:
+            raise ValueError("normals: %d rows for %d points" % (len(nrm), n))
+        w = None if weights is None else np.ascontiguousarray(weights, dtype=np.float64)
+        c = None if cells is None else np.ascontiguousarray(cells, dtype=np.uint32)
+        sz = None if sizes is None else np.ascontiguousarray(sizes, dtype=np.float64)
+        for name, a in (("weights", w), ("cells", c), ("sizes", sz)):
+            if a is not None and a.shape != (n,):
+                raise ValueError("%s: shape %s for %d points" % (name, a.shape, n))
+        pts = PointsStruct(n, _dptr(pos), _dptr(nrm), _dptr(w),
+                           None if c is None else c.ctypes.data_as(ctypes.POINTER(ctypes.c_uint32)),
+                           _dptr(sz), int(cell_count))
+        self.count = n
+        self.cell_count = int(cell_count)
+        self.settings = settings or Settings()
+        h = ctypes.c_void_p()
+        ctx.check(ctx.lib.pvacc_job_create(ctx.handle, scene.handle, sky.handle,
+                                           ctypes.byref(pts), ctypes.byref(self.settings.struct),
+                                           ctypes.byref(h)), "creating the job")
+        self.handle = h
+        self.started = False
+
+    def run(self):
+        self.ctx.check(self.ctx.lib.pvacc_job_run(self.handle), "running the job")
+
+    def start(self):
+        self.ctx.check(self.ctx.lib.pvacc_job_start(self.handle), "starting the job")
+        self.started = True
+
+    def wait(self):
+        st = self.ctx.lib.pvacc_job_wait(self.handle)
+        self.started = False
+        self.ctx.check(st, "job")
+
+    def cancel(self):
+        self.ctx.lib.pvacc_job_cancel(self.handle)
+
+    def progress(self):
+        done, total = ctypes.c_uint64(), ctypes.c_uint64()
+        self.ctx.lib.pvacc_job_progress(self.handle, ctypes.byref(done), ctypes.byref(total))
+        return done.value, total.value
+
+    def point_results(self):
+        n = self.count
+        acc, err, sf, sferr = (np.empty(n) for _ in range(4))
+        samples = np.empty(n, dtype=np.uint32)
+        self.ctx.check(self.ctx.lib.pvacc_job_get_point_results(
+            self.handle, _ptr(acc), _ptr(err), _ptr(sf), _ptr(sferr), _ptr(samples)),
+            "point results")
+        return {"acc": acc, "acc_stderr": err, "sf": sf, "sf_stderr": sferr, "samples": samples}
+
+    def cell_results(self):
+        arr = (CellResultStruct * max(self.cell_count, 1))()
+        self.ctx.check(self.ctx.lib.pvacc_job_get_cell_results(self.handle, arr), "cell results")
+        return [{f: getattr(arr[i], f) for f in CELL_FIELDS} for i in range(self.cell_count)]
+
+    def stats(self):
+        s = JobStatsStruct()
+        self.ctx.check(self.ctx.lib.pvacc_job_get_stats(self.handle, ctypes.byref(s)), "job stats")
+        d = {f[0]: getattr(s, f[0]) for f in JobStatsStruct._fields_}
+        d["sampler"] = SAMPLER_NAMES.get(d["sampler"], d["sampler"])
+        return d
+
+    def close(self):
+        if self.handle:
+            if self.started:
+                self.cancel()
+                self.ctx.lib.pvacc_job_wait(self.handle)
+                self.started = False
+            self.ctx.lib.pvacc_job_destroy(self.handle)
+            self.handle = None
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass
+
+
+# ------------------------------------------------------------------- texels
+
+def _texel_check(status, what):
+    if status != OK:
+        raise PvaccError("%s: %s" % (what, _status_string(status)), status)
+
+
+def rasterize(width, height, uvs):
+    """uvs: (T, 3, 2) or (T, 6) UV triangles.  Returns (triangle (H, W) int32,
+    bary (H, W, 3) float32, overlap dict)."""
+    lib = load()
+    uv = np.ascontiguousarray(uvs, dtype=np.float32).reshape(-1, 6)
+    tri = np.empty((height, width), dtype=np.int32)
+    bary = np.empty((height, width, 3), dtype=np.float32)
+    ov = OverlapStruct()
+    _texel_check(lib.pvacc_texels_rasterize(width, height, _ptr(uv), len(uv), _ptr(tri),
+                                            _ptr(bary), ctypes.byref(ov)),
+                 "rasterizing %d UV triangles into %dx%d texels" % (len(uv), width, height))
+    return tri, bary, {"texels": ov.texels, "first_triangle": ov.first_triangle,
+                       "second_triangle": ov.second_triangle}
+
+
+def extra_samples(width, height, uvs, texel_triangle, groups=None, group_count=None):
+    """Sample points for groups (faces) that own no texel.  Returns
+    (group_texels (G,), triangles (K,), bary (K,3), texels (K,))."""
+    lib = load()
+    uv = np.ascontiguousarray(uvs, dtype=np.float32).reshape(-1, 6)
+    t = len(uv)
+    g = None if groups is None else np.ascontiguousarray(groups, dtype=np.uint32)
+    if group_count is None:
+        group_count = t if g is None else (int(g.max()) + 1 if len(g) else 0)
+    tt = np.ascontiguousarray(texel_triangle, dtype=np.int32)
+    gt = np.zeros(group_count, dtype=np.uint32)
+    etri = np.zeros(group_count, dtype=np.uint32)
+    ebary = np.zeros((group_count, 3), dtype=np.float32)
+    etex = np.zeros(group_count, dtype=np.uint32)
+    count = ctypes.c_size_t()
+    _texel_check(lib.pvacc_texels_extra_samples(width, height, _ptr(uv), t, _ptr(g), group_count,
+                                                _ptr(tt), _ptr(gt), _ptr(etri), _ptr(ebary),
+                                                _ptr(etex), ctypes.byref(count)),
+                 "extra samples")
+    k = count.value
+    return gt, etri[:k].copy(), ebary[:k].copy(), etex[:k].copy()
+
+
+def dilate(pixels, mask, margin):
+    """Dilates pixels (H, W, C) float32 in place where mask (H, W) is False, by
+    margin texels.  Returns (pixels, mask) (mask updated)."""
+    lib = load()
+    if pixels.dtype != np.float32 or not pixels.flags.c_contiguous:
+        raise ValueError("pixels must be a C-contiguous float32 array")
+    h, w, c = pixels.shape
+    m = np.ascontiguousarray(mask, dtype=np.uint8)
+    _texel_check(lib.pvacc_texels_dilate(w, h, c, _ptr(pixels), _ptr(m), int(margin)),
+                 "dilating %dx%d texels" % (w, h))
+    return pixels, m.astype(bool)

@@ -1,0 +1,99 @@
+"""PropertyGroups: bake settings and results (scene), exclusion (object)."""
+import bpy
+from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty,
+                       IntProperty, PointerProperty, StringProperty)
+
+from .options import BakeOptions
+
+SKY_ITEMS = [("uniform", "Uniform Dome", "Uniform luminance over the sky (the paper's luminous dome)"),
+             ("moon-spencer", "Moon & Spencer", "Traditional CIE overcast sky, L = Lz (1 + 2 cos Z) / 3"),
+             ("cie", "CIE General Sky", "CIE General Sky Standard (ISO 15469), types 1-15")]
+QUALITY_ITEMS = [("draft", "Draft", "Adaptive, target standard error 0.02 per texel"),
+                 ("preview", "Preview", "Adaptive, target standard error 0.01 per texel"),
+                 ("final", "Final", "Adaptive, target standard error 0.003 per texel"),
+                 ("samples", "Fixed Samples", "A fixed number of directions per texel")]
+
+
+class PVACC_PG_cell_result(bpy.types.PropertyGroup):
+    object: StringProperty(name="Object")
+    cell: IntProperty(name="Cell")
+    faces: IntProperty(name="Faces")
+    area: FloatProperty(name="Area", unit='AREA')
+    acc_mean: FloatProperty(name="Acc Mean", precision=4)
+    acc_mean_stderr: FloatProperty(name="Standard Error", precision=4)
+    acc_min: FloatProperty(name="Acc Min", precision=4)
+    acc_max: FloatProperty(name="Acc Max", precision=4)
+    acc_min_over_max: FloatProperty(name="Min/Max", precision=4)
+    mad_g: FloatProperty(name="MAD/G %", precision=3)
+    sf_mean: FloatProperty(name="SF Mean", precision=4)
+
+
+class PVACC_PG_scene(bpy.types.PropertyGroup):
+    sky: EnumProperty(name="Sky", items=SKY_ITEMS, default="uniform")
+    cie_type: IntProperty(name="CIE Type", min=1, max=15, default=12,
+                          description="CIE General Sky type (1-5 overcast, 6-10 intermediate, 11-15 clear)")
+    sun_altitude: FloatProperty(name="Sun Altitude", min=0.0, max=90.0, default=45.0,
+                                description="Degrees above the horizon")
+    sun_azimuth: FloatProperty(name="Sun Azimuth", min=0.0, max=360.0, default=180.0,
+                               description="Degrees from north (+Y) towards east (+X)")
+    albedo: FloatProperty(name="Ground Albedo", min=0.0, max=1.0, default=0.0)
+    sun_beam: BoolProperty(name="Sun Beam", default=False,
+                           description="Add the direct beam of the sun (sampled over its disc)")
+    sun_beam_ratio: FloatProperty(name="Direct/Diffuse", min=0.0, default=4.0,
+                                  description="Direct normal over diffuse horizontal irradiance")
+    quality: EnumProperty(name="Quality", items=QUALITY_ITEMS, default="preview")
+    samples: IntProperty(name="Samples", min=1, default=256,
+                         description="Directions per texel (Fixed Samples)")
+    target_stderr: FloatProperty(name="Target Error", min=0.0, max=0.5, default=0.0, precision=4,
+                                 description="Standard error of Acc per texel at which sampling "
+                                             "stops (0 = the quality preset's)")
+    texel_size: FloatProperty(name="Texel Size", min=1e-6, default=0.01, unit='LENGTH',
+                              precision=4, description="Side of a texel in world units")
+    margin: IntProperty(name="Margin", min=0, max=64, default=2,
+                        description="Texels of dilation around each UV island")
+    uv_map: StringProperty(name="UV Map", default="",
+                           description="UV map to bake into (empty: each object's active render UV map)")
+    seed: IntProperty(name="Seed", min=0, default=1)
+    threads: IntProperty(name="Threads", min=0, default=0, description="0 = all cores")
+    results: CollectionProperty(type=PVACC_PG_cell_result)
+    results_index: IntProperty()
+    last_report: StringProperty()
+
+    def to_options(self, context=None):
+        sky = "cie:%d" % self.cie_type if self.sky == "cie" else self.sky
+        excluded = []
+        if context is not None:
+            excluded = [ob.name for ob in context.scene.objects
+                        if getattr(ob, "pvacc", None) is not None and ob.pvacc.exclude]
+        return BakeOptions(
+            sky=sky, sun_altitude=self.sun_altitude, sun_azimuth=self.sun_azimuth,
+            albedo=self.albedo, sun_beam=self.sun_beam, sun_beam_ratio=self.sun_beam_ratio,
+            samples=self.samples if self.quality == "samples" else 0,
+            quality=self.quality if self.quality != "samples" else "preview",
+            target_stderr=self.target_stderr,
+            texel_size=self.texel_size, margin=self.margin, uv_map=self.uv_map,
+            seed=self.seed, threads=self.threads, excluded=excluded)
+
+
+class PVACC_PG_object(bpy.types.PropertyGroup):
+    exclude: BoolProperty(name="Exclude from PV Bake", default=False,
+                          description="Do not use this object as an occluder")
+    active_cell: IntProperty(name="Active Cell", min=0, default=0,
+                             description="The PV cell that Add to Active Cell and Select Cell use")
+
+
+classes = (PVACC_PG_cell_result, PVACC_PG_scene, PVACC_PG_object)
+
+
+def register():
+    for c in classes:
+        bpy.utils.register_class(c)
+    bpy.types.Scene.pvacc = PointerProperty(type=PVACC_PG_scene)
+    bpy.types.Object.pvacc = PointerProperty(type=PVACC_PG_object)
+
+
+def unregister():
+    del bpy.types.Object.pvacc
+    del bpy.types.Scene.pvacc
+    for c in reversed(classes):
+        bpy.utils.unregister_class(c)

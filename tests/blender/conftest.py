@@ -1,0 +1,41 @@
+import os
+import subprocess
+import sys
+
+import bpy
+import pytest
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(os.path.dirname(HERE))
+FIXTURES = os.path.join(ROOT, "blend_fixtures")
+CLI = os.path.join(ROOT, "addon", "pvacc", "cli.py")
+if os.path.join(ROOT, "addon") not in sys.path:
+    sys.path.append(os.path.join(ROOT, "addon"))
+
+import pvacc  # noqa: E402
+
+
+@pytest.fixture(scope="session", autouse=True)
+def addon():
+    if not hasattr(bpy.types.Scene, "pvacc"):
+        pvacc.register()
+    yield pvacc
+
+
+def open_fixture(name):
+    bpy.ops.wm.open_mainfile(filepath=os.path.join(FIXTURES, name + ".blend"))
+    return bpy.context.scene
+
+
+@pytest.fixture
+def empty_scene():
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    if not hasattr(bpy.types.Scene, "pvacc"):
+        pvacc.register()
+    return bpy.context.scene
+
+
+def run_cli(blend, *args, timeout=300):
+    cmd = [bpy.app.binary_path, "-b", blend, "--factory-startup", "--python-exit-code", "1",
+           "-P", CLI, "--"] + [str(a) for a in args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)

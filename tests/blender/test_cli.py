@@ -1,0 +1,137 @@
+"""The headless command line: JSON contract on every fixture, images, errors."""
+import json
+import math
+import os
+
+import bpy
+import numpy as np
+import pytest
+
+from conftest import FIXTURES, run_cli
+from test_bake import hottel_opposed_rectangles
+
+CELL_KEYS = {"object", "cell", "faces", "area", "acc_mean", "acc_mean_stderr", "acc_min",
+             "acc_max", "acc_min_over_max", "mad_g", "sf_mean"}
+TOP_KEYS = {"sky", "samples", "rays_traced", "seconds", "modelled", "cells"}
+MODELLED_KEYS = {"objects_included", "instances_included", "objects_excluded", "texels_traced"}
+
+
+def cli_json(tmp_path, fixture, *args):
+    out = tmp_path / (fixture + ".json")
+    imgs = tmp_path / (fixture + "_images")
+    r = run_cli(os.path.join(FIXTURES, fixture + ".blend"), "--json", out, "--images", imgs, *args)
+    assert r.returncode == 0, r.stderr[-2000:] + r.stdout[-2000:]
+    report = json.loads(out.read_text())
+    assert TOP_KEYS <= set(report)
+    assert MODELLED_KEYS <= set(report["modelled"])
+    for c in report["cells"]:
+        assert CELL_KEYS <= set(c)
+        assert 0 <= c["acc_min"] <= c["acc_mean"] <= c["acc_max"]
+        assert c["acc_min_over_max"] == pytest.approx(c["acc_min"] / c["acc_max"])
+        assert c["acc_mean_stderr"] > 0 or c["acc_min"] == c["acc_max"]
+        assert c["area"] > 0 and c["faces"] >= 1
+    assert report["rays_traced"] > 0 and report["seconds"] > 0
+    assert report["modelled"]["texels_traced"] > 0
+    # the per-cell table is printed
+    for c in report["cells"]:
+        assert any(line.split()[:2] == [c["object"], str(c["cell"])] for line in r.stdout.splitlines())
+    files = sorted(os.listdir(imgs))
+    for obj in {c["object"] for c in report["cells"]}:
+        assert "%s_UVMap_acc.exr" % obj in files and "%s_UVMap_colour.png" % obj in files
+        png = bpy.data.images.load(str(imgs / ("%s_UVMap_colour.png" % obj)))
+        exr = bpy.data.images.load(str(imgs / ("%s_UVMap_acc.exr" % obj)))
+        try:
+            assert exr.is_float and not png.is_float
+            assert png.size[:] == exr.size[:]
+            px = np.empty(len(exr.pixels), np.float32)
+            exr.pixels.foreach_get(px)
+            acc = px.reshape(-1, 4)
+            written = acc[:, 3] > 0.5
+            mine = [c for c in report["cells"] if c["object"] == obj]
+            lo = min(c["acc_min"] for c in mine)
+            hi = max(c["acc_max"] for c in mine)
+            # the float image holds the Acc values (margin texels are averages of them)
+            assert acc[written, 0].min() >= lo - 1e-6 and acc[written, 0].max() <= hi + 1e-6
+        finally:
+            bpy.data.images.remove(png)
+            bpy.data.images.remove(exr)
+    assert "legend.png" in files
+    return report, r
+
+
+def test_cli_well(tmp_path):
+    report, _ = cli_json(tmp_path, "well", "--samples", "256", "--seed", "3", "--threads", "2")
+    (c,) = report["cells"]
+    F = hottel_opposed_rectangles(1, 1, 1)
+    assert abs(c["acc_mean"] - F) <= 4 * c["acc_mean_stderr"] + 2e-4
+    assert report["samples"]["samples"] == 256 and report["samples"]["mode"] == "fixed"
+    assert report["sky"]["model"] == "uniform"
+    assert report["rays_traced"] == 256 * report["modelled"]["texels_traced"]
+
+
+def test_cli_calculator(tmp_path):
+    report, _ = cli_json(tmp_path, "calculator", "--quality", "draft")
+    (c,) = report["cells"]
+    assert c["object"] == "Calculator" and c["cell"] == 1
+    assert c["area"] == pytest.approx(0.060 * 0.018, rel=1e-6)
+    # sunken 1 mm: the edges see less sky, the middle nearly all of it
+    assert c["acc_max"] > 0.97 and c["acc_min"] < 0.6 and 0.85 < c["acc_mean"] < 0.99
+    assert report["samples"]["mode"] == "adaptive" and report["samples"]["quality"] == "draft"
+    assert len(report["modelled"]["objects_included"]) == 21
+    assert report["modelled"]["scene"]["embree_instance_count"] == 20
+
+
+def test_cli_curved(tmp_path):
+    report, _ = cli_json(tmp_path, "curved", "--samples", "128", "--texel-size", "0.004")
+    assert [c["cell"] for c in report["cells"]] == [1, 2]
+    for c in report["cells"]:
+        steep = (1 + math.cos(math.radians(90 - 90 / 48))) / 2
+        assert abs(c["acc_min"] - steep) < 0.05
+        assert abs(c["acc_min_over_max"] - steep) < 0.05
+        assert c["faces"] == 24
+    assert report["texel_size"] == 0.004
+
+
+def test_cli_dwelling_cie_sky(tmp_path):
+    report, _ = cli_json(tmp_path, "dwelling", "--quality", "draft", "--texel-size", "0.1",
+                         "--sky", "cie:12", "--sun-altitude", "40", "--sun-azimuth", "180",
+                         "--albedo", "0.2")
+    assert report["sky"] == dict(report["sky"], model="cie:12", sun_altitude=40.0,
+                                 sun_azimuth=180.0, albedo=0.2)
+    cells = {(c["object"], c["cell"]): c for c in report["cells"]}
+    assert len(cells) == 11
+    # the tree stands south-east: the east wall cell gets less light than the west one
+    assert cells[("Walls", 3)]["acc_mean"] < cells[("Walls", 1)]["acc_mean"]
+    # it shades the roof's lower east module more than the lower west one
+    assert cells[("Roof", 4)]["acc_mean"] < cells[("Roof", 1)]["acc_mean"]
+    assert cells[("Roof", 4)]["sf_mean"] < cells[("Roof", 1)]["sf_mean"]
+    assert "TreeCrown" in report["modelled"]["objects_included"]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--sky", "cie:16"], "the CIE type must be an integer 1..15"),
+    (["--sky", "perez"], "expected uniform, moon-spencer or cie:N"),
+    (["--albedo", "2"], "albedo 2.0: must be in [0, 1]"),
+    (["--texel-size", "1e-7"], "object 'WellCell': texel size 1e-07 m needs a"),
+    (["--exclude", "Nope"], "--exclude: no object named 'Nope'"),
+    (["--samples", "10", "--quality", "draft"], "not allowed with argument"),
+    (["--bogus"], "unrecognized arguments: --bogus"),
+])
+def test_cli_errors_are_one_line(tmp_path, args, message):
+    out = tmp_path / "x.json"
+    r = run_cli(os.path.join(FIXTURES, "well.blend"), "--json", out, *args)
+    assert r.returncode != 0
+    err = [line for line in r.stderr.splitlines() if line.startswith("pvacc: error:")]
+    assert len(err) == 1 and message in err[0], r.stderr
+    assert not out.exists()
+
+
+def test_cli_bad_scene_names_the_object(tmp_path):
+    bpy.ops.wm.open_mainfile(filepath=os.path.join(FIXTURES, "well.blend"))
+    me = bpy.data.objects["WellCell"].data
+    me.uv_layers.remove(me.uv_layers["UVMap"])
+    path = str(tmp_path / "no_uv.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path, copy=True)
+    r = run_cli(path, "--samples", "8")
+    assert r.returncode != 0
+    assert "pvacc: error: object 'WellCell' has PV faces but no UV map" in r.stderr
