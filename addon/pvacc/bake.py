@@ -8,7 +8,7 @@ import time
 import bpy
 import numpy as np
 
-from . import engine, falsecolor, geometry
+from . import engine, falsecolor, geometry, quality
 from .geometry import BakeInputError
 
 ATTRIBUTE = "pv_cell"
@@ -120,10 +120,45 @@ def gather(context, opts):
     if not plans:
         raise BakeError("no PV faces: mark faces with the '%s' face attribute "
                         "(Mark as New Cell) on a visible, renderable mesh object" % ATTRIBUTE)
+    culled = []
+    if opts.albedo == 0:
+        instances, culled = cull_below(plans, meshes, instances)
+        gone = set(culled)
+        included = [label for label in included if label not in gone]
+        instance_labels = [label for label in instance_labels if label not in gone]
+        used = {key for key, _, _ in instances}
+        meshes = {key: m for key, m in meshes.items() if key in used}
     p = Prepared()
     p.plans, p.meshes, p.instances = plans, meshes, instances
     p.included, p.excluded, p.instanced = included, excluded, instance_labels
+    p.culled = culled
     return p
+
+
+def cull_below(plans, meshes, instances):
+    """Over a black ground no ray that carries light goes down (directions
+    below the horizon have zero radiance and are never traced), so an occluder
+    entirely below the lowest PV point cannot shade any PV face: leave it out
+    of the ray-tracing scene.  Returns (kept instances, culled labels)."""
+    lowest = min(float(p.positions[:, 2].min()) for p in plans if len(p.positions))
+    bounds = {}
+    kept, culled = [], []
+    for key, mat, label in instances:
+        if key not in bounds:
+            co = meshes[key]["co"]
+            bounds[key] = (co.min(axis=0), co.max(axis=0)) if len(co) else None
+        b = bounds[key]
+        if b is None:
+            culled.append(label)
+            continue
+        corners = np.array([[x, y, z] for x in (b[0][0], b[1][0]) for y in (b[0][1], b[1][1])
+                            for z in (b[0][2], b[1][2])], dtype=np.float64)
+        top = float((corners @ mat[2, :3] + mat[2, 3]).max())
+        if top < lowest - 1e-9 * max(1.0, abs(lowest)):
+            culled.append(label)
+        else:
+            kept.append((key, mat, label))
+    return kept, culled
 
 
 def _add_occluder(inst, ob, orig, label, meshes, instances, included, instance_labels):
@@ -204,6 +239,11 @@ class BakeRun:
             self.job = engine.Job(self.ctx, self.scene, self.sky, arrays["positions"],
                                   arrays["normals"], arrays["weights"], arrays["cells"],
                                   len(self.keys), arrays["sizes"], self.settings)
+            s = self.settings.struct
+            if s.target_stderr > 0 and self.settings.cell_target_stderr and len(arrays["cells"]):
+                self.job.set_point_targets(quality.point_targets(
+                    arrays["weights"], arrays["cells"], len(self.keys), s.target_stderr,
+                    self.settings.cell_target_stderr))
         except engine.PvaccError as e:
             raise BakeError(str(e)) from None
         self.cancelled = False
@@ -279,6 +319,7 @@ class BakeRun:
                 "objects_included": sorted(set(prep.included)),
                 "instances_included": prep.instanced,
                 "objects_excluded": sorted(set(prep.excluded)),
+                "objects_unable_to_shade": sorted(set(prep.culled)),
                 "pv_objects": [p.name for p in prep.plans],
                 "texels_traced": texels,
                 "extra_points": extra,
@@ -295,7 +336,8 @@ class BakeRun:
     def _scene_info(self):
         info = self.scene.info()
         return {k: info[k] for k in ("mesh_count", "instance_count", "flattened_instance_count",
-                                      "embree_instance_count", "world_triangle_count")}
+                                      "embree_instance_count", "stored_triangle_count",
+                                      "world_triangle_count", "embree_bytes")}
 
 
 def run_sync(context, opts, progress=None, poll_seconds=0.25):

@@ -28,8 +28,13 @@ def build_parser():
                    help="add the sun beam: direct normal / diffuse horizontal irradiance (0 = off)")
     q = p.add_mutually_exclusive_group()
     q.add_argument("--samples", type=int, metavar="N", help="fixed directions per texel")
-    q.add_argument("--quality", choices=("draft", "preview", "final"),
-                   help="adaptive sampling to a target standard error (default preview)")
+    q.add_argument("--quality", choices=("draft", "preview", "final", "reference"),
+                   help="adaptive sampling to target standard errors per texel and per cell "
+                        "(default preview; see docs/accuracy.md)")
+    p.add_argument("--sampler", default="auto",
+                   choices=("auto", "cosine", "cosine-stratified", "sky-importance"),
+                   help="direction sampler (default auto: stratified for the uniform dome, "
+                        "sky importance otherwise)")
     p.add_argument("--target-stderr", type=float, default=0.0, metavar="E",
                    help="override the quality preset's target standard error per texel")
     p.add_argument("--texel-size", type=float, default=None, metavar="METRES",
@@ -79,6 +84,7 @@ def main(argv=None):
                        samples=args.samples or 0, quality=args.quality or "preview",
                        target_stderr=args.target_stderr, texel_size=texel, margin=args.margin,
                        uv_map=args.uv_map, seed=args.seed, threads=args.threads,
+                       sampler=args.sampler,
                        max_image_side=args.max_image_side,
                        excluded=list(args.exclude) + [o.name for o in scene.objects
                                                       if o.pvacc.exclude])

@@ -142,6 +142,7 @@ _PROTOTYPES = {
     "pvacc_settings_init": (None, [_P(SettingsStruct)]),
     "pvacc_job_create": (_int, [_vp, _vp, _vp, _P(PointsStruct), _P(SettingsStruct), _P(_vp)]),
     "pvacc_job_destroy": (None, [_vp]),
+    "pvacc_job_set_point_targets": (_int, [_vp, _vp]),
     "pvacc_job_run": (_int, [_vp]),
     "pvacc_job_start": (_int, [_vp]),
     "pvacc_job_wait": (_int, [_vp]),
@@ -356,12 +357,7 @@ def parse_sky(kind):
     raise ValueError("sky %r: expected uniform, moon-spencer or cie:N (N = 1..15)" % kind)
 
 
-# Quality presets: adaptive sampling to a target standard error of Acc per point.
-QUALITY_PRESETS = {
-    "draft": dict(target_stderr=0.02, min_samples=32, max_samples=512),
-    "preview": dict(target_stderr=0.01, min_samples=64, max_samples=2048),
-    "final": dict(target_stderr=0.003, min_samples=128, max_samples=8192),
-}
+from .quality import QUALITY_PRESETS  # noqa: E402  (re-exported)
 
 
 class Settings:
@@ -373,14 +369,17 @@ class Settings:
         s = SettingsStruct()
         lib.pvacc_settings_init(ctypes.byref(s))
         s.sampler = SAMPLERS[sampler]
+        self.cell_target_stderr = None
         if quality is not None:
             p = QUALITY_PRESETS[quality]
             s.target_stderr = p["target_stderr"]
+            self.cell_target_stderr = p["cell_target_stderr"]
             s.min_samples = p["min_samples"]
             s.max_samples = p["max_samples"]
         if samples is not None:
             s.samples = int(samples)
             s.target_stderr = 0.0
+            self.cell_target_stderr = None
         if target_stderr is not None:
             s.target_stderr = float(target_stderr)
         if min_samples is not None:
@@ -398,7 +397,7 @@ class Settings:
         s = self.struct
         if s.target_stderr > 0:
             return {"mode": "adaptive", "quality": self.quality, "target_stderr": s.target_stderr,
-                    "min_samples": s.min_samples, "max_samples": s.max_samples,
+                    "cell_target_stderr": self.cell_target_stderr, "min_samples": s.min_samples, "max_samples": s.max_samples,
                     "seed": s.seed, "threads": s.threads,
                     "sampler": SAMPLER_NAMES.get(s.sampler, s.sampler)}
         return {"mode": "fixed", "samples": s.samples, "seed": s.seed, "threads": s.threads,
@@ -436,6 +435,15 @@ class Job:
                                            ctypes.byref(h)), "creating the job")
         self.handle = h
         self.started = False
+
+    def set_point_targets(self, targets):
+        """Adaptive jobs: a target standard error per point (replaces the
+        settings' single target)."""
+        t = np.ascontiguousarray(targets, dtype=np.float64)
+        if t.shape != (self.count,):
+            raise ValueError("point targets: shape %s for %d points" % (t.shape, self.count))
+        self._targets = t
+        self.ctx.check(self.ctx.lib.pvacc_job_set_point_targets(self.handle, _ptr(t)), "point targets")
 
     def run(self):
         self.ctx.check(self.ctx.lib.pvacc_job_run(self.handle), "running the job")

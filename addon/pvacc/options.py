@@ -14,7 +14,8 @@ class BakeOptions:
     sun_beam: bool = False
     sun_beam_ratio: float = 4.0     # direct normal / diffuse horizontal
     samples: int = 0                # > 0: fixed sample count per point
-    quality: str = "preview"        # draft | preview | final (adaptive), if samples == 0
+    quality: str = "preview"        # draft | preview | final | reference (adaptive), if samples == 0
+    sampler: str = "auto"           # auto | cosine | cosine-stratified | sky-importance
     target_stderr: float = 0.0      # > 0 overrides the preset's target
     texel_size: float = 0.01        # metres
     margin: int = 2                 # texels of dilation around each island
@@ -32,6 +33,8 @@ class BakeOptions:
         if self.samples == 0 and self.quality not in engine.QUALITY_PRESETS:
             raise ValueError("quality %r: expected one of %s"
                              % (self.quality, ", ".join(engine.QUALITY_PRESETS)))
+        if self.sampler not in engine.SAMPLERS:
+            raise ValueError("sampler %r: expected one of %s" % (self.sampler, ", ".join(engine.SAMPLERS)))
         if not 0.0 <= self.albedo <= 1.0:
             raise ValueError("albedo %r: must be in [0, 1]" % self.albedo)
         if self.sky.startswith("cie:") or self.sun_beam:
@@ -47,9 +50,10 @@ class BakeOptions:
 
     def settings(self):
         if self.samples > 0:
-            return engine.Settings(samples=self.samples, seed=self.seed, threads=self.threads)
+            return engine.Settings(samples=self.samples, seed=self.seed, threads=self.threads,
+                                   sampler=self.sampler)
         return engine.Settings(quality=self.quality, seed=self.seed, threads=self.threads,
-                               target_stderr=self.target_stderr or None)
+                               target_stderr=self.target_stderr or None, sampler=self.sampler)
 
     def sky_description(self):
         d = {"model": self.sky, "albedo": self.albedo}
