@@ -16,6 +16,8 @@
 #include "sky.h"
 
 #define PV_PACKET 8
+/* Batches behind every standard error: 15 degrees of freedom. */
+#define PV_MIN_BATCHES 16
 
 typedef struct pv_packet {
     struct RTCRay8 rays;
@@ -187,13 +189,13 @@ static double open_accessibility(const pv_estimator *e, const double n[3])
     return open * e->inverse_reference;
 }
 
-/* One batch: batch_size hemisphere directions plus sun_samples disc rays. */
+/* One batch: size hemisphere directions plus sun_samples disc rays. */
 static double run_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *packet, uint64_t point_seed,
-                        uint32_t batch, const double t[3], const double b[3], const double n[3])
+                        uint32_t batch, uint32_t size, const double t[3], const double b[3], const double n[3])
 {
     const uint64_t batch_seed = pv_hash3(point_seed, batch, 0x5ca1ab1eull);
     double sum = 0;
-    for (uint32_t k = 0; k < e->batch_size; ++k) {
+    for (uint32_t k = 0; k < size; ++k) {
         double u, v, density = 1.0;
         if (e->sampler == PVACC_SAMPLER_COSINE) {
             uint64_t bits = pv_hash3(batch_seed, k, 0x0ddba11ull);
@@ -219,7 +221,7 @@ static double run_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
         if (packet->count == PV_PACKET) sum += packet_flush(e, packet);
     }
     sum += packet_flush(e, packet);
-    double estimate = sum / e->batch_size;
+    double estimate = sum / size;
 
     const pv_beam *beam = pv_sky_beam(e->sky);
     if (e->sun_samples) {
@@ -251,19 +253,21 @@ static double run_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
 
 typedef struct batch_stats {
     double mean, m2; /* Welford, in double: no drift at a million samples */
-    uint32_t count;
+    uint32_t count, size;
 } batch_stats;
 
-/* Runs batches first .. first + count - 1 into fresh statistics. */
+/* Runs batches first .. first + count - 1 of size directions each into fresh
+ * statistics (the batch index keys the random numbers). */
 static int run_batches(const pv_estimator *e, pv_worker_state *s, pv_packet *packet, uint64_t point_seed,
-                       uint32_t first, uint32_t count, const double t[3], const double b[3], const double n[3],
-                       const atomic_int *cancel, batch_stats *out)
+                       uint32_t first, uint32_t count, uint32_t size, const double t[3], const double b[3],
+                       const double n[3], const atomic_int *cancel, batch_stats *out)
 {
     out->mean = out->m2 = 0;
     out->count = 0;
+    out->size = size;
     for (uint32_t k = 0; k < count; ++k) {
         if (atomic_load_explicit(cancel, memory_order_relaxed)) return 0;
-        double x = run_batch(e, s, packet, point_seed, first + k, t, b, n);
+        double x = run_batch(e, s, packet, point_seed, first + k, size, t, b, n);
         out->count++;
         double delta = x - out->mean;
         out->mean += delta / out->count;
@@ -295,49 +299,54 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, uint64_t index,
     packet_reset(&packet, origin);
 
     const uint64_t point_seed = pv_hash3(e->seed, index, 0x9e3779b9ull);
+    const int adaptive = e->target_stderr > 0 && e->max_batches > e->min_batches;
     batch_stats stats;
-    uint32_t traced = 0; /* batches drawn, pilot included */
-    if (!run_batches(e, s, &packet, point_seed, 0, e->max_batches > e->min_batches && e->target_stderr > 0
-                                                        ? e->min_batches : e->max_batches,
-                     t, b, n, cancel, &stats))
+    if (!run_batches(e, s, &packet, point_seed, 0, adaptive ? e->min_batches : e->max_batches, e->batch_size, t, b,
+                     n, cancel, &stats))
         return 0;
-    traced = stats.count;
-    if (e->target_stderr > 0 && e->max_batches > e->min_batches) {
+    uint64_t traced = (uint64_t)stats.count * stats.size; /* samples drawn, pilot included */
+    if (adaptive) {
         /* Two-stage adaptive sampling.  Stopping as soon as the running error
          * looks small biases the estimate (points that happen to miss their
          * occluders early stop early, high) and the error bar (it is smallest
          * exactly when it is underestimated).  So the pilot only sizes the run:
-         * the fewest batches R with s^2/R + (mean/(R M))^2 <= target^2, the
-         * second term being the resolution of R M samples (all-equal batches
-         * do not prove that a small occluder is absent).  The estimate and its
-         * error then come from R fresh batches alone. */
-        double var_batch = stats.count > 1 ? stats.m2 / (stats.count - 1) : 0;
-        double res = stats.mean / e->batch_size, t2 = target_stderr * target_stderr;
-        double needed = (var_batch + sqrt(var_batch * var_batch + 4 * t2 * res * res)) / (2 * t2);
-        uint32_t room = e->max_batches - traced;
-        uint32_t fresh = needed >= room ? room : (uint32_t)ceil(needed);
-        if (fresh < e->min_batches) fresh = e->min_batches < room ? e->min_batches : room;
+         * the fewest samples N with v/N + (mean/N)^2 <= target^2, v the
+         * per-sample variance seen by the pilot and mean/N the resolution of N
+         * samples (all-equal batches do not prove that a small occluder is
+         * absent).  The estimate and its error then come from N fresh samples
+         * alone, in 16 or more batches as large as stratification rewards. */
+        double v = stats.count > 1 ? stats.m2 / (stats.count - 1) * stats.size : 0;
+        double t2 = target_stderr * target_stderr;
+        double needed = (v + sqrt(v * v + 4 * t2 * stats.mean * stats.mean)) / (2 * t2);
+        double room = (double)e->max_samples - (double)traced;
+        if (needed > room) needed = room;
+        uint32_t fresh_size = e->batch_size;
+        while (fresh_size * 2 <= e->batch_cap && fresh_size * 2.0 * PV_MIN_BATCHES <= needed) fresh_size *= 2;
+        uint32_t fresh = (uint32_t)fmin(ceil(needed / fresh_size), 4e9);
+        if (fresh < PV_MIN_BATCHES) fresh = PV_MIN_BATCHES;
+        if ((double)fresh * fresh_size > room) fresh = (uint32_t)(room / fresh_size);
         if (fresh >= 2) {
-            if (!run_batches(e, s, &packet, point_seed, traced, fresh, t, b, n, cancel, &stats)) return 0;
-            traced += fresh;
+            if (!run_batches(e, s, &packet, point_seed, stats.count, fresh, fresh_size, t, b, n, cancel, &stats))
+                return 0;
+            traced += (uint64_t)fresh * fresh_size;
         }
     }
     double mean = stats.mean, m2 = stats.m2;
     uint32_t batches = stats.count;
     double stderr_acc = batches > 1 ? sqrt(m2 / (batches - 1) / batches)
-                                    : e->sample_bound / 2 / sqrt((double)e->batch_size);
+                                    : e->sample_bound / 2 / sqrt((double)stats.size);
     /* The spread of N samples under-reports rare events: when a few rays
      * decide the estimate (a thin sliver of horizon, a small occluder), the
      * count of such rays is Poisson with a small mean and its plain variance
      * collapses exactly when the estimate is off.  As in the Agresti-Coull
      * interval, add two pseudo-events of the estimate's size, (mean/N)^2 each,
      * negligible once many rays carry the variance. */
-    double resolution = fabs(mean) / ((double)batches * e->batch_size);
+    double resolution = fabs(mean) / ((double)batches * stats.size);
     stderr_acc = sqrt(stderr_acc * stderr_acc + 2 * resolution * resolution);
-    s->samples += (uint64_t)traced * e->batch_size;
+    s->samples += traced;
     out->acc = mean;
     out->acc_stderr = stderr_acc;
-    out->samples = traced * e->batch_size;
+    out->samples = traced > UINT32_MAX ? UINT32_MAX : (uint32_t)traced;
     if (s->cached_open > 0) {
         out->sf = mean / s->cached_open;
         out->sf_stderr = stderr_acc / s->cached_open;

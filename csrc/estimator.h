@@ -22,8 +22,10 @@ typedef struct pv_estimator {
     double center[3];
     double half_extent;
     pvacc_sampler sampler;     /* resolved: never AUTO */
-    uint32_t batch_size;       /* hemisphere samples per batch (replicate) */
-    uint32_t min_batches, max_batches;
+    uint32_t batch_size;       /* hemisphere samples per batch (replicate); the pilot's in adaptive mode */
+    uint32_t batch_cap;        /* largest batch worth having (stratification gains level off) */
+    uint32_t min_batches, max_batches; /* fixed mode: both the batch count; adaptive: pilot batches, and */
+    uint32_t max_samples;      /* adaptive: the cap on all samples, pilot included */
     double target_stderr;      /* 0 = fixed number of batches (max_batches) */
     uint32_t sun_samples;      /* per batch; 0 without a beam */
     uint64_t seed;

@@ -99,6 +99,8 @@ static pvacc_status configure(pvacc_job *job, const pvacc_scene *scene, const pv
     uint32_t cap = e->sampler == PVACC_SAMPLER_COSINE ? 8 : 64;
     if (batch > cap) batch = cap;
     e->batch_size = batch;
+    e->batch_cap = cap;
+    e->max_samples = adaptive ? s->max_samples : s->samples;
     if (adaptive) {
         e->min_batches = (s->min_samples + batch - 1) / batch;
         e->max_batches = (s->max_samples + batch - 1) / batch;
