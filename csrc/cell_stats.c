@@ -35,8 +35,10 @@ static double weighted_abs_difference_sum(weighted_value *values, size_t n)
 
 int pv_cell_statistics(size_t count, const double *acc, const double *acc_stderr, const double *sf,
                        const double *sf_stderr, const double *weights, const uint32_t *cells,
-                       uint32_t cell_count, pvacc_cell_result *out_cells)
+                       uint32_t cell_count, const double *extreme_acc, const double *extreme_stderr,
+                       pvacc_cell_result *out_cells)
 {
+    if (!extreme_acc) extreme_acc = acc, extreme_stderr = acc_stderr;
     /* Group the points of each cell (counting sort). */
     size_t *start = calloc((size_t)cell_count + 1, sizeof *start);
     size_t *order = malloc(sizeof *order * (count ? count : 1));
@@ -64,7 +66,9 @@ int pv_cell_statistics(size_t count, const double *acc, const double *acc_stderr
         size_t n = start[c + 1] - start[c];
         if (!n) continue;
         double w_sum = 0, acc_sum = 0, acc_var = 0, sf_sum = 0, sf_var = 0;
-        double lo = INFINITY, hi = -INFINITY;
+        /* NaN extremes (points that are no candidates) lose every comparison */
+        double lo = INFINITY, hi = -INFINITY, lo_se = 0, hi_se = 0;
+        double plain_lo = INFINITY, plain_hi = -INFINITY, plain_lo_se = 0, plain_hi_se = 0;
         for (size_t k = 0; k < n; ++k) {
             size_t i = order[start[c] + k];
             double w = weights ? weights[i] : 1.0;
@@ -73,15 +77,21 @@ int pv_cell_statistics(size_t count, const double *acc, const double *acc_stderr
             if (acc_stderr) acc_var += w * w * acc_stderr[i] * acc_stderr[i];
             if (sf) sf_sum += w * sf[i];
             if (sf_stderr) sf_var += w * w * sf_stderr[i] * sf_stderr[i];
-            if (acc[i] < lo) lo = acc[i];
-            if (acc[i] > hi) hi = acc[i];
+            if (extreme_acc[i] < lo) lo = extreme_acc[i], lo_se = extreme_stderr ? extreme_stderr[i] : 0;
+            if (extreme_acc[i] > hi) hi = extreme_acc[i], hi_se = extreme_stderr ? extreme_stderr[i] : 0;
+            if (acc[i] < plain_lo) plain_lo = acc[i], plain_lo_se = acc_stderr ? acc_stderr[i] : 0;
+            if (acc[i] > plain_hi) plain_hi = acc[i], plain_hi_se = acc_stderr ? acc_stderr[i] : 0;
             scratch[k].value = acc[i];
             scratch[k].weight = w;
         }
+        if (!(lo <= hi)) /* no candidates in this cell: the plain extremes */
+            lo = plain_lo, hi = plain_hi, lo_se = plain_lo_se, hi_se = plain_hi_se;
         r->point_count = n;
         r->weight = w_sum;
         r->acc_min = lo;
         r->acc_max = hi;
+        r->acc_min_stderr = lo_se;
+        r->acc_max_stderr = hi_se;
         r->acc_min_over_max = hi > 0 ? lo / hi : 0;
         if (w_sum > 0) {
             r->acc_mean = acc_sum / w_sum;
@@ -115,7 +125,8 @@ pvacc_status pvacc_cell_statistics(pvacc_context *context, size_t count, const d
             return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT,
                            "cell statistics: point %zu has cell %u but cell_count is %u", i, cells[i], cell_count);
     }
-    if (!pv_cell_statistics(count, acc, acc_stderr, sf, sf_stderr, weights, cells, cell_count, out_cells))
+    if (!pv_cell_statistics(count, acc, acc_stderr, sf, sf_stderr, weights, cells, cell_count, NULL, NULL,
+                            out_cells))
         return pv_fail(context, PVACC_ERROR_OUT_OF_MEMORY, "cell statistics: out of memory");
     return PVACC_OK;
 }

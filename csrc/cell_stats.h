@@ -4,9 +4,11 @@
 
 #include "pvacc.h"
 
-/* Inputs already validated; returns 0 on allocation failure. */
+/* Inputs already validated; returns 0 on allocation failure.  Minimum and
+ * maximum come from extreme_acc / extreme_stderr (NULL: acc / acc_stderr). */
 int pv_cell_statistics(size_t count, const double *acc, const double *acc_stderr, const double *sf,
                        const double *sf_stderr, const double *weights, const uint32_t *cells,
-                       uint32_t cell_count, pvacc_cell_result *out_cells);
+                       uint32_t cell_count, const double *extreme_acc, const double *extreme_stderr,
+                       pvacc_cell_result *out_cells);
 
 #endif

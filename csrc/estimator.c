@@ -276,8 +276,8 @@ static int run_batches(const pv_estimator *e, pv_worker_state *s, pv_packet *pac
     return 1;
 }
 
-int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, uint64_t index, const double position[3],
-                      const double normal[3], double size, double target_stderr, const atomic_int *cancel,
+int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_plan *plan,
+                      const double position[3], const double normal[3], double size, const atomic_int *cancel,
                       pv_point_estimate *out)
 {
     double length = sqrt(normal[0] * normal[0] + normal[1] * normal[1] + normal[2] * normal[2]);
@@ -298,12 +298,18 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, uint64_t index,
     pv_packet packet;
     packet_reset(&packet, origin);
 
-    const uint64_t point_seed = pv_hash3(e->seed, index, 0x9e3779b9ull);
-    const int adaptive = e->target_stderr > 0 && e->max_batches > e->min_batches;
+    const uint64_t point_seed = pv_hash3(e->seed ^ pv_mix64(plan->stream), plan->index, 0x9e3779b9ull);
+    const double target_stderr = plan->target_stderr;
+    const int adaptive = !plan->fixed_samples && e->target_stderr > 0 && e->max_batches > e->min_batches;
+    uint32_t first_size = e->batch_size, first_count = adaptive ? e->min_batches : e->max_batches;
+    if (plan->fixed_samples) { /* 16 or more batches, as large as stratification rewards */
+        first_size = e->batch_size;
+        while (first_size * 2 <= e->batch_cap && first_size * 2ull * PV_MIN_BATCHES <= plan->fixed_samples)
+            first_size *= 2;
+        first_count = (uint32_t)((plan->fixed_samples + first_size - 1) / first_size);
+    }
     batch_stats stats;
-    if (!run_batches(e, s, &packet, point_seed, 0, adaptive ? e->min_batches : e->max_batches, e->batch_size, t, b,
-                     n, cancel, &stats))
-        return 0;
+    if (!run_batches(e, s, &packet, point_seed, 0, first_count, first_size, t, b, n, cancel, &stats)) return 0;
     uint64_t traced = (uint64_t)stats.count * stats.size; /* samples drawn, pilot included */
     if (adaptive) {
         /* Two-stage adaptive sampling.  Stopping as soon as the running error

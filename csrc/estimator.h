@@ -47,12 +47,19 @@ typedef struct pv_point_estimate {
     uint32_t samples;
 } pv_point_estimate;
 
-/* Estimates one point; index keys its random numbers; target_stderr applies
- * in adaptive mode (estimator->target_stderr > 0).  Returns 0 if cancel
- * became non-zero before the point finished. */
-int pv_estimate_point(const pv_estimator *estimator, pv_worker_state *state, uint64_t index,
-                      const double position[3], const double normal[3], double size, double target_stderr,
-                      const atomic_int *cancel, pv_point_estimate *out);
+/* How one point is sampled. */
+typedef struct pv_point_plan {
+    uint64_t index;        /* keys the random numbers, with stream */
+    uint64_t stream;       /* 0 = the main pass; others give independent estimates */
+    double target_stderr;  /* adaptive mode (estimator->target_stderr > 0) */
+    uint64_t fixed_samples; /* > 0: exactly this many samples, whatever the mode */
+} pv_point_plan;
+
+/* Estimates one point.  Returns 0 if cancel became non-zero before the point
+ * finished. */
+int pv_estimate_point(const pv_estimator *estimator, pv_worker_state *state, const pv_point_plan *plan,
+                      const double position[3], const double normal[3], double size, const atomic_int *cancel,
+                      pv_point_estimate *out);
 
 /* The ray origin: the point lifted along its unit normal by a distance that
  * scales with the float precision of its coordinates and of its face, so the

@@ -10,8 +10,13 @@
 
 #include "cell_stats.h"
 #include "estimator.h"
+#include "extremes.h"
 #include "scene.h"
 #include "sky.h"
+
+/* Candidates re-estimated per extreme and cell, and how wide their net is. */
+#define PV_EXTREME_CANDIDATES 16
+#define PV_EXTREME_Z 3.0
 
 /* Points are handed out in chunks; small enough to balance two cores on a
  * few hundred points, large enough that the shared counter is not contended. */
@@ -31,6 +36,14 @@ struct pvacc_job {
     /* results, written by the workers, visible only after success */
     double *acc, *acc_stderr, *sf, *sf_stderr;
     uint32_t *samples;
+    /* second pass: fresh estimates of the candidates for each cell's extremes */
+    size_t *refine, refine_count;
+    double *extreme_acc, *extreme_stderr; /* per point: fresh where refined, else the main pass */
+    int refine_failed;
+    pthread_barrier_t barrier;
+    pthread_mutex_t start_lock;
+    pthread_cond_t start_signal;
+    int start_word; /* 0 wait, 1 go, 2 give up (not every worker could be started) */
     pvacc_cell_result *cell_results;
     job_state state;
     /* Each on its own cache line: workers poll cancel once per batch, and a
@@ -39,6 +52,7 @@ struct pvacc_job {
     _Alignas(64) atomic_int cancel;
     _Alignas(64) atomic_uint_fast64_t next_point;
     _Alignas(64) atomic_uint_fast64_t points_done;
+    _Alignas(64) atomic_uint_fast64_t next_refine;
     _Alignas(64) char padding;
     pthread_mutex_t stats_lock;
     pvacc_job_stats stats;
@@ -59,6 +73,7 @@ void pvacc_settings_init(pvacc_settings *settings)
     settings->sun_samples_per_batch = 8;
     settings->seed = 1;
     settings->threads = 0;
+    settings->extreme_refinement = 16;
 }
 
 static uint32_t floor_power_of_two(uint32_t x)
@@ -174,8 +189,12 @@ static pvacc_status copy_points(pvacc_job *job, const pvacc_points *p)
     job->sf_stderr = malloc(sizeof(double) * m);
     job->samples = malloc(sizeof(uint32_t) * m);
     job->cell_results = malloc(sizeof(pvacc_cell_result) * job->cell_count);
+    job->refine = malloc(sizeof(size_t) * m);
+    job->extreme_acc = malloc(sizeof(double) * m);
+    job->extreme_stderr = malloc(sizeof(double) * m);
     if (!job->positions || !job->normals || !job->weights || !job->sizes || !job->cells || !job->acc ||
-        !job->acc_stderr || !job->sf || !job->sf_stderr || !job->samples || !job->cell_results)
+        !job->acc_stderr || !job->sf || !job->sf_stderr || !job->samples || !job->cell_results || !job->refine ||
+        !job->extreme_acc || !job->extreme_stderr)
         return pv_fail(ctx, PVACC_ERROR_OUT_OF_MEMORY, "points: out of memory for %zu points", n);
     if (!n) return PVACC_OK;
     memcpy(job->positions, p->positions, sizeof(double) * 3 * n);
@@ -202,6 +221,8 @@ pvacc_status pvacc_job_create(pvacc_context *context, const pvacc_scene *scene, 
     memset(job, 0, sizeof *job);
     job->context = context;
     pthread_mutex_init(&job->stats_lock, NULL);
+    pthread_mutex_init(&job->start_lock, NULL);
+    pthread_cond_init(&job->start_signal, NULL);
     if (settings)
         job->settings = *settings;
     else
@@ -217,22 +238,18 @@ pvacc_status pvacc_job_create(pvacc_context *context, const pvacc_scene *scene, 
     return PVACC_OK;
 }
 
-static void *worker(void *argument)
+static void main_pass(pvacc_job *job, pv_worker_state *state)
 {
-    pvacc_job *job = argument;
-    pv_worker_state state;
-    memset(&state, 0, sizeof state);
     for (;;) {
         uint64_t first = atomic_fetch_add(&job->next_point, PV_CHUNK);
-        if (first >= job->count || atomic_load(&job->cancel)) break;
+        if (first >= job->count || atomic_load(&job->cancel)) return;
         uint64_t last = first + PV_CHUNK < job->count ? first + PV_CHUNK : job->count;
         for (uint64_t i = first; i < last; ++i) {
+            pv_point_plan plan = {i, 0, job->targets ? job->targets[i] : job->estimator.target_stderr, 0};
             pv_point_estimate r;
-            if (!pv_estimate_point(&job->estimator, &state, i, job->positions + 3 * i, job->normals + 3 * i,
-                                   job->sizes[i],
-                                   job->targets ? job->targets[i] : job->estimator.target_stderr, &job->cancel,
-                                   &r))
-                goto done;
+            if (!pv_estimate_point(&job->estimator, state, &plan, job->positions + 3 * i, job->normals + 3 * i,
+                                   job->sizes[i], &job->cancel, &r))
+                return;
             job->acc[i] = r.acc;
             job->acc_stderr[i] = r.acc_stderr;
             job->sf[i] = r.sf;
@@ -241,7 +258,59 @@ static void *worker(void *argument)
         }
         atomic_fetch_add_explicit(&job->points_done, last - first, memory_order_relaxed);
     }
-done:
+}
+
+/* Between the passes, on one thread: the candidates for the extremes. */
+static void select_candidates(pvacc_job *job)
+{
+    job->refine_count = 0;
+    /* NaN: not a candidate; a cell's extremes come from its candidates only
+     * (the main pass's noisy values would win the contest otherwise) */
+    for (size_t i = 0; i < job->count; ++i) job->extreme_acc[i] = job->extreme_stderr[i] = NAN;
+    if (!job->settings.extreme_refinement || atomic_load(&job->cancel) || !job->count) return;
+    size_t n = pv_extreme_candidates(job->count, job->acc, job->acc_stderr, job->cells, job->cell_count,
+                                     PV_EXTREME_Z, PV_EXTREME_CANDIDATES, job->refine);
+    if (n == SIZE_MAX) {
+        job->refine_failed = 1;
+        atomic_store(&job->cancel, 1);
+        return;
+    }
+    job->refine_count = n;
+}
+
+static void refine_pass(pvacc_job *job, pv_worker_state *state)
+{
+    for (;;) {
+        uint64_t k = atomic_fetch_add(&job->next_refine, 1);
+        if (k >= job->refine_count || atomic_load(&job->cancel)) return;
+        size_t i = job->refine[k];
+        uint64_t samples = (uint64_t)job->samples[i] * job->settings.extreme_refinement;
+        if (samples > (1ull << 20)) samples = 1ull << 20;
+        pv_point_plan plan = {i, 1, 0, samples};
+        pv_point_estimate r;
+        if (!pv_estimate_point(&job->estimator, state, &plan, job->positions + 3 * i, job->normals + 3 * i,
+                               job->sizes[i], &job->cancel, &r))
+            return;
+        job->extreme_acc[i] = r.acc;
+        job->extreme_stderr[i] = r.acc_stderr;
+    }
+}
+
+static void *worker(void *argument)
+{
+    pvacc_job *job = argument;
+    pthread_mutex_lock(&job->start_lock);
+    while (job->start_word == 0) pthread_cond_wait(&job->start_signal, &job->start_lock);
+    int go = job->start_word == 1;
+    pthread_mutex_unlock(&job->start_lock);
+    if (!go) return NULL;
+    pv_worker_state state;
+    memset(&state, 0, sizeof state);
+    main_pass(job, &state);
+    /* every worker reaches both barriers, cancelled or not */
+    if (pthread_barrier_wait(&job->barrier) == PTHREAD_BARRIER_SERIAL_THREAD) select_candidates(job);
+    pthread_barrier_wait(&job->barrier);
+    refine_pass(job, &state);
     pthread_mutex_lock(&job->stats_lock);
     job->stats.hemisphere_samples += state.samples;
     job->stats.sky_rays += state.sky_rays;
@@ -266,23 +335,33 @@ pvacc_status pvacc_job_start(pvacc_job *job)
     atomic_store(&job->cancel, 0);
     atomic_store(&job->next_point, 0);
     atomic_store(&job->points_done, 0);
+    atomic_store(&job->next_refine, 0);
+    job->refine_failed = 0;
     job->thread_count = job->settings.threads ? job->settings.threads : default_threads();
     if (job->thread_count > 1024) job->thread_count = 1024;
     free(job->threads);
     job->threads = calloc(job->thread_count, sizeof(pthread_t));
     if (!job->threads) return pv_fail(job->context, PVACC_ERROR_OUT_OF_MEMORY, "job: out of memory for threads");
     clock_gettime(CLOCK_MONOTONIC, &job->started);
-    job->state = JOB_RUNNING;
-    job->threads_started = 0;
-    for (uint32_t t = 0; t < job->thread_count; ++t) {
-        if (pthread_create(&job->threads[t], NULL, worker, job) != 0) {
-            atomic_store(&job->cancel, 1);
-            for (uint32_t k = 0; k < job->threads_started; ++k) pthread_join(job->threads[k], NULL);
-            job->state = JOB_READY;
-            return pv_fail(job->context, PVACC_ERROR_THREAD, "job: could not start worker thread %u", t);
-        }
-        job->threads_started++;
+    /* Start every worker or none: the workers meet at barriers, so each one
+     * first waits for the word that all of them exist. */
+    if (pthread_barrier_init(&job->barrier, NULL, job->thread_count) != 0)
+        return pv_fail(job->context, PVACC_ERROR_THREAD, "job: could not create a barrier");
+    job->start_word = 0;
+    uint32_t started = 0;
+    while (started < job->thread_count && pthread_create(&job->threads[started], NULL, worker, job) == 0) started++;
+    pthread_mutex_lock(&job->start_lock);
+    job->start_word = started == job->thread_count ? 1 : 2;
+    pthread_cond_broadcast(&job->start_signal);
+    pthread_mutex_unlock(&job->start_lock);
+    if (started < job->thread_count) {
+        for (uint32_t t = 0; t < started; ++t) pthread_join(job->threads[t], NULL);
+        pthread_barrier_destroy(&job->barrier);
+        return pv_fail(job->context, PVACC_ERROR_THREAD, "job: could only start %u of %u worker threads", started,
+                       job->thread_count);
     }
+    job->threads_started = started;
+    job->state = JOB_RUNNING;
     return PVACC_OK;
 }
 
@@ -295,6 +374,7 @@ pvacc_status pvacc_job_wait(pvacc_job *job)
                                              : pv_fail(job->context, PVACC_ERROR_INVALID_STATE, "job: not started");
     for (uint32_t t = 0; t < job->threads_started; ++t) pthread_join(job->threads[t], NULL);
     job->threads_started = 0;
+    pthread_barrier_destroy(&job->barrier);
     struct timespec now;
     clock_gettime(CLOCK_MONOTONIC, &now);
     job->stats.seconds = (now.tv_sec - job->started.tv_sec) + 1e-9 * (now.tv_nsec - job->started.tv_nsec);
@@ -305,8 +385,12 @@ pvacc_status pvacc_job_wait(pvacc_job *job)
         return pv_fail(job->context, PVACC_ERROR_CANCELLED, "job: cancelled after %llu of %zu points",
                        (unsigned long long)atomic_load(&job->points_done), job->count);
     }
+    if (job->refine_failed) {
+        job->state = JOB_CANCELLED;
+        return pv_fail(job->context, PVACC_ERROR_OUT_OF_MEMORY, "job: out of memory selecting the extremes");
+    }
     if (!pv_cell_statistics(job->count, job->acc, job->acc_stderr, job->sf, job->sf_stderr, job->weights, job->cells,
-                            job->cell_count, job->cell_results)) {
+                            job->cell_count, job->extreme_acc, job->extreme_stderr, job->cell_results)) {
         job->state = JOB_CANCELLED;
         return pv_fail(job->context, PVACC_ERROR_OUT_OF_MEMORY, "job: out of memory for cell statistics");
     }
@@ -401,7 +485,9 @@ void pvacc_job_destroy(pvacc_job *job)
     }
     free(job->positions), free(job->normals), free(job->weights), free(job->sizes), free(job->cells), free(job->targets);
     free(job->acc), free(job->acc_stderr), free(job->sf), free(job->sf_stderr), free(job->samples);
-    free(job->cell_results), free(job->threads);
+    free(job->cell_results), free(job->threads), free(job->refine), free(job->extreme_acc), free(job->extreme_stderr);
     pthread_mutex_destroy(&job->stats_lock);
+    pthread_mutex_destroy(&job->start_lock);
+    pthread_cond_destroy(&job->start_signal);
     free(job);
 }

@@ -188,10 +188,16 @@ typedef struct pvacc_settings {
     uint32_t sun_samples_per_batch;
     uint64_t seed;     /* results are bitwise identical for one seed, any thread count */
     uint32_t threads;  /* 0 = all cores */
+    /* The minimum of many noisy estimates is biased low and the maximum high.
+     * With a multiplier k > 0, the few points of each cell that could hold its
+     * minimum or maximum are estimated again, independently, with k times
+     * their samples, and the cell's extremes come from those fresh values
+     * (per-point results and cell means keep the main pass).  0 = off. */
+    uint32_t extreme_refinement;
 } pvacc_settings;
 
-/* Fills defaults: AUTO sampler, 256 samples, not adaptive, min 64, max 4096,
- * 8 sun rays per batch, seed 1, all cores. */
+/* Fills defaults: AUTO sampler, 256 samples, not adaptive, min 128, max 4096,
+ * 8 sun rays per batch, seed 1, all cores, extremes refined with 16x samples. */
 PVACC_API void pvacc_settings_init(pvacc_settings *settings);
 
 /* Sample points, structure of arrays (all copied by pvacc_job_create).
@@ -255,6 +261,8 @@ typedef struct pvacc_cell_result {
     double mad_g;             /* weighted sum_ij w_i w_j |G_i - G_j| / (W^2 mean) * 100 */
     double sf_mean;
     double sf_mean_stderr;
+    double acc_min_stderr;    /* standard error of the estimate that gave acc_min */
+    double acc_max_stderr;
 } pvacc_cell_result;
 
 /* cell_count results (cells without points have point_count 0 and zeros). */

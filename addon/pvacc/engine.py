@@ -67,7 +67,8 @@ class SettingsStruct(ctypes.Structure):
     _fields_ = [("sampler", ctypes.c_int), ("samples", ctypes.c_uint32),
                 ("target_stderr", ctypes.c_double), ("min_samples", ctypes.c_uint32),
                 ("max_samples", ctypes.c_uint32), ("sun_samples_per_batch", ctypes.c_uint32),
-                ("seed", ctypes.c_uint64), ("threads", ctypes.c_uint32)]
+                ("seed", ctypes.c_uint64), ("threads", ctypes.c_uint32),
+                ("extreme_refinement", ctypes.c_uint32)]
 
 
 class PointsStruct(ctypes.Structure):
@@ -85,7 +86,8 @@ class CellResultStruct(ctypes.Structure):
                 ("acc_mean", ctypes.c_double), ("acc_mean_stderr", ctypes.c_double),
                 ("acc_min", ctypes.c_double), ("acc_max", ctypes.c_double),
                 ("acc_min_over_max", ctypes.c_double), ("mad_g", ctypes.c_double),
-                ("sf_mean", ctypes.c_double), ("sf_mean_stderr", ctypes.c_double)]
+                ("sf_mean", ctypes.c_double), ("sf_mean_stderr", ctypes.c_double),
+                ("acc_min_stderr", ctypes.c_double), ("acc_max_stderr", ctypes.c_double)]
 
 
 class JobStatsStruct(ctypes.Structure):

@@ -195,6 +195,7 @@ static void rays_are_counted_per_term(void **state)
     pvacc_settings_init(&settings);
     settings.sampler = PVACC_SAMPLER_COSINE;
     settings.samples = 256;
+    settings.extreme_refinement = 0; /* the main pass alone */
     pvacc_sky *dome;
     ASSERT_OK(context, pvacc_sky_create_uniform(context, &dome));
     for (int with_ground = 0; with_ground < 2; ++with_ground) {
@@ -219,6 +220,62 @@ static void rays_are_counted_per_term(void **state)
             assert_true(stats.ground_rays > 64);
         }
     }
+    pvacc_sky_destroy(dome);
+}
+
+/* The extremes of a cell: the minimum of 256 noisy texels is biased low by
+ * about 2.5 sigma; refined, the extremes agree with the exact corner and
+ * centre values within their own (reported) error. */
+static void cell_extremes_are_refined(void **state)
+{
+    (void)state;
+    enum { G = 16, N = G * G };
+    static double positions[3 * N], normals[3 * N], acc[N];
+    double exact_lo = INFINITY, exact_hi = -INFINITY;
+    for (int i = 0; i < N; ++i) {
+        double x = (i % G + 0.5) / G, y = (i / G + 0.5) / G;
+        positions[3 * i] = x, positions[3 * i + 1] = y, positions[3 * i + 2] = 0;
+        normals[3 * i] = 0, normals[3 * i + 1] = 0, normals[3 * i + 2] = 1;
+        double f = ref_point_view_factor(1, 1, 0.5, x, y);
+        exact_lo = fmin(exact_lo, f), exact_hi = fmax(exact_hi, f);
+    }
+    pvacc_points points = {N, positions, normals, NULL, NULL, NULL, 1};
+    pvacc_sky *dome;
+    ASSERT_OK(context, pvacc_sky_create_uniform(context, &dome));
+    double raw_lo_err = 0, raw_hi_err = 0, refined_lo_err = 0, refined_hi_err = 0;
+    const int seeds = 8;
+    for (int seed = 1; seed <= seeds; ++seed) {
+        pvacc_settings settings;
+        pvacc_settings_init(&settings);
+        settings.sampler = PVACC_SAMPLER_COSINE;
+        settings.samples = 128;
+        settings.seed = (uint64_t)seed;
+        pvacc_cell_result raw, refined;
+        settings.extreme_refinement = 0;
+        ASSERT_OK(context, ref_run(context, well, dome, &points, &settings, acc, NULL, &raw));
+        settings.extreme_refinement = 16;
+        pvacc_job *job;
+        ASSERT_OK(context, pvacc_job_create(context, well, dome, &points, &settings, &job));
+        ASSERT_OK(context, pvacc_job_run(job));
+        ASSERT_OK(context, pvacc_job_get_cell_results(job, &refined));
+        pvacc_job_stats stats;
+        ASSERT_OK(context, pvacc_job_get_stats(job, &stats));
+        pvacc_job_destroy(job);
+        /* means are the main pass's, untouched by the refinement */
+        assert_true(refined.acc_mean == raw.acc_mean);
+        /* at most 2 x 16 candidates, k x 128 samples each */
+        assert_true(stats.hemisphere_samples <= (uint64_t)N * 128 + 32ull * settings.extreme_refinement * 128);
+        assert_true(refined.acc_min_stderr > 0 && refined.acc_min_stderr < 0.01);
+        assert_true(fabs(refined.acc_min - exact_lo) <= 4 * refined.acc_min_stderr + 1e-3);
+        assert_true(fabs(refined.acc_max - exact_hi) <= 4 * refined.acc_max_stderr + 1e-3);
+        raw_lo_err += (raw.acc_min - exact_lo) / seeds, raw_hi_err += (raw.acc_max - exact_hi) / seeds;
+        refined_lo_err += (refined.acc_min - exact_lo) / seeds, refined_hi_err += (refined.acc_max - exact_hi) / seeds;
+    }
+    printf("  mean error of the cell minimum: main pass %+.4f, refined %+.4f; of the maximum: %+.4f, refined %+.4f\n",
+           raw_lo_err, refined_lo_err, raw_hi_err, refined_hi_err);
+    assert_true(raw_lo_err < -0.02 && raw_hi_err > 0.02);            /* the bias that needs fixing */
+    assert_true(fabs(refined_lo_err) < 0.4 * fabs(raw_lo_err));
+    assert_true(fabs(refined_hi_err) < 0.4 * fabs(raw_hi_err));
     pvacc_sky_destroy(dome);
 }
 
@@ -318,6 +375,7 @@ int main(void)
         cmocka_unit_test(adaptive_sampling_spends_rays_where_needed),
         cmocka_unit_test(per_point_targets),
         cmocka_unit_test(rays_are_counted_per_term),
+        cmocka_unit_test(cell_extremes_are_refined),
         cmocka_unit_test(bad_input_gives_clear_errors),
         cmocka_unit_test(empty_scene_and_empty_job),
     };

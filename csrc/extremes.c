@@ -1,0 +1,67 @@
+/* extremes.c - candidates for the per-cell minimum and maximum (see extremes.h). */
+#include "extremes.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+typedef struct candidate {
+    uint32_t cell;
+    double key; /* lower (min) or negated upper (max) bound: smaller is more extreme */
+    size_t point;
+} candidate;
+
+static int by_cell_then_key(const void *a, const void *b)
+{
+    const candidate *x = a, *y = b;
+    if (x->cell != y->cell) return x->cell < y->cell ? -1 : 1;
+    if (x->key != y->key) return x->key < y->key ? -1 : 1;
+    return x->point < y->point ? -1 : (x->point > y->point);
+}
+
+size_t pv_extreme_candidates(size_t count, const double *acc, const double *acc_stderr, const uint32_t *cells,
+                             uint32_t cell_count, double z, uint32_t limit, size_t *out)
+{
+    double *lowest_upper = malloc(sizeof(double) * cell_count), *highest_lower = malloc(sizeof(double) * cell_count);
+    candidate *list = malloc(sizeof(candidate) * (2 * count + 1));
+    unsigned char *taken = calloc(count + 1, 1);
+    if (!lowest_upper || !highest_lower || !list || !taken) {
+        free(lowest_upper), free(highest_lower), free(list), free(taken);
+        return SIZE_MAX;
+    }
+    size_t *members = calloc(cell_count, sizeof(size_t));
+    if (!members) {
+        free(lowest_upper), free(highest_lower), free(list), free(taken);
+        return SIZE_MAX;
+    }
+    for (uint32_t c = 0; c < cell_count; ++c) lowest_upper[c] = INFINITY, highest_lower[c] = -INFINITY;
+    for (size_t i = 0; i < count; ++i) {
+        uint32_t c = cells[i];
+        members[c]++;
+        lowest_upper[c] = fmin(lowest_upper[c], acc[i] + z * acc_stderr[i]);
+        highest_lower[c] = fmax(highest_lower[c], acc[i] - z * acc_stderr[i]);
+    }
+    size_t n = 0;
+    for (size_t i = 0; i < count; ++i) {
+        uint32_t c = cells[i];
+        if (members[c] < 2) continue; /* one point is its own extreme: nothing to select */
+        double lower = acc[i] - z * acc_stderr[i], upper = acc[i] + z * acc_stderr[i];
+        if (lower <= lowest_upper[c]) list[n++] = (candidate){c, lower, i};
+        if (upper >= highest_lower[c]) list[n++] = (candidate){c + cell_count, -upper, i};
+    }
+    /* min candidates sort under cells 0..C-1, max candidates under C..2C-1 */
+    qsort(list, n, sizeof *list, by_cell_then_key);
+    size_t written = 0;
+    for (size_t k = 0; k < n;) {
+        size_t end = k;
+        while (end < n && list[end].cell == list[k].cell) end++;
+        for (size_t j = k; j < end && j - k < limit; ++j)
+            if (!taken[list[j].point]) {
+                taken[list[j].point] = 1;
+                out[written++] = list[j].point;
+            }
+        k = end;
+    }
+    free(lowest_upper), free(highest_lower), free(list), free(taken), free(members);
+    return written;
+}
