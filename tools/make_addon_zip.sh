@@ -12,5 +12,5 @@ mkdir -p "$stage/pvacc" "$root/dist"
 cp "$root"/addon/pvacc/*.py "$root/addon/pvacc/blender_manifest.toml" "$stage/pvacc/"
 cp "$build/libpvacc.so" "$stage/pvacc/"
 rm -f "$root/dist/pvacc-addon.zip"
-(cd "$stage" && zip -qr "$root/dist/pvacc-addon.zip" pvacc)
+(cd "$stage" && /usr/bin/python3 -m zipfile -c "$root/dist/pvacc-addon.zip" pvacc)  # stdlib: no zip package needed
 echo "$root/dist/pvacc-addon.zip"
