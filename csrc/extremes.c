@@ -7,7 +7,7 @@
 
 typedef struct candidate {
     uint32_t cell;
-    double key; /* lower (min) or negated upper (max) bound: smaller is more extreme */
+    double key; /* the estimate (min) or its negation (max): smaller is more extreme */
     size_t point;
 } candidate;
 
@@ -46,8 +46,11 @@ size_t pv_extreme_candidates(size_t count, const double *acc, const double *acc_
         uint32_t c = cells[i];
         if (members[c] < 2) continue; /* one point is its own extreme: nothing to select */
         double lower = acc[i] - z * acc_stderr[i], upper = acc[i] + z * acc_stderr[i];
-        if (lower <= lowest_upper[c]) list[n++] = (candidate){c, lower, i};
-        if (upper >= highest_lower[c]) list[n++] = (candidate){c + cell_count, -upper, i};
+        /* Eligible: the interval reaches past the best bound of the others.
+         * Ranked by the estimate itself: ranking by the interval's end would
+         * favour the noisiest points over precise ones that sit lower. */
+        if (lower <= lowest_upper[c]) list[n++] = (candidate){c, acc[i], i};
+        if (upper >= highest_lower[c]) list[n++] = (candidate){c + cell_count, -acc[i], i};
     }
     /* min candidates sort under cells 0..C-1, max candidates under C..2C-1 */
     qsort(list, n, sizeof *list, by_cell_then_key);

@@ -15,7 +15,7 @@
 #include "sky.h"
 
 /* Candidates re-estimated per extreme and cell, and how wide their net is. */
-#define PV_EXTREME_CANDIDATES 16
+#define PV_EXTREME_CANDIDATES 32
 #define PV_EXTREME_Z 3.0
 
 /* Points are handed out in chunks; small enough to balance two cores on a

@@ -89,8 +89,10 @@ def gather(context, opts):
     meshes = {}       # key -> dict(name, co, tris)
     instances = []    # (key, matrix, label)
     included, excluded, instance_labels = [], [], []
+    hidden = []       # mesh objects left out because they are not visible or not renderable
     plans = []
     pv_seen = set()
+    direct = set()    # originals met as themselves (not as instances)
 
     for inst in depsgraph.object_instances:
         ob = inst.object
@@ -100,7 +102,10 @@ def gather(context, opts):
         parent = inst.parent.original if inst.is_instance and inst.parent else None
         label = orig.name if not inst.is_instance else "%s (instanced by %s)" % (
             orig.name, parent.name if parent else "?")
+        if not inst.is_instance:
+            direct.add(orig.name)
         if orig.hide_render or (parent is not None and parent.hide_render):
+            hidden.append(label)
             continue
         is_excluded = _object_excluded(orig, opts) or (
             parent is not None and _object_excluded(parent, opts))
@@ -117,6 +122,11 @@ def gather(context, opts):
         if plan is not None:
             plans.append(plan)
 
+    # hidden in the viewport (the depsgraph leaves them out) or in an excluded
+    # collection; instancers (vertex/face instancing) are not shown themselves
+    for ob in context.scene.objects:
+        if ob.type == 'MESH' and ob.name not in direct and ob.instance_type in ('NONE', 'COLLECTION'):
+            hidden.append(ob.name)
     if not plans:
         raise BakeError("no PV faces: mark faces with the '%s' face attribute "
                         "(Mark as New Cell) on a visible, renderable mesh object" % ATTRIBUTE)
@@ -132,6 +142,7 @@ def gather(context, opts):
     p.plans, p.meshes, p.instances = plans, meshes, instances
     p.included, p.excluded, p.instanced = included, excluded, instance_labels
     p.culled = culled
+    p.hidden = hidden
     return p
 
 
@@ -290,6 +301,7 @@ class BakeRun:
                          "area": float(area[i]), "acc_mean": c["acc_mean"],
                          "acc_mean_stderr": c["acc_mean_stderr"], "acc_min": c["acc_min"],
                          "acc_max": c["acc_max"], "acc_min_over_max": c["acc_min_over_max"],
+                         "acc_min_stderr": c["acc_min_stderr"], "acc_max_stderr": c["acc_max_stderr"],
                          "mad_g": c["mad_g"], "sf_mean": c["sf_mean"],
                          "sf_mean_stderr": c["sf_mean_stderr"], "points": c["point_count"]})
         images = []
@@ -320,6 +332,7 @@ class BakeRun:
                 "instances_included": prep.instanced,
                 "objects_excluded": sorted(set(prep.excluded)),
                 "objects_unable_to_shade": sorted(set(prep.culled)),
+                "objects_hidden": sorted(set(getattr(prep, "hidden", ()))),
                 "pv_objects": [p.name for p in prep.plans],
                 "texels_traced": texels,
                 "extra_points": extra,

@@ -48,7 +48,13 @@ def image_side(world_area, uv_area, texel_size):
     if not texel_size > 0 or not math.isfinite(texel_size):
         raise BakeInputError("texel size %r: must be a positive length in metres" % texel_size)
     n = math.sqrt(world_area / uv_area) / texel_size
-    return int(math.ceil(n * (1.0 - 1e-12)))  # an exact fit is not rounded up
+    # an exact fit is not rounded up; vertices and transforms are float32 in Blender
+    # (relative error ~1e-7), so a fit to within 1e-6 is exact (the same scene scaled
+    # by 1e-3 with the texel size scaled alike gets the same image)
+    k = round(n)
+    if k >= 1 and abs(n - k) <= 1e-6 * n:
+        return int(k)
+    return int(math.ceil(n))
 
 
 def check_vertices(name, vertices):
@@ -128,7 +134,11 @@ def plan_object(name, vertices, tri_verts, tri_loops, tri_poly, poly_cell, uv, u
     pt_extra = np.concatenate([np.zeros(len(covered), bool), np.ones(len(etri), bool)])
 
     corners = vertices[tv[pt_tri]]                     # (N, 3, 3)
-    positions = np.einsum("nk,nkc->nc", pt_bary, corners)
+    # relative to the first corner: the float32 barycentrics' rounding then
+    # scales with the triangle, not with its distance from the world origin
+    # (b0 c0 + b1 c1 + b2 c2 puts points ~1 mm off their face 1e4 m away)
+    positions = corners[:, 0] + np.einsum("nk,nkc->nc", pt_bary[:, 1:],
+                                          corners[:, 1:] - corners[:, :1])
     nrm = cross[pt_tri]
     nlen = np.linalg.norm(nrm, axis=1)
     ok = nlen > 0
