@@ -2,6 +2,7 @@
 (foreach_get), runs the native job, and - only once everything succeeded -
 writes images, materials and the results table.  Used by the operators and by
 the headless CLI."""
+import hashlib
 import math
 import time
 
@@ -83,23 +84,55 @@ class Prepared:
     pass
 
 
+# Object types whose evaluated geometry is a mesh: all of them occlude.
+OCCLUDER_TYPES = {'MESH', 'CURVE', 'SURFACE', 'FONT', 'META'}
+
+
 def gather(context, opts):
-    """Reads the evaluated scene.  Raises BakeError on bad input.  Changes nothing."""
+    """Reads the evaluated scene.  Raises BakeError on bad input.  Changes nothing.
+
+    Two passes over the depsgraph's instances: first the PV faces (which also
+    tell how low the lowest PV point is), then the occluders, so that an
+    occluder that cannot shade any PV face is left out before its mesh is read.
+    """
     depsgraph = context.evaluated_depsgraph_get()
-    meshes = {}       # key -> dict(name, co, tris)
-    instances = []    # (key, matrix, label)
-    included, excluded, instance_labels = [], [], []
-    hidden = []       # mesh objects left out because they are not visible or not renderable
     plans = []
     pv_seen = set()
-    direct = set()    # originals met as themselves (not as instances)
-
     for inst in depsgraph.object_instances:
         ob = inst.object
-        if ob.type != 'MESH':
+        if inst.is_instance or ob.type != 'MESH':
+            continue
+        orig = ob.original
+        if orig.hide_render or orig.name in pv_seen or ob.data.attributes.get(ATTRIBUTE) is None:
+            continue
+        pv_seen.add(orig.name)
+        # PV faces are baked even on objects excluded as occluders
+        plan = _plan_pv_object(ob, orig, inst.matrix_world, opts)
+        if plan is not None:
+            plans.append(plan)
+    if not plans:
+        raise BakeError("no PV faces: mark faces with the '%s' face attribute "
+                        "(Mark as New Cell) on a visible, renderable mesh object" % ATTRIBUTE)
+    # Over a black ground no ray that carries light goes down (directions below
+    # the horizon have zero radiance and are never traced): an occluder wholly
+    # below the lowest PV point cannot shade any PV face.
+    lowest = min(float(p.positions[:, 2].min()) for p in plans if len(p.positions))
+    floor = lowest - 1e-9 * max(1.0, abs(lowest)) if opts.albedo == 0 else -math.inf
+
+    meshes = {}       # key -> dict(name, co, tris)
+    aliases = {}      # object key -> content key, for geometry read once already
+    instances = []    # (key, matrix, label)
+    included, excluded, instance_labels, culled = [], [], [], []
+    hidden = []       # objects left out because they are not visible or not renderable
+    direct = set()    # originals met as themselves (not as instances)
+    for inst in depsgraph.object_instances:
+        ob = inst.object
+        if ob.type not in OCCLUDER_TYPES:
             continue
         orig = ob.original
         parent = inst.parent.original if inst.is_instance and inst.parent else None
+        if parent is not None and parent.name == orig.name:
+            continue  # a curve's or text's own evaluated mesh, met again as an instance of itself
         label = orig.name if not inst.is_instance else "%s (instanced by %s)" % (
             orig.name, parent.name if parent else "?")
         if not inst.is_instance:
@@ -107,37 +140,25 @@ def gather(context, opts):
         if orig.hide_render or (parent is not None and parent.hide_render):
             hidden.append(label)
             continue
-        is_excluded = _object_excluded(orig, opts) or (
-            parent is not None and _object_excluded(parent, opts))
-        if is_excluded:
+        if _object_excluded(orig, opts) or (parent is not None and _object_excluded(parent, opts)):
             excluded.append(label)
-        else:
-            _add_occluder(inst, ob, orig, label, meshes, instances, included, instance_labels)
-
-        # PV faces are baked even on objects excluded as occluders
-        if inst.is_instance or orig.name in pv_seen:
             continue
-        pv_seen.add(orig.name)
-        plan = _plan_pv_object(ob, orig, inst.matrix_world, opts)
-        if plan is not None:
-            plans.append(plan)
+        matrix = matrix_np(inst.matrix_world)
+        if _top(ob, matrix) < floor:
+            culled.append(label)
+            continue
+        key = _add_occluder(inst, ob, orig, meshes, aliases)
+        if key is None:  # no faces: nothing to shade with
+            culled.append(label)
+            continue
+        instances.append((key, matrix, label))
+        (instance_labels if inst.is_instance else included).append(label)
 
     # hidden in the viewport (the depsgraph leaves them out) or in an excluded
     # collection; instancers (vertex/face instancing) are not shown themselves
     for ob in context.scene.objects:
-        if ob.type == 'MESH' and ob.name not in direct and ob.instance_type in ('NONE', 'COLLECTION'):
+        if ob.type in OCCLUDER_TYPES and ob.name not in direct and ob.instance_type in ('NONE', 'COLLECTION'):
             hidden.append(ob.name)
-    if not plans:
-        raise BakeError("no PV faces: mark faces with the '%s' face attribute "
-                        "(Mark as New Cell) on a visible, renderable mesh object" % ATTRIBUTE)
-    culled = []
-    if opts.albedo == 0:
-        instances, culled = cull_below(plans, meshes, instances)
-        gone = set(culled)
-        included = [label for label in included if label not in gone]
-        instance_labels = [label for label in instance_labels if label not in gone]
-        used = {key for key, _, _ in instances}
-        meshes = {key: m for key, m in meshes.items() if key in used}
     p = Prepared()
     p.plans, p.meshes, p.instances = plans, meshes, instances
     p.included, p.excluded, p.instanced = included, excluded, instance_labels
@@ -146,52 +167,49 @@ def gather(context, opts):
     return p
 
 
-def cull_below(plans, meshes, instances):
-    """Over a black ground no ray that carries light goes down (directions
-    below the horizon have zero radiance and are never traced), so an occluder
-    entirely below the lowest PV point cannot shade any PV face: leave it out
-    of the ray-tracing scene.  Returns (kept instances, culled labels)."""
-    lowest = min(float(p.positions[:, 2].min()) for p in plans if len(p.positions))
-    bounds = {}
-    kept, culled = [], []
-    for key, mat, label in instances:
-        if key not in bounds:
-            co = meshes[key]["co"]
-            bounds[key] = (co.min(axis=0), co.max(axis=0)) if len(co) else None
-        b = bounds[key]
-        if b is None:
-            culled.append(label)
-            continue
-        corners = np.array([[x, y, z] for x in (b[0][0], b[1][0]) for y in (b[0][1], b[1][1])
-                            for z in (b[0][2], b[1][2])], dtype=np.float64)
-        top = float((corners @ mat[2, :3] + mat[2, 3]).max())
-        if top < lowest - 1e-9 * max(1.0, abs(lowest)):
-            culled.append(label)
-        else:
-            kept.append((key, mat, label))
-    return kept, culled
+def _top(ob, matrix):
+    """Highest world z of the evaluated object's bounding box."""
+    corners = np.array([tuple(c) for c in ob.bound_box], dtype=np.float64)
+    return float((corners @ matrix[2, :3] + matrix[2, 3]).max())
 
 
-def _add_occluder(inst, ob, orig, label, meshes, instances, included, instance_labels):
-    if inst.is_instance:
-        key = ("object", orig.name)
-    elif _has_modifiers(orig):
-        key = ("object", orig.name)
+def _add_occluder(inst, ob, orig, meshes, aliases):
+    """Stores the occluder's evaluated mesh once and returns its key (None if it
+    has no triangles).  Linked duplicates without modifiers share their mesh
+    data; anything else (modifiers, curves, instances) is keyed by its content,
+    so identical evaluated geometry is still stored once."""
+    if not inst.is_instance and ob.type == 'MESH' and not _has_modifiers(orig):
+        name_key = ("data", orig.data.name)
     else:
-        key = ("data", orig.data.name)
-    if key not in meshes:
+        name_key = ("object", orig.name, inst.is_instance)
+    if name_key in aliases:
+        return aliases[name_key]
+    try:
         me = ob.to_mesh()
-        try:
-            arr = mesh_arrays(me)
-            geometry.check_vertices(orig.name, arr["co"].astype(np.float64))
-            meshes[key] = {"name": orig.name, "co": arr["co"],
-                           "tris": arr["tri_verts"].astype(np.uint32)}
-        except BakeInputError as e:
-            raise BakeError(str(e)) from None
-        finally:
-            ob.to_mesh_clear()
-    instances.append((key, matrix_np(inst.matrix_world), label))
-    (instance_labels if inst.is_instance else included).append(label)
+    except RuntimeError:
+        me = None
+    if me is None:
+        aliases[name_key] = None
+        return None
+    try:
+        arr = mesh_arrays(me)
+        co, tris = arr["co"], arr["tri_verts"].astype(np.uint32)
+        geometry.check_vertices(orig.name, co.astype(np.float64))
+    except BakeInputError as e:
+        raise BakeError(str(e)) from None
+    finally:
+        ob.to_mesh_clear()
+    if not len(tris):
+        aliases[name_key] = None
+        return None
+    content = ("content", hashlib.blake2b(co.tobytes() + tris.tobytes(), digest_size=16).hexdigest())
+    if content not in meshes:
+        meshes[content] = {"name": orig.name, "co": co, "tris": tris}
+    # meshes whose data may change per object (modifiers) are read per object;
+    # repeated instances of one object reuse the first reading
+    if name_key[0] == "data" or inst.is_instance:
+        aliases[name_key] = content
+    return content
 
 
 def _plan_pv_object(ob, orig, matrix_world, opts):

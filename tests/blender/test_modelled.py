@@ -175,3 +175,37 @@ def test_horizontal_face_spends_no_ground_rays_even_with_albedo():
     assert rep["modelled"]["texels_traced"] == 16 * 16 == len(prep.plans[0].covered)
     assert rep["rays"]["sky_rays"] >= 32 * 16 * 16
     assert rep["rays"]["skipped_samples"] == 0      # no direction of an upward face is below the horizon
+
+
+# ------------------------------------------- identical evaluated geometry is stored once
+
+def test_linked_duplicates_with_modifiers_share_one_mesh():
+    """Linked duplicates of an object with a modifier (a subdivided tree crown,
+    say) evaluate to the same mesh: stored once, placed many times; a copy
+    with a different modifier setting is stored on its own; a text object
+    occludes too (its evaluated mesh)."""
+    open_fixture("well")
+    bpy.ops.mesh.primitive_cube_add(size=0.2, location=(3.0, 0.0, 0.5))
+    first = bpy.context.active_object
+    first.modifiers.new("Subdivision", 'SUBSURF').levels = 2
+    for k in range(1, 6):
+        dup = first.copy()              # linked: same mesh data, same modifier stack
+        dup.location = (3.0 + k, 0.0, 0.5)
+        bpy.context.collection.objects.link(dup)
+    other = first.copy()
+    other.modifiers["Subdivision"].levels = 1
+    other.location = (3.0, 2.0, 0.5)
+    bpy.context.collection.objects.link(other)
+    bpy.ops.object.text_add(location=(0.5, 0.5, 3.0))
+    bpy.context.view_layer.update()
+    report, _, _ = run_points(BakeOptions(samples=16, texel_size=0.25, seed=1))
+    s = report["modelled"]["scene"]
+    m = report["modelled"]
+    cube = 6 * 16 * 2            # subdivided twice: 16 quads a side, 2 triangles each
+    cube1 = 6 * 4 * 2
+    # WellCell, WellWalls, one shared crown, the level-1 copy, the text
+    assert s["mesh_count"] == 5
+    assert s["instance_count"] == 2 + 6 + 1 + 1
+    assert s["world_triangle_count"] - s["stored_triangle_count"] == 5 * cube
+    assert "Text" in m["objects_included"]
+    assert s["stored_triangle_count"] > 2 + 8 + cube + cube1   # + the text's triangles
