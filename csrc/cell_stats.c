@@ -36,7 +36,7 @@ static double weighted_abs_difference_sum(weighted_value *values, size_t n)
 int pv_cell_statistics(size_t count, const double *acc, const double *acc_stderr, const double *sf,
                        const double *sf_stderr, const double *weights, const uint32_t *cells,
                        uint32_t cell_count, const double *extreme_acc, const double *extreme_stderr,
-                       pvacc_cell_result *out_cells)
+                       int pooled, pvacc_cell_result *out_cells)
 {
     if (!extreme_acc) extreme_acc = acc, extreme_stderr = acc_stderr;
     /* Group the points of each cell (counting sort). */
@@ -98,6 +98,18 @@ int pv_cell_statistics(size_t count, const double *acc, const double *acc_stderr
             r->acc_mean_stderr = sqrt(acc_var) / w_sum;
             r->sf_mean = sf_sum / w_sum;
             r->sf_mean_stderr = sqrt(sf_var) / w_sum;
+            if (pooled && n > 1) {
+                double spread = 0, spread_sf = 0;
+                for (size_t k = 0; k < n; ++k) {
+                    size_t i = order[start[c] + k];
+                    double w = weights ? weights[i] : 1.0, d = acc[i] - r->acc_mean;
+                    double dsf = sf ? sf[i] - r->sf_mean : 0;
+                    spread += w * w * d * d, spread_sf += w * w * dsf * dsf;
+                }
+                double correction = (double)n / (n - 1);
+                r->acc_mean_stderr = fmin(r->acc_mean_stderr, sqrt(spread * correction) / w_sum);
+                r->sf_mean_stderr = fmin(r->sf_mean_stderr, sqrt(spread_sf * correction) / w_sum);
+            }
             if (r->acc_mean > 0)
                 r->mad_g = weighted_abs_difference_sum(scratch, n) / (w_sum * w_sum * r->acc_mean) * 100;
         }
@@ -125,7 +137,7 @@ pvacc_status pvacc_cell_statistics(pvacc_context *context, size_t count, const d
             return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT,
                            "cell statistics: point %zu has cell %u but cell_count is %u", i, cells[i], cell_count);
     }
-    if (!pv_cell_statistics(count, acc, acc_stderr, sf, sf_stderr, weights, cells, cell_count, NULL, NULL,
+    if (!pv_cell_statistics(count, acc, acc_stderr, sf, sf_stderr, weights, cells, cell_count, NULL, NULL, 0,
                             out_cells))
         return pv_fail(context, PVACC_ERROR_OUT_OF_MEMORY, "cell statistics: out of memory");
     return PVACC_OK;

@@ -390,7 +390,8 @@ pvacc_status pvacc_job_wait(pvacc_job *job)
         return pv_fail(job->context, PVACC_ERROR_OUT_OF_MEMORY, "job: out of memory selecting the extremes");
     }
     if (!pv_cell_statistics(job->count, job->acc, job->acc_stderr, job->sf, job->sf_stderr, job->weights, job->cells,
-                            job->cell_count, job->extreme_acc, job->extreme_stderr, job->cell_results)) {
+                            job->cell_count, job->extreme_acc, job->extreme_stderr,
+                            job->estimator.max_batches < 2, job->cell_results)) {
         job->state = JOB_CANCELLED;
         return pv_fail(job->context, PVACC_ERROR_OUT_OF_MEMORY, "job: out of memory for cell statistics");
     }

@@ -171,6 +171,34 @@ static void one_and_a_million_samples(void **state)
     pvacc_scene_destroy(scene);
 }
 
+/* One sample per texel: each point's error is a mere bound, but a cell mean
+ * over 256 texels still gets a usable error bar (from the texels' spread). */
+static void one_sample_per_texel_cell_mean(void **state)
+{
+    (void)state;
+    pvacc_scene *scene = ref_well_scene(context, 1, 1, 1, 1, NULL);
+    enum { M = 16, K = M * M };
+    static double positions[3 * K], normals[3 * K];
+    double exact = 0;
+    for (int i = 0; i < K; ++i) {
+        double x = (i % M + 0.5) / M, y = (i / M + 0.5) / M;
+        positions[3 * i] = x, positions[3 * i + 1] = y, positions[3 * i + 2] = 0;
+        normals[3 * i] = 0, normals[3 * i + 1] = 0, normals[3 * i + 2] = 1;
+        exact += ref_point_view_factor(1, 1, 1, x, y) / K;
+    }
+    pvacc_points points = {K, positions, normals, NULL, NULL, NULL, 1};
+    pvacc_settings settings;
+    pvacc_settings_init(&settings);
+    settings.samples = 1;
+    pvacc_cell_result cell;
+    double acc[K], se[K];
+    ASSERT_OK(context, ref_run(context, scene, sky, &points, &settings, acc, se, &cell));
+    for (int i = 0; i < K; ++i) assert_true(isfinite(acc[i]) && se[i] > 0);
+    /* a Bernoulli mean of 256 draws at p = 0.2: sigma = 0.025 */
+    ASSERT_MC("1 sample per texel, cell mean of 256", cell.acc_mean, cell.acc_mean_stderr, exact, 0.04);
+    pvacc_scene_destroy(scene);
+}
+
 static void degenerate_and_sliver_occluders(void **state)
 {
     (void)state;
@@ -223,7 +251,8 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(scale_and_distance_do_not_change_acc), cmocka_unit_test(sun_at_horizon_and_zenith),
-        cmocka_unit_test(one_and_a_million_samples),            cmocka_unit_test(degenerate_and_sliver_occluders),
+        cmocka_unit_test(one_and_a_million_samples),            cmocka_unit_test(one_sample_per_texel_cell_mean),
+        cmocka_unit_test(degenerate_and_sliver_occluders),
         cmocka_unit_test(points_on_a_shared_edge),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
