@@ -193,7 +193,7 @@ def write_report(rows, args):
         import matplotlib.pyplot as plt
     except ImportError:
         return
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    fig, ax = plt.subplots(figsize=(10, 5))
     labels = ["%s\n%s" % (r["sampler"], r["preset"]) for r in rows if r["case"] == rows[0]["case"]]
     cases_ = list(dict.fromkeys(r["case"] for r in rows))
     width = 0.8 / len(cases_)
@@ -202,10 +202,10 @@ def write_report(rows, args):
         ax.bar(np.arange(len(vals)) + k * width, vals, width, label=case)
     ax.axhline(0.954, color="k", lw=1, ls="--", label="ideal 0.954")
     ax.set_xticks(np.arange(len(labels)) + 0.4 - width / 2)
-    ax.set_xticklabels(labels, fontsize=7)
-    ax.set_ylim(0.5, 1.0)
+    ax.set_xticklabels(labels, fontsize=7, rotation=30, ha="right")
+    ax.set_ylim(0.85, 1.0)
     ax.set_ylabel("share of points within 2 reported sigma")
-    ax.legend(fontsize=7, loc="lower right")
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.28), ncol=4)
     ax.set_title("Coverage of the reported standard error")
     fig.tight_layout()
     fig.savefig(os.path.join(args.out, "calibration.png"), dpi=120)
