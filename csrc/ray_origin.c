@@ -12,8 +12,13 @@
 
 #include "estimator.h"
 
-/* 2^7 float ulps: a margin of ~40x over the worst rounding measured in tests. */
-#define PV_OFFSET_ULPS 128.0
+/* 16 float ulps.  Measured: the whole C and Blender suites (planes at every
+ * tilt, the fixtures at 1e-3 and 1e4 scale and 1e6 m from the origin, shared
+ * edges, coplanar duplicates) pass with 1 ulp and fail with 0, so this is a
+ * 16x margin; the lift is then 1.9e-6 of the face size plus the distance
+ * from the scene's centre (0.25 um for the calculator's 60 mm cell in its 1 mm
+ * recess: an Acc bias of ~2e-5 near its walls, 8x less than with 128 ulps). */
+#define PV_OFFSET_ULPS 16.0
 
 void pv_ray_origin(const double relative_position[3], const double normal[3], double size, float origin[3])
 {

@@ -380,6 +380,7 @@ def run_sync(context, opts, progress=None, poll_seconds=0.25):
     run = BakeRun(prepared, opts)
     try:
         run.start()
+        pause = 0.002  # short bakes should not wait a whole poll interval
         while True:
             done, total = run.progress()
             if progress is not None and progress(done, total) is False:
@@ -387,7 +388,8 @@ def run_sync(context, opts, progress=None, poll_seconds=0.25):
                 break
             if done >= total:
                 break
-            time.sleep(poll_seconds)
+            time.sleep(pause)
+            pause = min(2 * pause, poll_seconds)
         run.wait()
         if run.cancelled:
             raise engine.CancelledError("bake cancelled")

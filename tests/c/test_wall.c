@@ -23,7 +23,7 @@ static void long_wall(void **state)
         ASSERT_OK(context, pvacc_scene_commit(scene));
         /* The point stands for a 1 m PV face: that, not the 800 m wall, sets
          * the ray-origin offset (the default, the scene's half extent, would
-         * lift the origin by 6 mm and bias Acc by ~7e-4 here). */
+         * lift the origin by 0.8 mm and bias Acc by ~1e-4 here). */
         double position[3] = {0, 0, 0}, normal[3] = {0, 0, 1}, size = 1;
         pvacc_points points = {1, position, normal, NULL, NULL, &size, 1};
         pvacc_settings settings;
