@@ -198,13 +198,14 @@ int main(int argc, char **argv)
     settings.threads = (uint32_t)threads;
 
     /* the same rays, for raw Embree: mirror of estimator.c for this sampler
-     * (uniform sky, black ground: directions below the horizon are not traced) */
-    uint32_t batch = 1;
-    while (batch <= (samples >= 8 ? samples / 8 : 1) / 2) batch *= 2;
-    if (batch > 64) batch = 64;
+     * (uniform sky, black ground: directions below the horizon are not traced;
+     * packets fill across the batches of a group of PV_GROUP batches) */
+    settings.extreme_refinement = 0; /* the main pass only, on both sides */
+    uint32_t batch = pv_batch_size(samples, 64);
     uint32_t batches = (samples + batch - 1) / batch;
-    size_t max_packets = point_count * batches * ((batch + 7) / 8);
-    ray_set rays = {aligned_alloc(32, sizeof(struct RTCRay8) * max_packets), aligned_alloc(32, sizeof(int[8]) * max_packets) /* Embree needs 32-byte aligned masks */, 0, 0,
+    size_t max_packets = point_count * (((size_t)batches * batch + 7) / 8 + (batches + PV_GROUP - 1) / PV_GROUP);
+    ray_set rays = {aligned_alloc(32, sizeof(struct RTCRay8) * max_packets),
+                    aligned_alloc(32, sizeof(int[8]) * max_packets) /* Embree needs 32-byte aligned masks */, 0, 0,
                     NULL};
     rays.singles = malloc(sizeof(struct RTCRay) * point_count * batches * batch);
     for (size_t i = 0; i < point_count; ++i) {
@@ -214,10 +215,10 @@ int main(int argc, char **argv)
         for (int k = 0; k < 3; ++k) rel[k] = positions[3 * i + k] - info.center[k];
         float origin[3];
         pv_ray_origin(rel, n, sizes[i], origin);
-        uint64_t point_seed = pv_hash3(settings.seed, i, 0x9e3779b9ull);
+        uint64_t point_seed = pv_hash3(settings.seed ^ pv_mix64(0), i, 0x9e3779b9ull);
+        int lane = 8;
         for (uint32_t r = 0; r < batches; ++r) {
             uint64_t batch_seed = pv_hash3(point_seed, r, 0x5ca1ab1eull);
-            int lane = 8;
             for (uint32_t k = 0; k < batch; ++k) {
                 double u, v, local[3], d[3];
                 pv_owen_sobol2(k, batch_seed, &u, &v);
@@ -243,7 +244,7 @@ int main(int argc, char **argv)
                 s->tfar = INFINITY, s->mask = 0xFFFFFFFFu;
                 lane++;
             }
-            lane = 8; /* the engine flushes its packet at the end of each batch */
+            if ((r + 1) % PV_GROUP == 0) lane = 8; /* the engine flushes at the end of each group */
         }
     }
     /* raw Embree on the engine's own Embree scene is not reachable through the

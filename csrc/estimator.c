@@ -16,15 +16,17 @@
 #include "sky.h"
 
 #define PV_PACKET 8
-/* Batches behind every standard error: 15 degrees of freedom. */
-#define PV_MIN_BATCHES 16
 
+/* Rays from one point, filled across batches: each lane remembers the batch
+ * (its slot in the group being traced) that its value belongs to. */
 typedef struct pv_packet {
     struct RTCRay8 rays;
     _Alignas(32) int valid[PV_PACKET]; /* Embree loads the mask with aligned vector loads */
     double value[PV_PACKET];
+    uint32_t slot[PV_PACKET];
     int count;
 } pv_packet;
+
 
 static void packet_reset(pv_packet *packet, const float origin[3])
 {
@@ -43,9 +45,10 @@ static void packet_reset(pv_packet *packet, const float origin[3])
     packet->count = 0;
 }
 
-static void packet_add(pv_packet *packet, const double d[3], double value)
+static void packet_add(pv_packet *packet, const double d[3], double value, uint32_t slot)
 {
     int k = packet->count++;
+    packet->slot[k] = slot;
     packet->rays.dir_x[k] = (float)d[0];
     packet->rays.dir_y[k] = (float)d[1];
     packet->rays.dir_z[k] = (float)d[2];
@@ -54,20 +57,18 @@ static void packet_add(pv_packet *packet, const double d[3], double value)
     packet->value[k] = value;
 }
 
-/* Traces the packet and returns the sum of the values of unoccluded rays. */
-static double packet_flush(const pv_estimator *e, pv_packet *packet)
+/* Traces the packet and adds the values of unoccluded rays to their batches. */
+static void packet_flush(const pv_estimator *e, pv_packet *packet, double *sums)
 {
-    if (!packet->count) return 0;
+    if (!packet->count) return;
     pv_occluded_args args;
     pv_occluded_args_init(&args);
     PV_OCCLUDED8(packet->valid, e->scene, &args, &packet->rays);
-    double sum = 0;
     for (int k = 0; k < packet->count; ++k) {
-        if (packet->rays.tfar[k] >= 0) sum += packet->value[k];
+        if (packet->rays.tfar[k] >= 0) sums[packet->slot[k]] += packet->value[k];
         packet->valid[k] = 0;
     }
     packet->count = 0;
-    return sum;
 }
 
 /* The highest world z reached inside the cell u in [u0, u1], phi in [p0, p1]
@@ -189,12 +190,14 @@ static double open_accessibility(const pv_estimator *e, const double n[3])
     return open * e->inverse_reference;
 }
 
-/* One batch: size hemisphere directions plus sun_samples disc rays. */
-static double run_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *packet, uint64_t point_seed,
-                        uint32_t batch, uint32_t size, const double t[3], const double b[3], const double n[3])
+/* Queues one batch: size hemisphere directions plus sun_samples disc rays, each
+ * ray carrying its share of the batch's estimate into sums[slot]. */
+static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *packet, double *sums, uint32_t slot,
+                        uint64_t point_seed, uint32_t batch, uint32_t size, const double t[3], const double b[3],
+                        const double n[3])
 {
     const uint64_t batch_seed = pv_hash3(point_seed, batch, 0x5ca1ab1eull);
-    double sum = 0;
+    const double scale = M_PI * e->inverse_reference / size;
     for (uint32_t k = 0; k < size; ++k) {
         double u, v, density = 1.0;
         if (e->sampler == PVACC_SAMPLER_COSINE) {
@@ -217,38 +220,30 @@ static double run_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
             s->sky_rays++;
         else
             s->ground_rays++;
-        packet_add(packet, d, M_PI * radiance / density * e->inverse_reference);
-        if (packet->count == PV_PACKET) sum += packet_flush(e, packet);
+        packet_add(packet, d, scale * radiance / density, slot);
+        if (packet->count == PV_PACKET) packet_flush(e, packet, sums);
     }
-    sum += packet_flush(e, packet);
-    double estimate = sum / size;
-
+    if (!e->sun_samples) return;
     const pv_beam *beam = pv_sky_beam(e->sky);
-    if (e->sun_samples) {
-        double st[3], sb[3];
-        pv_basis(beam->direction, st, sb);
-        const double cos_max = cos(PV_SUN_HALF_ANGLE);
-        const uint64_t sun_seed = pv_hash3(point_seed, batch, 0x5011ull);
-        double sun_sum = 0;
-        for (uint32_t k = 0; k < e->sun_samples; ++k) {
-            double u, v;
-            pv_owen_sobol2(k, sun_seed, &u, &v);
-            double cos_theta = 1 - u * (1 - cos_max), sin_theta = sqrt(fmax(0.0, 1 - cos_theta * cos_theta));
-            double local[3] = {sin_theta * cos(2 * M_PI * v), sin_theta * sin(2 * M_PI * v), cos_theta}, d[3];
-            pv_to_world(local, st, sb, beam->direction, d);
-            double c = n[0] * d[0] + n[1] * d[1] + n[2] * d[2];
-            if (c <= 0 || d[2] <= 0) { /* behind the face or below the horizon */
-                s->skipped++;
-                continue;
-            }
-            s->sun_rays++;
-            packet_add(packet, d, beam->normal_irradiance * c * e->inverse_reference);
-            if (packet->count == PV_PACKET) sun_sum += packet_flush(e, packet);
+    double st[3], sb[3];
+    pv_basis(beam->direction, st, sb);
+    const double cos_max = cos(PV_SUN_HALF_ANGLE), sun_scale = beam->normal_irradiance * e->inverse_reference / e->sun_samples;
+    const uint64_t sun_seed = pv_hash3(point_seed, batch, 0x5011ull);
+    for (uint32_t k = 0; k < e->sun_samples; ++k) {
+        double u, v;
+        pv_owen_sobol2(k, sun_seed, &u, &v);
+        double cos_theta = 1 - u * (1 - cos_max), sin_theta = sqrt(fmax(0.0, 1 - cos_theta * cos_theta));
+        double local[3] = {sin_theta * cos(2 * M_PI * v), sin_theta * sin(2 * M_PI * v), cos_theta}, d[3];
+        pv_to_world(local, st, sb, beam->direction, d);
+        double c = n[0] * d[0] + n[1] * d[1] + n[2] * d[2];
+        if (c <= 0 || d[2] <= 0) { /* behind the face or below the horizon */
+            s->skipped++;
+            continue;
         }
-        sun_sum += packet_flush(e, packet);
-        estimate += sun_sum / e->sun_samples;
+        s->sun_rays++;
+        packet_add(packet, d, sun_scale * c, slot);
+        if (packet->count == PV_PACKET) packet_flush(e, packet, sums);
     }
-    return estimate;
 }
 
 typedef struct batch_stats {
@@ -265,13 +260,20 @@ static int run_batches(const pv_estimator *e, pv_worker_state *s, pv_packet *pac
     out->mean = out->m2 = 0;
     out->count = 0;
     out->size = size;
-    for (uint32_t k = 0; k < count; ++k) {
+    for (uint32_t group = 0; group < count; group += PV_GROUP) {
         if (atomic_load_explicit(cancel, memory_order_relaxed)) return 0;
-        double x = run_batch(e, s, packet, point_seed, first + k, size, t, b, n);
-        out->count++;
-        double delta = x - out->mean;
-        out->mean += delta / out->count;
-        out->m2 += delta * (x - out->mean);
+        uint32_t in_group = count - group < PV_GROUP ? count - group : PV_GROUP;
+        double sums[PV_GROUP] = {0};
+        for (uint32_t k = 0; k < in_group; ++k)
+            queue_batch(e, s, packet, sums, k, point_seed, first + group + k, size, t, b, n);
+        packet_flush(e, packet, sums);
+        for (uint32_t k = 0; k < in_group; ++k) {
+            double x = sums[k];
+            out->count++;
+            double delta = x - out->mean;
+            out->mean += delta / out->count;
+            out->m2 += delta * (x - out->mean);
+        }
     }
     return 1;
 }

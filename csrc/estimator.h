@@ -16,6 +16,20 @@
  * keeps the estimator unbiased where the table misses light, and bounded. */
 #define PV_DEFENSIVE_MIX 0.1
 
+/* Batches behind every standard error: 15 degrees of freedom. */
+#define PV_MIN_BATCHES 16
+/* Batches traced together, so that ray packets stay full even for small batches. */
+#define PV_GROUP 64
+
+/* The batch size for a run of `samples` directions: PV_MIN_BATCHES batches, a
+ * power of two, at most cap (beyond which stratification gains level off). */
+static inline uint32_t pv_batch_size(uint32_t samples, uint32_t cap)
+{
+    uint32_t target = samples >= PV_MIN_BATCHES ? samples / PV_MIN_BATCHES : 1, size = 1;
+    while (size <= target / 2 && size * 2 <= cap) size *= 2;
+    return size;
+}
+
 typedef struct pv_estimator {
     RTCScene scene;
     const pvacc_sky *sky;

@@ -76,13 +76,6 @@ void pvacc_settings_init(pvacc_settings *settings)
     settings->extreme_refinement = 16;
 }
 
-static uint32_t floor_power_of_two(uint32_t x)
-{
-    uint32_t p = 1;
-    while (p <= x / 2) p *= 2;
-    return p;
-}
-
 static pvacc_status configure(pvacc_job *job, const pvacc_scene *scene, const pvacc_sky *sky)
 {
     pvacc_context *ctx = job->context;
@@ -109,10 +102,8 @@ static pvacc_status configure(pvacc_job *job, const pvacc_scene *scene, const pv
      * error has 15 degrees of freedom (2-sigma coverage 0.94 for one point,
      * more for cell means); independent sampling needs no larger batches than
      * one ray packet. */
-    uint32_t base = adaptive ? s->min_samples : s->samples;
-    uint32_t batch = floor_power_of_two(base >= 16 ? base / 16 : 1);
     uint32_t cap = e->sampler == PVACC_SAMPLER_COSINE ? 8 : 64;
-    if (batch > cap) batch = cap;
+    uint32_t batch = pv_batch_size(adaptive ? s->min_samples : s->samples, cap);
     e->batch_size = batch;
     e->batch_cap = cap;
     e->max_samples = adaptive ? s->max_samples : s->samples;
