@@ -272,11 +272,12 @@ int main(int argc, char **argv)
         raw8[r] = run_raw(raw, &rays, threads, 0, &open8);
         raw1[r] = run_raw(raw, &rays, threads, 1, &open1);
         pvacc_job *job;
+        double t0 = now(); /* the whole job: validating and copying the points too */
         pvacc_job_create(context, scene, sky, &points, &settings, &job);
         pvacc_job_run(job);
+        engine[r] = now() - t0;
         pvacc_job_stats stats;
         pvacc_job_get_stats(job, &stats);
-        engine[r] = stats.seconds;
         engine_rays = stats.sky_rays;
         double *acc = malloc(sizeof(double) * point_count);
         pvacc_job_get_point_results(job, acc, NULL, NULL, NULL, NULL);
@@ -295,7 +296,7 @@ int main(int argc, char **argv)
              "|---|---:|---:|---:|---:|\n"
              "| raw Embree `rtcOccluded1`, rays from memory | %zu | %.3f | %.3g | %.3f |\n"
              "| raw Embree `rtcOccluded8`, rays from memory | %zu | %.3f | %.3g | 1.000 |\n"
-             "| pvacc engine (job: sampling, packets, statistics) | %llu | %.3f | %.3g | **%.3f** |\n",
+             "| pvacc engine (job create + run: checks, sampling, packets, statistics) | %llu | %.3f | %.3g | **%.3f** |\n",
              rays.ray_count, m1, rays.ray_count / m1, m8 / m1, rays.ray_count, m8, rays.ray_count / m8,
              (unsigned long long)engine_rays, me, engine_rays / me, mr);
     printf("%s", table);

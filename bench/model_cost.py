@@ -235,11 +235,19 @@ def write(rows, args, path):
         "(x%.1f)." % (i100["world"], i100["stored"], base["stored"], mib(i100["bytes"]),
                       mib(base["bytes"]), i100["bytes"] / base["bytes"], i10["bytes"] / base["bytes"],
                       real["stored"], mib(real["bytes"]), real["bytes"] / base["bytes"]),
-        "- **Linked duplicates of an object with a modifier are not shared.** The crown has a "
-        "subdivision modifier, so each of its 100 linked duplicates is evaluated into its own mesh "
-        "(%d meshes, %d stored triangles, %s MiB, x%.1f); only the trunk, which has no modifier, "
-        "stays one instanced mesh. Collection instances share the evaluated crown." % (
-            dup["meshes"], dup["stored"], mib(dup["bytes"]), dup["bytes"] / base["bytes"]),
+        ("- **Linked duplicates of an object with a modifier are shared by content.** The crown has a "
+         "subdivision modifier; its 100 linked duplicates evaluate to the same mesh, which is stored once "
+         "(%d meshes, %d stored triangles, %s MiB, x%.1f), as with collection instances." % (
+             dup["meshes"], dup["stored"], mib(dup["bytes"]), dup["bytes"] / base["bytes"])
+         if dup["stored"] == i100["stored"] else
+         "- **Linked duplicates of an object with a modifier are not shared.** The crown has a "
+         "subdivision modifier and its 100 linked duplicates are stored separately "
+         "(%d meshes, %d stored triangles, %s MiB, x%.1f); collection instances share the crown." % (
+             dup["meshes"], dup["stored"], mib(dup["bytes"]), dup["bytes"] / base["bytes"])),
+        ("- **Real copies with identical geometry are shared too** (%d stored triangles for 100 copies)."
+         % real["stored"] if real["stored"] == i100["stored"] else
+         "- **Real copies are stored one by one** (%d stored triangles, %s MiB)." % (
+             real["stored"], mib(real["bytes"]))),
         "- **Hidden geometry costs nothing in the engine.** A hidden 1M-triangle mesh (hide_render, "
         "or hidden in the viewport) leaves the scene as it was: %s stored triangles and %s MiB "
         "(one tree: %d, %s MiB); it is listed under `objects_hidden`. The same mesh visible adds %d "

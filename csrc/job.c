@@ -32,6 +32,9 @@ struct pvacc_job {
     uint32_t cell_count;
     double *positions, *normals, *weights, *sizes;
     double *targets; /* per point, NULL = settings.target_stderr */
+    size_t *order;   /* processing order: points that share a normal in a row, so that
+                        the per-normal work (E_open, the importance table) is cached;
+                        random numbers are keyed by point, so the order changes no result */
     uint32_t *cells;
     /* results, written by the workers, visible only after success */
     double *acc, *acc_stderr, *sf, *sf_stderr;
@@ -133,6 +136,33 @@ static pvacc_status configure(pvacc_job *job, const pvacc_scene *scene, const pv
     return PVACC_OK;
 }
 
+typedef struct normal_key {
+    double n[3];
+    size_t index;
+} normal_key;
+
+static int by_normal(const void *a, const void *b)
+{
+    const normal_key *x = a, *y = b;
+    int c = memcmp(x->n, y->n, sizeof x->n);
+    return c ? c : (x->index > y->index) - (x->index < y->index);
+}
+
+/* Groups equal normals (bitwise) together, keeping the original order among
+ * them (texels of one face stay in scan order). */
+static void sort_by_normal(size_t *order, size_t n, const double *normals)
+{
+    normal_key *keys = malloc(sizeof *keys * (n ? n : 1));
+    if (!keys) return; /* the identity order is still correct, only slower */
+    for (size_t i = 0; i < n; ++i) {
+        memcpy(keys[i].n, normals + 3 * i, sizeof keys[i].n);
+        keys[i].index = i;
+    }
+    qsort(keys, n, sizeof *keys, by_normal);
+    for (size_t i = 0; i < n; ++i) order[i] = keys[i].index;
+    free(keys);
+}
+
 static pvacc_status copy_points(pvacc_job *job, const pvacc_points *p)
 {
     pvacc_context *ctx = job->context;
@@ -181,15 +211,18 @@ static pvacc_status copy_points(pvacc_job *job, const pvacc_points *p)
     job->samples = malloc(sizeof(uint32_t) * m);
     job->cell_results = malloc(sizeof(pvacc_cell_result) * job->cell_count);
     job->refine = malloc(sizeof(size_t) * m);
+    job->order = malloc(sizeof(size_t) * m);
     job->extreme_acc = malloc(sizeof(double) * m);
     job->extreme_stderr = malloc(sizeof(double) * m);
     if (!job->positions || !job->normals || !job->weights || !job->sizes || !job->cells || !job->acc ||
         !job->acc_stderr || !job->sf || !job->sf_stderr || !job->samples || !job->cell_results || !job->refine ||
-        !job->extreme_acc || !job->extreme_stderr)
+        !job->extreme_acc || !job->extreme_stderr || !job->order)
         return pv_fail(ctx, PVACC_ERROR_OUT_OF_MEMORY, "points: out of memory for %zu points", n);
     if (!n) return PVACC_OK;
     memcpy(job->positions, p->positions, sizeof(double) * 3 * n);
     memcpy(job->normals, p->normals, sizeof(double) * 3 * n);
+    for (size_t i = 0; i < n; ++i) job->order[i] = i;
+    sort_by_normal(job->order, n, job->normals);
     for (size_t i = 0; i < n; ++i) {
         job->weights[i] = p->weights ? p->weights[i] : 1.0;
         job->sizes[i] = p->sizes ? p->sizes[i] : 0.0;
@@ -235,7 +268,8 @@ static void main_pass(pvacc_job *job, pv_worker_state *state)
         uint64_t first = atomic_fetch_add(&job->next_point, PV_CHUNK);
         if (first >= job->count || atomic_load(&job->cancel)) return;
         uint64_t last = first + PV_CHUNK < job->count ? first + PV_CHUNK : job->count;
-        for (uint64_t i = first; i < last; ++i) {
+        for (uint64_t slot = first; slot < last; ++slot) {
+            size_t i = job->order[slot];
             pv_point_plan plan = {i, 0, job->targets ? job->targets[i] : job->estimator.target_stderr, 0};
             pv_point_estimate r;
             if (!pv_estimate_point(&job->estimator, state, &plan, job->positions + 3 * i, job->normals + 3 * i,
@@ -476,6 +510,7 @@ void pvacc_job_destroy(pvacc_job *job)
         pvacc_job_wait(job);
     }
     free(job->positions), free(job->normals), free(job->weights), free(job->sizes), free(job->cells), free(job->targets);
+    free(job->order);
     free(job->acc), free(job->acc_stderr), free(job->sf), free(job->sf_stderr), free(job->samples);
     free(job->cell_results), free(job->threads), free(job->refine), free(job->extreme_acc), free(job->extreme_stderr);
     pthread_mutex_destroy(&job->stats_lock);
