@@ -266,6 +266,7 @@ int main(int argc, char **argv)
 
     double *raw8 = malloc(sizeof(double) * repeats), *raw1 = malloc(sizeof(double) * repeats);
     double *engine = malloc(sizeof(double) * repeats), *ratio = malloc(sizeof(double) * repeats);
+    double *create = malloc(sizeof(double) * repeats);
     uint64_t open8 = 0, open1 = 0, engine_rays = 0;
     double engine_open = 0;
     for (int r = 0; r < repeats; ++r) { /* interleaved, so drifts hit both sides alike */
@@ -274,6 +275,7 @@ int main(int argc, char **argv)
         pvacc_job *job;
         double t0 = now(); /* the whole job: validating and copying the points too */
         pvacc_job_create(context, scene, sky, &points, &settings, &job);
+        create[r] = now() - t0;
         pvacc_job_run(job);
         engine[r] = now() - t0;
         pvacc_job_stats stats;
@@ -289,7 +291,7 @@ int main(int argc, char **argv)
     }
     int same = engine_rays == rays.ray_count && (uint64_t)llround(engine_open) == open8 && open1 == open8;
     double m8 = median(raw8, repeats), m1 = median(raw1, repeats), me = median(engine, repeats);
-    double mr = median(ratio, repeats);
+    double mr = median(ratio, repeats), mc = median(create, repeats);
     char table[4096];
     snprintf(table, sizeof table,
              "| path | rays | median time (s) | rays/s | relative to raw rtcOccluded8 |\n"
@@ -323,7 +325,8 @@ int main(int argc, char **argv)
                    "sides).\n",
                 same ? "verified" : "NOT verified", rays.ray_count, (unsigned long long)open8);
         fprintf(f, "- Embree %s, %s.\n\n", RTC_VERSION_STRING, pvacc_version_string());
-        fprintf(f, "%s\nPer-repetition ratio engine/raw8: ", table);
+        fprintf(f, "%s\nOf the engine's median time, %.3f s is `pvacc_job_create` (checking, copying and ordering "
+                   "the %zu points).\n\nPer-repetition ratio engine/raw8: ", table, mc, point_count);
         for (int r = 0; r < repeats; ++r) fprintf(f, "%.3f%s", ratio[r], r + 1 < repeats ? ", " : "\n");
         fclose(f);
     }

@@ -115,6 +115,38 @@ def cases(ctx):
     return out
 
 
+def coverage(ctx, scene, sky, pos, nrm, exact, quality, sampler, seeds):
+    """Runs one case over seeds 1..seeds and compares with the exact values:
+    the share of points (and of cell means) within 2 reported sigma, the RMS
+    error and the RMS reported sigma, and the mean samples per point."""
+    inside_p = inside_c = total_p = 0
+    err2 = sig2 = 0.0
+    samples = 0
+    t0 = time.perf_counter()
+    cell_err = []
+    for seed in range(1, seeds + 1):
+        job = engine.Job(ctx, scene, sky, pos, nrm,
+                         settings=engine.Settings(quality=quality, seed=seed, sampler=sampler))
+        job.run()
+        r = job.point_results()
+        c = job.cell_results()[0]
+        job.close()
+        e = r["acc"] - exact
+        inside_p += int(np.sum(np.abs(e) <= 2 * r["acc_stderr"]))
+        total_p += len(e)
+        err2 += float(np.sum(e * e))
+        sig2 += float(np.sum(r["acc_stderr"] ** 2))
+        samples += int(np.sum(r["samples"]))
+        ce = c["acc_mean"] - float(np.mean(exact))
+        cell_err.append((ce, c["acc_mean_stderr"]))
+        inside_c += abs(ce) <= 2 * c["acc_mean_stderr"]
+    ce = np.array(cell_err)
+    return dict(samples=samples / total_p, rms=math.sqrt(err2 / total_p), sigma=math.sqrt(sig2 / total_p),
+                cover_p=inside_p / total_p, cell_rms=float(np.sqrt(np.mean(ce[:, 0] ** 2))),
+                cell_sigma=float(np.sqrt(np.mean(ce[:, 1] ** 2))), cover_c=inside_c / seeds,
+                seconds=time.perf_counter() - t0)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=50)
@@ -128,41 +160,14 @@ def main():
     for name, scene, pos, nrm, sky, exact in cases(ctx):
         for sampler in samplers:
             for preset in presets:
-                inside_p = inside_c = total_p = 0
-                err2 = sig2 = 0.0
-                samples = 0
-                t0 = time.perf_counter()
-                cell_err = []
-                for seed in range(1, args.seeds + 1):
-                    settings = engine.Settings(quality=preset, seed=seed, sampler=sampler)
-                    job = engine.Job(ctx, scene, sky, pos, nrm, settings=settings)
-                    job.run()
-                    r = job.point_results()
-                    c = job.cell_results()[0]
-                    job.close()
-                    e = r["acc"] - exact
-                    inside_p += int(np.sum(np.abs(e) <= 2 * r["acc_stderr"]))
-                    total_p += len(e)
-                    err2 += float(np.sum(e * e))
-                    sig2 += float(np.sum(r["acc_stderr"] ** 2))
-                    samples += int(np.sum(r["samples"]))
-                    ce = c["acc_mean"] - float(np.mean(exact))
-                    cell_err.append((ce, c["acc_mean_stderr"]))
-                    inside_c += abs(ce) <= 2 * c["acc_mean_stderr"]
-                seconds = time.perf_counter() - t0
-                ce = np.array(cell_err)
-                rows.append(dict(case=name, sampler=sampler, preset=preset,
-                                 target=engine.QUALITY_PRESETS[preset]["target_stderr"],
-                                 samples=samples / total_p, rms=math.sqrt(err2 / total_p),
-                                 sigma=math.sqrt(sig2 / total_p), cover_p=inside_p / total_p,
-                                 cell_rms=float(np.sqrt(np.mean(ce[:, 0] ** 2))),
-                                 cell_sigma=float(np.sqrt(np.mean(ce[:, 1] ** 2))),
-                                 cover_c=inside_c / args.seeds, seconds=seconds))
+                row = coverage(ctx, scene, sky, pos, nrm, exact, preset, sampler, args.seeds)
+                rows.append(dict(row, case=name, sampler=sampler, preset=preset,
+                                 target=engine.QUALITY_PRESETS[preset]["target_stderr"]))
                 r = rows[-1]
                 print("%-34s %-10s %-8s samples %7.0f  rms %.4f sigma %.4f  2s-cover %.3f | cell rms %.5f "
                       "sigma %.5f cover %.2f  (%.1fs)" % (name, sampler, preset, r["samples"], r["rms"], r["sigma"],
                                                          r["cover_p"], r["cell_rms"], r["cell_sigma"], r["cover_c"],
-                                                         seconds), flush=True)
+                                                         r["seconds"]), flush=True)
     write_report(rows, args)
 
 

@@ -211,7 +211,8 @@ static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
         double local[3], d[3];
         pv_cosine_local(u, v, local);
         pv_to_world(local, t, b, n, d);
-        double radiance = pv_sky_radiance(e->sky, d);
+        double radiance = e->piecewise_uniform ? (d[2] > 0 ? e->upper_radiance : e->lower_radiance)
+                                               : pv_sky_radiance(e->sky, d);
         if (radiance <= 0) { /* nothing to see that way: no ray */
             s->skipped++;
             continue;

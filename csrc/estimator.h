@@ -44,6 +44,8 @@ typedef struct pv_estimator {
     uint32_t sun_samples;      /* per batch; 0 without a beam */
     uint64_t seed;
     double inverse_reference;  /* 1 / E_ref */
+    int piecewise_uniform;     /* sky and ground each of one radiance: no model to evaluate per ray */
+    double upper_radiance, lower_radiance;
     double sample_bound;       /* largest value a batch mean can take */
 } pv_estimator;
 

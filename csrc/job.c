@@ -129,6 +129,10 @@ static pvacc_status configure(pvacc_job *job, const pvacc_scene *scene, const pv
     pv_scene_frame(scene, e->center, &e->half_extent);
     e->seed = s->seed;
     e->inverse_reference = 1 / pv_sky_reference(sky);
+    e->piecewise_uniform = pv_sky_is_piecewise_uniform(sky);
+    const double up[3] = {0, 0, 1}, down[3] = {0, 0, -1};
+    e->upper_radiance = pv_sky_radiance(sky, up);
+    e->lower_radiance = pv_sky_radiance(sky, down);
     double largest = M_PI * pv_sky_max_radiance(sky) * e->inverse_reference;
     if (e->sampler == PVACC_SAMPLER_SKY_IMPORTANCE) largest /= PV_DEFENSIVE_MIX;
     if (beam->enabled) largest += beam->normal_irradiance * e->inverse_reference;

@@ -80,9 +80,13 @@ static inline void pv_basis(const double n[3], double t[3], double b[3])
  * u selects the ring (equal projected solid angle), v the azimuth. */
 static inline void pv_cosine_local(double u, double v, double out[3])
 {
-    double r = sqrt(u), phi = 2 * M_PI * v;
-    out[0] = r * cos(phi);
-    out[1] = r * sin(phi);
+    /* The azimuth in single precision (rays are single precision anyway; the
+     * error, 1e-7 rad, is far below any feature): half the cost of sin/cos in
+     * double, on the per-ray path. */
+    float phi = (float)(2 * M_PI * v);
+    double r = sqrt(u);
+    out[0] = r * cosf(phi);
+    out[1] = r * sinf(phi);
     out[2] = sqrt(fmax(0.0, 1 - u));
 }
 

@@ -36,21 +36,8 @@ def test_two_sigma_coverage(ctx, case, sampler, quality):
         scene, pos, nrm = calibration.plane_case(ctx, 60)
         exact = np.full(len(pos), (1 + math.cos(math.radians(60))) / 2)
     sky = engine.Sky(ctx, "uniform")
-    inside = total = 0
-    err2 = sig2 = 0.0
-    for seed in range(1, 51):
-        job = engine.Job(ctx, scene, sky, pos, nrm,
-                         settings=engine.Settings(quality=quality, seed=seed, sampler=sampler))
-        job.run()
-        r = job.point_results()
-        job.close()
-        e = r["acc"] - exact
-        inside += int(np.sum(np.abs(e) <= 2 * r["acc_stderr"]))
-        total += len(e)
-        err2 += float(np.sum(e * e))
-        sig2 += float(np.sum(r["acc_stderr"] ** 2))
-    coverage = inside / total
-    ratio = math.sqrt(err2 / sig2)
+    r = calibration.coverage(ctx, scene, sky, pos, nrm, exact, quality, sampler, seeds=50)
+    coverage, ratio = r["cover_p"], r["rms"] / r["sigma"]
     print("%s %s %s: coverage %.3f, rms/sigma %.3f" % (case, sampler, quality, coverage, ratio))
     assert 0.925 <= coverage <= 0.985
     assert 0.75 <= ratio <= 1.15
