@@ -40,7 +40,6 @@ static const double identity[12] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0};
 
 RTCScene pv_scene_embree(const pvacc_scene *scene) { return scene->root; }
 int pv_scene_is_committed(const pvacc_scene *scene) { return scene->committed; }
-pvacc_context *pv_scene_context(const pvacc_scene *scene) { return scene->context; }
 void pv_scene_frame(const pvacc_scene *scene, double center[3], double *half_extent)
 {
     memcpy(center, scene->center, sizeof scene->center);

@@ -9,6 +9,5 @@
 RTCScene pv_scene_embree(const pvacc_scene *scene);
 void pv_scene_frame(const pvacc_scene *scene, double center[3], double *half_extent);
 int pv_scene_is_committed(const pvacc_scene *scene);
-pvacc_context *pv_scene_context(const pvacc_scene *scene);
 
 #endif

@@ -49,7 +49,6 @@ struct pvacc_sky {
     float table[PV_SKY_TABLE_ROWS * PV_SKY_TABLE_COLS];
 };
 
-pvacc_context *pv_sky_context(const pvacc_sky *sky) { return sky->context; }
 const pv_beam *pv_sky_beam(const pvacc_sky *sky) { return &sky->beam; }
 double pv_sky_reference(const pvacc_sky *sky) { return sky->reference; }
 double pv_sky_max_radiance(const pvacc_sky *sky) { return sky->max_radiance; }

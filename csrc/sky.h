@@ -42,6 +42,5 @@ int pv_sky_is_piecewise_uniform(const pvacc_sky *sky);
 /* 1 when the ground below the horizon has zero radiance. */
 int pv_sky_ground_is_black(const pvacc_sky *sky);
 const pv_beam *pv_sky_beam(const pvacc_sky *sky);
-pvacc_context *pv_sky_context(const pvacc_sky *sky);
 
 #endif
