@@ -44,15 +44,36 @@ def corner_view_factor(a, b, c):
     return (x / sx * np.arctan(y / sx) + y / sy * np.arctan(x / sy)) / (2 * math.pi)
 
 
-def well_exact(pos, nrm):
-    """1 x 1 x 1 well with its floor on [0, 1]^2 at z = 0 (make_fixtures.well)."""
+def recess_exact(pos, x0, x1, y0, y1, depth):
+    """Floor point of a rectangular recess [x0, x1] x [y0, y1], depth deep, in a
+    black body (DESIGN.md 5.2, four sub-rectangles)."""
     x, y = pos[:, 0], pos[:, 1]
     total = np.zeros(len(pos))
-    for w in (x, 1 - x):
-        for h in (y, 1 - y):
+    for w in (x - x0, x1 - x):
+        for h in (y - y0, y1 - y):
             ok = (w > 0) & (h > 0)
-            total[ok] += corner_view_factor(w[ok], h[ok], 1.0)
+            total[ok] += corner_view_factor(w[ok], h[ok], depth)
     return total
+
+
+def well_exact(pos, nrm):
+    """1 x 1 x 1 well with its floor on [0, 1]^2 at z = 0 (make_fixtures.well)."""
+    return recess_exact(pos, 0, 1, 0, 1, 1.0)
+
+
+def calculator_exact(pos, nrm):
+    """The calculator's cell is the floor of a 60 x 18 x 1 mm recess in the
+    casing's flat top; its keys stand 2 mm high but 12 mm and more beyond the
+    rim, where no direction that clears the 1 mm rim can meet them (a bake with
+    the keys hidden is bit-identical, docs/cycles.md).  Bounds and depth are
+    read from the fixture's own mesh."""
+    ob = bpy.data.objects["Calculator"]
+    m = np.array(ob.matrix_world)
+    co = np.array([v.co[:] for v in ob.data.vertices]) @ m[:3, :3].T + m[:3, 3]
+    cell_z = float(np.min(pos[:, 2]))
+    floor = co[np.abs(co[:, 2] - cell_z) < 1e-7]
+    return recess_exact(pos, floor[:, 0].min(), floor[:, 0].max(), floor[:, 1].min(), floor[:, 1].max(),
+                        float(co[:, 2].max()) - cell_z)
 
 
 def curved_exact(pos, nrm):
@@ -60,7 +81,7 @@ def curved_exact(pos, nrm):
     return 0.5 * (1 + n[:, 2])
 
 
-EXACT = {"well": well_exact, "curved": curved_exact}
+EXACT = {"well": well_exact, "curved": curved_exact, "calculator": calculator_exact}
 
 
 def open_fixture(name):
@@ -115,8 +136,8 @@ def study(name, texel_scale, sweep, repeats, reference_samples):
         truth, truth_var = pts["acc"], pts["acc_stderr"] ** 2
         truth_cells = np.array([c["acc_mean"] for c in cells])
         truth_cells_var = np.array([c["acc_mean_stderr"] for c in cells]) ** 2
-        ref_note = ("reference run, %d stratified samples per texel (%.0f s; texel sigma %.4f RMS, "
-                    "cell sigma <= %.5f), its variance subtracted"
+        ref_note = ("reference run, %d stratified samples per texel (%.0f s; texel sigma %.5f RMS, 10x below "
+                    "the final preset's target or less; cell sigma <= %.6f), its variance subtracted"
                     % (reference_samples, seconds, math.sqrt(float(np.mean(truth_var))),
                        math.sqrt(float(np.max(truth_cells_var)))))
     rows = []
@@ -245,7 +266,7 @@ def main():
     for name in ["well", "curved", "calculator", "dwelling"]:
         scale = 2.0 if args.quick or name in ("calculator", "dwelling") else 1.0
         info, r = study(name, scale * (2.0 if args.quick else 1.0), sweep, 1 if args.quick else args.repeats,
-                        4096 if args.quick else 16384)
+                        4096 if args.quick else 262144)
         infos.append(info)
         rows += r
     write(args.out, infos, rows, args)
