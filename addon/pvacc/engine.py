@@ -207,9 +207,34 @@ def _dptr(a):
     return None if a is None else a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
 
 
+# -------------------------------------------------------------------- handles
+
+class _Handle:
+    """An opaque library handle: released once by close() (or when the
+    Python object goes away); subclasses say how in _release(handle)."""
+    handle = None
+
+    def close(self):
+        if self.handle:
+            self._release(self.handle)
+            self.handle = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass
+
+
 # -------------------------------------------------------------------- context
 
-class Context:
+class Context(_Handle):
     """Owns the Embree device and the last error message."""
 
     def __init__(self):
@@ -230,25 +255,11 @@ class Context:
             raise CancelledError(text, status)
         raise PvaccError(text, status)
 
-    def close(self):
-        if self.handle:
-            self.lib.pvacc_context_destroy(self.handle)
-            self.handle = None
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
-    def __del__(self):
-        try:
-            self.close()
-        except Exception:
-            pass
+    def _release(self, handle):
+        self.lib.pvacc_context_destroy(handle)
 
 
-class Scene:
+class Scene(_Handle):
     def __init__(self, ctx):
         self.ctx = ctx
         h = ctypes.c_void_p()
@@ -285,19 +296,11 @@ class Scene:
         d["center"] = list(s.center)
         return d
 
-    def close(self):
-        if self.handle:
-            self.ctx.lib.pvacc_scene_destroy(self.handle)
-            self.handle = None
-
-    def __del__(self):
-        try:
-            self.close()
-        except Exception:
-            pass
+    def _release(self, handle):
+        self.ctx.lib.pvacc_scene_destroy(handle)
 
 
-class Sky:
+class Sky(_Handle):
     """kind: 'uniform', 'moon-spencer' or 'cie:N' (N = 1..15)."""
 
     def __init__(self, ctx, kind="uniform", sun_altitude=45.0, sun_azimuth=180.0, albedo=0.0,
@@ -331,16 +334,8 @@ class Sky:
     def reference_irradiance(self):
         return self.ctx.lib.pvacc_sky_reference_irradiance(self.handle)
 
-    def close(self):
-        if self.handle:
-            self.ctx.lib.pvacc_sky_destroy(self.handle)
-            self.handle = None
-
-    def __del__(self):
-        try:
-            self.close()
-        except Exception:
-            pass
+    def _release(self, handle):
+        self.ctx.lib.pvacc_sky_destroy(handle)
 
 
 def parse_sky(kind):
@@ -406,7 +401,7 @@ class Settings:
                 "sampler": SAMPLER_NAMES.get(s.sampler, s.sampler)}
 
 
-class Job:
+class Job(_Handle):
     """A bake job over sample points.  Arrays: positions (N,3), normals (N,3),
     weights (N,), cells (N,) uint32 < cell_count, sizes (N,)."""
 
@@ -488,20 +483,12 @@ class Job:
         d["sampler"] = SAMPLER_NAMES.get(d["sampler"], d["sampler"])
         return d
 
-    def close(self):
-        if self.handle:
-            if self.started:
-                self.cancel()
-                self.ctx.lib.pvacc_job_wait(self.handle)
-                self.started = False
-            self.ctx.lib.pvacc_job_destroy(self.handle)
-            self.handle = None
-
-    def __del__(self):
-        try:
-            self.close()
-        except Exception:
-            pass
+    def _release(self, handle):
+        if self.started:  # a running job is stopped first
+            self.ctx.lib.pvacc_job_cancel(handle)
+            self.ctx.lib.pvacc_job_wait(handle)
+            self.started = False
+        self.ctx.lib.pvacc_job_destroy(handle)
 
 
 # ------------------------------------------------------------------- texels
