@@ -36,7 +36,7 @@ static double weighted_abs_difference_sum(weighted_value *values, size_t n)
 int pv_cell_statistics(size_t count, const double *acc, const double *acc_stderr, const double *sf,
                        const double *sf_stderr, const double *weights, const uint32_t *cells,
                        uint32_t cell_count, const double *extreme_acc, const double *extreme_stderr,
-                       int pooled, pvacc_cell_result *out_cells)
+                       const double *open, int pooled, pvacc_cell_result *out_cells)
 {
     if (!extreme_acc) extreme_acc = acc, extreme_stderr = acc_stderr;
     /* Group the points of each cell (counting sort). */
@@ -77,10 +77,15 @@ int pv_cell_statistics(size_t count, const double *acc, const double *acc_stderr
             if (acc_stderr) acc_var += w * w * acc_stderr[i] * acc_stderr[i];
             if (sf) sf_sum += w * sf[i];
             if (sf_stderr) sf_var += w * w * sf_stderr[i] * sf_stderr[i];
-            if (extreme_acc[i] < lo) lo = extreme_acc[i], lo_se = extreme_stderr ? extreme_stderr[i] : 0;
-            if (extreme_acc[i] > hi) hi = extreme_acc[i], hi_se = extreme_stderr ? extreme_stderr[i] : 0;
-            if (acc[i] < plain_lo) plain_lo = acc[i], plain_lo_se = acc_stderr ? acc_stderr[i] : 0;
-            if (acc[i] > plain_hi) plain_hi = acc[i], plain_hi_se = acc_stderr ? acc_stderr[i] : 0;
+            double x = extreme_acc[i], y = acc[i];
+            if (open) { /* NaN stays NaN */
+                x = x > open[i] ? open[i] : x < 0 ? 0 : x;
+                y = y > open[i] ? open[i] : y < 0 ? 0 : y;
+            }
+            if (x < lo) lo = x, lo_se = extreme_stderr ? extreme_stderr[i] : 0;
+            if (x > hi) hi = x, hi_se = extreme_stderr ? extreme_stderr[i] : 0;
+            if (y < plain_lo) plain_lo = y, plain_lo_se = acc_stderr ? acc_stderr[i] : 0;
+            if (y > plain_hi) plain_hi = y, plain_hi_se = acc_stderr ? acc_stderr[i] : 0;
             scratch[k].value = acc[i];
             scratch[k].weight = w;
         }
@@ -137,7 +142,7 @@ pvacc_status pvacc_cell_statistics(pvacc_context *context, size_t count, const d
             return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT,
                            "cell statistics: point %zu has cell %u but cell_count is %u", i, cells[i], cell_count);
     }
-    if (!pv_cell_statistics(count, acc, acc_stderr, sf, sf_stderr, weights, cells, cell_count, NULL, NULL, 0,
+    if (!pv_cell_statistics(count, acc, acc_stderr, sf, sf_stderr, weights, cells, cell_count, NULL, NULL, NULL, 0,
                             out_cells))
         return pv_fail(context, PVACC_ERROR_OUT_OF_MEMORY, "cell statistics: out of memory");
     return PVACC_OK;

@@ -45,9 +45,12 @@ static void packet_reset(pv_packet *packet, const float origin[3])
     packet->count = 0;
 }
 
-static void packet_add(pv_packet *packet, const double d[3], double value, uint32_t slot)
+static void packet_add(pv_packet *packet, const float origin[3], const double d[3], double value, uint32_t slot)
 {
     int k = packet->count++;
+    packet->rays.org_x[k] = origin[0];
+    packet->rays.org_y[k] = origin[1];
+    packet->rays.org_z[k] = origin[2];
     packet->slot[k] = slot;
     packet->rays.dir_x[k] = (float)d[0];
     packet->rays.dir_y[k] = (float)d[1];
@@ -182,6 +185,55 @@ static double warp_by_table(const pv_worker_state *s, double *u, double *v)
     return cells[j] * (R * S);
 }
 
+/* Where the rays of one point start: a fixed origin, or positions spread
+ * uniformly over its footprint (a triangle chosen by area, then within it the
+ * square-to-triangle map (1 - r) A + r (1 - t) B + r t C, r = sqrt(s), which
+ * is area-preserving and keeps strata together). */
+typedef struct pv_origins {
+    float fixed[3];
+    const pv_footprint *footprint; /* NULL: fixed */
+    double normal[3], size;
+} pv_origins;
+
+static void origins_init(pv_origins *o, const double relative[3], const double n[3], double size,
+                         const pv_footprint *footprint)
+{
+    pv_ray_origin(relative, n, size, o->fixed);
+    o->footprint = footprint && footprint->count ? footprint : NULL;
+    memcpy(o->normal, n, sizeof o->normal);
+    o->size = size;
+}
+
+static const float *origin_at(const pv_origins *o, double s, double t, float out[3])
+{
+    const pv_footprint *f = o->footprint;
+    if (!f) return o->fixed;
+    uint32_t lo = 0, hi = f->count - 1; /* the first triangle whose running share exceeds s */
+    while (lo < hi) {
+        uint32_t mid = lo + (hi - lo) / 2;
+        if (s < f->cumulative[mid]) hi = mid;
+        else lo = mid + 1;
+    }
+    double start = lo ? f->cumulative[lo - 1] : 0, w = f->cumulative[lo] - start;
+    double within = w > 0 ? fmin(fmax((s - start) / w, 0.0), 1.0) : 0;
+    double r = sqrt(within);
+    const double *a = f->triangles + 9 * (size_t)lo, *b = a + 3, *c = a + 6;
+    double p[3];
+    for (int m = 0; m < 3; ++m) p[m] = (1 - r) * a[m] + r * (1 - t) * b[m] + r * t * c[m];
+    pv_ray_origin(p, o->normal, o->size, out);
+    return out;
+}
+
+/* The position sample paired with direction sample k: an independent Owen-
+ * scrambled Sobol net, its index shuffled (nested uniform permutation) so the
+ * pairing is random while both stay stratified ("padding"). */
+static void position_sample(uint32_t k, uint32_t size, uint64_t seed, double *s, double *t)
+{
+    uint32_t index = pv_owen_scramble(k, (uint32_t)(seed >> 17) ^ 0x2545f491u);
+    if ((size & (size - 1)) == 0) index &= size - 1; /* a permutation of the batch */
+    pv_owen_sobol2(index, seed, s, t);
+}
+
 static double open_accessibility(const pv_estimator *e, const double n[3])
 {
     const pv_beam *beam = pv_sky_beam(e->sky);
@@ -194,9 +246,11 @@ static double open_accessibility(const pv_estimator *e, const double n[3])
  * ray carrying its share of the batch's estimate into sums[slot]. */
 static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *packet, double *sums, uint32_t slot,
                         uint64_t point_seed, uint32_t batch, uint32_t size, const double t[3], const double b[3],
-                        const double n[3])
+                        const double n[3], const pv_origins *origins)
 {
     const uint64_t batch_seed = pv_hash3(point_seed, batch, 0x5ca1ab1eull);
+    const uint64_t position_seed = pv_hash3(point_seed, batch, 0x9051710aull);
+    float origin_buffer[3];
     const double scale = M_PI * e->inverse_reference / size;
     for (uint32_t k = 0; k < size; ++k) {
         double u, v, density = 1.0;
@@ -221,7 +275,9 @@ static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
             s->sky_rays++;
         else
             s->ground_rays++;
-        packet_add(packet, d, scale * radiance / density, slot);
+        double ps = 0, pt = 0;
+        if (origins->footprint) position_sample(k, size, position_seed, &ps, &pt);
+        packet_add(packet, origin_at(origins, ps, pt, origin_buffer), d, scale * radiance / density, slot);
         if (packet->count == PV_PACKET) packet_flush(e, packet, sums);
     }
     if (!e->sun_samples) return;
@@ -230,6 +286,7 @@ static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
     pv_basis(beam->direction, st, sb);
     const double cos_max = cos(PV_SUN_HALF_ANGLE), sun_scale = beam->normal_irradiance * e->inverse_reference / e->sun_samples;
     const uint64_t sun_seed = pv_hash3(point_seed, batch, 0x5011ull);
+    const uint64_t sun_position_seed = pv_hash3(point_seed, batch, 0x5011a7ull);
     for (uint32_t k = 0; k < e->sun_samples; ++k) {
         double u, v;
         pv_owen_sobol2(k, sun_seed, &u, &v);
@@ -242,7 +299,9 @@ static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
             continue;
         }
         s->sun_rays++;
-        packet_add(packet, d, sun_scale * c, slot);
+        double ps = 0, pt = 0;
+        if (origins->footprint) position_sample(k, e->sun_samples, sun_position_seed, &ps, &pt);
+        packet_add(packet, origin_at(origins, ps, pt, origin_buffer), d, sun_scale * c, slot);
         if (packet->count == PV_PACKET) packet_flush(e, packet, sums);
     }
 }
@@ -256,7 +315,7 @@ typedef struct batch_stats {
  * statistics (the batch index keys the random numbers). */
 static int run_batches(const pv_estimator *e, pv_worker_state *s, pv_packet *packet, uint64_t point_seed,
                        uint32_t first, uint32_t count, uint32_t size, const double t[3], const double b[3],
-                       const double n[3], const atomic_int *cancel, batch_stats *out)
+                       const double n[3], const pv_origins *origins, const atomic_int *cancel, batch_stats *out)
 {
     out->mean = out->m2 = 0;
     out->count = 0;
@@ -266,7 +325,7 @@ static int run_batches(const pv_estimator *e, pv_worker_state *s, pv_packet *pac
         uint32_t in_group = count - group < PV_GROUP ? count - group : PV_GROUP;
         double sums[PV_GROUP] = {0};
         for (uint32_t k = 0; k < in_group; ++k)
-            queue_batch(e, s, packet, sums, k, point_seed, first + group + k, size, t, b, n);
+            queue_batch(e, s, packet, sums, k, point_seed, first + group + k, size, t, b, n, origins);
         packet_flush(e, packet, sums);
         for (uint32_t k = 0; k < in_group; ++k) {
             double x = sums[k];
@@ -280,8 +339,8 @@ static int run_batches(const pv_estimator *e, pv_worker_state *s, pv_packet *pac
 }
 
 int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_plan *plan,
-                      const double position[3], const double normal[3], double size, const atomic_int *cancel,
-                      pv_point_estimate *out)
+                      const double position[3], const double normal[3], double size, const pv_footprint *footprint,
+                      const atomic_int *cancel, pv_point_estimate *out)
 {
     double length = sqrt(normal[0] * normal[0] + normal[1] * normal[1] + normal[2] * normal[2]);
     double n[3] = {normal[0] / length, normal[1] / length, normal[2] / length}, t[3], b[3];
@@ -296,10 +355,10 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
 
     double relative[3];
     for (int k = 0; k < 3; ++k) relative[k] = position[k] - e->center[k];
-    float origin[3];
-    pv_ray_origin(relative, n, size > 0 ? size : e->half_extent, origin);
+    pv_origins origins;
+    origins_init(&origins, relative, n, size > 0 ? size : e->half_extent, footprint);
     pv_packet packet;
-    packet_reset(&packet, origin);
+    packet_reset(&packet, origins.fixed);
 
     const uint64_t point_seed = pv_hash3(e->seed ^ pv_mix64(plan->stream), plan->index, 0x9e3779b9ull);
     const double target_stderr = plan->target_stderr;
@@ -312,7 +371,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
         first_count = (uint32_t)((plan->fixed_samples + first_size - 1) / first_size);
     }
     batch_stats stats;
-    if (!run_batches(e, s, &packet, point_seed, 0, first_count, first_size, t, b, n, cancel, &stats)) return 0;
+    if (!run_batches(e, s, &packet, point_seed, 0, first_count, first_size, t, b, n, &origins, cancel, &stats)) return 0;
     uint64_t traced = (uint64_t)stats.count * stats.size; /* samples drawn, pilot included */
     if (adaptive) {
         /* Two-stage adaptive sampling.  Stopping as soon as the running error
@@ -335,7 +394,8 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
         if (fresh < PV_MIN_BATCHES) fresh = PV_MIN_BATCHES;
         if ((double)fresh * fresh_size > room) fresh = (uint32_t)(room / fresh_size);
         if (fresh >= 2) {
-            if (!run_batches(e, s, &packet, point_seed, stats.count, fresh, fresh_size, t, b, n, cancel, &stats))
+            if (!run_batches(e, s, &packet, point_seed, stats.count, fresh, fresh_size, t, b, n, &origins, cancel,
+                             &stats))
                 return 0;
             traced += (uint64_t)fresh * fresh_size;
         }
@@ -356,6 +416,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     out->acc = mean;
     out->acc_stderr = stderr_acc;
     out->samples = traced > UINT32_MAX ? UINT32_MAX : (uint32_t)traced;
+    out->open = s->cached_open;
     if (s->cached_open > 0) {
         out->sf = mean / s->cached_open;
         out->sf_stderr = stderr_acc / s->cached_open;

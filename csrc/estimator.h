@@ -60,8 +60,18 @@ typedef struct pv_worker_state {
 
 typedef struct pv_point_estimate {
     double acc, acc_stderr, sf, sf_stderr;
+    double open;           /* E_open(n) / E_ref: the most any point of this orientation can reach */
     uint32_t samples;
 } pv_point_estimate;
+
+/* The part of the surface a point stands for: triangles (in one plane, the
+ * point's), vertices relative to the scene centre, with the running share of
+ * the area up to each triangle.  NULL = the point itself. */
+typedef struct pv_footprint {
+    const double *triangles; /* 9 per triangle */
+    const double *cumulative; /* per triangle, the last one 1 */
+    uint32_t count;
+} pv_footprint;
 
 /* How one point is sampled. */
 typedef struct pv_point_plan {
@@ -73,9 +83,13 @@ typedef struct pv_point_plan {
 
 /* Estimates one point.  Returns 0 if cancel became non-zero before the point
  * finished. */
+/* With a footprint, every sample (direction and sun ray) starts from its own
+ * position, uniform over the footprint's area and stratified like the
+ * directions: the estimate is the footprint's mean and its error bar includes
+ * the spatial variation. */
 int pv_estimate_point(const pv_estimator *estimator, pv_worker_state *state, const pv_point_plan *plan,
-                      const double position[3], const double normal[3], double size, const atomic_int *cancel,
-                      pv_point_estimate *out);
+                      const double position[3], const double normal[3], double size, const pv_footprint *footprint,
+                      const atomic_int *cancel, pv_point_estimate *out);
 
 /* The ray origin: the point lifted along its unit normal by a distance that
  * scales with the float precision of its coordinates and of its face, so the

@@ -32,16 +32,24 @@ struct pvacc_job {
     uint32_t cell_count;
     double *positions, *normals, *weights, *sizes;
     double *targets; /* per point, NULL = settings.target_stderr */
+    uint64_t *footprint_first; /* count + 1, NULL = points are points */
+    double *footprint_triangles; /* 9 per triangle, relative to the scene centre */
+    double *footprint_cumulative; /* per triangle: the point's area share up to and including it */
     size_t *order;   /* processing order: points that share a normal in a row, so that
                         the per-normal work (E_open, the importance table) is cached;
                         random numbers are keyed by point, so the order changes no result */
     uint32_t *cells;
     /* results, written by the workers, visible only after success */
-    double *acc, *acc_stderr, *sf, *sf_stderr;
+    double *acc, *acc_stderr, *sf, *sf_stderr, *open;
     uint32_t *samples;
     /* second pass: fresh estimates of the candidates for each cell's extremes */
     size_t *refine, refine_count;
     double *extreme_acc, *extreme_stderr; /* per point: fresh where refined, else the main pass */
+    /* third pass: each cell's winning candidates (min and max) once more,
+     * independently, so the reported extreme is not the minimum of noisy
+     * values (biased low) but an unbiased estimate of the chosen point */
+    size_t *winners, winner_count;
+    double *winner_acc, *winner_stderr; /* per point: NaN unless a winner */
     int refine_failed;
     pthread_barrier_t barrier;
     pthread_mutex_t start_lock;
@@ -56,6 +64,7 @@ struct pvacc_job {
     _Alignas(64) atomic_uint_fast64_t next_point;
     _Alignas(64) atomic_uint_fast64_t points_done;
     _Alignas(64) atomic_uint_fast64_t next_refine;
+    _Alignas(64) atomic_uint_fast64_t next_winner;
     _Alignas(64) char padding;
     pthread_mutex_t stats_lock;
     pvacc_job_stats stats;
@@ -213,14 +222,19 @@ static pvacc_status copy_points(pvacc_job *job, const pvacc_points *p)
     job->sf = malloc(sizeof(double) * m);
     job->sf_stderr = malloc(sizeof(double) * m);
     job->samples = malloc(sizeof(uint32_t) * m);
+    job->open = malloc(sizeof(double) * m);
     job->cell_results = malloc(sizeof(pvacc_cell_result) * job->cell_count);
     job->refine = malloc(sizeof(size_t) * m);
+    job->winners = malloc(sizeof(size_t) * 4 * job->cell_count); /* the list, then per-cell low and high */
+    job->winner_acc = malloc(sizeof(double) * m);
+    job->winner_stderr = malloc(sizeof(double) * m);
     job->order = malloc(sizeof(size_t) * m);
     job->extreme_acc = malloc(sizeof(double) * m);
     job->extreme_stderr = malloc(sizeof(double) * m);
     if (!job->positions || !job->normals || !job->weights || !job->sizes || !job->cells || !job->acc ||
         !job->acc_stderr || !job->sf || !job->sf_stderr || !job->samples || !job->cell_results || !job->refine ||
-        !job->extreme_acc || !job->extreme_stderr || !job->order)
+        !job->extreme_acc || !job->extreme_stderr || !job->order || !job->open || !job->winners ||
+        !job->winner_acc || !job->winner_stderr)
         return pv_fail(ctx, PVACC_ERROR_OUT_OF_MEMORY, "points: out of memory for %zu points", n);
     if (!n) return PVACC_OK;
     memcpy(job->positions, p->positions, sizeof(double) * 3 * n);
@@ -266,6 +280,16 @@ pvacc_status pvacc_job_create(pvacc_context *context, const pvacc_scene *scene, 
     return PVACC_OK;
 }
 
+static const pv_footprint *footprint_of(const pvacc_job *job, size_t i, pv_footprint *buffer)
+{
+    if (!job->footprint_first) return NULL;
+    uint64_t first = job->footprint_first[i];
+    buffer->triangles = job->footprint_triangles + 9 * first;
+    buffer->cumulative = job->footprint_cumulative + first;
+    buffer->count = (uint32_t)(job->footprint_first[i + 1] - first);
+    return buffer;
+}
+
 static void main_pass(pvacc_job *job, pv_worker_state *state)
 {
     for (;;) {
@@ -276,9 +300,11 @@ static void main_pass(pvacc_job *job, pv_worker_state *state)
             size_t i = job->order[slot];
             pv_point_plan plan = {i, 0, job->targets ? job->targets[i] : job->estimator.target_stderr, 0};
             pv_point_estimate r;
+            pv_footprint fp;
             if (!pv_estimate_point(&job->estimator, state, &plan, job->positions + 3 * i, job->normals + 3 * i,
-                                   job->sizes[i], &job->cancel, &r))
+                                   job->sizes[i], footprint_of(job, i, &fp), &job->cancel, &r))
                 return;
+            job->open[i] = r.open;
             job->acc[i] = r.acc;
             job->acc_stderr[i] = r.acc_stderr;
             job->sf[i] = r.sf;
@@ -307,22 +333,54 @@ static void select_candidates(pvacc_job *job)
     job->refine_count = n;
 }
 
-static void refine_pass(pvacc_job *job, pv_worker_state *state)
+/* Candidates (stream 1) or winners (stream 2) estimated afresh with
+ * extreme_refinement times their main-pass samples. */
+static void refine_pass(pvacc_job *job, pv_worker_state *state, uint64_t stream)
 {
+    atomic_uint_fast64_t *next = stream == 1 ? &job->next_refine : &job->next_winner;
+    const size_t *list = stream == 1 ? job->refine : job->winners;
+    const size_t count = stream == 1 ? job->refine_count : job->winner_count;
+    double *acc = stream == 1 ? job->extreme_acc : job->winner_acc;
+    double *stderr_out = stream == 1 ? job->extreme_stderr : job->winner_stderr;
     for (;;) {
-        uint64_t k = atomic_fetch_add(&job->next_refine, 1);
-        if (k >= job->refine_count || atomic_load(&job->cancel)) return;
-        size_t i = job->refine[k];
+        uint64_t k = atomic_fetch_add(next, 1);
+        if (k >= count || atomic_load(&job->cancel)) return;
+        size_t i = list[k];
         uint64_t samples = (uint64_t)job->samples[i] * job->settings.extreme_refinement;
         if (samples > (1ull << 20)) samples = 1ull << 20;
-        pv_point_plan plan = {i, 1, 0, samples};
+        pv_point_plan plan = {i, stream, 0, samples};
         pv_point_estimate r;
+        pv_footprint fp;
         if (!pv_estimate_point(&job->estimator, state, &plan, job->positions + 3 * i, job->normals + 3 * i,
-                               job->sizes[i], &job->cancel, &r))
+                               job->sizes[i], footprint_of(job, i, &fp), &job->cancel, &r))
             return;
-        job->extreme_acc[i] = r.acc;
-        job->extreme_stderr[i] = r.acc_stderr;
+        acc[i] = r.acc;
+        stderr_out[i] = r.acc_stderr;
     }
+}
+
+/* Between the second and third pass, on one thread: per cell, the candidate
+ * with the lowest and the one with the highest fresh estimate. */
+static void select_winners(pvacc_job *job)
+{
+    job->winner_count = 0;
+    for (size_t i = 0; i < job->count; ++i) job->winner_acc[i] = job->winner_stderr[i] = NAN;
+    if (!job->refine_count || atomic_load(&job->cancel)) return;
+    const size_t none = SIZE_MAX;
+    size_t *low = job->winners + 2 * (size_t)job->cell_count, *high = low + job->cell_count;
+    for (uint32_t c = 0; c < job->cell_count; ++c) low[c] = high[c] = none;
+    for (size_t k = 0; k < job->refine_count; ++k) {
+        size_t i = job->refine[k];
+        uint32_t c = job->cells[i];
+        if (low[c] == none || job->extreme_acc[i] < job->extreme_acc[low[c]]) low[c] = i;
+        if (high[c] == none || job->extreme_acc[i] > job->extreme_acc[high[c]]) high[c] = i;
+    }
+    size_t n = 0;
+    for (uint32_t c = 0; c < job->cell_count; ++c) {
+        if (low[c] != none) job->winners[n++] = low[c];
+        if (high[c] != none && high[c] != low[c]) job->winners[n++] = high[c];
+    }
+    job->winner_count = n;
 }
 
 static void *worker(void *argument)
@@ -339,7 +397,10 @@ static void *worker(void *argument)
     /* every worker reaches both barriers, cancelled or not */
     if (pthread_barrier_wait(&job->barrier) == PTHREAD_BARRIER_SERIAL_THREAD) select_candidates(job);
     pthread_barrier_wait(&job->barrier);
-    refine_pass(job, &state);
+    refine_pass(job, &state, 1);
+    if (pthread_barrier_wait(&job->barrier) == PTHREAD_BARRIER_SERIAL_THREAD) select_winners(job);
+    pthread_barrier_wait(&job->barrier);
+    refine_pass(job, &state, 2);
     pthread_mutex_lock(&job->stats_lock);
     job->stats.hemisphere_samples += state.samples;
     job->stats.sky_rays += state.sky_rays;
@@ -365,6 +426,7 @@ pvacc_status pvacc_job_start(pvacc_job *job)
     atomic_store(&job->next_point, 0);
     atomic_store(&job->points_done, 0);
     atomic_store(&job->next_refine, 0);
+    atomic_store(&job->next_winner, 0);
     job->refine_failed = 0;
     job->thread_count = job->settings.threads ? job->settings.threads : default_threads();
     if (job->thread_count > 1024) job->thread_count = 1024;
@@ -419,7 +481,7 @@ pvacc_status pvacc_job_wait(pvacc_job *job)
         return pv_fail(job->context, PVACC_ERROR_OUT_OF_MEMORY, "job: out of memory selecting the extremes");
     }
     if (!pv_cell_statistics(job->count, job->acc, job->acc_stderr, job->sf, job->sf_stderr, job->weights, job->cells,
-                            job->cell_count, job->extreme_acc, job->extreme_stderr,
+                            job->cell_count, job->winner_acc, job->winner_stderr, job->open,
                             job->estimator.max_batches < 2, job->cell_results)) {
         job->state = JOB_CANCELLED;
         return pv_fail(job->context, PVACC_ERROR_OUT_OF_MEMORY, "job: out of memory for cell statistics");
@@ -444,6 +506,54 @@ pvacc_status pvacc_job_set_point_targets(pvacc_job *job, const double *target_st
     memcpy(copy, target_stderr, sizeof(double) * job->count);
     free(job->targets);
     job->targets = copy;
+    return PVACC_OK;
+}
+
+pvacc_status pvacc_job_set_point_footprints(pvacc_job *job, const uint64_t *first_triangle, const double *triangles)
+{
+    if (!job || !first_triangle || (!triangles && first_triangle[job->count] > 0)) return PVACC_ERROR_INVALID_ARGUMENT;
+    pvacc_context *ctx = job->context;
+    if (job->state == JOB_RUNNING) return pv_fail(ctx, PVACC_ERROR_INVALID_STATE, "point footprints: job running");
+    if (first_triangle[0] != 0)
+        return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "point footprints: first_triangle[0] must be 0 (got %llu)",
+                       (unsigned long long)first_triangle[0]);
+    for (size_t i = 0; i < job->count; ++i)
+        if (first_triangle[i + 1] <= first_triangle[i] || first_triangle[i + 1] - first_triangle[i] > UINT32_MAX)
+            return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "point %zu: its footprint has no triangle", i);
+    uint64_t total = first_triangle[job->count];
+    for (uint64_t k = 0; k < 9 * total; ++k)
+        if (!isfinite(triangles[k]))
+            return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "point footprints: triangle %llu is not finite",
+                           (unsigned long long)(k / 9));
+    uint64_t *first = malloc(sizeof *first * (job->count + 1));
+    double *relative = malloc(sizeof *relative * 9 * (total ? total : 1));
+    double *cumulative = malloc(sizeof *cumulative * (total ? total : 1));
+    if (!first || !relative || !cumulative) {
+        free(first), free(relative), free(cumulative);
+        return pv_fail(ctx, PVACC_ERROR_OUT_OF_MEMORY, "point footprints: out of memory");
+    }
+    memcpy(first, first_triangle, sizeof *first * (job->count + 1));
+    const double *c = job->estimator.center;
+    for (uint64_t k = 0; k < 3 * total; ++k)
+        for (int m = 0; m < 3; ++m) relative[3 * k + m] = triangles[3 * k + m] - c[m];
+    for (size_t i = 0; i < job->count; ++i) {
+        double running = 0;
+        for (uint64_t k = first[i]; k < first[i + 1]; ++k) {
+            const double *a = triangles + 9 * k, *b = a + 3, *d = a + 6;
+            double e1[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, e2[3] = {d[0] - a[0], d[1] - a[1], d[2] - a[2]};
+            double x = e1[1] * e2[2] - e1[2] * e2[1], y = e1[2] * e2[0] - e1[0] * e2[2];
+            double z = e1[0] * e2[1] - e1[1] * e2[0];
+            running += 0.5 * sqrt(x * x + y * y + z * z);
+            cumulative[k] = running;
+        }
+        for (uint64_t k = first[i]; k < first[i + 1]; ++k) /* no area at all: every triangle alike */
+            cumulative[k] = running > 0 ? cumulative[k] / running : (double)(k - first[i] + 1) / (first[i + 1] - first[i]);
+        cumulative[first[i + 1] - 1] = 1;
+    }
+    free(job->footprint_first), free(job->footprint_triangles), free(job->footprint_cumulative);
+    job->footprint_first = first;
+    job->footprint_triangles = relative;
+    job->footprint_cumulative = cumulative;
     return PVACC_OK;
 }
 
@@ -514,9 +624,11 @@ void pvacc_job_destroy(pvacc_job *job)
         pvacc_job_wait(job);
     }
     free(job->positions), free(job->normals), free(job->weights), free(job->sizes), free(job->cells), free(job->targets);
-    free(job->order);
+    free(job->order), free(job->footprint_first), free(job->footprint_triangles), free(job->footprint_cumulative);
+    free(job->open);
     free(job->acc), free(job->acc_stderr), free(job->sf), free(job->sf_stderr), free(job->samples);
     free(job->cell_results), free(job->threads), free(job->refine), free(job->extreme_acc), free(job->extreme_stderr);
+    free(job->winners), free(job->winner_acc), free(job->winner_stderr);
     pthread_mutex_destroy(&job->stats_lock);
     pthread_mutex_destroy(&job->start_lock);
     pthread_cond_destroy(&job->start_signal);

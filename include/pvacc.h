@@ -191,8 +191,12 @@ typedef struct pvacc_settings {
     /* The minimum of many noisy estimates is biased low and the maximum high.
      * With a multiplier k > 0, the few points of each cell that could hold its
      * minimum or maximum are estimated again, independently, with k times
-     * their samples, and the cell's extremes come from those fresh values
-     * (per-point results and cell means keep the main pass).  0 = off. */
+     * their samples; the candidate with the lowest (highest) fresh value is
+     * then estimated a third time, independently, and that estimate - an
+     * unbiased estimate of the chosen point, not the minimum of noisy values -
+     * is the cell's acc_min (acc_max), clamped to [0, E_open(n)/E_ref] (no
+     * point can beat its orientation's unobstructed value).  Per-point results
+     * and cell means keep the main pass.  0 = off. */
     uint32_t extreme_refinement;
 } pvacc_settings;
 
@@ -230,6 +234,23 @@ PVACC_API void pvacc_job_destroy(pvacc_job *job);
  * > 0; copied), replacing settings.target_stderr for that point.  Lets a caller
  * meet a target on a cell mean as well as on single points. */
 PVACC_API pvacc_status pvacc_job_set_point_targets(pvacc_job *job, const double *target_stderr);
+
+/* Optional: the part of the surface each point stands for (its footprint).
+ * Every sample of point i (each hemisphere direction and each sun ray) then
+ * starts from its own position, uniform over the footprint's area and
+ * stratified like the directions, so no extra rays are traced: the point's Acc
+ * is the mean over its footprint and its standard error includes the spatial
+ * variation.  A cell mean of such points, weighed by their footprint areas, is
+ * an unbiased estimate of the cell's true area mean at any point density.
+ *   first_triangle: count + 1 indices, first_triangle[0] = 0; footprint i is
+ *                   triangles first_triangle[i] .. first_triangle[i+1]-1 (at
+ *                   least one).
+ *   triangles:      9 doubles per triangle (3 corners, world space), in the
+ *                   plane of the point's face; any winding.  Copied.
+ * The point's normal still sets the hemisphere, sizes[] the ray offsets;
+ * positions[] are not traced from (give the footprint's centroid). */
+PVACC_API pvacc_status pvacc_job_set_point_footprints(pvacc_job *job, const uint64_t *first_triangle,
+                                                      const double *triangles);
 
 /* Synchronous: runs on settings.threads threads and returns when done. */
 PVACC_API pvacc_status pvacc_job_run(pvacc_job *job);

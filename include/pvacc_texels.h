@@ -17,6 +17,9 @@
  * Triangles may be given in either winding (mirrored UV islands are fine);
  * degenerate (zero UV area) triangles cover no texel.
  *
+ * pvacc_texels_rasterize and pvacc_texels_extra_samples are the texel-centre
+ * (point-sampled) view of a UV layout; the bake uses the footprints below.
+ *
  * These functions need no context: they return PVACC_OK or
  * PVACC_ERROR_INVALID_ARGUMENT (NULL array, zero or too large size, non-finite
  * UV, group index out of range) or PVACC_ERROR_OUT_OF_MEMORY.  They keep no
@@ -76,6 +79,55 @@ PVACC_API pvacc_status pvacc_texels_extra_samples(uint32_t width, uint32_t heigh
                                                   uint32_t *out_group_texels,
                                                   uint32_t *out_triangle, float *out_bary,
                                                   uint32_t *out_texel, size_t *out_count);
+
+/* ------------------------------------------------------------ footprints
+ *
+ * A texel stands for the part of the surface it covers: its square
+ * [i, i+1] / width x [j, j+1] / height in UV space clipped to every UV
+ * triangle it overlaps.  Each piece - a fragment: one texel, one triangle - is
+ * a convex polygon, and the fragments of a triangle tile it exactly (no gap, no
+ * overlap, whatever the grid: a texel centre on a shared edge, a grid aligned
+ * with the faces, triangles far smaller than a texel), so every point of the
+ * surface belongs to exactly one fragment.  The bake samples each fragment
+ * over its area and weighs it by its exact world area; a texel's value is the
+ * area mean of its fragments (a box filter).
+ *
+ * Fragments come in triangle order, and within a triangle row by row.  Pieces
+ * of less than 1e-12 of min(triangle, texel) area (rounding slivers of an edge
+ * lying on a texel line) are dropped.  Parts of a triangle outside the image
+ * (UVs outside 0..1) make no fragment: info.outside_fraction_max tells. */
+typedef struct pvacc_texel_fragments pvacc_texel_fragments;
+
+typedef struct pvacc_texel_fragments_info {
+    uint64_t fragment_count;
+    uint64_t vertex_count;         /* polygon vertices over all fragments */
+    double outside_fraction_max;   /* largest share of one triangle's UV area outside the image */
+    uint32_t outside_triangle;     /* that triangle (if outside_fraction_max > 0) */
+    pvacc_texel_overlap overlap;   /* texels in which two triangles overlap with positive area */
+} pvacc_texel_fragments_info;
+
+/* Clips triangle_count UV triangles (uvs as for pvacc_texels_rasterize) to the
+ * width x height texel grid.  Either winding; zero-area UV triangles make no
+ * fragment.  Returns PVACC_ERROR_INVALID_ARGUMENT (NULL, size, non-finite UV)
+ * or PVACC_ERROR_OUT_OF_MEMORY without creating anything. */
+PVACC_API pvacc_status pvacc_texels_fragments_create(uint32_t width, uint32_t height, const float *uvs,
+                                                     uint32_t triangle_count,
+                                                     pvacc_texel_fragments **out_fragments);
+PVACC_API void pvacc_texels_fragments_destroy(pvacc_texel_fragments *fragments);
+PVACC_API pvacc_status pvacc_texels_fragments_get_info(const pvacc_texel_fragments *fragments,
+                                                       pvacc_texel_fragments_info *out_info);
+/* Copies the fragments out; any pointer may be NULL.  F = fragment_count,
+ * V = vertex_count:
+ *   texel[F]          linear texel index (j * width + i)
+ *   triangle[F]       the triangle it is part of
+ *   area_fraction[F]  its share of that triangle's area (UV and world: the map is affine)
+ *   first_vertex[F+1] its polygon is vertices first_vertex[k] .. first_vertex[k+1]-1
+ *   bary[3V]          each vertex as barycentric coordinates (weights of the
+ *                     triangle's vertices 0, 1, 2), counter-clockwise in UV */
+PVACC_API pvacc_status pvacc_texels_fragments_get(const pvacc_texel_fragments *fragments,
+                                                  uint32_t *out_texel, uint32_t *out_triangle,
+                                                  double *out_area_fraction, uint64_t *out_first_vertex,
+                                                  double *out_bary);
 
 /* Dilates an image by margin texels, in place.
  *   pixels: width * height * channels floats (texel-major: channels of texel 0,

@@ -268,11 +268,12 @@ class BakeRun:
             self.job = engine.Job(self.ctx, self.scene, self.sky, arrays["positions"],
                                   arrays["normals"], arrays["weights"], arrays["cells"],
                                   len(self.keys), arrays["sizes"], self.settings)
+            self.job.set_point_footprints(arrays["footprint_first"], arrays["footprint_triangles"])
             s = self.settings.struct
             if s.target_stderr > 0 and self.settings.cell_target_stderr and len(arrays["cells"]):
                 self.job.set_point_targets(quality.point_targets(
                     arrays["weights"], arrays["cells"], len(self.keys), s.target_stderr,
-                    self.settings.cell_target_stderr))
+                    self.settings.cell_target_stderr, texel_groups=arrays["texel_groups"]))
         except engine.PvaccError as e:
             raise BakeError(str(e)) from None
         self.cancelled = False
@@ -333,7 +334,8 @@ class BakeRun:
                            "written": written, "colour": falsecolor.false_colour(img),
                            "width": plan.width, "height": plan.height})
         texels = int(sum(len(p.covered) for p in prep.plans))
-        extra = int(sum(int(p.extra.sum()) for p in prep.plans))
+        # points beyond one per texel: texels that face edges cut into fragments
+        extra = int(sum(len(p.texel) for p in prep.plans)) - texels
         report = {
             "sky": self.opts.sky_description(),
             "samples": dict(self.settings.describe(),

@@ -11,7 +11,7 @@ import numpy as np
 
 __all__ = (
     "PvaccError", "find_library", "load", "Context", "Scene", "Sky", "Settings", "Job",
-    "rasterize", "extra_samples", "dilate", "SAMPLERS",
+    "rasterize", "extra_samples", "fragments", "dilate", "SAMPLERS",
 )
 
 _HERE = os.path.dirname(os.path.abspath(__file__))
@@ -112,6 +112,12 @@ class OverlapStruct(ctypes.Structure):
                 ("second_triangle", ctypes.c_uint32)]
 
 
+class FragmentsInfoStruct(ctypes.Structure):
+    _fields_ = [("fragment_count", ctypes.c_uint64), ("vertex_count", ctypes.c_uint64),
+                ("outside_fraction_max", ctypes.c_double), ("outside_triangle", ctypes.c_uint32),
+                ("overlap", OverlapStruct)]
+
+
 CELL_FIELDS = [f[0] for f in CellResultStruct._fields_]
 
 _vp = ctypes.c_void_p
@@ -145,6 +151,7 @@ _PROTOTYPES = {
     "pvacc_job_create": (_int, [_vp, _vp, _vp, _P(PointsStruct), _P(SettingsStruct), _P(_vp)]),
     "pvacc_job_destroy": (None, [_vp]),
     "pvacc_job_set_point_targets": (_int, [_vp, _vp]),
+    "pvacc_job_set_point_footprints": (_int, [_vp, _vp, _vp]),
     "pvacc_job_run": (_int, [_vp]),
     "pvacc_job_start": (_int, [_vp]),
     "pvacc_job_wait": (_int, [_vp]),
@@ -157,6 +164,10 @@ _PROTOTYPES = {
     "pvacc_texels_extra_samples": (_int, [_u32, _u32, _vp, _u32, _vp, _u32, _vp, _vp, _vp,
                                           _vp, _vp, _P(ctypes.c_size_t)]),
     "pvacc_texels_dilate": (_int, [_u32, _u32, _u32, _vp, _vp, _u32]),
+    "pvacc_texels_fragments_create": (_int, [_u32, _u32, _vp, _u32, _P(_vp)]),
+    "pvacc_texels_fragments_destroy": (None, [_vp]),
+    "pvacc_texels_fragments_get_info": (_int, [_vp, _P(FragmentsInfoStruct)]),
+    "pvacc_texels_fragments_get": (_int, [_vp, _vp, _vp, _vp, _vp, _vp]),
 }
 
 _lib = None
@@ -442,6 +453,21 @@ class Job(_Handle):
         self._targets = t
         self.ctx.check(self.ctx.lib.pvacc_job_set_point_targets(self.handle, _ptr(t)), "point targets")
 
+    def set_point_footprints(self, first_triangle, triangles):
+        """The area each point stands for: point i's samples start uniformly
+        over triangles[first_triangle[i]:first_triangle[i+1]] (world space,
+        (K, 9) or (K, 3, 3)); first_triangle has count + 1 entries."""
+        f = np.ascontiguousarray(first_triangle, dtype=np.uint64)
+        t = np.ascontiguousarray(triangles, dtype=np.float64).reshape(-1, 9)
+        if f.shape != (self.count + 1,):
+            raise ValueError("footprints: first_triangle has shape %s for %d points"
+                             % (f.shape, self.count))
+        if int(f[-1]) != len(t):
+            raise ValueError("footprints: first_triangle ends at %d but there are %d triangles"
+                             % (int(f[-1]), len(t)))
+        self.ctx.check(self.ctx.lib.pvacc_job_set_point_footprints(self.handle, _ptr(f), _ptr(t)),
+                       "point footprints")
+
     def run(self):
         self.ctx.check(self.ctx.lib.pvacc_job_run(self.handle), "running the job")
 
@@ -534,6 +560,36 @@ def extra_samples(width, height, uvs, texel_triangle, groups=None, group_count=N
                  "extra samples")
     k = count.value
     return gt, etri[:k].copy(), ebary[:k].copy(), etex[:k].copy()
+
+
+def fragments(width, height, uvs):
+    """Texel footprints of UV triangles (T, 3, 2): every texel square clipped to
+    every triangle it overlaps.  Returns a dict of arrays - texel (F,),
+    triangle (F,), area_fraction (F,), first_vertex (F+1,), bary (V, 3) - and
+    outside_fraction_max, outside_triangle, overlap (as rasterize)."""
+    lib = load()
+    uv = np.ascontiguousarray(uvs, dtype=np.float32).reshape(-1, 6)
+    h = ctypes.c_void_p()
+    _texel_check(lib.pvacc_texels_fragments_create(width, height, _ptr(uv), len(uv), ctypes.byref(h)),
+                 "clipping %d UV triangles to %dx%d texels" % (len(uv), width, height))
+    try:
+        info = FragmentsInfoStruct()
+        _texel_check(lib.pvacc_texels_fragments_get_info(h, ctypes.byref(info)), "fragment info")
+        f, v = int(info.fragment_count), int(info.vertex_count)
+        out = {"texel": np.empty(f, dtype=np.uint32), "triangle": np.empty(f, dtype=np.uint32),
+               "area_fraction": np.empty(f), "first_vertex": np.empty(f + 1, dtype=np.uint64),
+               "bary": np.empty((v, 3))}
+        _texel_check(lib.pvacc_texels_fragments_get(
+            h, _ptr(out["texel"]), _ptr(out["triangle"]), _ptr(out["area_fraction"]),
+            _ptr(out["first_vertex"]), _ptr(out["bary"])), "fragments")
+    finally:
+        lib.pvacc_texels_fragments_destroy(h)
+    out["outside_fraction_max"] = info.outside_fraction_max
+    out["outside_triangle"] = int(info.outside_triangle)
+    ov = info.overlap
+    out["overlap"] = {"texels": ov.texels, "first_triangle": ov.first_triangle,
+                      "second_triangle": ov.second_triangle}
+    return out
 
 
 def dilate(pixels, mask, margin):

@@ -67,8 +67,10 @@ def check_vertices(name, vertices):
 
 def plan_object(name, vertices, tri_verts, tri_loops, tri_poly, poly_cell, uv, uv_name,
                 texel_size, margin=2, max_side=DEFAULT_MAX_SIDE, side=None):
-    """Rasterizes the PV faces of one object and makes its sample points.
-    Returns an ObjectPlan, or None if the object has no PV faces."""
+    """Clips the PV faces of one object to its texel grid and makes its sample
+    points: one per fragment (a texel's part of one triangle), weighed by its
+    exact world area, sampled over that area.  Returns an ObjectPlan, or None
+    if the object has no PV faces."""
     vertices = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
     tri_verts = np.asarray(tri_verts, dtype=np.int64).reshape(-1, 3)
     tri_loops = np.asarray(tri_loops, dtype=np.int64).reshape(-1, 3)
@@ -117,63 +119,124 @@ def plan_object(name, vertices, tri_verts, tri_loops, tri_poly, poly_cell, uv, u
             "use a larger texel size" % (name, texel_size, side, side, uv_name, max_side, max_side))
     width = height = int(side)
 
-    texel_tri, bary, overlap = engine.rasterize(width, height, uv_tris)
+    # Every texel square clipped to every PV triangle it overlaps: the
+    # fragments tile the surface exactly, whatever the grid, and each is one
+    # sample point standing for its exact area.
+    frags = engine.fragments(width, height, uv_tris)
+    overlap = frags["overlap"]
     if overlap["texels"] > 0:
         fa = int(tp[overlap["first_triangle"]])
         fb = int(tp[overlap["second_triangle"]])
         raise BakeInputError(
             "object %r: overlapping UVs within PV faces in UV map %r: faces %d and %d "
-            "(%d texels claimed twice)" % (name, uv_name, fa, fb, overlap["texels"]))
-    group_texels, etri, ebary, etex = engine.extra_samples(
-        width, height, uv_tris, texel_tri, face_group, len(pv_polys))
+            "(%d texels covered twice)" % (name, uv_name, fa, fb, overlap["texels"]))
+    if frags["outside_fraction_max"] > 1e-6:
+        f = int(tp[frags["outside_triangle"]])
+        raise BakeInputError(
+            "object %r: UV map %r puts %.3g %% of PV face %d outside the 0..1 UV square; "
+            "move the PV faces' UVs inside it (UDIM tiles are not baked)"
+            % (name, uv_name, 100 * frags["outside_fraction_max"], f))
+    zero = face_area <= 0
+    if zero.any():
+        raise BakeInputError("object %r: PV face %d has zero area"
+                             % (name, int(pv_polys[np.flatnonzero(zero)[0]])))
 
-    covered = np.flatnonzero(texel_tri.reshape(-1) >= 0)
-    pt_tri = np.concatenate([texel_tri.reshape(-1)[covered], etri.astype(np.int64)])
-    pt_bary = np.concatenate([bary.reshape(-1, 3)[covered], ebary]).astype(np.float64)
-    pt_texel = np.concatenate([covered, etex.astype(np.int64)])
-    pt_extra = np.concatenate([np.zeros(len(covered), bool), np.ones(len(etri), bool)])
-
-    corners = vertices[tv[pt_tri]]                     # (N, 3, 3)
-    # relative to the first corner: the float32 barycentrics' rounding then
-    # scales with the triangle, not with its distance from the world origin
-    # (b0 c0 + b1 c1 + b2 c2 puts points ~1 mm off their face 1e4 m away)
-    positions = corners[:, 0] + np.einsum("nk,nkc->nc", pt_bary[:, 1:],
-                                          corners[:, 1:] - corners[:, :1])
-    nrm = cross[pt_tri]
-    nlen = np.linalg.norm(nrm, axis=1)
-    ok = nlen > 0
-    normals = np.zeros_like(nrm)
-    normals[ok] = nrm[ok] / nlen[ok, None]
-    # a degenerate triangle's point takes the normal of its face's largest triangle
-    if not ok.all():
-        best = np.full(len(pv_polys), -1)
-        order = np.argsort(area)
-        best[face_group[order]] = order
-        fb = best[face_group[pt_tri[~ok]]]
-        fn = cross[fb]
-        fl = np.linalg.norm(fn, axis=1)
-        if (fl == 0).any():
-            f = int(tp[pt_tri[~ok][np.flatnonzero(fl == 0)[0]]])
-            raise BakeInputError("object %r: PV face %d has zero area" % (name, f))
-        normals[~ok] = fn / fl[:, None]
-    pt_group = face_group[pt_tri]
-    n_per_face = np.bincount(pt_group, minlength=len(pv_polys))
-    weights = face_area[pt_group] / n_per_face[pt_group]
-    edges = np.stack([corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 1],
-                      corners[:, 0] - corners[:, 2]], axis=1)
-    sizes = np.linalg.norm(edges, axis=2).max(axis=1)
-    sizes = np.where(sizes > 0, sizes, texel_size)
-    pt_cell_value = poly_cell[tp[pt_tri]]
+    points = fragment_points(frags, vertices, tv, cross, area, uv_area * width * height,
+                             poly_cell[tp], texel_size, max(width, height))
+    pt_cell_value = points["cell_value"]
+    covered = np.unique(points["texel"])
+    group_texels = np.bincount(face_group[points["fragment_triangle"]], minlength=len(pv_polys))
 
     return ObjectPlan(
-        name=name, uv_name=uv_name, width=width, height=height,
-        texel_triangle=texel_tri, covered=covered,
-        positions=positions, normals=normals, weights=weights, sizes=sizes,
-        cell_values=pt_cell_value, texel=pt_texel, extra=pt_extra,
-        face_of_point=tp[pt_tri],
+        name=name, uv_name=uv_name, width=width, height=height, covered=covered,
+        positions=points["position"], normals=points["normal"], weights=points["weight"],
+        sizes=points["size"], footprint_first=points["first_triangle"],
+        footprint_triangles=points["triangles"], cell_values=pt_cell_value, texel=points["texel"],
+        face_of_point=tp[points["triangle"]],
+        fragment_face=tp[points["fragment_triangle"]], fragment_weight=points["fragment_weight"],
         pv_faces=pv_polys, face_area=face_area, face_cell=poly_cell[pv_polys],
         face_texels=group_texels, total_area=total_area, texel_size=texel_size,
         margin=int(margin))
+
+
+def sliver_area(side):
+    """Fragments below this (in texels) are rounding slivers: a UV edge that
+    float32 rounding (2^-23 of the UV range, i.e. side * 2^-23 texels) puts
+    just past a texel line makes a strip that thin.  Their samples would sit on
+    the face's edge, where a wall's foot can hide the ray origin in the wall."""
+    return max(1e-6, 8.0 * side * 2.0 ** -23)
+
+
+def fragment_points(frags, vertices, tri_verts, cross, world_area, uv_texels, tri_cell, texel_size,
+                    side):
+    """Sample points from fragments: the fragments of one texel that lie in one
+    plane and one cell become one point whose footprint is their union (so a
+    texel cut by a diagonal or a face edge is still one point, and a cell's
+    extremes are texel values); a point's weight is the exact world area of its
+    footprint.  Slivers (an edge a rounding error past a texel line) are not
+    points: their area goes to the largest fragment of their triangle, so every
+    triangle keeps exactly its own area."""
+    ftri = frags["triangle"].astype(np.int64)
+    first = frags["first_vertex"].astype(np.int64)
+    nverts = np.diff(first)
+    weight = frags["area_fraction"] * world_area[ftri]
+    texel_area = frags["area_fraction"] * uv_texels[ftri]
+    # the largest fragment of each triangle
+    order = np.lexsort((texel_area, ftri))
+    largest = np.full(len(world_area), -1, dtype=np.int64)
+    largest[ftri[order]] = order
+    sliver = (texel_area < sliver_area(side)) & (np.arange(len(ftri)) != largest[ftri])
+    if sliver.any():
+        np.add.at(weight, largest[ftri[sliver]], weight[sliver])
+    keep = ~sliver & (weight > 0)      # zero-area triangles stand for no surface
+    kept = np.flatnonzero(keep)
+    # world polygon vertices, relative to the triangle's first corner (the
+    # rounding then scales with the triangle, not its distance from the origin)
+    vpoint = np.repeat(np.arange(len(ftri)), nverts)
+    corners = vertices[tri_verts[ftri[vpoint]]]                    # (V, 3, 3)
+    bary = frags["bary"]
+    poly = corners[:, 0] + np.einsum("vk,vkc->vc", bary[:, 1:], corners[:, 1:] - corners[:, :1])
+    # group: texel, cell, plane (normal to ~1e-9)
+    unit = cross[ftri[kept]] / np.linalg.norm(cross[ftri[kept]], axis=1)[:, None]
+    key = np.column_stack([frags["texel"][kept].astype(np.int64), tri_cell[ftri[kept]],
+                           np.round(unit * 2.0 ** 30).astype(np.int64)])
+    _, group = np.unique(key, axis=0, return_inverse=True)
+    group = group.reshape(-1)
+    n = int(group.max()) + 1 if len(group) else 0
+    w = weight[kept]
+    gw = np.bincount(group, weights=w, minlength=n)
+    normal = np.stack([np.bincount(group, weights=w * unit[:, k], minlength=n) for k in range(3)], 1)
+    normal /= np.linalg.norm(normal, axis=1)[:, None]
+    centroid = np.zeros((len(ftri), 3))
+    np.add.at(centroid, vpoint, poly)
+    centroid /= np.maximum(nverts, 1)[:, None]
+    position = np.stack([np.bincount(group, weights=w * centroid[kept, k], minlength=n)
+                         for k in range(3)], 1) / gw[:, None]
+    c = corners[first[kept]]                                       # the fragments' triangles
+    edges = np.stack([c[:, 1] - c[:, 0], c[:, 2] - c[:, 1], c[:, 0] - c[:, 2]], axis=1)
+    fsize = np.linalg.norm(edges, axis=2).max(axis=1)
+    size = np.zeros(n)
+    np.maximum.at(size, group, fsize)
+    size = np.where(size > 0, size, texel_size)
+    big = np.zeros(n, dtype=np.int64)   # the largest fragment of each point names its triangle
+    o = np.lexsort((w, group))
+    big[group[o]] = kept[o]
+    # footprint triangles: each kept fragment fanned from its first vertex, grouped by point
+    fan = nverts[kept] - 2
+    tfrag = np.repeat(np.arange(len(kept)), fan)
+    k = np.arange(len(tfrag)) - np.repeat(np.cumsum(fan) - fan, fan) + 1
+    base = first[kept][tfrag]
+    tri = np.stack([poly[base], poly[base + k], poly[base + k + 1]], 1)   # (K, 3, 3)
+    by_point = np.argsort(group[tfrag], kind="stable")
+    counts = np.bincount(group[tfrag], minlength=n)
+    return {
+        "weight": gw, "normal": normal, "position": position, "size": size,
+        "texel": frags["texel"][big].astype(np.int64),
+        "cell_value": tri_cell[ftri[big]], "triangle": ftri[big],
+        "first_triangle": np.concatenate([[0], np.cumsum(counts)]).astype(np.uint64),
+        "triangles": np.ascontiguousarray(tri[by_point].reshape(-1, 9)),
+        "fragment_triangle": ftri[kept], "fragment_weight": w,
+    }
 
 
 def assemble_points(plans):
@@ -194,7 +257,17 @@ def assemble_points(plans):
         return None, keys
     arrays = {"positions": cat("positions"), "normals": cat("normals"),
               "weights": cat("weights"), "sizes": cat("sizes"),
-              "cells": np.concatenate(cells).astype(np.uint32)}
+              "cells": np.concatenate(cells).astype(np.uint32),
+              "footprint_triangles": cat("footprint_triangles")}
+    # footprint offsets run on over the objects; texel groups are global too
+    firsts, groups, vertex_base, texel_base = [np.zeros(1, dtype=np.uint64)], [], 0, 0
+    for p in plans:
+        firsts.append(p.footprint_first[1:] + np.uint64(vertex_base))
+        vertex_base += int(p.footprint_first[-1])
+        groups.append(p.texel + texel_base)
+        texel_base += p.width * p.height
+    arrays["footprint_first"] = np.concatenate(firsts)
+    arrays["texel_groups"] = np.concatenate(groups)
     return arrays, keys
 
 
@@ -213,28 +286,19 @@ def cell_geometry(plans, keys):
 
 
 def texel_image(plan, values, fill=0.0):
-    """Per-point values -> (H, W, 4) float32 RGBA image (RGB = value, A = 1 where
-    written), dilated by plan.margin texels.  Extra samples (faces smaller than a
-    texel) write their texel only if no face owns it."""
+    """Per-point (fragment) values -> (H, W, 4) float32 RGBA image: each texel
+    the area mean of its fragments (a box filter over the PV surface it
+    covers), A = 1 where written, dilated by plan.margin texels."""
     h, w = plan.height, plan.width
     img = np.zeros((h * w, 4), dtype=np.float32)
     img[:, :3] = fill
+    values = np.asarray(values, dtype=np.float64)
+    area = np.bincount(plan.texel, weights=plan.weights, minlength=h * w)
+    total = np.bincount(plan.texel, weights=plan.weights * values, minlength=h * w)
     mask = np.zeros(h * w, dtype=bool)
-    values = np.asarray(values, dtype=np.float32)
-    main = ~plan.extra
-    img[plan.texel[main], :3] = values[main, None]
-    mask[plan.texel[main]] = True
-    ex = np.flatnonzero(plan.extra)
-    if len(ex):
-        free = ~mask[plan.texel[ex]]
-        ex = ex[free]
-        # several tiny faces in one free texel: their mean
-        t = plan.texel[ex]
-        s = np.bincount(t, weights=values[ex], minlength=h * w)
-        c = np.bincount(t, minlength=h * w)
-        tt = np.flatnonzero(c)
-        img[tt, :3] = (s[tt] / c[tt])[:, None]
-        mask[tt] = True
+    mask[plan.texel] = True
+    t = np.flatnonzero(mask)
+    img[t, :3] = (total[t] / area[t])[:, None]
     img[mask, 3] = 1.0
     written = mask.reshape(h, w).copy()
     img = np.ascontiguousarray(img.reshape(h, w, 4))

@@ -19,16 +19,27 @@ QUALITY_PRESETS = {
 }
 
 
-def point_targets(weights, cells, cell_count, texel_target, cell_target):
+def point_targets(weights, cells, cell_count, texel_target, cell_target, texel_groups=None):
     """Per-point target standard errors that meet both targets: a cell mean
     sum_i w_i x_i / W has variance sum_i w_i^2 s_i^2 / W^2, so points at
     s_i <= cell_target * W / sqrt(sum_i w_i^2) give a cell error <= cell_target.
     Cells with many texels are bound by the texel target, cells with few (small
-    cells, coarse texels) by the cell target."""
+    cells, coarse texels) by the cell target.  A texel's value is the area mean
+    of its points (fragments, texel_groups gives each point's texel): the same
+    rule over a texel's points meets the texel target on the texel's value, so
+    a texel cut by a face edge into two halves costs what a whole one does."""
     w = np.asarray(weights, dtype=np.float64)
     c = np.asarray(cells, dtype=np.int64)
     total = np.bincount(c, weights=w, minlength=cell_count)
     squares = np.bincount(c, weights=w * w, minlength=cell_count)
     with np.errstate(divide="ignore", invalid="ignore"):
         per_cell = np.where(squares > 0, cell_target * total / np.sqrt(squares), texel_target)
-    return np.minimum(texel_target, per_cell[c])
+    per_texel = np.full(len(w), float(texel_target))
+    if texel_groups is not None and len(w):
+        _, g = np.unique(np.asarray(texel_groups), return_inverse=True)
+        t_total = np.bincount(g, weights=w)
+        t_squares = np.bincount(g, weights=w * w)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            relax = np.where(t_squares > 0, t_total / np.sqrt(t_squares), 1.0)
+        per_texel = texel_target * relax[g]
+    return np.minimum(per_texel, per_cell[c])

@@ -172,8 +172,10 @@ def test_images_line_up_with_uv_islands():
         # margin: 3 texels of dilation around the islands
         assert np.all(alpha[_dilate(strict, 3)] == 1.0)
         assert np.any(alpha[~loose] == 1.0)
-        # nothing written beyond the PV faces plus the margin
-        far = ~_dilate(loose, 3)
+        # nothing written beyond the PV faces plus the margin: a texel whose
+        # square the face covers in part is written (its footprint's mean),
+        # so one texel beyond the centres, then 3 of margin
+        far = ~_dilate(loose, 4)
         assert far.any()
         assert np.all(alpha[far] == 0.0) and np.all(px[far, :3] == 0.0)
         # the false-colour view exists, and the preview material uses it

@@ -72,10 +72,12 @@ def test_cli_well(tmp_path):
     assert abs(c["acc_mean"] - F) <= 4 * c["acc_mean_stderr"] + 2e-4
     assert report["samples"]["samples"] == 256 and report["samples"]["mode"] == "fixed"
     assert report["sky"]["model"] == "uniform"
-    # every texel traces 256 rays (none below the horizon of a horizontal cell),
-    # and the candidates for the cell's extremes 16 x 256 more each
-    extra = report["rays_traced"] - 256 * report["modelled"]["texels_traced"]
-    assert extra >= 0 and extra % (16 * 256) == 0 and extra <= 64 * 16 * 256
+    # every point (a texel's footprint on one face: one per texel here) traces
+    # 256 rays (none below the horizon of a horizontal cell), the candidates for
+    # the cell's extremes 16 x 256 more each, and the two winners once more
+    assert report["modelled"]["points"] == report["modelled"]["texels_traced"]
+    extra = report["rays_traced"] - 256 * report["modelled"]["points"]
+    assert extra >= 0 and extra % (16 * 256) == 0 and extra <= 66 * 16 * 256
     # the extremes against the closed form at the corner and centre texels
     def point(x, y):
         return point_factor(x, y, 1.0, 1.0, 1.0)

@@ -368,7 +368,9 @@ def test_texel_sizes_well():
 
 def test_faces_smaller_than_a_texel_are_counted():
     """A PV plate cut into 40 x 40 faces, baked with texels ten times larger than
-    a face: every face gets a point, and the cell keeps all its faces and area."""
+    a face: every face is counted with exactly its own area, a texel's faces
+    (all in one plane) make one point sampled over the whole texel, and the
+    cell mean is unbiased for the exact area mean (not a midpoint rule)."""
     open_fixture("well")
     me = bpy.data.objects["WellCell"].data
     bpy.context.view_layer.objects.active = bpy.data.objects["WellCell"]
@@ -385,15 +387,14 @@ def test_faces_smaller_than_a_texel_are_counted():
     plan = prep.plans[0]
     (c,) = report["cells"]
     assert c["faces"] == 1600 and c["area"] == pytest.approx(1.0)
-    assert set(np.unique(plan.face_of_point)) == set(range(1600))
-    assert report["modelled"]["extra_points"] > 0
+    per_face = np.bincount(plan.fragment_face, weights=plan.fragment_weight, minlength=1600)
+    assert np.allclose(per_face, 1.0 / 1600, rtol=1e-6)
+    assert report["modelled"]["extra_points"] == 0
+    assert len(plan.positions) == report["modelled"]["texels_traced"]
     F = hottel_opposed_rectangles(1, 1, 1)
-    p = plan.positions
-    discrete = float(np.sum(plan.weights * point_factor(p[:, 0], p[:, 1], 1, 1, 1)) / plan.weights.sum())
-    assert abs(c["acc_mean"] - discrete) <= K * c["acc_mean_stderr"]
-    print("1600 faces, texel 0.25 m (%dx%d): %d points (%d extra), Acc %.5f +- %.5f, at points %.5f, "
-          "exact %.5f" % (plan.width, plan.height, len(p), report["modelled"]["extra_points"],
-                          c["acc_mean"], c["acc_mean_stderr"], discrete, F))
+    assert abs(c["acc_mean"] - F) <= K * c["acc_mean_stderr"]
+    print("1600 faces, texel 0.25 m (%dx%d): %d points, Acc %.5f +- %.5f, exact %.5f"
+          % (plan.width, plan.height, len(plan.positions), c["acc_mean"], c["acc_mean_stderr"], F))
 
 
 # ------------------------------------------------------------- 1 sample per texel

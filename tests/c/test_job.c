@@ -263,8 +263,8 @@ static void cell_extremes_are_refined(void **state)
         pvacc_job_destroy(job);
         /* means are the main pass's, untouched by the refinement */
         assert_true(refined.acc_mean == raw.acc_mean);
-        /* at most 2 x 32 candidates, k x 128 samples each */
-        assert_true(stats.hemisphere_samples <= (uint64_t)N * 128 + 64ull * settings.extreme_refinement * 128);
+        /* at most 2 x 32 candidates and the 2 winners once more, k x 128 samples each */
+        assert_true(stats.hemisphere_samples <= (uint64_t)N * 128 + 66ull * settings.extreme_refinement * 128);
         assert_true(refined.acc_min_stderr > 0 && refined.acc_min_stderr < 0.01);
         assert_true(fabs(refined.acc_min - exact_lo) <= 4 * refined.acc_min_stderr + 1e-3);
         assert_true(fabs(refined.acc_max - exact_hi) <= 4 * refined.acc_max_stderr + 1e-3);

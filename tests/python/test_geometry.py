@@ -45,12 +45,15 @@ def test_plan_weights_positions_and_cells():
     assert np.allclose(plan.normals, [0, 0, 1])
     pv_x = plan.positions[plan.cell_values == 2][:, 0]
     assert pv_x.min() >= 0.0 and pv_x.max() <= 1.0
-    # texel centres map back: the point of texel (i, j) is at the UV of its centre
-    k = plan.texel[0]
-    i, j = k % plan.width, k // plan.width
-    u, v = (i + 0.5) / plan.width, (j + 0.5) / plan.height
-    assert plan.positions[0, 0] == pytest.approx(u * 2.0, abs=1e-6)
-    assert plan.positions[0, 1] == pytest.approx(v * 2.0, abs=1e-6)
+    # every footprint lies inside its texel's square (UV = world / 2 here)
+    first = plan.footprint_first.astype(np.int64)
+    for k in range(0, len(plan.texel), 7):
+        i, j = plan.texel[k] % plan.width, plan.texel[k] // plan.width
+        tri = plan.footprint_triangles[first[k]:first[k + 1]].reshape(-1, 3)
+        u, v = tri[:, 0] / 2.0 * plan.width, tri[:, 1] / 2.0 * plan.height
+        assert np.all((u >= i - 1e-9) & (u <= i + 1 + 1e-9) & (v >= j - 1e-9) & (v <= j + 1 + 1e-9))
+    # one point per texel and cell on a flat face: the diagonal does not split texels
+    assert len(np.unique(plan.texel * 10 + plan.cell_values)) == len(plan.texel)
 
 
 def test_faces_smaller_than_a_texel_still_count():
@@ -59,12 +62,12 @@ def test_faces_smaller_than_a_texel_still_count():
     plan = geometry.plan_object("Fine", verts, tv, tl, tp, cells, uv, "UVMap",
                                 texel_size=0.1, margin=0)   # 10 texels for 40 faces a side
     assert plan.width == plan.height == 10
-    faces_with_points = np.unique(plan.face_of_point)
+    faces_with_points = np.unique(plan.fragment_face)
     assert len(faces_with_points) == nq
-    assert plan.extra.sum() > 0
     assert plan.weights.sum() == pytest.approx(1.0, rel=1e-12)
-    # an extra point's weight is its whole face
-    assert np.allclose(plan.weights[plan.extra], 1.0 / nq)
+    # every face is counted with exactly its own area, not a texel's
+    per_face = np.bincount(plan.fragment_face, weights=plan.fragment_weight, minlength=nq)
+    assert np.allclose(per_face, 1.0 / nq, rtol=1e-9)
 
 
 def test_no_pv_faces_returns_none():
@@ -124,10 +127,11 @@ def test_texel_image_written_only_on_pv_plus_margin():
     assert np.all(img[cheb <= 3, 3] == 1.0)
     assert np.all(img[cheb > 4, 3] == 0.0)
     assert np.all(img[cheb > 4, 0] == 0.0)
-    # written texels carry exactly the point values
-    main = ~plan.extra
-    assert np.array_equal(img.reshape(-1, 4)[plan.texel[main], 0],
-                          values[main].astype(np.float32))
+    # written texels carry the area mean of their fragments' values
+    area = np.bincount(plan.texel, weights=plan.weights, minlength=h * w)
+    mean = np.bincount(plan.texel, weights=plan.weights * values, minlength=h * w)
+    t = np.unique(plan.texel)
+    assert np.allclose(img.reshape(-1, 4)[t, 0], (mean[t] / area[t]).astype(np.float32))
 
 
 def test_assemble_points_numbers_cells_globally():
