@@ -328,11 +328,14 @@ def study(name, obj_name, casing, texel, args, results):
     # pvacc's plan of the object: image size, UV map, covered texels
     prepared = bake.gather(bpy.context, options(texel))
     plan = next(p for p in prepared.plans if p.name == obj_name)
+    # one point per covered texel on these flat cells (a texel's footprint on
+    # one plane), in texel order; its value is the footprint's mean, Cycles'
+    # the value at the texel centre (the difference is second order in the texel)
     n_cov = len(plan.covered)
-    assert (plan.texel[:n_cov] == plan.covered).all() and not plan.extra[:n_cov].any()
+    assert len(plan.texel) == n_cov and (plan.texel == plan.covered).all()
     covered = plan.covered
     info.update(width=plan.width, height=plan.height, uv=plan.uv_name, texels=n_cov,
-                extra=int(plan.extra.sum()))
+                extra=int(len(plan.texel) - n_cov))
     normals = plan.normals[:n_cov]
     info["max_normal_tilt_deg"] = float(np.degrees(np.arccos(np.clip(normals[:, 2].min(), -1, 1))))
 

@@ -192,7 +192,8 @@ static double warp_by_table(const pv_worker_state *s, double *u, double *v)
 typedef struct pv_origins {
     float fixed[3];
     const pv_footprint *footprint; /* NULL: fixed */
-    double normal[3], size;
+    double lift[3];                /* the ray-origin offset, once per point: the
+                                      bound of pv_ray_origin over the footprint */
 } pv_origins;
 
 static void origins_init(pv_origins *o, const double relative[3], const double n[3], double size,
@@ -200,8 +201,16 @@ static void origins_init(pv_origins *o, const double relative[3], const double n
 {
     pv_ray_origin(relative, n, size, o->fixed);
     o->footprint = footprint && footprint->count ? footprint : NULL;
-    memcpy(o->normal, n, sizeof o->normal);
-    o->size = size;
+    if (!o->footprint) return;
+    double magnitude = 0;
+    for (uint32_t k = 0; k < 9 * footprint->count; ++k) {
+        double a = fabs(footprint->triangles[k]);
+        magnitude = a > magnitude ? a : magnitude;
+    }
+    float zero[3];
+    const double origin[3] = {0, 0, 0};
+    pv_ray_origin(origin, n, magnitude + size, zero); /* the same rule, at the footprint's largest coordinate */
+    for (int k = 0; k < 3; ++k) o->lift[k] = zero[k];
 }
 
 static const float *origin_at(const pv_origins *o, double s, double t, float out[3])
@@ -215,12 +224,11 @@ static const float *origin_at(const pv_origins *o, double s, double t, float out
         else lo = mid + 1;
     }
     double start = lo ? f->cumulative[lo - 1] : 0, w = f->cumulative[lo] - start;
-    double within = w > 0 ? fmin(fmax((s - start) / w, 0.0), 1.0) : 0;
-    double r = sqrt(within);
+    double within = w > 0 ? (s - start) / w : 0;
+    within = within < 0 ? 0 : within > 1 ? 1 : within;
+    double r = sqrt(within), ra = 1 - r, rb = r * (1 - t), rc = r * t;
     const double *a = f->triangles + 9 * (size_t)lo, *b = a + 3, *c = a + 6;
-    double p[3];
-    for (int m = 0; m < 3; ++m) p[m] = (1 - r) * a[m] + r * (1 - t) * b[m] + r * t * c[m];
-    pv_ray_origin(p, o->normal, o->size, out);
+    for (int m = 0; m < 3; ++m) out[m] = (float)(ra * a[m] + rb * b[m] + rc * c[m] + o->lift[m]);
     return out;
 }
 

@@ -244,6 +244,59 @@ static void test_invalid_arguments(void **state)
     assert_int_equal(pvacc_texels_dilate(2, 2, 1, NULL, mask, 1), PVACC_ERROR_INVALID_ARGUMENT);
 }
 
+/* Footprints: the fragments of every triangle tile it (area shares sum to 1)
+ * and no texel is covered more than once, for random triangles and for a
+ * texel-aligned quad split along its diagonal; overlaps and UVs outside the
+ * image are reported. */
+static void test_fragments_tile_triangles(void **state)
+{
+    (void)state;
+    enum { T = 64, W = 19, H = 13 };
+    float uvs[6 * T];
+    srand(7);
+    for (int k = 0; k < 6 * T; ++k) uvs[k] = 0.02f + 0.96f * (float)rand() / (float)RAND_MAX;
+    pvacc_texel_fragments *f;
+    assert_int_equal(pvacc_texels_fragments_create(W, H, uvs, T, &f), PVACC_OK);
+    pvacc_texel_fragments_info info;
+    assert_int_equal(pvacc_texels_fragments_get_info(f, &info), PVACC_OK);
+    uint32_t *tri = malloc(info.fragment_count * sizeof *tri);
+    double *share = malloc(info.fragment_count * sizeof *share);
+    assert_int_equal(pvacc_texels_fragments_get(f, NULL, tri, share, NULL, NULL), PVACC_OK);
+    double sum[T] = {0};
+    for (uint64_t k = 0; k < info.fragment_count; ++k) sum[tri[k]] += share[k];
+    for (int t = 0; t < T; ++t) assert_true(fabs(sum[t] - 1) < 1e-9);
+    assert_true(info.outside_fraction_max < 1e-9);
+    assert_true(info.overlap.texels > 0); /* random triangles overlap */
+    free(tri), free(share);
+    pvacc_texels_fragments_destroy(f);
+
+    /* one texel-aligned quad (texels 2..5 x 1..3 of an 8 x 4 grid), two triangles */
+    const float quad[12] = {0.25f, 0.25f, 0.75f, 0.25f, 0.75f, 1.0f, 0.25f, 0.25f, 0.75f, 1.0f, 0.25f, 1.0f};
+    assert_int_equal(pvacc_texels_fragments_create(8, 4, quad, 2, &f), PVACC_OK);
+    assert_int_equal(pvacc_texels_fragments_get_info(f, &info), PVACC_OK);
+    assert_int_equal(info.overlap.texels, 0);
+    uint32_t texel[64];
+    double frac[64];
+    assert_true(info.fragment_count <= 64);
+    assert_int_equal(pvacc_texels_fragments_get(f, texel, tri = (uint32_t[64]){0}, frac, NULL, NULL), PVACC_OK);
+    double cover[32] = {0};
+    for (uint64_t k = 0; k < info.fragment_count; ++k) cover[texel[k]] += frac[k] * 6.0; /* a triangle is 6 texels */
+    for (int j = 0; j < 4; ++j)
+        for (int i = 0; i < 8; ++i) {
+            int inside = i >= 2 && i < 6 && j >= 1;
+            assert_true(fabs(cover[j * 8 + i] - (inside ? 1.0 : 0.0)) < 1e-9);
+        }
+    pvacc_texels_fragments_destroy(f);
+
+    /* a quarter of a triangle outside the image (u > 1) */
+    const float outside[6] = {0.5f, 0.2f, 1.5f, 0.2f, 0.5f, 0.8f};
+    assert_int_equal(pvacc_texels_fragments_create(8, 8, outside, 1, &f), PVACC_OK);
+    assert_int_equal(pvacc_texels_fragments_get_info(f, &info), PVACC_OK);
+    assert_true(fabs(info.outside_fraction_max - 0.25) < 1e-6 && info.outside_triangle == 0);
+    pvacc_texels_fragments_destroy(f);
+    assert_int_equal(pvacc_texels_fragments_create(0, 8, outside, 1, &f), PVACC_ERROR_INVALID_ARGUMENT);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -254,6 +307,7 @@ int main(void)
         cmocka_unit_test(test_extra_samples_for_tiny_faces),
         cmocka_unit_test(test_dilate_margin),
         cmocka_unit_test(test_invalid_arguments),
+        cmocka_unit_test(test_fragments_tile_triangles),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -113,11 +113,65 @@ static void centre_and_corner_points(void **state)
     }
 }
 
+/* Footprints: a 4 x 4 grid of points, each standing for its quarter-square
+ * texel (two triangles), reads the exact area mean - Hottel - with no
+ * discretisation budget, where the same points at the texel centres are a
+ * midpoint rule off by many sigma. */
+static void footprints_give_the_area_mean(void **state)
+{
+    (void)state;
+    enum { S = 4, M = S * S };
+    const double depth = 0.5;
+    pvacc_scene *scene = ref_well_scene(context, 1, 1, depth, 1, NULL);
+    double positions[3 * M], normals[3 * M], weights[M], triangles[9 * 2 * M];
+    uint64_t first[M + 1];
+    double midpoint = 0;
+    for (int i = 0; i < M; ++i) {
+        double x0 = (double)(i % S) / S, y0 = (double)(i / S) / S, t = 1.0 / S;
+        positions[3 * i] = x0 + t / 2, positions[3 * i + 1] = y0 + t / 2, positions[3 * i + 2] = 0;
+        normals[3 * i] = 0, normals[3 * i + 1] = 0, normals[3 * i + 2] = 1;
+        weights[i] = t * t;
+        midpoint += ref_point_view_factor(1, 1, depth, x0 + t / 2, y0 + t / 2) / M;
+        const double quad[2][9] = {{x0, y0, 0, x0 + t, y0, 0, x0 + t, y0 + t, 0},
+                                   {x0, y0, 0, x0 + t, y0 + t, 0, x0, y0 + t, 0}};
+        memcpy(triangles + 18 * i, quad, sizeof quad);
+        first[i] = 2 * (uint64_t)i;
+    }
+    first[M] = 2 * M;
+    pvacc_points points = {M, positions, normals, weights, NULL, NULL, 1};
+    pvacc_settings settings;
+    pvacc_settings_init(&settings);
+    settings.samples = 4096;
+    settings.seed = 5;
+    pvacc_job *job;
+    ASSERT_OK(context, pvacc_job_create(context, scene, sky, &points, &settings, &job));
+    ASSERT_OK(context, pvacc_job_set_point_footprints(job, first, triangles));
+    ASSERT_OK(context, pvacc_job_run(job));
+    pvacc_cell_result cell;
+    ASSERT_OK(context, pvacc_job_get_cell_results(job, &cell));
+    pvacc_job_destroy(job);
+    double hottel = ref_parallel_rectangles(1, 1, depth);
+    ASSERT_MC("well c=0.5, 4x4 footprints, cell mean vs Hottel (no budget)", cell.acc_mean, cell.acc_mean_stderr,
+              hottel, 2e-3);
+    printf("  the same 16 points as centres: midpoint rule %.5f, %.1f sigma from Hottel %.5f\n", midpoint,
+           (midpoint - hottel) / cell.acc_mean_stderr, hottel);
+    assert_true(fabs(midpoint - hottel) > 5 * cell.acc_mean_stderr); /* the test can tell the two apart */
+    /* bad footprints are refused, naming the point */
+    ASSERT_OK(context, pvacc_job_create(context, scene, sky, &points, &settings, &job));
+    first[3] = first[2];
+    assert_int_equal(pvacc_job_set_point_footprints(job, first, triangles), PVACC_ERROR_INVALID_ARGUMENT);
+    printf("  %s\n", pvacc_context_last_error(context));
+    assert_non_null(strstr(pvacc_context_last_error(context), "point 2"));
+    pvacc_job_destroy(job);
+    pvacc_scene_destroy(scene);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(hottel_closed_form), cmocka_unit_test(well_depth_1),          cmocka_unit_test(well_depth_half),
         cmocka_unit_test(well_depth_quarter), cmocka_unit_test(centre_and_corner_points),
+        cmocka_unit_test(footprints_give_the_area_mean),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
