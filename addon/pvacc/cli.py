@@ -76,6 +76,10 @@ def main(argv=None):
     if not hasattr(bpy.types.Scene, "pvacc"):
         pvacc.register()
 
+    if args.samples is not None and args.samples < 1:
+        fail("--samples %d: must be >= 1 (leave it out for a quality preset)" % args.samples)
+    if args.sun_beam != 0 and not (args.sun_beam > 0 and args.sun_beam < float("inf")):
+        fail("--sun-beam %r: must be a finite ratio > 0 (0 = no beam)" % args.sun_beam)
     scene = bpy.context.scene
     texel = args.texel_size if args.texel_size is not None else scene.pvacc.texel_size
     opts = BakeOptions(sky=args.sky, sun_altitude=args.sun_altitude,

@@ -1,8 +1,19 @@
 """Bake options as a plain object (shared by the panel, the operators and the
 CLI; no bpy)."""
+import math
 from dataclasses import dataclass, field, asdict
 
 from . import engine
+
+MAX_SAMPLES = 1 << 30       # directions per texel: far beyond any preset, well inside 32 bits
+MAX_MARGIN = 4096
+MAX_IMAGE_SIDE = 65536      # PVACC_TEXELS_MAX_SIDE
+
+
+def _integer(name, value, low, high, note=""):
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise ValueError("%s %r: must be an integer in %d..%d%s"
+                         % (name, value, low, high, " (%s)" % note if note else ""))
 
 
 @dataclass
@@ -27,9 +38,23 @@ class BakeOptions:
     write_images: bool = True
 
     def validate(self):
+        """Checks every value before any work starts; raises ValueError naming it.
+        Integers are range-checked here because the library takes them as
+        fixed-width integers (a sample count of 2^32 would wrap to 0)."""
         self.sky = engine.parse_sky(self.sky)
-        if self.samples < 0:
-            raise ValueError("samples %d: must be positive" % self.samples)
+        _integer("samples", self.samples, 0, MAX_SAMPLES, "0 = a quality preset")
+        _integer("margin", self.margin, 0, MAX_MARGIN)
+        _integer("seed", self.seed, 0, 2 ** 64 - 1)
+        _integer("threads", self.threads, 0, 1024, "0 = all cores")
+        _integer("max image side", self.max_image_side, 1, MAX_IMAGE_SIDE)
+        if self.sun_beam and not (self.sun_beam_ratio > 0 and math.isfinite(self.sun_beam_ratio)):
+            raise ValueError("sun beam ratio %r: must be a finite number > 0 (direct normal / diffuse "
+                             "horizontal)" % self.sun_beam_ratio)
+        if not (self.target_stderr >= 0 and math.isfinite(self.target_stderr)):
+            raise ValueError("target stderr %r: must be a finite number >= 0 (0 = the preset's)"
+                             % self.target_stderr)
+        if not math.isfinite(self.sun_azimuth):
+            raise ValueError("sun azimuth %r: must be a finite angle in degrees" % self.sun_azimuth)
         if self.samples == 0 and self.quality not in engine.QUALITY_PRESETS:
             raise ValueError("quality %r: expected one of %s"
                              % (self.quality, ", ".join(engine.QUALITY_PRESETS)))
@@ -40,7 +65,7 @@ class BakeOptions:
         if self.sky.startswith("cie:") or self.sun_beam:
             if not 0.0 <= self.sun_altitude <= 90.0:
                 raise ValueError("sun altitude %r: must be in [0, 90] degrees" % self.sun_altitude)
-        if not self.texel_size > 0:
+        if not (self.texel_size > 0 and math.isfinite(self.texel_size)):
             raise ValueError("texel size %r: must be a positive length in metres" % self.texel_size)
         if self.margin < 0:
             raise ValueError("margin %r: must be >= 0" % self.margin)

@@ -133,6 +133,14 @@ def test_cli_dwelling_cie_sky(tmp_path):
     (["--exclude", "Nope"], "--exclude: no object named 'Nope'"),
     (["--samples", "10", "--quality", "draft"], "not allowed with argument"),
     (["--bogus"], "unrecognized arguments: --bogus"),
+    # integers the library holds in 32 or 64 bits are refused, not wrapped (issue 11)
+    (["--samples", "4294967295"], "samples 4294967295: must be an integer in 0..1073741824"),
+    (["--samples", "0"], "--samples 0: must be >= 1"),
+    (["--margin", "4294967297"], "margin 4294967297: must be an integer in 0..4096"),
+    (["--seed", str(2 ** 64)], "seed 18446744073709551616: must be an integer in 0..18446744073709551615"),
+    (["--sun-beam", "-1"], "--sun-beam -1.0: must be a finite ratio > 0"),
+    (["--sun-beam", "nan"], "--sun-beam nan: must be a finite ratio > 0"),
+    (["--max-image-side", "0"], "max image side 0: must be an integer in 1..65536"),
 ])
 def test_cli_errors_are_one_line(tmp_path, args, message):
     out = tmp_path / "x.json"

@@ -214,3 +214,27 @@ def test_csv_json_export_round_trip():
     assert back["cells"] == cells and back["x"] is None
     table = stats_io.format_table(cells)
     assert "Roof" in table and "0.8100" in table
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("samples", 2 ** 32, "samples 4294967296: must be an integer in 0..1073741824"),
+    ("samples", -1, "samples -1"),
+    ("margin", 2 ** 32 + 1, "margin 4294967297"),
+    ("seed", 2 ** 64, "seed 18446744073709551616"),
+    ("threads", -2, "threads -2"),
+    ("max_image_side", 0, "max image side 0"),
+    ("target_stderr", float("nan"), "target stderr nan"),
+    ("texel_size", float("inf"), "texel size inf"),
+])
+def test_options_refuse_values_that_would_wrap(field, value, message):
+    """Numbers that the library holds in fixed-width integers are refused with
+    the value named, before any work starts (issue 11)."""
+    opts = BakeOptions(**{field: value})
+    with pytest.raises(ValueError, match=message.replace("(", r"\(").replace(".", r"\.")):
+        opts.validate()
+
+
+def test_options_refuse_a_bad_beam_ratio():
+    with pytest.raises(ValueError, match="sun beam ratio -1"):
+        BakeOptions(sun_beam=True, sun_beam_ratio=-1.0).validate()
+    BakeOptions(sun_beam=False, sun_beam_ratio=-1.0).validate()   # no beam: the ratio is unused
