@@ -120,7 +120,7 @@ def main(argv=None):
         fail(e)
 
     m = report["modelled"]
-    print("pvacc: %d texels (+%d points for faces smaller than a texel), %d rays, %.2f s"
+    print("pvacc: %d texels (+%d points where a texel spans two cells or planes), %d rays, %.2f s"
           % (m["texels_traced"], m["extra_points"], report["rays_traced"], report["seconds"]))
     print(stats_io.format_table(report["cells"]), flush=True)
     if args.images:
