@@ -117,26 +117,8 @@ def well_extremes(vf, side):
 
 
 def wall_case(ctx):
-    h, y0, y1, alt, ratio = 1.0, 1.2, 2.2, math.radians(30), 3.0
-    scene = engine.Scene(ctx)
-    L = 2000.0
-    v = np.array([[-L, 0, 0], [L, 0, 0], [L, 0, h], [-L, 0, h]], dtype=np.float32)
-    scene.add_instance(scene.add_mesh("wall", v, np.array([[0, 1, 2], [0, 2, 3]], dtype=np.uint32)))
-    scene.commit()
-    sky = engine.Sky(ctx, "uniform", sun_altitude=30.0, sun_azimuth=180.0, sun_beam_ratio=ratio)
-    verts, tris, loops, poly, nq = cases.quad_mesh(np.linspace(-0.5, 0.5, 3), np.linspace(y0, y1, 3))
-    uv = cases.uv_of(verts, tris, lambda p: np.stack([p[:, 0] + 0.5, p[:, 1] - y0], 1))
-    d = cases.disc_directions(alt, math.radians(180.0))
-    dni = ratio * math.pi
-    reference = math.pi + dni * np.mean(d[:, 2])
-
-    def band(a, b):
-        """Exact mean Acc over the strip y in [a, b] (every x alike)."""
-        diffuse = math.pi * (0.5 + (math.hypot(b, h) - math.hypot(a, h)) / (2 * (b - a)))
-        lit = np.clip((b - h * (-d[:, 1]) / d[:, 2]) / (b - a), 0, 1)
-        return (diffuse + dni * np.mean(d[:, 2] * lit)) / reference
-
-    return scene, sky, (verts, tris, loops, poly, np.ones(nq, dtype=np.int64), uv), {1: band(y0, y1)}, band
+    scene, sky, layout, band = cases.wall_scene(ctx)
+    return scene, sky, layout, {1: band(1.2, 2.2)}, band
 
 
 # ------------------------------------------------------------------- study

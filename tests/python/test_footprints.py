@@ -5,11 +5,17 @@ faces or not.  Closed forms: Hottel's parallel squares (DESIGN.md 5.2) and a
 horizontal strip beside a long wall, with the wall's sun shadow line crossing
 the cell (5.3 with a beam).  Runs without Blender (numpy + the library)."""
 import math
+import os
+import sys
 
 import numpy as np
 import pytest
 
 from pvacc import engine, geometry, quality
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))),
+                                "bench"))
+import calibration  # noqa: E402  (the closed-form view factors of the calibration bench)
 
 
 # ------------------------------------------------------------------ layouts
@@ -158,15 +164,9 @@ def hottel_parallel(a, b, c):
         - x * math.atan(x) - y * math.atan(y))
 
 
-def corner_vf(a, b, c):
-    x, y = a / c, b / c
-    sx, sy = math.sqrt(1 + x * x), math.sqrt(1 + y * y)
-    return (x / sx * math.atan(y / sx) + y / sy * math.atan(x / sy)) / (2 * math.pi)
-
-
 def point_vf(x, y, c):
     """Floor point (x, y) in [0, 1]^2 of a 1 x 1 x c well: view factor to its opening."""
-    return sum(corner_vf(w, h, c) for w in (x, 1 - x) for h in (y, 1 - y) if w > 0 and h > 0)
+    return calibration.point_view_factor(x, y, c)
 
 
 def gauss_mean(f, x0, x1, y0, y1, n=24):
@@ -261,13 +261,13 @@ def disc_directions(alt, az, n=64):
     return d.reshape(-1, 3)
 
 
-@pytest.mark.parametrize("side", [1, 3, 8])
-def test_cell_crossed_by_a_wall_shadow_edge(ctx, side):
-    """A 1 x 1 m horizontal cell north of a long wall (height 1 m along y = 0),
-    sun 30 deg high in the south: the wall's shadow line (y = 1.732 m) crosses
-    the cell, y in [1.2, 2.2].  Exact cell mean: the diffuse part of 5.3
-    integrated over y, plus the beam over the disc times the lit share of the
-    cell for each disc direction."""
+def wall_scene(ctx):
+    """A long wall (height 1 m along y = 0), sun 30 deg high in the south with
+    DNI = 3 DHI, and a 1 x 1 m horizontal strip y in [1.2, 2.2] north of it,
+    which the wall's shadow line (y = 1.732 m) crosses.  Returns the scene,
+    the sky, the strip's layout and band(a, b): the exact mean Acc over
+    y in [a, b] - the diffuse part of DESIGN.md 5.3 integrated over y, plus the
+    beam over the disc times each disc direction's lit share."""
     h, y0, y1, alt, ratio = 1.0, 1.2, 2.2, math.radians(30), 3.0
     scene = engine.Scene(ctx)
     L = 2000.0
@@ -277,23 +277,31 @@ def test_cell_crossed_by_a_wall_shadow_edge(ctx, side):
     sky = engine.Sky(ctx, "uniform", sun_altitude=30.0, sun_azimuth=180.0, sun_beam_ratio=ratio)
     verts, tris, loops, poly, nq = quad_mesh(np.linspace(-0.5, 0.5, 3), np.linspace(y0, y1, 3))
     uv = uv_of(verts, tris, lambda p: np.stack([p[:, 0] + 0.5, p[:, 1] - y0], 1))
-    plan = geometry.plan_object("Strip", verts, tris, loops, poly, np.ones(nq, dtype=np.int64), uv,
-                                "UVMap", 1.0 / side, margin=0, side=side)
-    # exact: uniform dome L = 1 (DHI = pi), DNI = ratio * pi over the disc
-    diffuse = math.pi * (0.5 + (math.hypot(y1, h) - math.hypot(y0, h)) / (2 * (y1 - y0)))
     d = disc_directions(alt, math.radians(180.0))
-    y_shadow = h * (-d[:, 1]) / d[:, 2]           # the shadow line of each disc direction
-    lit = np.clip((y1 - y_shadow) / (y1 - y0), 0, 1)
-    dni = ratio * math.pi
-    beam = dni * np.mean(d[:, 2] * lit)
+    dni = ratio * math.pi       # uniform dome L = 1: DHI = pi
     reference = math.pi + dni * np.mean(d[:, 2])
-    exact = (diffuse + beam) / reference
+
+    def band(a, b):
+        diffuse = math.pi * (0.5 + (math.hypot(b, h) - math.hypot(a, h)) / (2 * (b - a)))
+        lit = np.clip((b - h * (-d[:, 1]) / d[:, 2]) / (b - a), 0, 1)   # shadow line per disc direction
+        return (diffuse + dni * np.mean(d[:, 2] * lit)) / reference
+
+    layout = (verts, tris, loops, poly, np.ones(nq, dtype=np.int64), uv)
+    return scene, sky, layout, band
+
+
+@pytest.mark.parametrize("side", [1, 3, 8])
+def test_cell_crossed_by_a_wall_shadow_edge(ctx, side):
+    """The wall_scene strip at coarse texels: the cell mean within 4 sigma of
+    its exact value, the maximum within what the geometry allows."""
+    scene, sky, layout, band = wall_scene(ctx)
+    plan = geometry.plan_object("Strip", *layout[:5], layout[5], "UVMap", 1.0 / side, margin=0, side=side)
+    exact = band(1.2, 2.2)
     res = bake(ctx, scene, sky, plan, 1024, seed=11)[1]
     z = (res["acc_mean"] - exact) / res["acc_mean_stderr"]
     print("%d x %d texels: %.5f +- %.5f, exact %.5f (%+.2f sigma)"
           % (side, side, res["acc_mean"], res["acc_mean_stderr"], exact, z))
     assert abs(z) <= 4
-    # the extremes stay within what the geometry allows: fully lit at y1 at most
-    top = (math.pi * (1 + y1 / math.hypot(y1, h)) / 2 + dni * np.mean(d[:, 2])) / reference
+    # the extremes stay within what the geometry allows: the farthest row at most
     assert res["acc_max"] <= sky.open_accessibility((0, 0, 1)) + 1e-12
-    assert res["acc_max"] <= top + 4 * res["acc_max_stderr"]
+    assert res["acc_max"] <= band(2.2 - 1e-9, 2.2) + 4 * res["acc_max_stderr"]
