@@ -230,6 +230,14 @@ static int find_overlaps(pvacc_texel_fragments *f)
     return 1;
 }
 
+/* floor(x) clamped to [low, high]: UVs far outside the image (1e37) must not
+ * overflow the index */
+static long texel_index(double x, long low, long high)
+{
+    double f = floor(x);
+    return f < (double)low ? low : f > (double)high ? high : (long)f;
+}
+
 pvacc_status pvacc_texels_fragments_create(uint32_t width, uint32_t height, const float *uvs,
                                            uint32_t triangle_count, pvacc_texel_fragments **out)
 {
@@ -266,8 +274,8 @@ pvacc_status pvacc_texels_fragments_create(uint32_t width, uint32_t height, cons
         double ymin = fmin(v[0][1], fmin(v[1][1], v[2][1])), ymax = fmax(v[0][1], fmax(v[1][1], v[2][1]));
         double xmin = fmin(v[0][0], fmin(v[1][0], v[2][0])), xmax = fmax(v[0][0], fmax(v[1][0], v[2][0]));
         double covered = 0;
-        long j0 = (long)fmax(floor(ymin), 0.0), j1 = (long)fmin(floor(ymax), (double)height - 1);
-        long i0 = (long)fmax(floor(xmin), 0.0), i1 = (long)fmin(floor(xmax), (double)width - 1);
+        long j0 = texel_index(ymin, 0, height), j1 = texel_index(ymax, -1, (long)height - 1);
+        long i0 = texel_index(xmin, 0, width), i1 = texel_index(xmax, -1, (long)width - 1);
         for (long j = j0; j <= j1; ++j) {
             poly a, row;
             clip_axis(&tri, 1, (double)j, 1.0, &a);
@@ -275,7 +283,7 @@ pvacc_status pvacc_texels_fragments_create(uint32_t width, uint32_t height, cons
             if (row.n < 3) continue;
             double rx0 = INFINITY, rx1 = -INFINITY;
             for (int m = 0; m < row.n; ++m) rx0 = fmin(rx0, row.x[m]), rx1 = fmax(rx1, row.x[m]);
-            long c0 = (long)fmax(floor(rx0), (double)i0), c1 = (long)fmin(floor(rx1), (double)i1);
+            long c0 = texel_index(rx0, i0, i1 + 1), c1 = texel_index(rx1, i0 - 1, i1);
             for (long i = c0; i <= c1; ++i) {
                 poly b, piece;
                 clip_axis(&row, 0, (double)i, 1.0, &b);

@@ -100,6 +100,18 @@ static pvacc_status configure(pvacc_job *job, const pvacc_scene *scene, const pv
     if (e->sampler == PVACC_SAMPLER_AUTO)
         e->sampler = pv_sky_is_piecewise_uniform(sky) ? PVACC_SAMPLER_COSINE_STRATIFIED : PVACC_SAMPLER_SKY_IMPORTANCE;
     const int adaptive = s->target_stderr != 0;
+    /* bounded first: the batch arithmetic below is in 32 bits */
+    if (s->samples > PVACC_MAX_SAMPLES || s->min_samples > PVACC_MAX_SAMPLES || s->max_samples > PVACC_MAX_SAMPLES)
+        return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT,
+                       "settings: samples %u, min_samples %u, max_samples %u: each must be <= %u (PVACC_MAX_SAMPLES)",
+                       s->samples, s->min_samples, s->max_samples, PVACC_MAX_SAMPLES);
+    if (s->sun_samples_per_batch > PVACC_MAX_SUN_SAMPLES_PER_BATCH)
+        return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT,
+                       "settings: sun_samples_per_batch %u must be <= %u (PVACC_MAX_SUN_SAMPLES_PER_BATCH)",
+                       s->sun_samples_per_batch, PVACC_MAX_SUN_SAMPLES_PER_BATCH);
+    if (s->threads > PVACC_MAX_THREADS)
+        return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "settings: threads %u must be <= %u (PVACC_MAX_THREADS)",
+                       s->threads, PVACC_MAX_THREADS);
     if (adaptive) {
         if (!(s->target_stderr > 0) || !isfinite(s->target_stderr))
             return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "settings: target_stderr %g must be > 0 and finite",
@@ -180,6 +192,9 @@ static pvacc_status copy_points(pvacc_job *job, const pvacc_points *p)
 {
     pvacc_context *ctx = job->context;
     size_t n = p->count;
+    if ((uint64_t)n > PVACC_MAX_POINTS || n > SIZE_MAX / (9 * sizeof(double)))
+        return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "points: count %zu is more than %llu (PVACC_MAX_POINTS)",
+                       n, (unsigned long long)PVACC_MAX_POINTS);
     if (n && (!p->positions || !p->normals))
         return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "points: positions and normals are required");
     job->cell_count = p->cell_count ? p->cell_count : 1;
@@ -414,6 +429,7 @@ static void *worker(void *argument)
 static uint32_t default_threads(void)
 {
     long cores = sysconf(_SC_NPROCESSORS_ONLN);
+    if (cores > (long)PVACC_MAX_THREADS) cores = PVACC_MAX_THREADS;
     return cores > 0 ? (uint32_t)cores : 1;
 }
 
@@ -429,7 +445,6 @@ pvacc_status pvacc_job_start(pvacc_job *job)
     atomic_store(&job->next_winner, 0);
     job->refine_failed = 0;
     job->thread_count = job->settings.threads ? job->settings.threads : default_threads();
-    if (job->thread_count > 1024) job->thread_count = 1024;
     free(job->threads);
     job->threads = calloc(job->thread_count, sizeof(pthread_t));
     if (!job->threads) return pv_fail(job->context, PVACC_ERROR_OUT_OF_MEMORY, "job: out of memory for threads");
@@ -521,6 +536,10 @@ pvacc_status pvacc_job_set_point_footprints(pvacc_job *job, const uint64_t *firs
         if (first_triangle[i + 1] <= first_triangle[i] || first_triangle[i + 1] - first_triangle[i] > UINT32_MAX)
             return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "point %zu: its footprint has no triangle", i);
     uint64_t total = first_triangle[job->count];
+    if (total > PVACC_MAX_FOOTPRINT_TRIANGLES || total > SIZE_MAX / (9 * sizeof(double)))
+        return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT,
+                       "point footprints: %llu triangles is more than %llu (PVACC_MAX_FOOTPRINT_TRIANGLES)",
+                       (unsigned long long)total, (unsigned long long)PVACC_MAX_FOOTPRINT_TRIANGLES);
     for (uint64_t k = 0; k < 9 * total; ++k)
         if (!isfinite(triangles[k]))
             return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "point footprints: triangle %llu is not finite",

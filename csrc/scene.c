@@ -207,6 +207,20 @@ static RTCGeometry new_triangle_geometry(pvacc_scene *scene, const pv_mesh *mesh
     return geometry;
 }
 
+/* Embree traces an instance in its local space through the inverse
+ * transform: a singular or nearly singular one (a zero scale, an object
+ * squashed flat) gives invalid rays.  Such placements are flattened instead:
+ * their world-space copy is exact whatever the transform. */
+static int needs_flattening(const double m[12])
+{
+    const double *r0 = m, *r1 = m + 4, *r2 = m + 8;
+    double det = r0[0] * (r1[1] * r2[2] - r1[2] * r2[1]) - r0[1] * (r1[0] * r2[2] - r1[2] * r2[0]) +
+                 r0[2] * (r1[0] * r2[1] - r1[1] * r2[0]);
+    double scale = 1;
+    for (int c = 0; c < 3; ++c) scale *= sqrt(m[c] * m[c] + m[4 + c] * m[4 + c] + m[8 + c] * m[8 + c]);
+    return !(fabs(det) > 1e-6 * scale);
+}
+
 static void compute_frame(pvacc_scene *scene)
 {
     double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
@@ -245,7 +259,8 @@ pvacc_status pvacc_scene_commit(pvacc_scene *scene)
     long long bytes_before = atomic_load(&ctx->embree_bytes);
     compute_frame(scene);
     memset(&scene->info, 0, sizeof scene->info);
-    for (uint32_t i = 0; i < scene->instance_count; ++i) scene->meshes[scene->instances[i].mesh].placements++;
+    for (uint32_t i = 0; i < scene->instance_count; ++i)
+        if (!needs_flattening(scene->instances[i].m)) scene->meshes[scene->instances[i].mesh].placements++;
 
     scene->root = rtcNewScene(ctx->device);
     if (!scene->root) return embree_failure(scene, "creating the scene");
@@ -259,7 +274,7 @@ pvacc_status pvacc_scene_commit(pvacc_scene *scene)
         scene->info.world_triangle_count += mesh->triangle_count;
         if (!mesh->triangle_count) continue;
         RTCGeometry geometry;
-        if (mesh->placements == 1) {
+        if (mesh->placements <= 1 || needs_flattening(instance->m)) {
             geometry = new_triangle_geometry(scene, mesh, instance->m);
             if (!geometry) return embree_failure(scene, mesh->name);
             scene->info.flattened_instance_count++;

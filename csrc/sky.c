@@ -360,9 +360,10 @@ pvacc_status pvacc_sky_create_tabulated(pvacc_context *context, const float *rad
     *out_sky = NULL;
     if (!radiance || width < 1 || height < 1)
         return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT, "tabulated sky: empty map (%u x %u)", width, height);
-    if ((uint64_t)width * height > (1u << 28))
-        return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT, "tabulated sky: map of %u x %u is too large",
-                       width, height);
+    if ((uint64_t)width * height > PVACC_MAX_SKY_MAP_TEXELS)
+        return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT,
+                       "tabulated sky: map of %u x %u is more than %u texels (PVACC_MAX_SKY_MAP_TEXELS)", width,
+                       height, PVACC_MAX_SKY_MAP_TEXELS);
     for (size_t i = 0; i < (size_t)width * height; ++i)
         if (!isfinite(radiance[i]) || radiance[i] < 0)
             return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT,

@@ -50,6 +50,15 @@ typedef enum pvacc_status {
     PVACC_ERROR_THREAD = 6            /* a worker thread could not be started */
 } pvacc_status;
 
+/* Limits checked at the API boundary: a larger value is refused with
+ * PVACC_ERROR_INVALID_ARGUMENT and a message naming it, never wrapped. */
+#define PVACC_MAX_SAMPLES (1u << 30)            /* samples, min_samples, max_samples */
+#define PVACC_MAX_SUN_SAMPLES_PER_BATCH 65536u  /* settings.sun_samples_per_batch */
+#define PVACC_MAX_THREADS 1024u                 /* settings.threads (0 = all cores) */
+#define PVACC_MAX_POINTS (UINT64_C(1) << 36)    /* points.count */
+#define PVACC_MAX_FOOTPRINT_TRIANGLES (UINT64_C(1) << 36) /* all footprints of a job */
+#define PVACC_MAX_SKY_MAP_TEXELS (1u << 28)     /* tabulated sky width * height */
+
 /* A static, human readable name of a status code ("invalid argument", ...). */
 PVACC_API const char *pvacc_status_string(pvacc_status status);
 
@@ -75,7 +84,8 @@ PVACC_API const char *pvacc_context_last_error(const pvacc_context *context);
  * re-centred in double precision before it is handed to Embree in float, so
  * objects far from the origin keep their precision.  A mesh placed once is
  * flattened into world space; a mesh placed several times is stored once and
- * instanced. */
+ * instanced (but for placements whose transform is singular or nearly so, e.g.
+ * a zero scale: Embree cannot invert those, so they are flattened too). */
 typedef struct pvacc_scene pvacc_scene;
 
 PVACC_API pvacc_status pvacc_scene_create(pvacc_context *context, pvacc_scene **out_scene);

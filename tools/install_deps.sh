@@ -3,7 +3,8 @@
 # Skips apt-get entirely when everything is already installed.
 set -euo pipefail
 packages=(build-essential cmake pkg-config libembree-dev libcmocka-dev
-          blender python3-numpy python3-pytest python3-matplotlib xvfb xauth)
+          blender python3-numpy python3-pytest python3-matplotlib xvfb xauth
+          clang libclang-rt-dev)  # clang: the libFuzzer targets (tools/run_fuzz.sh)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -9,6 +9,13 @@ build=${PVACC_BUILD_DIR:-$root/build}
 start=$(date +%s)
 echo "== C tests (ctest)"
 ctest --test-dir "$build" --output-on-failure -j 2
+echo "== C tests under AddressSanitizer + UndefinedBehaviorSanitizer"
+asan=${PVACC_ASAN_BUILD_DIR:-$root/build-asan}
+cmake -S "$root" -B "$asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPVACC_SANITIZE=ON -DPVACC_BUILD_BENCH=OFF >/dev/null
+cmake --build "$asan" -j "$(nproc)" >/dev/null
+ctest --test-dir "$asan" --output-on-failure -j 2
+echo "== fuzzing the C API (tools/run_fuzz.sh, ${PVACC_FUZZ_SECONDS:-10} s per entry point)"
+"$root/tools/run_fuzz.sh" "${PVACC_FUZZ_SECONDS:-10}"
 if [ -d "$root/tests/python" ] && ls "$root"/tests/python/test_*.py >/dev/null 2>&1; then
   echo "== Python tests (pytest)"
   PVACC_LIBRARY="$build/libpvacc.so" /usr/bin/python3 -m pytest -q "$root/tests/python"

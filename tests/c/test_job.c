@@ -341,6 +341,39 @@ static void bad_input_gives_clear_errors(void **state)
     settings.target_stderr = -1;
     assert_int_equal(pvacc_job_create(context, scene, sky, &points, &settings, &job), PVACC_ERROR_INVALID_ARGUMENT);
     assert_null(job);
+    /* counts the batch arithmetic would wrap are refused, with the bound */
+    const uint32_t too_many[] = {PVACC_MAX_SAMPLES + 1, UINT32_MAX};
+    for (int k = 0; k < 2; ++k) {
+        pvacc_settings_init(&settings);
+        settings.samples = too_many[k];
+        assert_int_equal(pvacc_job_create(context, scene, sky, &points, &settings, &job),
+                         PVACC_ERROR_INVALID_ARGUMENT);
+        assert_non_null(strstr(pvacc_context_last_error(context), "PVACC_MAX_SAMPLES"));
+        pvacc_settings_init(&settings);
+        settings.target_stderr = 0.01;
+        settings.max_samples = too_many[k];
+        assert_int_equal(pvacc_job_create(context, scene, sky, &points, &settings, &job),
+                         PVACC_ERROR_INVALID_ARGUMENT);
+    }
+    printf("  %s\n", pvacc_context_last_error(context));
+    pvacc_settings_init(&settings);
+    settings.threads = PVACC_MAX_THREADS + 1;
+    assert_int_equal(pvacc_job_create(context, scene, sky, &points, &settings, &job), PVACC_ERROR_INVALID_ARGUMENT);
+    assert_non_null(strstr(pvacc_context_last_error(context), "threads 1025"));
+    pvacc_settings_init(&settings);
+    settings.sun_samples_per_batch = UINT32_MAX;
+    assert_int_equal(pvacc_job_create(context, scene, sky, &points, &settings, &job), PVACC_ERROR_INVALID_ARGUMENT);
+    pvacc_points huge = points;
+    huge.count = (size_t)PVACC_MAX_POINTS + 1;  /* refused before any array is read */
+    assert_int_equal(pvacc_job_create(context, scene, sky, &huge, NULL, &job), PVACC_ERROR_INVALID_ARGUMENT);
+    assert_non_null(strstr(pvacc_context_last_error(context), "PVACC_MAX_POINTS"));
+    assert_null(job);
+    /* the largest sample count is accepted (and not run here) */
+    pvacc_settings_init(&settings);
+    settings.samples = PVACC_MAX_SAMPLES;
+    ASSERT_OK(context, pvacc_job_create(context, scene, sky, &points, &settings, &job));
+    pvacc_job_destroy(job);
+    job = NULL;
     /* results before running */
     ASSERT_OK(context, pvacc_job_create(context, scene, sky, &points, NULL, &job));
     double acc = -1;
@@ -348,6 +381,43 @@ static void bad_input_gives_clear_errors(void **state)
     assert_true(acc == -1);
     pvacc_job_destroy(job);
     pvacc_scene_destroy(scene);
+}
+
+/* A mesh placed twice, once squashed flat (scale z = 0, an object "hidden" by
+ * zero scale or a cube pressed into a plate): Embree cannot instance a
+ * singular transform, so that placement is flattened and still occludes. */
+static void singular_instances_are_flattened(void **state)
+{
+    (void)state;
+    static const float cube_v[] = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0, 0, 0, 1, 1, 0, 1, 1, 1, 1, 0, 1, 1};
+    static const uint32_t cube_t[] = {0, 2, 1, 0, 3, 2, 4, 5, 6, 4, 6, 7, 0, 1, 5, 0, 5, 4,
+                                      1, 2, 6, 1, 6, 5, 2, 3, 7, 2, 7, 6, 3, 0, 4, 3, 4, 7};
+    pvacc_scene *scene;
+    pvacc_sky *uniform;
+    ASSERT_OK(context, pvacc_sky_create_uniform(context, &uniform));
+    ASSERT_OK(context, pvacc_scene_create(context, &scene));
+    uint32_t mesh;
+    ASSERT_OK(context, pvacc_scene_add_mesh(scene, "cube", cube_v, 8, cube_t, 12, &mesh));
+    const double plate[12] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 1};     /* z scale 0, at z = 1 */
+    const double buried[12] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, -10};  /* below the point: never hit */
+    ASSERT_OK(context, pvacc_scene_add_instance(scene, mesh, plate, NULL));
+    const double deeper[12] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, -20};
+    ASSERT_OK(context, pvacc_scene_add_instance(scene, mesh, buried, NULL));
+    ASSERT_OK(context, pvacc_scene_add_instance(scene, mesh, deeper, NULL));
+    ASSERT_OK(context, pvacc_scene_commit(scene));
+    pvacc_scene_info info;
+    ASSERT_OK(context, pvacc_scene_get_info(scene, &info));
+    assert_int_equal(info.flattened_instance_count, 1);
+    assert_int_equal(info.embree_instance_count, 2);
+    double p[3] = {0.3, 0.6, 0}, n[3] = {0, 0, 1}, acc, se;
+    pvacc_points points = {1, p, n, NULL, NULL, NULL, 1};
+    pvacc_settings settings;
+    pvacc_settings_init(&settings);
+    settings.samples = 16384;
+    ASSERT_OK(context, ref_run(context, scene, uniform, &points, &settings, &acc, &se, NULL));
+    ASSERT_MC("point under a squashed instance", acc, se, 1 - ref_point_view_factor(1, 1, 1, 0.3, 0.6), 0.01);
+    pvacc_scene_destroy(scene);
+    pvacc_sky_destroy(uniform);
 }
 
 static void empty_scene_and_empty_job(void **state)
@@ -377,6 +447,7 @@ int main(void)
         cmocka_unit_test(rays_are_counted_per_term),
         cmocka_unit_test(cell_extremes_are_refined),
         cmocka_unit_test(bad_input_gives_clear_errors),
+        cmocka_unit_test(singular_instances_are_flattened),
         cmocka_unit_test(empty_scene_and_empty_job),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
