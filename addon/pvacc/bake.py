@@ -9,7 +9,7 @@ import time
 import bpy
 import numpy as np
 
-from . import engine, falsecolor, geometry, quality
+from . import engine, falsecolor, geometry, memory, quality, render_visibility
 from .geometry import BakeInputError
 
 ATTRIBUTE = "pv_cell"
@@ -52,6 +52,16 @@ def face_cells(me):
     return _get(attr.data, "value", n, np.int32)
 
 
+def cell_attribute_problem(me):
+    """Why a mesh's pv_cell attribute cannot mark PV cells (None if it can or
+    if there is none)."""
+    attr = me.attributes.get(ATTRIBUTE)
+    if attr is None or (attr.domain == 'FACE' and attr.data_type == 'INT'):
+        return None
+    return ("its '%s' attribute is %s on the %s domain; PV cells are an INT attribute on faces "
+            "(Mark as New Cell makes one)" % (ATTRIBUTE, attr.data_type, attr.domain))
+
+
 def pick_uv_layer(me, name):
     if name:
         return me.uv_layers.get(name)
@@ -89,30 +99,67 @@ OCCLUDER_TYPES = {'MESH', 'CURVE', 'SURFACE', 'FONT', 'META'}
 
 
 def gather(context, opts):
-    """Reads the evaluated scene.  Raises BakeError on bad input.  Changes nothing.
+    """Reads the scene as a render sees it (render visibility, render
+    modifiers: the rule of Cycles' bake; see render_visibility).  Raises
+    BakeError on bad input.  Changes nothing."""
+    try:
+        return render_visibility.read_as_rendered(
+            context, lambda depsgraph: gather_depsgraph(depsgraph, context.scene, opts))
+    except render_visibility.RenderVisibilityUnavailable as e:
+        prepared = gather_depsgraph(context.evaluated_depsgraph_get(), context.scene, opts)
+        prepared.notes.insert(0, "render visibility unavailable (%s): the viewport's visibility "
+                                 "and modifiers were used" % e)
+        return prepared
+
+
+def gather_depsgraph(depsgraph, scene, opts):
+    """Reads the objects of an evaluated depsgraph.
 
     Two passes over the depsgraph's instances: first the PV faces (which also
     tell how low the lowest PV point is), then the occluders, so that an
     occluder that cannot shade any PV face is left out before its mesh is read.
+    Everything left out that could have been meant to count gets a note.
     """
-    depsgraph = context.evaluated_depsgraph_get()
     plans = []
     pv_seen = set()
+    notes = []
+    budget = memory.environment_override() or memory.available_bytes()
     for inst in depsgraph.object_instances:
         ob = inst.object
-        if inst.is_instance or ob.type != 'MESH':
+        if ob.type != 'MESH':
             continue
         orig = ob.original
-        if orig.hide_render or orig.name in pv_seen or ob.data.attributes.get(ATTRIBUTE) is None:
+        if orig.name in pv_seen:
+            continue
+        problem = cell_attribute_problem(ob.data)
+        if problem:
+            pv_seen.add(orig.name)
+            notes.append("object %r: not PV: %s" % (orig.name, problem))
+            continue
+        if ob.data.attributes.get(ATTRIBUTE) is None:
+            continue
+        if inst.is_instance:
+            pv_seen.add(orig.name)
+            notes.append("object %r instanced by %r: PV faces of instances are not baked (make "
+                         "the instances real to bake them); it still occludes"
+                         % (orig.name, inst.parent.original.name if inst.parent else "?"))
             continue
         pv_seen.add(orig.name)
         # PV faces are baked even on objects excluded as occluders
-        plan = _plan_pv_object(ob, orig, inst.matrix_world, opts)
+        plan = _plan_pv_object(ob, orig, inst.matrix_world, opts, budget)
         if plan is not None:
             plans.append(plan)
+            if budget is not None:
+                budget = max(budget - plan.memory_needed, 0)
+    for ob in scene.objects:
+        if ob.type == 'MESH' and ob.name not in pv_seen and ob.data.attributes.get(ATTRIBUTE) is not None:
+            notes.append("object %r: not baked: %s" % (
+                ob.name, "disabled in renders" if ob.hide_render else
+                "not rendered (its collection is excluded or disabled in renders)"))
     if not plans:
+        why = "".join("; " + n for n in notes)
         raise BakeError("no PV faces: mark faces with the '%s' face attribute "
-                        "(Mark as New Cell) on a visible, renderable mesh object" % ATTRIBUTE)
+                        "(Mark as New Cell) on a renderable mesh object%s" % (ATTRIBUTE, why))
     # Over a black ground no ray that carries light goes down (directions below
     # the horizon have zero radiance and are never traced): an occluder wholly
     # below the lowest PV point cannot shade any PV face.
@@ -154,12 +201,17 @@ def gather(context, opts):
         instances.append((key, matrix, label))
         (instance_labels if inst.is_instance else included).append(label)
 
-    # hidden in the viewport (the depsgraph leaves them out) or in an excluded
-    # collection; instancers (vertex/face instancing) are not shown themselves
-    for ob in context.scene.objects:
+    # not rendered (the render depsgraph leaves them out): disabled in renders
+    # or in an excluded collection; instancers (vertex/face instancing) are
+    # not rendered themselves and need no note
+    for ob in scene.objects:
         if ob.type in OCCLUDER_TYPES and ob.name not in direct and ob.instance_type in ('NONE', 'COLLECTION'):
             hidden.append(ob.name)
+    if hidden:
+        notes.append("not rendered, so left out: %s (disabled in renders, or in a collection "
+                     "excluded or disabled in renders)" % ", ".join(repr(n) for n in sorted(set(hidden))))
     p = Prepared()
+    p.notes = notes
     p.plans, p.meshes, p.instances = plans, meshes, instances
     p.included, p.excluded, p.instanced = included, excluded, instance_labels
     p.culled = culled
@@ -212,7 +264,7 @@ def _add_occluder(inst, ob, orig, meshes, aliases):
     return content
 
 
-def _plan_pv_object(ob, orig, matrix_world, opts):
+def _plan_pv_object(ob, orig, matrix_world, opts, memory_budget=None):
     me = ob.to_mesh()
     try:
         cells = face_cells(me)
@@ -225,6 +277,7 @@ def _plan_pv_object(ob, orig, matrix_world, opts):
         arr = mesh_arrays(me)
         m = matrix_np(matrix_world)
         co = arr["co"].astype(np.float64)
+        geometry.check_vertices(orig.name, co)   # as the user typed them, before the transform
         world = co @ m[:3, :3].T + m[:3, 3]
         tv, tl = arr["tri_verts"], arr["tri_loops"]
         if np.linalg.det(m[:3, :3]) < 0:   # mirrored: keep the front faces in front
@@ -236,10 +289,17 @@ def _plan_pv_object(ob, orig, matrix_world, opts):
             raise BakeError("object %r: its transform makes vertices non-finite" % orig.name)
         plan = geometry.plan_object(orig.name, world, tv, tl, arr["tri_poly"], cells, uv,
                                     uv_name, opts.texel_size, margin=opts.margin,
-                                    max_side=opts.max_image_side)
+                                    max_side=opts.max_image_side, memory_budget=memory_budget)
         return plan
     except BakeInputError as e:
-        raise BakeError(str(e)) from None
+        mods = [m.name for m in orig.modifiers if m.show_render]
+        hint = ""
+        if mods and "face" in str(e):
+            hint = " (face numbers are those of the mesh after its modifiers: %s)" % ", ".join(mods)
+            if "overlapping UVs" in str(e):
+                hint += ("; modifiers that copy faces (Array, Mirror, Solidify) copy their UVs too: "
+                         "offset the copies' UVs or apply the modifier and unwrap")
+        raise BakeError(str(e) + hint) from None
     finally:
         ob.to_mesh_clear()
 
@@ -353,6 +413,7 @@ class BakeRun:
                 "objects_excluded": sorted(set(prep.excluded)),
                 "objects_unable_to_shade": sorted(set(prep.culled)),
                 "objects_hidden": sorted(set(getattr(prep, "hidden", ()))),
+                "notes": list(getattr(prep, "notes", ())),
                 "pv_objects": [p.name for p in prep.plans],
                 "texels_traced": texels,
                 "extra_points": extra,
@@ -475,10 +536,11 @@ def apply_results(context, report, images):
     return written
 
 
-def save_images(images, directory):
-    """Writes <object>_<uv>_acc.exr (float) and _colour.png per object, and the legend."""
+def save_images(images, directory, staged):
+    """Writes <object>_<uv>_acc.exr (float) and _colour.png per object, and the
+    legend, under temporary names staged to replace those files (outputs.py);
+    returns the final paths.  The folder must exist (outputs.prepare_folder)."""
     import os
-    os.makedirs(directory, exist_ok=True)
     paths = []
 
     def safe(s):
@@ -490,7 +552,7 @@ def save_images(images, directory):
         try:
             img.colorspace_settings.name = 'Non-Color' if is_float else 'sRGB'
             img.pixels.foreach_set(np.ascontiguousarray(pixels, dtype=np.float32).ravel())
-            img.filepath_raw = path
+            img.filepath_raw = staged.path_for(path)
             img.file_format = fmt
             img.save()
         finally:

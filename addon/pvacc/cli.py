@@ -58,6 +58,20 @@ def fail(msg):
 
 
 def main(argv=None):
+    """The command line; every failure, expected or not, is one line on stderr
+    and exit status 1 (a traceback helps nobody who runs a bake)."""
+    try:
+        _main(argv)
+    except SystemExit:
+        raise
+    except MemoryError:
+        fail("out of memory: use a larger --texel-size (or fewer PV faces)")
+    except BaseException as e:  # noqa: BLE001
+        fail("internal error (%s: %s); please report it with the command line and the .blend"
+             % (type(e).__name__, e))
+
+
+def _main(argv):
     if argv is None:
         argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
     parser = build_parser()
@@ -69,7 +83,7 @@ def main(argv=None):
     try:
         import bpy
         import pvacc
-        from pvacc import bake, engine, stats_io
+        from pvacc import bake, engine, outputs, stats_io
         from pvacc.options import BakeOptions
     except Exception as e:  # noqa: BLE001 - any import failure is a one-line error
         fail("cannot load the add-on: %s" % e)
@@ -108,17 +122,32 @@ def main(argv=None):
 
     try:
         opts.validate()
+        # outputs are checked before the work, written only after it
+        if args.images:
+            outputs.prepare_folder(args.images, "--images")
+        if args.json:
+            outputs.prepare_file(args.json, "--json")
         print("pvacc: %s, sky %s, texel %g m, %s" % (
             os.path.basename(bpy.data.filepath) or "(unsaved)", opts.sky, opts.texel_size,
             "%d samples" % opts.samples if opts.samples else "quality %s" % opts.quality),
             flush=True)
         report, images = bake.run_sync(bpy.context, opts, progress)
-        report["blend"] = bpy.data.filepath
-        if args.images:
-            report["images_written"] = bake.save_images(images, args.images)
     except (bake.BakeError, engine.PvaccError, ValueError, OSError) as e:
         fail(e)
+    report["blend"] = bpy.data.filepath
+    try:
+        with outputs.StagedFiles() as staged:
+            if args.images:
+                report["images_written"] = bake.save_images(images, args.images, staged)
+            if args.json:
+                with open(staged.path_for(args.json), "w") as f:
+                    stats_io.to_json(report, f)
+            staged.commit()
+    except (OSError, RuntimeError) as e:   # RuntimeError: Blender's image save
+        fail("writing the outputs failed, earlier outputs are unchanged: %s" % e)
 
+    for note in report["modelled"].get("notes", ()):
+        print("pvacc: note: %s" % note)
     m = report["modelled"]
     print("pvacc: %d texels (+%d points where a texel spans two cells or planes), %d rays, %.2f s"
           % (m["texels_traced"], m["extra_points"], report["rays_traced"], report["seconds"]))
@@ -126,13 +155,6 @@ def main(argv=None):
     if args.images:
         print("pvacc: images in %s" % os.path.abspath(args.images))
     if args.json:
-        try:
-            d = os.path.dirname(os.path.abspath(args.json))
-            os.makedirs(d, exist_ok=True)
-            with open(args.json, "w") as f:
-                stats_io.to_json(report, f)
-        except OSError as e:
-            fail("--json %s: %s" % (args.json, e))
         print("pvacc: wrote %s" % args.json)
     sys.stdout.flush()
 

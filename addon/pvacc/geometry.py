@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from . import engine
+from . import engine, memory
 
 DEFAULT_MAX_SIDE = 8192
 MIN_SIDE = 8
@@ -57,6 +57,19 @@ def image_side(world_area, uv_area, texel_size):
     return int(math.ceil(n))
 
 
+def check_image_fits(name, uv_name, world_area, uv_area, texel_size, max_side):
+    """Refuses, before any allocation, an image side above max_side, naming
+    the texel size that would fit."""
+    n = math.sqrt(world_area / uv_area) / texel_size
+    if n > max_side:
+        fit = math.sqrt(world_area / uv_area) / max_side
+        need = "%d" % math.ceil(n) if n < 1e7 else "%.3g" % n
+        raise BakeInputError(
+            "object %r: texel size %g m needs a %sx%s image for UV map %r (limit %dx%d, "
+            "--max-image-side); a texel size of %.3g m or more fits" % (
+                name, texel_size, need, need, uv_name, max_side, max_side, fit * (1 + 1e-6)))
+
+
 def check_vertices(name, vertices):
     bad = ~np.isfinite(vertices).all(axis=1)
     if bad.any():
@@ -66,11 +79,12 @@ def check_vertices(name, vertices):
 
 
 def plan_object(name, vertices, tri_verts, tri_loops, tri_poly, poly_cell, uv, uv_name,
-                texel_size, margin=2, max_side=DEFAULT_MAX_SIDE, side=None):
+                texel_size, margin=2, max_side=DEFAULT_MAX_SIDE, side=None, memory_budget=None):
     """Clips the PV faces of one object to its texel grid and makes its sample
     points: one per fragment (a texel's part of one triangle), weighed by its
     exact world area, sampled over that area.  Returns an ObjectPlan, or None
-    if the object has no PV faces."""
+    if the object has no PV faces.  With memory_budget (bytes), refuses before
+    any large allocation a plan whose bake would need more (memory.py)."""
     vertices = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
     tri_verts = np.asarray(tri_verts, dtype=np.int64).reshape(-1, 3)
     tri_loops = np.asarray(tri_loops, dtype=np.int64).reshape(-1, 3)
@@ -111,13 +125,21 @@ def plan_object(name, vertices, tri_verts, tri_loops, tri_poly, poly_cell, uv, u
     if not total_uv > 0:
         raise BakeInputError("object %r: UV map %r has zero area on the PV faces"
                              % (name, uv_name))
+    if not math.isfinite(total_area):
+        raise BakeInputError("object %r: the PV faces' area overflows (vertices up to %.3g m from "
+                             "the origin)" % (name, float(np.abs(vertices[tv]).max())))
     if side is None:
+        check_image_fits(name, uv_name, total_area, total_uv, texel_size, max_side)
         side = max(MIN_SIDE, image_side(total_area, total_uv, texel_size))
-    if side > max_side:
-        raise BakeInputError(
-            "object %r: texel size %g m needs a %dx%d image for UV map %r (limit %dx%d); "
-            "use a larger texel size" % (name, texel_size, side, side, uv_name, max_side, max_side))
     width = height = int(side)
+    memory_needed = memory.estimate(total_uv * width * height, width * height)
+    if memory_budget is not None and memory_needed > memory_budget:
+        raise BakeInputError(
+            "object %r: baking it at texel size %g m (%.3g million texels) needs about %s of "
+            "memory and %s is available; a texel size of %.3g m or more fits" % (
+                name, texel_size, total_uv * width * height / 1e6, memory.gigabytes(memory_needed),
+                memory.gigabytes(memory_budget),
+                memory.fitting_texel_size(texel_size, memory_needed, memory_budget)))
 
     # Every texel square clipped to every PV triangle it overlaps: the
     # fragments tile the surface exactly, whatever the grid, and each is one
@@ -156,7 +178,7 @@ def plan_object(name, vertices, tri_verts, tri_loops, tri_poly, poly_cell, uv, u
         fragment_face=tp[points["fragment_triangle"]], fragment_weight=points["fragment_weight"],
         pv_faces=pv_polys, face_area=face_area, face_cell=poly_cell[pv_polys],
         face_texels=group_texels, total_area=total_area, texel_size=texel_size,
-        margin=int(margin))
+        margin=int(margin), memory_needed=memory_needed)
 
 
 def sliver_area(side):

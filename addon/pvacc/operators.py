@@ -183,6 +183,15 @@ class PVACC_OT_cell_select(_CellOperator, bpy.types.Operator):
 
 # ------------------------------------------------------------------- bake
 
+def bake_error_message(e):
+    """The one line the status bar shows for a failed bake (the CLI prints the same)."""
+    if isinstance(e, MemoryError):
+        return "out of memory: use a larger texel size (or fewer PV faces)"
+    if isinstance(e, (bake.BakeError, engine.PvaccError, ValueError, OSError)):
+        return " ".join(str(e).split())
+    return "internal error (%s: %s); please report it" % (type(e).__name__, e)
+
+
 _running = []   # the modal bake in progress (at most one)
 
 
@@ -224,13 +233,15 @@ class PVACC_OT_bake(bpy.types.Operator):
         except engine.CancelledError:
             self.report({'WARNING'}, "bake cancelled: nothing changed")
             return {'CANCELLED'}
-        except (bake.BakeError, ValueError) as e:
-            self.report({'ERROR'}, str(e))
+        except Exception as e:  # noqa: BLE001 - every failure is one line in the status bar
+            self.report({'ERROR'}, bake_error_message(e))
             return {'CANCELLED'}
         self._report_done(report)
         return {'FINISHED'}
 
     def _report_done(self, report):
+        for note in report["modelled"].get("notes", ()):
+            self.report({'WARNING'}, note)
         self.report({'INFO'}, "baked %d cells, %d texels in %.1f s"
                     % (len(report["cells"]), report["modelled"]["texels_traced"],
                        report["seconds"]))
@@ -243,11 +254,11 @@ class PVACC_OT_bake(bpy.types.Operator):
             prepared = bake.gather(context, opts)
             self._run = bake.BakeRun(prepared, opts)
             self._run.start()
-        except (bake.BakeError, ValueError) as e:
+        except Exception as e:  # noqa: BLE001
             if self._run is not None:
                 self._run.close()
                 self._run = None
-            self.report({'ERROR'}, str(e))
+            self.report({'ERROR'}, bake_error_message(e))
             return {'CANCELLED'}
         wm = context.window_manager
         self._timer = wm.event_timer_add(0.2, window=context.window)
@@ -292,9 +303,9 @@ class PVACC_OT_bake(bpy.types.Operator):
             run.wait()
             report, images = run.results()
             bake.apply_results(context, report, images)
-        except (engine.PvaccError, bake.BakeError) as e:
+        except Exception as e:  # noqa: BLE001
             self._end(context)
-            self.report({'ERROR'}, str(e))
+            self.report({'ERROR'}, bake_error_message(e))
             return {'CANCELLED'}
         self._end(context)
         self._report_done(report)

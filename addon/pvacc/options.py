@@ -8,6 +8,7 @@ from . import engine
 MAX_SAMPLES = 1 << 30       # directions per texel: far beyond any preset, well inside 32 bits
 MAX_MARGIN = 4096
 MAX_IMAGE_SIDE = 65536      # PVACC_TEXELS_MAX_SIDE
+MIN_IMAGE_SIDE = 8          # geometry.MIN_SIDE: the smallest image baked
 
 
 def _integer(name, value, low, high, note=""):
@@ -46,7 +47,7 @@ class BakeOptions:
         _integer("margin", self.margin, 0, MAX_MARGIN)
         _integer("seed", self.seed, 0, 2 ** 64 - 1)
         _integer("threads", self.threads, 0, 1024, "0 = all cores")
-        _integer("max image side", self.max_image_side, 1, MAX_IMAGE_SIDE)
+        _integer("max image side", self.max_image_side, MIN_IMAGE_SIDE, MAX_IMAGE_SIDE)
         if self.sun_beam and not (self.sun_beam_ratio > 0 and math.isfinite(self.sun_beam_ratio)):
             raise ValueError("sun beam ratio %r: must be a finite number > 0 (direct normal / diffuse "
                              "horizontal)" % self.sun_beam_ratio)

@@ -140,7 +140,7 @@ def test_cli_dwelling_cie_sky(tmp_path):
     (["--seed", str(2 ** 64)], "seed 18446744073709551616: must be an integer in 0..18446744073709551615"),
     (["--sun-beam", "-1"], "--sun-beam -1.0: must be a finite ratio > 0"),
     (["--sun-beam", "nan"], "--sun-beam nan: must be a finite ratio > 0"),
-    (["--max-image-side", "0"], "max image side 0: must be an integer in 1..65536"),
+    (["--max-image-side", "0"], "max image side 0: must be an integer in 8..65536"),
 ])
 def test_cli_errors_are_one_line(tmp_path, args, message):
     out = tmp_path / "x.json"

@@ -64,6 +64,8 @@ def test_ground_plane_is_kept_when_the_ground_reflects():
 
 
 # -------------------------------------------------------- hidden and excluded
+# One rule, Cycles' bake's (issue 11): what renders is modelled.  Hidden in
+# the viewport still renders; disabled in renders does not.
 
 def _hide_viewport(ob):
     ob.hide_viewport = True
@@ -77,17 +79,39 @@ def _hide_render(ob):
     ob.hide_render = True
 
 
-def _excluded_collection(ob):
+def _move_to_new_collection(ob):
     coll = bpy.data.collections.new("Hidden stuff")
     bpy.context.scene.collection.children.link(coll)
     for c in list(ob.users_collection):
         c.objects.unlink(ob)
     coll.objects.link(ob)
+    return coll
+
+
+def _excluded_collection(ob):
+    coll = _move_to_new_collection(ob)
     bpy.context.view_layer.layer_collection.children[coll.name].exclude = True
 
 
-HIDE = {"viewport (monitor)": _hide_viewport, "viewport (eye)": _hide_eye,
-        "hide_render": _hide_render, "excluded collection": _excluded_collection}
+def _collection_render_off(ob):
+    _move_to_new_collection(ob).hide_render = True
+
+
+def _collection_viewport_off(ob):
+    _move_to_new_collection(ob).hide_viewport = True
+
+
+def _collection_eye(ob):
+    coll = _move_to_new_collection(ob)
+    bpy.context.view_layer.layer_collection.children[coll.name].hide_viewport = True
+
+
+NOT_RENDERED = {"hide_render": _hide_render, "excluded collection": _excluded_collection,
+                "collection disabled in renders": _collection_render_off}
+VIEWPORT_ONLY = {"viewport (monitor)": _hide_viewport, "viewport (eye)": _hide_eye,
+                 "collection disabled in viewports": _collection_viewport_off,
+                 "collection hidden (eye)": _collection_eye}
+HIDE = dict(NOT_RENDERED, **VIEWPORT_ONLY)
 
 
 def _well_with_lid(hide=None, **kw):
@@ -112,15 +136,27 @@ def test_visible_lid_shades():
     assert lid["cells"][0]["acc_mean"] < base["cells"][0]["acc_mean"] - 0.1
 
 
-@pytest.mark.parametrize("how", sorted(HIDE))
-def test_hidden_objects_are_not_traced_and_are_listed(how):
+@pytest.mark.parametrize("how", sorted(NOT_RENDERED))
+def test_objects_not_rendered_are_not_traced_and_are_listed(how):
     base, _, base_pts = _well_with_lid(None)
     rep, _, pts = _well_with_lid(how)
     m = rep["modelled"]
     assert "Lid" not in m["objects_included"] and "Lid" not in m["instances_included"]
     assert m["objects_hidden"] == ["Lid"], m
+    assert any("'Lid'" in n and "not rendered" in n for n in m["notes"]), m["notes"]
     assert scene_info(rep) == scene_info(base)
     assert np.array_equal(pts["acc"], base_pts["acc"])
+
+
+@pytest.mark.parametrize("how", sorted(VIEWPORT_ONLY))
+def test_objects_hidden_in_the_viewport_still_occlude(how):
+    """They render, so they shade the PV cells: the bake equals the visible lid's, ray for ray."""
+    visible, _, visible_pts = _well_with_lid("")
+    rep, _, pts = _well_with_lid(how)
+    m = rep["modelled"]
+    assert "Lid" in m["objects_included"] and m["objects_hidden"] == []
+    assert scene_info(rep) == scene_info(visible)
+    assert np.array_equal(pts["acc"], visible_pts["acc"])
 
 
 def test_excluded_objects_are_not_traced_and_are_listed():
@@ -187,13 +223,14 @@ def test_linked_duplicates_with_modifiers_share_one_mesh():
     open_fixture("well")
     bpy.ops.mesh.primitive_cube_add(size=0.2, location=(3.0, 0.0, 0.5))
     first = bpy.context.active_object
-    first.modifiers.new("Subdivision", 'SUBSURF').levels = 2
+    first.modifiers.new("Subdivision", 'SUBSURF').render_levels = 2
     for k in range(1, 6):
         dup = first.copy()              # linked: same mesh data, same modifier stack
         dup.location = (3.0 + k, 0.0, 0.5)
         bpy.context.collection.objects.link(dup)
     other = first.copy()
     other.modifiers["Subdivision"].levels = 1
+    other.modifiers["Subdivision"].render_levels = 1   # the bake evaluates render settings
     other.location = (3.0, 2.0, 0.5)
     bpy.context.collection.objects.link(other)
     bpy.ops.object.text_add(location=(0.5, 0.5, 3.0))
