@@ -204,23 +204,23 @@ static pvacc_status copy_points(pvacc_job *job, const pvacc_points *p)
     for (size_t i = 0; i < n; ++i) {
         const double *x = p->positions + 3 * i, *nn = p->normals + 3 * i;
         for (int k = 0; k < 3; ++k) {
-            if (!isfinite(x[k]))
-                return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "point %zu: position %c = %g is not finite", i,
-                               "xyz"[k], x[k]);
+            if (!(fabs(x[k]) <= PVACC_MAX_COORDINATE))
+                return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT,
+                               "point %zu: position %c = %g is not finite or beyond %g (PVACC_MAX_COORDINATE)", i,
+                               "xyz"[k], x[k], PVACC_MAX_COORDINATE);
             if (!isfinite(nn[k]))
                 return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "point %zu: normal %c = %g is not finite", i,
                                "xyz"[k], nn[k]);
         }
-        double length2 = nn[0] * nn[0] + nn[1] * nn[1] + nn[2] * nn[2];
-        if (!(length2 > 1e-300))
+        if (fmax(fabs(nn[0]), fmax(fabs(nn[1]), fabs(nn[2]))) == 0)
             return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT,
                            "point %zu: zero-length normal (%g, %g, %g); its face is degenerate", i, nn[0], nn[1], nn[2]);
-        if (p->weights && !(p->weights[i] >= 0 && isfinite(p->weights[i])))
-            return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "point %zu: weight %g must be finite and >= 0", i,
-                           p->weights[i]);
-        if (p->sizes && !(p->sizes[i] >= 0 && isfinite(p->sizes[i])))
-            return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "point %zu: size %g must be finite and >= 0", i,
-                           p->sizes[i]);
+        if (p->weights && !(p->weights[i] >= 0 && p->weights[i] <= PVACC_MAX_COORDINATE))
+            return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "point %zu: weight %g must be in 0..%g", i,
+                           p->weights[i], PVACC_MAX_COORDINATE);
+        if (p->sizes && !(p->sizes[i] >= 0 && p->sizes[i] <= PVACC_MAX_COORDINATE))
+            return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "point %zu: size %g must be in 0..%g", i,
+                           p->sizes[i], PVACC_MAX_COORDINATE);
         if (p->cells && p->cells[i] >= job->cell_count)
             return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "point %zu: cell %u is out of range (cell_count %u)", i,
                            p->cells[i], job->cell_count);
@@ -253,7 +253,13 @@ static pvacc_status copy_points(pvacc_job *job, const pvacc_points *p)
         return pv_fail(ctx, PVACC_ERROR_OUT_OF_MEMORY, "points: out of memory for %zu points", n);
     if (!n) return PVACC_OK;
     memcpy(job->positions, p->positions, sizeof(double) * 3 * n);
-    memcpy(job->normals, p->normals, sizeof(double) * 3 * n);
+    for (size_t i = 0; i < n; ++i) { /* unit normals; scaled first, so 1e-200 or 1e300 components work */
+        const double *nn = p->normals + 3 * i;
+        double scale = fmax(fabs(nn[0]), fmax(fabs(nn[1]), fabs(nn[2])));
+        double u[3] = {nn[0] / scale, nn[1] / scale, nn[2] / scale};
+        double length = sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+        for (int k = 0; k < 3; ++k) job->normals[3 * i + k] = u[k] / length;
+    }
     for (size_t i = 0; i < n; ++i) job->order[i] = i;
     sort_by_normal(job->order, n, job->normals);
     for (size_t i = 0; i < n; ++i) {
@@ -541,9 +547,10 @@ pvacc_status pvacc_job_set_point_footprints(pvacc_job *job, const uint64_t *firs
                        "point footprints: %llu triangles is more than %llu (PVACC_MAX_FOOTPRINT_TRIANGLES)",
                        (unsigned long long)total, (unsigned long long)PVACC_MAX_FOOTPRINT_TRIANGLES);
     for (uint64_t k = 0; k < 9 * total; ++k)
-        if (!isfinite(triangles[k]))
-            return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "point footprints: triangle %llu is not finite",
-                           (unsigned long long)(k / 9));
+        if (!(fabs(triangles[k]) <= PVACC_MAX_COORDINATE))
+            return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT,
+                           "point footprints: triangle %llu is not finite or beyond %g (PVACC_MAX_COORDINATE)",
+                           (unsigned long long)(k / 9), PVACC_MAX_COORDINATE);
     uint64_t *first = malloc(sizeof *first * (job->count + 1));
     double *relative = malloc(sizeof *relative * 9 * (total ? total : 1));
     double *cumulative = malloc(sizeof *cumulative * (total ? total : 1));

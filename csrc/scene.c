@@ -221,7 +221,9 @@ static int needs_flattening(const double m[12])
     return !(fabs(det) > 1e-6 * scale);
 }
 
-static void compute_frame(pvacc_scene *scene)
+/* Returns the first instance whose placed bounds reach beyond
+ * PVACC_MAX_COORDINATE (Embree traces in float), or UINT32_MAX if none. */
+static uint32_t compute_frame(pvacc_scene *scene)
 {
     double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
     for (uint32_t i = 0; i < scene->instance_count; ++i) {
@@ -234,6 +236,7 @@ static void compute_frame(pvacc_scene *scene)
             double w[3];
             transform_point(instance->m, p, w);
             for (int k = 0; k < 3; ++k) {
+                if (!(fabs(w[k]) <= PVACC_MAX_COORDINATE)) return i;
                 if (w[k] < lo[k]) lo[k] = w[k];
                 if (w[k] > hi[k]) hi[k] = w[k];
             }
@@ -248,6 +251,7 @@ static void compute_frame(pvacc_scene *scene)
         scene->center[k] = 0.5 * (lo[k] + hi[k]);
         if (0.5 * (hi[k] - lo[k]) > scene->half_extent) scene->half_extent = 0.5 * (hi[k] - lo[k]);
     }
+    return UINT32_MAX;
 }
 
 pvacc_status pvacc_scene_commit(pvacc_scene *scene)
@@ -257,7 +261,11 @@ pvacc_status pvacc_scene_commit(pvacc_scene *scene)
     if (scene->committed) return pv_fail(ctx, PVACC_ERROR_INVALID_STATE, "the scene is already committed");
     ctx->embree_error[0] = 0;
     long long bytes_before = atomic_load(&ctx->embree_bytes);
-    compute_frame(scene);
+    uint32_t far = compute_frame(scene);
+    if (far != UINT32_MAX)
+        return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT,
+                       "instance %u of mesh '%s' places vertices beyond %g (PVACC_MAX_COORDINATE)", far,
+                       scene->meshes[scene->instances[far].mesh].name, PVACC_MAX_COORDINATE);
     memset(&scene->info, 0, sizeof scene->info);
     for (uint32_t i = 0; i < scene->instance_count; ++i)
         if (!needs_flattening(scene->instances[i].m)) scene->meshes[scene->instances[i].mesh].placements++;

@@ -57,17 +57,19 @@ def image_side(world_area, uv_area, texel_size):
     return int(math.ceil(n))
 
 
-def check_image_fits(name, uv_name, world_area, uv_area, texel_size, max_side):
+def check_image_fits(name, uv_name, world_area, uv_area, texel_size, max_side, reach=None):
     """Refuses, before any allocation, an image side above max_side, naming
-    the texel size that would fit."""
+    the texel size that would fit (and, for absurd sizes, the geometry)."""
     n = math.sqrt(world_area / uv_area) / texel_size
     if n > max_side:
         fit = math.sqrt(world_area / uv_area) / max_side
         need = "%d" % math.ceil(n) if n < 1e7 else "%.3g" % n
+        where = ("; the PV faces cover %.3g m2 (vertices up to %.3g m from the origin)"
+                 % (world_area, reach) if n >= 1e7 and reach is not None else "")
         raise BakeInputError(
             "object %r: texel size %g m needs a %sx%s image for UV map %r (limit %dx%d, "
-            "--max-image-side); a texel size of %.3g m or more fits" % (
-                name, texel_size, need, need, uv_name, max_side, max_side, fit * (1 + 1e-6)))
+            "--max-image-side); a texel size of %.3g m or more fits%s" % (
+                name, texel_size, need, need, uv_name, max_side, max_side, fit * (1 + 1e-6), where))
 
 
 def check_vertices(name, vertices):
@@ -129,7 +131,8 @@ def plan_object(name, vertices, tri_verts, tri_loops, tri_poly, poly_cell, uv, u
         raise BakeInputError("object %r: the PV faces' area overflows (vertices up to %.3g m from "
                              "the origin)" % (name, float(np.abs(vertices[tv]).max())))
     if side is None:
-        check_image_fits(name, uv_name, total_area, total_uv, texel_size, max_side)
+        check_image_fits(name, uv_name, total_area, total_uv, texel_size, max_side,
+                         float(np.abs(vertices[tv]).max()))
         side = max(MIN_SIDE, image_side(total_area, total_uv, texel_size))
     width = height = int(side)
     memory_needed = memory.estimate(total_uv * width * height, width * height)
@@ -154,10 +157,12 @@ def plan_object(name, vertices, tri_verts, tri_loops, tri_poly, poly_cell, uv, u
             "(%d texels covered twice)" % (name, uv_name, fa, fb, overlap["texels"]))
     if frags["outside_fraction_max"] > 1e-6:
         f = int(tp[frags["outside_triangle"]])
+        lo, hi = uv_tris.reshape(-1, 2).min(axis=0), uv_tris.reshape(-1, 2).max(axis=0)
         raise BakeInputError(
-            "object %r: UV map %r puts %.3g %% of PV face %d outside the 0..1 UV square; "
-            "move the PV faces' UVs inside it (UDIM tiles are not baked)"
-            % (name, uv_name, 100 * frags["outside_fraction_max"], f))
+            "object %r: UV map %r puts %.3g %% of PV face %d outside the 0..1 UV square (the PV "
+            "faces' UVs span u %.3g..%.3g, v %.3g..%.3g); move them inside it (UDIM tiles are "
+            "not baked)" % (name, uv_name, 100 * frags["outside_fraction_max"], f,
+                            lo[0], hi[0], lo[1], hi[1]))
     zero = face_area <= 0
     if zero.any():
         raise BakeInputError("object %r: PV face %d has zero area"

@@ -10,7 +10,8 @@ only the viewport's rule, and Python cannot build a render depsgraph itself.
 A render engine is handed one, so a minimal engine is registered for the
 moment of one blocking render of the active view layer, reads the scene in
 its render() callback, and is removed again; the scene's engine and camera
-are restored, nothing is drawn or written.  (Render handlers of other
+are restored, the render goes into a render slot of its own (the user's last
+render is kept), nothing is drawn or written.  (Render handlers of other
 add-ons do run.)
 """
 import bpy
@@ -40,6 +41,39 @@ class RenderVisibilityUnavailable(RuntimeError):
     pass
 
 
+# The user's last render must survive: the read renders into a render slot of
+# its own (made once, named, reused: Blender's API cannot remove slots), or,
+# if there was no Render Result image, removes the one the read made.
+_SLOT_NAME = "pvacc scene reader"
+
+
+def _render_results():
+    return [im for im in bpy.data.images if im.type == 'RENDER_RESULT']
+
+
+def _spare_render_slot(results):
+    if not results:
+        return None
+    slots = results[0].render_slots
+    active = slots.active_index
+    index = next((i for i, sl in enumerate(slots) if sl.name == _SLOT_NAME), None)
+    if index is None:
+        slots.new(name=_SLOT_NAME)
+        index = len(slots) - 1
+    slots.active_index = index
+    return results[0], active
+
+
+def _restore_render_results(before, slot):
+    if slot is not None:
+        image, active = slot
+        image.render_slots.active_index = active
+    names = {im.name for im in before}
+    for im in _render_results():
+        if im.name not in names:
+            bpy.data.images.remove(im)
+
+
 def read_as_rendered(context, read):
     """Calls read(depsgraph) with the render-mode depsgraph of the active view
     layer and returns its result; read's exceptions propagate.  Raises
@@ -51,6 +85,8 @@ def read_as_rendered(context, read):
     bpy.utils.register_class(cls)
     saved = (scene.render.engine, scene.camera)
     camera = None
+    results_before = _render_results()
+    slot = _spare_render_slot(results_before)
     try:
         if scene.camera is None:
             # a render needs a camera, even one that draws nothing
@@ -69,6 +105,7 @@ def read_as_rendered(context, read):
             bpy.data.objects.remove(camera)
             bpy.data.cameras.remove(data)
         bpy.utils.unregister_class(cls)
+        _restore_render_results(results_before, slot)
     if job["error"] is not None:
         raise job["error"]
     if not job["done"]:

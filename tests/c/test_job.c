@@ -368,6 +368,34 @@ static void bad_input_gives_clear_errors(void **state)
     assert_int_equal(pvacc_job_create(context, scene, sky, &huge, NULL, &job), PVACC_ERROR_INVALID_ARGUMENT);
     assert_non_null(strstr(pvacc_context_last_error(context), "PVACC_MAX_POINTS"));
     assert_null(job);
+    /* coordinates beyond the float range of the rays are refused; tiny and huge
+     * normal components are fine (normalised after scaling) */
+    double far_point[3] = {0, 1e31, 0}, tiny_normal[3] = {1e-200, 0, 1e-200}, huge_normal[3] = {0, 0, 1e300};
+    points.positions = far_point;
+    assert_int_equal(pvacc_job_create(context, scene, sky, &points, NULL, &job), PVACC_ERROR_INVALID_ARGUMENT);
+    assert_non_null(strstr(pvacc_context_last_error(context), "PVACC_MAX_COORDINATE"));
+    points.positions = p;
+    const double *normals_ok[2] = {tiny_normal, huge_normal};
+    for (int k = 0; k < 2; ++k) {
+        points.normals = normals_ok[k];
+        double acc_k = -1;
+        ASSERT_OK(context, pvacc_job_create(context, scene, sky, &points, NULL, &job));
+        ASSERT_OK(context, pvacc_job_run(job));
+        ASSERT_OK(context, pvacc_job_get_point_results(job, &acc_k, NULL, NULL, NULL, NULL));
+        assert_true(acc_k >= 0 && acc_k <= 2);
+        pvacc_job_destroy(job);
+        job = NULL;
+    }
+    points.normals = n;
+    pvacc_scene *far_scene;
+    ASSERT_OK(context, pvacc_scene_create(context, &far_scene));
+    ASSERT_OK(context, pvacc_scene_add_mesh(far_scene, "Far", good, 3, tri, 1, &mesh));
+    const double beyond[12] = {1, 0, 0, 2e30, 0, 1, 0, 0, 0, 0, 1, 0};
+    ASSERT_OK(context, pvacc_scene_add_instance(far_scene, mesh, beyond, NULL));
+    assert_int_equal(pvacc_scene_commit(far_scene), PVACC_ERROR_INVALID_ARGUMENT);
+    printf("  %s\n", pvacc_context_last_error(context));
+    assert_non_null(strstr(pvacc_context_last_error(context), "instance 0 of mesh 'Far' places vertices beyond"));
+    pvacc_scene_destroy(far_scene);
     /* the largest sample count is accepted (and not run here) */
     pvacc_settings_init(&settings);
     settings.samples = PVACC_MAX_SAMPLES;
