@@ -48,6 +48,18 @@ pvacc_status pvacc_context_create(pvacc_context **out_context)
         free(context);
         return PVACC_ERROR_EMBREE;
     }
+    /* The Embree that answers must be the one we were compiled against: in a
+     * process that already holds another Embree (Blender links Embree 4),
+     * rtc* calls bound to the wrong copy would corrupt memory, not fail. */
+    ssize_t version = rtcGetDeviceProperty(context->device, RTC_DEVICE_PROPERTY_VERSION);
+    if (version / 10000 != RTC_VERSION / 10000) { /* one ABI per major version (soname) */
+        rtcReleaseDevice(context->device);
+        pthread_mutex_destroy(&context->error_lock);
+        free(context);
+        return PVACC_ERROR_EMBREE;
+    }
+    snprintf(context->embree_version, sizeof context->embree_version, "%d.%d.%d", (int)(version / 10000),
+             (int)(version / 100 % 100), (int)(version % 100));
     rtcSetDeviceErrorFunction(context->device, embree_error_callback, context);
     rtcSetDeviceMemoryMonitorFunction(context->device, embree_memory_monitor, context);
     *out_context = context;
@@ -60,6 +72,11 @@ void pvacc_context_destroy(pvacc_context *context)
     rtcReleaseDevice(context->device);
     pthread_mutex_destroy(&context->error_lock);
     free(context);
+}
+
+const char *pvacc_context_embree_version(const pvacc_context *context)
+{
+    return context ? context->embree_version : "";
 }
 
 const char *pvacc_context_last_error(const pvacc_context *context)

@@ -13,6 +13,7 @@ struct pvacc_context {
     pthread_mutex_t error_lock; /* jobs may fail on worker threads */
     char last_error[512];
     char embree_error[256];     /* set by Embree's error callback */
+    char embree_version[32];    /* as the runtime device reports it */
     atomic_llong embree_bytes;  /* Embree's live allocations, from its memory monitor */
 };
 

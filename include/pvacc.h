@@ -73,8 +73,14 @@ PVACC_API const char *pvacc_version_string(void);
  * objects are created from a context and must be destroyed before it. */
 typedef struct pvacc_context pvacc_context;
 
+/* Fails with PVACC_ERROR_EMBREE if Embree cannot create a device, or if the
+ * Embree that answers is not the major version pvacc was compiled
+ * against (its rtc* calls bound to another Embree in the process: load the
+ * library with RTLD_DEEPBIND, as the add-on does). */
 PVACC_API pvacc_status pvacc_context_create(pvacc_context **out_context);
 PVACC_API void pvacc_context_destroy(pvacc_context *context);
+/* The version of the Embree that answered at run time, e.g. "3.13.5". */
+PVACC_API const char *pvacc_context_embree_version(const pvacc_context *context);
 /* The message of the last failed call on this context ("" if none). */
 PVACC_API const char *pvacc_context_last_error(const pvacc_context *context);
 

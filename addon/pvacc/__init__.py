@@ -24,9 +24,10 @@ except ImportError:
 if _HAVE_BPY:
     if "props" in locals():
         import importlib
-        for _m in (engine, geometry, falsecolor, stats_io, options, bake, props, operators, ui):  # noqa: F821
+        for _m in (engine, geometry, falsecolor, stats_io, options, compat, bake, props,  # noqa: F821
+                   operators, ui):  # noqa: F821
             importlib.reload(_m)
-    from . import engine, geometry, falsecolor, stats_io, options, bake, props, operators, ui
+    from . import engine, geometry, falsecolor, stats_io, options, compat, bake, props, operators, ui
 
 
 def register():

@@ -9,7 +9,7 @@ import time
 import bpy
 import numpy as np
 
-from . import engine, falsecolor, geometry, memory, quality, render_visibility
+from . import compat, engine, falsecolor, geometry, memory, quality, render_visibility
 from .geometry import BakeInputError
 
 ATTRIBUTE = "pv_cell"
@@ -423,6 +423,7 @@ class BakeRun:
                 "scene": self._scene_info(),
             },
             "library": engine.version(),
+            "embree_runtime": self.ctx.embree_version(),
             "cells": rows,
         }
         return report, images
@@ -491,8 +492,7 @@ def preview_material(obj_name, uv_name, colour_image):
     name = "PVACC Preview %s" % obj_name
     mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
     mat.use_fake_user = True
-    mat.use_nodes = True
-    nt = mat.node_tree
+    nt = compat.use_material_nodes(mat)
     nt.nodes.clear()
     out = nt.nodes.new("ShaderNodeOutputMaterial")
     out.location = (400, 0)

@@ -2,6 +2,10 @@
 
     blender -b SCENE.blend --python-exit-code 1 -P addon/pvacc/cli.py -- [options]
 
+or, with Blender as a Python module (the `bpy` wheels), the same options:
+
+    python addon/pvacc/cli.py SCENE.blend -- [options]
+
 Prints progress and a per-cell table, optionally writes the float images
 (OpenEXR), false-colour PNGs and a JSON report.  Exits non-zero with a one-line
 reason on any error.  Run with --help for the options.
@@ -57,11 +61,29 @@ def fail(msg):
     os._exit(1)   # Blender otherwise may keep running the command line
 
 
+def _open_scene_as_module(bpy):
+    """Blender as a Python module has no `blender -b SCENE.blend`: the scene is
+    the argument before "--"."""
+    if bpy.app.binary_path or "--" not in sys.argv:
+        return
+    before = sys.argv[1:sys.argv.index("--")]
+    if len(before) != 1 or not before[0].endswith(".blend"):
+        fail("with Blender as a Python module: python cli.py SCENE.blend -- [options]")
+    if not os.path.isfile(before[0]):
+        fail("%s: no such .blend file" % before[0])
+    bpy.ops.wm.open_mainfile(filepath=os.path.abspath(before[0]))
+
+
 def main(argv=None):
     """The command line; every failure, expected or not, is one line on stderr
     and exit status 1 (a traceback helps nobody who runs a bake)."""
     try:
         _main(argv)
+        as_module = "bpy" in sys.modules and not sys.modules["bpy"].app.binary_path
+        if as_module:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(0)   # bpy 4.5's exit handlers can deadlock (a thread joined at exit)
     except SystemExit:
         raise
     except MemoryError:
@@ -82,6 +104,7 @@ def _main(argv):
         sys.path.insert(0, _ADDON_DIR)
     try:
         import bpy
+        _open_scene_as_module(bpy)
         import pvacc
         from pvacc import bake, engine, outputs, stats_io
         from pvacc.options import BakeOptions

@@ -132,6 +132,7 @@ _PROTOTYPES = {
     "pvacc_context_create": (_int, [_P(_vp)]),
     "pvacc_context_destroy": (None, [_vp]),
     "pvacc_context_last_error": (ctypes.c_char_p, [_vp]),
+    "pvacc_context_embree_version": (ctypes.c_char_p, [_vp]),
     "pvacc_scene_create": (_int, [_vp, _P(_vp)]),
     "pvacc_scene_destroy": (None, [_vp]),
     "pvacc_scene_add_mesh": (_int, [_vp, ctypes.c_char_p, _vp, _u32, _vp, _u32, _P(_u32)]),
@@ -181,7 +182,12 @@ def load(path=None):
     if _lib is not None and (path is None or path == _lib_path):
         return _lib
     path = path or find_library()
-    lib = ctypes.CDLL(path)
+    # RTLD_DEEPBIND: the library's rtc* calls bind to the Embree it was linked
+    # with, never to another Embree the host process holds (Blender 4.x links
+    # Embree 4, whose functions have the same names); RTLD_LOCAL keeps our
+    # Embree's symbols out of the host's lookups.
+    mode = ctypes.RTLD_LOCAL | getattr(os, "RTLD_DEEPBIND", 0)
+    lib = ctypes.CDLL(path, mode=mode)
     for name, (restype, argtypes) in _PROTOTYPES.items():
         try:
             fn = getattr(lib, name)
@@ -252,9 +258,16 @@ class Context(_Handle):
         self.lib = load()
         h = ctypes.c_void_p()
         st = self.lib.pvacc_context_create(ctypes.byref(h))
+        if st == ERROR_EMBREE:
+            raise PvaccError("Embree could not create a device, or another Embree in this process "
+                             "answered (pvacc is built against %s)" % version(), st)
         if st != OK:
             raise PvaccError("pvacc_context_create failed: %s" % _status_string(st), st)
         self.handle = h
+
+    def embree_version(self):
+        """The Embree that answers at run time (pvacc's own, not the host's)."""
+        return self.lib.pvacc_context_embree_version(self.handle).decode()
 
     def check(self, status, what):
         if status == OK:

@@ -36,7 +36,10 @@ def empty_scene():
 
 
 def run_cli(blend, *args, timeout=300, env=None):
-    cmd = [bpy.app.binary_path, "-b", blend, "--factory-startup", "--python-exit-code", "1",
-           "-P", CLI, "--"] + [str(a) for a in args]
+    if bpy.app.binary_path:
+        cmd = [bpy.app.binary_path, "-b", blend, "--factory-startup", "--python-exit-code", "1",
+               "-P", CLI, "--"] + [str(a) for a in args]
+    else:   # Blender as a Python module
+        cmd = [sys.executable, CLI, blend, "--"] + [str(a) for a in args]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
                           env=None if env is None else dict(os.environ, **env))

@@ -1,44 +1,106 @@
-"""The installable zip layout: the add-on installs and bakes with the library next to it."""
+"""The installable packages (tools/package_addon.py): the legacy add-on zip
+installs, enables and bakes with the library next to it (Blender 3.x and
+4.x's legacy add-ons); the extension zip installs through Blender's own
+extension machinery (4.2+), enables, bakes, disables and uninstalls.  Each
+runs in a fresh Blender with its own user folders (nothing of this suite's
+registration leaks in), as `blender -b` or as the bpy module."""
 import os
 import subprocess
-import zipfile
+import sys
 
 import bpy
+import pytest
 
 from conftest import FIXTURES, ROOT
 
-SCRIPT = r'''
-import bpy, addon_utils, sys
-bpy.ops.preferences.addon_install(filepath=sys.argv[-1])
+sys.path.insert(0, os.path.join(ROOT, "tools"))
+import package_addon  # noqa: E402
+
+PRELUDE = r'''
+import os, sys
+import bpy
+zip_path, blend = sys.argv[-2], sys.argv[-1]
+bpy.ops.wm.open_mainfile(filepath=blend)
+
+def done(code=0):
+    sys.stdout.flush(); sys.stderr.flush()
+    os._exit(code)   # also where bpy 4.5's exit handlers would deadlock
+
+def bake(module):
+    import importlib
+    engine = importlib.import_module(module + ".engine")
+    s = bpy.context.scene
+    s.pvacc.quality = 'samples'
+    s.pvacc.samples = 16
+    assert bpy.ops.pvacc.bake() == {'FINISHED'}
+    print("LIBRARY", engine.library_path())
+    print("RESULT", len(s.pvacc.results), s.pvacc.results[0].acc_mean)
+'''
+
+LEGACY = PRELUDE + r'''
+import addon_utils
+bpy.ops.preferences.addon_install(filepath=zip_path)
 addon_utils.enable("pvacc", default_set=True)
-from pvacc import engine
-assert engine.library_path().startswith(bpy.utils.user_resource('SCRIPTS')), engine.library_path()
-s = bpy.context.scene
-s.pvacc.quality = 'samples'
-s.pvacc.samples = 16
-assert bpy.ops.pvacc.bake() == {'FINISHED'}
-print("RESULT", len(s.pvacc.results), s.pvacc.results[0].acc_mean)
+bake("pvacc")
+done()
+'''
+
+EXTENSION = PRELUDE + r'''
+bpy.ops.extensions.package_install_files(filepath=zip_path, repo="user_default", enable_on_install=True)
+module = "bl_ext.user_default.pvacc"
+assert module in bpy.context.preferences.addons, list(bpy.context.preferences.addons.keys())
+bake(module)
+bpy.ops.preferences.addon_disable(module=module)
+assert not hasattr(bpy.types.Scene, "pvacc"), "still registered after disable"
+repos = bpy.context.preferences.extensions.repos
+index = [r.module for r in repos].index("user_default")
+folder = os.path.join(repos[index].directory, "pvacc")
+assert os.path.isdir(folder), folder
+bpy.ops.extensions.package_uninstall(repo_index=index, pkg_id="pvacc")
+assert not os.path.exists(folder), "still installed after uninstall"
+print("UNINSTALLED")
+done()
 '''
 
 
-def test_zip_installs_and_bakes(tmp_path):
-    lib = os.environ.get("PVACC_LIBRARY") or os.path.join(ROOT, "build", "libpvacc.so")
-    z = tmp_path / "pvacc-addon.zip"
-    src = os.path.join(ROOT, "addon", "pvacc")
-    with zipfile.ZipFile(z, "w") as f:
-        for name in os.listdir(src):
-            if name.endswith((".py", ".toml")):
-                f.write(os.path.join(src, name), "pvacc/" + name)
-        f.write(lib, "pvacc/libpvacc.so")
-    script = tmp_path / "install.py"
-    script.write_text(SCRIPT)
+def run_fresh_blender(tmp_path, script, *args):
+    path = tmp_path / "script.py"
+    path.write_text(script)
     env = dict(os.environ, BLENDER_USER_SCRIPTS=str(tmp_path / "scripts"),
-               BLENDER_USER_CONFIG=str(tmp_path / "config"))
-    env.pop("PVACC_LIBRARY", None)
-    r = subprocess.run([bpy.app.binary_path, "-b", os.path.join(FIXTURES, "well.blend"),
-                        "--python-exit-code", "1", "-P", str(script), "--", str(z)],
-                       capture_output=True, text=True, env=env, timeout=120)
-    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
-    line = [l for l in r.stdout.splitlines() if l.startswith("RESULT")][0]
-    n, acc = line.split()[1:]
+               BLENDER_USER_CONFIG=str(tmp_path / "config"),
+               BLENDER_USER_RESOURCES=str(tmp_path / "resources"),
+               BLENDER_USER_EXTENSIONS=str(tmp_path / "extensions"))
+    env.pop("PVACC_LIBRARY", None)   # the packaged library, not the build's
+    if bpy.app.binary_path:
+        cmd = [bpy.app.binary_path, "-b", "--factory-startup", "--python-exit-code", "1",
+               "-P", str(path), "--"]
+    else:
+        cmd = [sys.executable, str(path)]
+    r = subprocess.run(cmd + [str(a) for a in args], capture_output=True, text=True, env=env,
+                       timeout=300)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    return r.stdout
+
+
+def library():
+    return os.environ.get("PVACC_LIBRARY") or os.path.join(ROOT, "build", "libpvacc.so")
+
+
+def check_bake(out, tmp_path):
+    lib = [l.split(None, 1)[1] for l in out.splitlines() if l.startswith("LIBRARY")][0]
+    assert lib.startswith(str(tmp_path)), lib           # the copy inside the installed package
+    n, acc = [l for l in out.splitlines() if l.startswith("RESULT")][0].split()[1:]
     assert int(n) == 1 and abs(float(acc) - 0.1998) < 0.01
+
+
+def test_legacy_zip_installs_and_bakes(tmp_path):
+    z = package_addon.legacy_zip(library(), str(tmp_path / "pvacc-addon.zip"))
+    check_bake(run_fresh_blender(tmp_path, LEGACY, z, os.path.join(FIXTURES, "well.blend")), tmp_path)
+
+
+@pytest.mark.skipif(bpy.app.version < (4, 2, 0), reason="extensions exist from Blender 4.2")
+def test_extension_installs_bakes_disables_and_uninstalls(tmp_path):
+    z = package_addon.extension_zip(library(), str(tmp_path / package_addon.extension_name()))
+    out = run_fresh_blender(tmp_path, EXTENSION, z, os.path.join(FIXTURES, "well.blend"))
+    check_bake(out, tmp_path)
+    assert "UNINSTALLED" in out

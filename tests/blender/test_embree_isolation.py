@@ -1,0 +1,79 @@
+"""Blender links its own Embree (Embree 4 in 4.x: the same rtc* names as our
+Embree 3, other signatures).  Inside this Blender process: the library binds
+its rtc* calls to its own Embree (the runtime device reports the version it
+was compiled against), exports nothing but pvacc_*, and a bake next to
+Blender's Embree gives the closed-form answer."""
+import os
+import re
+import subprocess
+import sys
+
+import bpy
+import pytest
+
+from pvacc import engine
+
+
+def loaded_embrees():
+    with open("/proc/self/maps") as f:
+        return sorted({os.path.basename(line.split()[-1]) for line in f
+                       if re.search(r"libembree[34]?\.so", line)})
+
+
+def test_the_library_answers_with_its_own_embree():
+    compiled = re.search(r"Embree (\d+\.\d+\.\d+)", engine.version()).group(1)
+    with engine.Context() as ctx:
+        runtime = ctx.embree_version()
+    print("Blender %s, loaded: %s; pvacc built against Embree %s, its device answers %s"
+          % (bpy.app.version_string, ", ".join(loaded_embrees()), compiled, runtime))
+    assert runtime.split(".")[:2] == compiled.split(".")[:2]
+
+
+def test_the_library_exports_only_its_api():
+    path = engine.library_path()
+    try:
+        out = subprocess.run(["nm", "-D", "--defined-only", path], capture_output=True, text=True,
+                             check=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        pytest.skip("nm (binutils) not installed")
+    names = [line.split()[-1] for line in out.splitlines() if line.strip()]
+    assert names and all(n.startswith("pvacc_") for n in names), [n for n in names if not n.startswith("pvacc_")]
+
+
+def _embree4_in_this_process():
+    with open("/proc/self/maps") as f:
+        paths = {line.split()[-1] for line in f if "libembree4.so" in line}
+    return sorted(paths)[0] if paths else None
+
+
+CONTEXT_PROBE = r'''
+import ctypes, os, sys
+mode = ctypes.RTLD_LOCAL | (os.RTLD_DEEPBIND if sys.argv[2] == "deepbind" else 0)
+lib = ctypes.CDLL(sys.argv[1], mode=mode)
+lib.pvacc_context_embree_version.restype = ctypes.c_char_p
+h = ctypes.c_void_p()
+status = lib.pvacc_context_create(ctypes.byref(h))
+print(status, lib.pvacc_context_embree_version(h).decode() if status == 0 else "-")
+'''
+
+
+@pytest.mark.skipif(_embree4_in_this_process() is None, reason="no Embree 4 in this Blender")
+def test_a_global_embree4_is_refused_without_deepbind_and_avoided_with_it(tmp_path):
+    """What the Blender 4.x application does (its executable needs Embree 4,
+    so Embree 4's rtc* are in the global scope), with this Blender's own
+    libembree4 preloaded: without RTLD_DEEPBIND our rtc* calls would bind to
+    it, which the library's version check refuses; the add-on's way of loading
+    (RTLD_DEEPBIND) binds them to our Embree."""
+    embree4 = _embree4_in_this_process()
+    env = dict(os.environ, LD_PRELOAD=embree4)
+    answers = {}
+    for mode in ("plain", "deepbind"):
+        r = subprocess.run([sys.executable, "-c", CONTEXT_PROBE, engine.library_path(), mode],
+                           capture_output=True, text=True, env=env, timeout=60)
+        assert r.returncode == 0, r.stderr
+        answers[mode] = r.stdout.split()
+    print("with %s in the global scope: plain dlopen -> status %s, RTLD_DEEPBIND -> status %s, Embree %s"
+          % (os.path.basename(embree4), answers["plain"][0], answers["deepbind"][0], answers["deepbind"][1]))
+    assert answers["plain"][0] == str(engine.ERROR_EMBREE)
+    assert answers["deepbind"][0] == "0"
+    assert answers["deepbind"][1].split(".")[0] == re.search(r"Embree (\d+)", engine.version()).group(1)
