@@ -58,8 +58,9 @@ typedef enum pvacc_status {
 #define PVACC_MAX_POINTS (UINT64_C(1) << 36)    /* points.count */
 #define PVACC_MAX_FOOTPRINT_TRIANGLES (UINT64_C(1) << 36) /* all footprints of a job */
 #define PVACC_MAX_SKY_MAP_TEXELS (1u << 28)     /* tabulated sky width * height */
-#define PVACC_MAX_COORDINATE 1e30               /* |point coordinate|, footprint corner, size, weight:
-                                                   rays are traced in float, whose range ends at 3.4e38 */
+#define PVACC_MAX_COORDINATE 1e16               /* |coordinate| of points, footprint corners and placed
+                                                   occluders, sizes, weights: Embree takes ray origins
+                                                   within 1.8e18 only (a light-year is 9.5e15 m) */
 
 /* A static, human readable name of a status code ("invalid argument", ...). */
 PVACC_API const char *pvacc_status_string(pvacc_status status);

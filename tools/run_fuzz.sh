@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Fuzzes every public entry point of the C library (tests/fuzz/fuzz_*.c) with
 # libFuzzer + ASan + UBSan for SECONDS each (default 10; CI runs it so), from a
-# corpus seeded with the C tests' inputs (tests/fuzz/seeds.py) and kept in
+# corpus seeded with the C tests' inputs (tests/fuzz/seeds.py) and the inputs
+# of crashes found and fixed (tests/fuzz/regressions/), kept in
 # build-fuzz/corpus between runs.  A crash or sanitizer report fails the run
 # and leaves its input in build-fuzz/crashes/.  For a longer run:
 #   tools/run_fuzz.sh 600
@@ -25,7 +26,9 @@ for source in "$root"/tests/fuzz/fuzz_*.c; do
   mkdir -p "$corpus"
   log="$build/$target.log"
   if "$build/$target" -max_total_time="$seconds" -print_final_stats=1 -timeout=20 -rss_limit_mb=4096 \
-       -artifact_prefix="$build/crashes/$target-" "$corpus" "$build/seeds/$target" >"$log" 2>&1; then
+       -artifact_prefix="$build/crashes/$target-" "$corpus" "$build/seeds/$target" \
+       $( [ -d "$root/tests/fuzz/regressions/$target" ] && echo "$root/tests/fuzz/regressions/$target" ) \
+       >"$log" 2>&1; then
     runs=$(grep -m1 '^stat::number_of_executed_units' "$log" | awk '{print $2}')
     cov=$(grep -E '^#[0-9]+.*(DONE|cov:)' "$log" | tail -1 | grep -o 'cov: [0-9]*' || true)
     echo "fuzz: $target: $runs executions in ${seconds} s, $cov, no crash"

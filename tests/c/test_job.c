@@ -370,7 +370,7 @@ static void bad_input_gives_clear_errors(void **state)
     assert_null(job);
     /* coordinates beyond the float range of the rays are refused; tiny and huge
      * normal components are fine (normalised after scaling) */
-    double far_point[3] = {0, 1e31, 0}, tiny_normal[3] = {1e-200, 0, 1e-200}, huge_normal[3] = {0, 0, 1e300};
+    double far_point[3] = {0, 1e17, 0}, tiny_normal[3] = {1e-200, 0, 1e-200}, huge_normal[3] = {0, 0, 1e300};
     points.positions = far_point;
     assert_int_equal(pvacc_job_create(context, scene, sky, &points, NULL, &job), PVACC_ERROR_INVALID_ARGUMENT);
     assert_non_null(strstr(pvacc_context_last_error(context), "PVACC_MAX_COORDINATE"));
@@ -390,7 +390,7 @@ static void bad_input_gives_clear_errors(void **state)
     pvacc_scene *far_scene;
     ASSERT_OK(context, pvacc_scene_create(context, &far_scene));
     ASSERT_OK(context, pvacc_scene_add_mesh(far_scene, "Far", good, 3, tri, 1, &mesh));
-    const double beyond[12] = {1, 0, 0, 2e30, 0, 1, 0, 0, 0, 0, 1, 0};
+    const double beyond[12] = {1, 0, 0, 2e16, 0, 1, 0, 0, 0, 0, 1, 0};
     ASSERT_OK(context, pvacc_scene_add_instance(far_scene, mesh, beyond, NULL));
     assert_int_equal(pvacc_scene_commit(far_scene), PVACC_ERROR_INVALID_ARGUMENT);
     printf("  %s\n", pvacc_context_last_error(context));
