@@ -25,18 +25,23 @@ if _HAVE_BPY:
     if "props" in locals():
         import importlib
         for _m in (engine, geometry, falsecolor, stats_io, options, compat, bake, props,  # noqa: F821
-                   operators, ui):  # noqa: F821
+                   operators, layout_ops, overlay, ui):  # noqa: F821
             importlib.reload(_m)
-    from . import engine, geometry, falsecolor, stats_io, options, compat, bake, props, operators, ui
+    from . import (engine, geometry, falsecolor, stats_io, options, compat, bake, props, operators,
+                   layout_ops, overlay, ui)
 
 
 def register():
     props.register()
     operators.register()
+    layout_ops.register()
     ui.register()
+    overlay.register()
 
 
 def unregister():
+    overlay.unregister()
     ui.unregister()
+    layout_ops.unregister()
     operators.unregister()
     props.unregister()

@@ -373,6 +373,7 @@ class BakeRun:
         cells = self.job.cell_results()
         stats = self.job.stats()
         faces, area = geometry.cell_geometry(prep.plans, self.keys)
+        centres = geometry.cell_centres(prep.plans, self.keys)
         rows = []
         for i, (obj, cell) in enumerate(self.keys):
             c = cells[i]
@@ -382,7 +383,8 @@ class BakeRun:
                          "acc_max": c["acc_max"], "acc_min_over_max": c["acc_min_over_max"],
                          "acc_min_stderr": c["acc_min_stderr"], "acc_max_stderr": c["acc_max_stderr"],
                          "mad_g": c["mad_g"], "sf_mean": c["sf_mean"],
-                         "sf_mean_stderr": c["sf_mean_stderr"], "points": c["point_count"]})
+                         "sf_mean_stderr": c["sf_mean_stderr"], "points": c["point_count"],
+                         "centre": [float(x) for x in centres[i]]})
         images = []
         offset = 0
         for plan in prep.plans:
@@ -464,9 +466,30 @@ def run_sync(context, opts, progress=None, poll_seconds=0.25):
 
 # -------------------------------------------------------------------- writing
 
+MAX_NAME_BYTES = 63   # Blender's limit for datablock names (UTF-8 bytes)
+
+
+def datablock_name(base, suffix=""):
+    """base + suffix within Blender's name limit.  A base that does not fit
+    is cut and keeps a short hash of the whole name, so two long object names
+    with a common start still get two names, and the same object always gets
+    the same one (no duplicate on the next bake)."""
+    name = base + suffix
+    if len(name.encode()) <= MAX_NAME_BYTES:
+        return name
+    tag = "~" + hashlib.blake2b(base.encode(), digest_size=3).hexdigest()
+    room = MAX_NAME_BYTES - len((tag + suffix).encode())
+    cut = base.encode()[:room].decode(errors="ignore")
+    return cut + tag + suffix
+
+
 def image_names(obj_name, uv_name):
     base = "%s %s %s" % (IMAGE_PREFIX, obj_name, uv_name)
-    return base[:56] + " Acc", base[:53] + " Colour"
+    return datablock_name(base, " Acc"), datablock_name(base, " Colour")
+
+
+def preview_material_name(obj_name):
+    return datablock_name("PVACC Preview %s" % obj_name)
 
 
 def _swap_image(name, width, height, pixels, is_float, colorspace):
@@ -489,7 +512,7 @@ def _swap_image(name, width, height, pixels, is_float, colorspace):
 
 
 def preview_material(obj_name, uv_name, colour_image):
-    name = "PVACC Preview %s" % obj_name
+    name = preview_material_name(obj_name)
     mat = bpy.data.materials.get(name) or bpy.data.materials.new(name)
     mat.use_fake_user = True
     nt = compat.use_material_nodes(mat)
@@ -505,16 +528,54 @@ def preview_material(obj_name, uv_name, colour_image):
     uvn = nt.nodes.new("ShaderNodeUVMap")
     uvn.location = (-300, 0)
     uvn.uv_map = uv_name
+    nt.nodes.active = tex   # what Solid mode's Texture colour shows
     nt.links.new(uvn.outputs["UV"], tex.inputs["Vector"])
     nt.links.new(tex.outputs["Color"], emit.inputs["Color"])
     nt.links.new(emit.outputs["Emission"], out.inputs["Surface"])
     return mat
 
 
+def assign_preview(ob):
+    """Puts the object's preview material on its PV faces; False if it has none
+    (not baked yet)."""
+    mat = bpy.data.materials.get(preview_material_name(ob.name))
+    if mat is None or ob.type != 'MESH':
+        return False
+    me = ob.data
+    idx = _get(me.polygons, "material_index", len(me.polygons), np.int32)
+    if mat.name not in me.materials:
+        # the other faces must look as before: without slots they have no
+        # material (keep an empty slot for them); an index past the last slot
+        # shows the last slot's material (pin it there)
+        if not len(me.materials):
+            me.materials.append(None)
+        idx = np.minimum(idx, len(me.materials) - 1)
+        me.materials.append(mat)
+    slot = list(me.materials).index(mat)
+    idx[face_cells(me) > 0] = slot
+    me.polygons.foreach_set("material_index", idx)
+    me.update()
+    return True
+
+
+def show_textures_in_solid_views(context):
+    """Solid shading shows materials' viewport colours, not their textures:
+    the 3D views in Solid mode switch to Texture colour, so the baked false
+    colour shows without a render engine."""
+    wm = getattr(context, "window_manager", None)
+    for win in (wm.windows if wm is not None else ()):
+        for area in win.screen.areas:
+            if area.type == 'VIEW_3D':
+                shading = area.spaces.active.shading
+                if shading.type == 'SOLID':
+                    shading.color_type = 'TEXTURE'
+
+
 def apply_results(context, report, images):
     """The only step that changes Blender data; runs after a successful bake."""
     import json
     written = []
+    props = getattr(context.scene, "pvacc", None)
     for im in images:
         acc_name, col_name = image_names(im["object"], im["uv_map"])
         acc = _swap_image(acc_name, im["width"], im["height"], im["acc"], True, 'Non-Color')
@@ -522,15 +583,19 @@ def apply_results(context, report, images):
         mat = preview_material(im["object"], im["uv_map"], col)
         written.append({"object": im["object"], "acc": acc.name, "colour": col.name,
                         "material": mat.name})
+        ob = bpy.data.objects.get(im["object"])
+        if props is not None and props.show_preview and ob is not None:
+            assign_preview(ob)   # the result on the model at once (same undo step)
+    if props is not None and props.show_preview:
+        show_textures_in_solid_views(context)
     leg = falsecolor.legend()
     _swap_image(LEGEND_NAME, leg.shape[1], leg.shape[0], leg, False, 'sRGB')
-    props = getattr(context.scene, "pvacc", None)
     if props is not None:
         props.results.clear()
         for row in report["cells"]:
             item = props.results.add()
             for k in ("object", "cell", "faces", "area", "acc_mean", "acc_mean_stderr",
-                      "acc_min", "acc_max", "acc_min_over_max", "mad_g", "sf_mean"):
+                      "acc_min", "acc_max", "acc_min_over_max", "mad_g", "sf_mean", "centre"):
                 setattr(item, k, row[k])
         props.last_report = json.dumps({k: v for k, v in report.items() if k != "cells"})
     return written

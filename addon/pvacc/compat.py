@@ -12,3 +12,20 @@ def use_material_nodes(material):
     if VERSION < (5, 0, 0):
         material.use_nodes = True
     return material.node_tree
+
+
+def builtin_shader(name):
+    """gpu's built-in shaders lost their "2D_"/"3D_" prefixes in 4.0."""
+    import gpu
+    if VERSION < (4, 0, 0):
+        return gpu.shader.from_builtin("2D_" + name)
+    return gpu.shader.from_builtin(name)
+
+
+def blf_size(font_id, size):
+    """blf.size lost its dpi argument in 4.0."""
+    import blf
+    if VERSION < (4, 0, 0):
+        blf.size(font_id, size, 72)
+    else:
+        blf.size(font_id, size)

@@ -120,6 +120,9 @@ def plan_object(name, vertices, tri_verts, tri_loops, tri_poly, poly_cell, uv, u
 
     pv_polys, face_group = np.unique(tp, return_inverse=True)  # group = PV face
     face_area = np.bincount(face_group, weights=area, minlength=len(pv_polys))
+    tri_centre = vertices[tv].mean(axis=1)
+    face_moment = np.stack([np.bincount(face_group, weights=area * tri_centre[:, k],
+                                        minlength=len(pv_polys)) for k in range(3)], axis=1)
     total_area = float(area.sum())
     total_uv = float(uv_area.sum())
     if not total_area > 0:
@@ -182,7 +185,8 @@ def plan_object(name, vertices, tri_verts, tri_loops, tri_poly, poly_cell, uv, u
         face_of_point=tp[points["triangle"]],
         fragment_face=tp[points["fragment_triangle"]], fragment_weight=points["fragment_weight"],
         pv_faces=pv_polys, face_area=face_area, face_cell=poly_cell[pv_polys],
-        face_texels=group_texels, total_area=total_area, texel_size=texel_size,
+        face_texels=group_texels, face_moment=face_moment, total_area=total_area,
+        texel_size=texel_size,
         margin=int(margin), memory_needed=memory_needed)
 
 
@@ -310,6 +314,20 @@ def cell_geometry(plans, keys):
             faces[i] = int(sel.sum())
             area[i] = float(p.face_area[sel].sum())
     return faces, area
+
+
+def cell_centres(plans, keys):
+    """Area centroid (world) of each global cell: where its label is drawn."""
+    moment = np.zeros((len(keys), 3))
+    area = np.zeros(len(keys))
+    index = {k: i for i, k in enumerate(keys)}
+    for p in plans:
+        for v in np.unique(p.face_cell):
+            sel = p.face_cell == v
+            i = index[(p.name, int(v))]
+            moment[i] = p.face_moment[sel].sum(axis=0)
+            area[i] = p.face_area[sel].sum()
+    return moment / np.maximum(area, 1e-300)[:, None]
 
 
 def texel_image(plan, values, fill=0.0):

@@ -1,6 +1,7 @@
 """Operators: PV cell marking, the bake (modal with progress and Esc, or
 synchronous), export and preview."""
 import json
+import re
 import time
 
 import bpy
@@ -183,6 +184,22 @@ class PVACC_OT_cell_select(_CellOperator, bpy.types.Operator):
 
 # ------------------------------------------------------------------- bake
 
+_FACES_AT_FAULT = re.compile(r"object '([^']+)'.*?\bfaces? (\d+)(?: and (\d+))?")
+
+
+def remember_error(context, message):
+    """Keeps the last refusal on the panel (with the faces it names, when they
+    are faces of the mesh as the user edits it), or clears it (message None)."""
+    props = getattr(context.scene, "pvacc", None)
+    if props is None:
+        return
+    props.last_error = message or ""
+    m = _FACES_AT_FAULT.search(message or "")
+    after_modifiers = "after its modifiers" in (message or "")
+    props.last_error_object = m.group(1) if m and not after_modifiers else ""
+    props.last_error_faces = " ".join(g for g in m.groups()[1:] if g) if m and not after_modifiers else ""
+
+
 def bake_error_message(e):
     """The one line the status bar shows for a failed bake (the CLI prints the same)."""
     if isinstance(e, MemoryError):
@@ -234,12 +251,18 @@ class PVACC_OT_bake(bpy.types.Operator):
             self.report({'WARNING'}, "bake cancelled: nothing changed")
             return {'CANCELLED'}
         except Exception as e:  # noqa: BLE001 - every failure is one line in the status bar
-            self.report({'ERROR'}, bake_error_message(e))
+            self._fail(context, e)
             return {'CANCELLED'}
         self._report_done(report)
         return {'FINISHED'}
 
+    def _fail(self, context, e):
+        message = bake_error_message(e)
+        remember_error(context, message)
+        self.report({'ERROR'}, message)
+
     def _report_done(self, report):
+        remember_error(bpy.context, None)
         for note in report["modelled"].get("notes", ()):
             self.report({'WARNING'}, note)
         self.report({'INFO'}, "baked %d cells, %d texels in %.1f s"
@@ -258,7 +281,7 @@ class PVACC_OT_bake(bpy.types.Operator):
             if self._run is not None:
                 self._run.close()
                 self._run = None
-            self.report({'ERROR'}, bake_error_message(e))
+            self._fail(context, e)
             return {'CANCELLED'}
         wm = context.window_manager
         self._timer = wm.event_timer_add(0.2, window=context.window)
@@ -305,7 +328,7 @@ class PVACC_OT_bake(bpy.types.Operator):
             bake.apply_results(context, report, images)
         except Exception as e:  # noqa: BLE001
             self._end(context)
-            self.report({'ERROR'}, bake_error_message(e))
+            self._fail(context, e)
             return {'CANCELLED'}
         self._end(context)
         self._report_done(report)
@@ -363,21 +386,7 @@ class PVACC_OT_assign_preview(bpy.types.Operator):
     bl_options = {'REGISTER', 'UNDO'}
 
     def execute(self, context):
-        n = 0
-        for ob in target_objects(context):
-            mat = bpy.data.materials.get("PVACC Preview %s" % ob.name)
-            if mat is None:
-                continue
-            me = ob.data
-            if mat.name not in me.materials:
-                me.materials.append(mat)
-            slot = list(me.materials).index(mat)
-            idx = np.zeros(len(me.polygons), dtype=np.int32)
-            me.polygons.foreach_get("material_index", idx)
-            idx[read_cells(me) > 0] = slot
-            me.polygons.foreach_set("material_index", idx)
-            me.update()
-            n += 1
+        n = sum(bake.assign_preview(ob) for ob in target_objects(context))
         if not n:
             self.report({'WARNING'}, "no baked preview for the selected objects: bake first")
             return {'CANCELLED'}

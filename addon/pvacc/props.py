@@ -26,6 +26,8 @@ class PVACC_PG_cell_result(bpy.types.PropertyGroup):
     acc_min_over_max: FloatProperty(name="Min/Max", precision=4)
     mad_g: FloatProperty(name="MAD/G %", precision=3)
     sf_mean: FloatProperty(name="SF Mean", precision=4)
+    centre: bpy.props.FloatVectorProperty(name="Centre", size=3, subtype='XYZ',
+                                          description="Area centroid of the cell (world)")
 
 
 class PVACC_PG_scene(bpy.types.PropertyGroup):
@@ -55,6 +57,17 @@ class PVACC_PG_scene(bpy.types.PropertyGroup):
                            description="UV map to bake into (empty: each object's active render UV map)")
     seed: IntProperty(name="Seed", min=0, default=1)
     threads: IntProperty(name="Threads", min=0, default=0, description="0 = all cores")
+    show_preview: BoolProperty(name="Show on Model", default=True,
+                               description="After a bake, put the false-colour result on the PV "
+                                           "faces at once (the preview material; undo removes it)")
+    show_overlay: BoolProperty(name="Values in Viewport", default=True,
+                               description="Draw the legend and each cell's mean Acc over the 3D view")
+    show_advanced: BoolProperty(name="Advanced", default=False,
+                                description="Show the target override, margin, seed and threads")
+    last_error: StringProperty(name="Last Error", default="",
+                               description="Why the last bake was refused (cleared by a good one)")
+    last_error_object: StringProperty(default="")
+    last_error_faces: StringProperty(default="", description="Face indices the error names")
     results: CollectionProperty(type=PVACC_PG_cell_result)
     results_index: IntProperty()
     last_report: StringProperty()

@@ -71,7 +71,8 @@ def _restore_render_results(before, slot):
     names = {im.name for im in before}
     for im in _render_results():
         if im.name not in names:
-            bpy.data.images.remove(im)
+            im.user_clear()   # the render pipeline holds a user of its own; without this
+            bpy.data.images.remove(im)   # Blender prints an error on removal
 
 
 def read_as_rendered(context, read):

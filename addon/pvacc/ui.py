@@ -2,12 +2,49 @@
 import bpy
 
 
-class PVACC_UL_results(bpy.types.UIList):
+class _SortedByAcc:
+    """Rows in the order the designer asks for: by object and cell, or by Acc."""
+    sort_by_acc: bpy.props.BoolProperty(name="Sort by Acc", default=False,
+                                        description="Lowest mean Acc first")
+
+    def draw_filter(self, context, layout):
+        layout.prop(self, "sort_by_acc")
+
+    def filter_items(self, context, data, propname):
+        items = getattr(data, propname)
+        flags = [self.bitflag_filter_item] * len(items)
+        if not self.sort_by_acc:
+            return flags, []
+        order = sorted(range(len(items)), key=lambda i: items[i].acc_mean)
+        new_index = [0] * len(items)
+        for rank, i in enumerate(order):
+            new_index[i] = rank
+        return flags, new_index
+
+
+class PVACC_UL_results(_SortedByAcc, bpy.types.UIList):
+    """The sidebar's narrow list: one number per cell (the table has them all)."""
+
     def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index):
-        row = layout.row(align=True)
-        row.label(text="%s #%d" % (item.object, item.cell))
-        row.label(text="%.3f ± %.3f" % (item.acc_mean, item.acc_mean_stderr))
-        row.label(text="%.3f–%.3f" % (item.acc_min, item.acc_max))
+        split = layout.split(factor=0.62)
+        split.label(text="%s #%d" % (item.object, item.cell))
+        split.label(text="%.3f" % item.acc_mean)
+
+
+class PVACC_UL_results_table(_SortedByAcc, bpy.types.UIList):
+    """The Properties editor's wide table: every figure of a cell on its row."""
+
+    def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index):
+        row = layout.row()
+        split = row.split(factor=0.30)
+        split.label(text="%s #%d" % (item.object, item.cell))
+        cols = split.split(factor=0.30)
+        cols.label(text="%.4f ± %.4f" % (item.acc_mean, item.acc_mean_stderr))
+        rest = cols.split(factor=0.33)
+        rest.label(text="%.4f – %.4f" % (item.acc_min, item.acc_max))
+        last = rest.split(factor=0.5)
+        last.label(text="min/max %.3f" % item.acc_min_over_max)
+        last.label(text="SF %.3f" % item.sf_mean)
 
 
 def draw_cells(layout, context):
@@ -41,24 +78,56 @@ def draw_quality(layout, props, context):
     layout.prop(props, "quality")
     if props.quality == "samples":
         layout.prop(props, "samples")
-    else:
-        layout.prop(props, "target_stderr")
-    layout.prop(props, "texel_size")
-    layout.prop(props, "margin")
+    row = layout.row(align=True)
+    row.prop(props, "texel_size")
+    row.operator("pvacc.suggest_texel_size", text="", icon='LIGHT_SUN')
     ob = context.active_object
     if ob is not None and ob.type == 'MESH':
         layout.prop_search(props, "uv_map", ob.data, "uv_layers", text="UV Map")
     else:
         layout.prop(props, "uv_map")
-    layout.prop(props, "seed")
-    layout.prop(props, "threads")
+    layout.prop(props, "show_preview")
+    layout.prop(props, "show_overlay")
+    layout.prop(props, "show_advanced")
+    if props.show_advanced:
+        col = layout.column()
+        if props.quality != "samples":   # only presets have a target to override
+            col.prop(props, "target_stderr", text="Target Error (0 = preset's)")
+        col.prop(props, "margin")
+        col.prop(props, "seed")
+        col.prop(props, "threads")
 
 
-def draw_results(layout, props):
+def draw_last_error(layout, props):
+    if not props.last_error:
+        return
+    box = layout.box()
+    box.alert = True
+    for line in _wrap(props.last_error, 48):
+        box.label(text=line)
+    if props.last_error_object and props.last_error_faces:
+        op = box.operator("pvacc.select_faces", text="Select the Faces at Fault", icon='RESTRICT_SELECT_OFF')
+        op.object_name = props.last_error_object
+        op.faces = props.last_error_faces
+
+
+def _wrap(text, width):
+    words, lines, line = text.split(), [], ""
+    for w in words:
+        if line and len(line) + 1 + len(w) > width:
+            lines.append(line)
+            line = w
+        else:
+            line = (line + " " + w).strip()
+    return lines + ([line] if line else [])
+
+
+def draw_results(layout, props, table=False):
     if not len(props.results):
         layout.label(text="No results yet: bake first")
         return
-    layout.template_list("PVACC_UL_results", "", props, "results", props, "results_index", rows=4)
+    layout.template_list("PVACC_UL_results_table" if table else "PVACC_UL_results", "", props,
+                         "results", props, "results_index", rows=6 if table else 4)
     if 0 <= props.results_index < len(props.results):
         r = props.results[props.results_index]
         box = layout.box()
@@ -86,6 +155,7 @@ class PVACC_PT_main(_Sidebar, bpy.types.Panel):
 
     def draw(self, context):
         self.layout.operator("pvacc.bake", icon='RENDER_STILL')
+        draw_last_error(self.layout, context.scene.pvacc)
 
 
 class PVACC_PT_cells(_Sidebar, bpy.types.Panel):
@@ -94,6 +164,9 @@ class PVACC_PT_cells(_Sidebar, bpy.types.Panel):
 
     def draw(self, context):
         draw_cells(self.layout, context)
+        col = self.layout.column(align=True)
+        col.operator("pvacc.cell_grid", icon='MESH_GRID')
+        col.operator("pvacc.uv_for_pv", icon='UV')
 
 
 class PVACC_PT_sky(_Sidebar, bpy.types.Panel):
@@ -144,12 +217,25 @@ class PVACC_PT_render(bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         layout.operator("pvacc.bake", icon='RENDER_STILL')
+        draw_last_error(layout, context.scene.pvacc)
         draw_sky(layout.box().column(), context.scene.pvacc)
         draw_quality(layout.box().column(), context.scene.pvacc, context)
 
 
-classes = (PVACC_UL_results, PVACC_PT_main, PVACC_PT_cells, PVACC_PT_sky, PVACC_PT_quality,
-           PVACC_PT_occluders, PVACC_PT_results, PVACC_PT_render)
+class PVACC_PT_render_results(bpy.types.Panel):
+    """The per-cell table with room for its numbers."""
+    bl_label = "PV Accessibility Results"
+    bl_space_type = 'PROPERTIES'
+    bl_region_type = 'WINDOW'
+    bl_context = "render"
+
+    def draw(self, context):
+        draw_results(self.layout, context.scene.pvacc, table=True)
+
+
+classes = (PVACC_UL_results, PVACC_UL_results_table, PVACC_PT_main, PVACC_PT_cells, PVACC_PT_sky,
+           PVACC_PT_quality, PVACC_PT_occluders, PVACC_PT_results, PVACC_PT_render,
+           PVACC_PT_render_results)
 
 
 def register():

@@ -1,0 +1,103 @@
+"""GUI states as a new user sees them, as screenshots (needs a display, e.g.
+xvfb-run at 1600x1000; run.sh does it when xvfb-run is installed):
+
+    xvfb-run -a -s "-screen 0 1600x1000x24" blender --factory-startup \
+        --window-geometry 0 0 1600 1000 blend_fixtures/dwelling.blend \
+        -P tests/blender/gui_screenshots.py -- OUT_DIR
+
+1. before the bake: the sidebar's PV Acc tab (screenshot before.png);
+2. after a modal bake: the model in false colour, the overlay's legend and
+   cell values, the results list (after.png); checked: the preview material
+   is on the PV faces and the Solid views show textures;
+3. the results table in Render Properties (table.png).
+Exits 0 on success, 1 with a message otherwise."""
+import os
+import sys
+
+import bpy
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, os.path.join(ROOT, "addon"))
+import pvacc  # noqa: E402
+from pvacc import bake, operators  # noqa: E402
+
+if not hasattr(bpy.types.Scene, "pvacc"):
+    pvacc.register()
+OUT = sys.argv[sys.argv.index("--") + 1] if "--" in sys.argv else os.path.join(ROOT, "docs")
+os.makedirs(OUT, exist_ok=True)
+state = {"phase": "setup", "ticks": 0}
+
+
+def fail(msg):
+    print("gui_screenshots: FAIL: %s" % msg, flush=True)
+    os._exit(1)
+
+
+def areas(kind):
+    win = bpy.context.window_manager.windows[0]
+    return win, [a for a in win.screen.areas if a.type == kind]
+
+
+def override(area):
+    win = bpy.context.window_manager.windows[0]
+    return dict(window=win, screen=win.screen, area=area,
+                region=next(r for r in area.regions if r.type == 'WINDOW'))
+
+
+def shot(name):
+    win, views = areas('VIEW_3D')
+    path = os.path.join(OUT, name)
+    with bpy.context.temp_override(**override(views[0])):
+        bpy.ops.screen.screenshot(filepath=path)
+    print("gui_screenshots: wrote %s" % path, flush=True)
+
+
+def tick():
+    st = state
+    st["ticks"] += 1
+    if st["ticks"] > 2000:
+        fail("timeout in phase %s" % st["phase"])
+    s = bpy.context.scene
+    if st["phase"] == "setup":
+        _, views = areas('VIEW_3D')
+        for a in views:
+            a.spaces.active.show_region_ui = True
+            ui = next(r for r in a.regions if r.type == 'UI')
+            if hasattr(ui, "active_panel_category"):   # 4.1+
+                ui.active_panel_category = "PV Acc"
+        _, props = areas('PROPERTIES')
+        for a in props:
+            a.spaces.active.context = 'RENDER'
+        s.pvacc.quality = 'draft'
+        st["phase"] = "before"
+        return 1.0
+    if st["phase"] == "before":
+        shot("gui_before.png")
+        _, views = areas('VIEW_3D')
+        with bpy.context.temp_override(**override(views[0])):
+            if bpy.ops.pvacc.bake('INVOKE_DEFAULT') != {'RUNNING_MODAL'}:
+                fail("the bake did not start")
+        st["phase"] = "baking"
+        return 0.2
+    if st["phase"] == "baking":
+        if operators.bake_running() or not len(s.pvacc.results):
+            return 0.2
+        roof = bpy.data.objects["Roof"]
+        if bake.preview_material_name("Roof") not in roof.data.materials:
+            fail("the preview material is not on the roof after the bake")
+        _, views = areas('VIEW_3D')
+        if any(a.spaces.active.shading.color_type != 'TEXTURE' for a in views):
+            fail("the Solid view does not show textures")
+        for a in views:
+            a.tag_redraw()
+        st["phase"] = "after"
+        return 1.0
+    if st["phase"] == "after":
+        shot("gui_after.png")
+        st["phase"] = "done"
+        print("gui_screenshots: OK (%d cells)" % len(s.pvacc.results), flush=True)
+        os._exit(0)
+    return 0.2
+
+
+bpy.app.timers.register(tick, first_interval=1.5)
