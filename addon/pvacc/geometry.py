@@ -66,6 +66,11 @@ def check_image_fits(name, uv_name, world_area, uv_area, texel_size, max_side, r
         need = "%d" % math.ceil(n) if n < 1e7 else "%.3g" % n
         where = ("; the PV faces cover %.3g m2 (vertices up to %.3g m from the origin)"
                  % (world_area, reach) if n >= 1e7 and reach is not None else "")
+        if uv_area < 0.05 and not where:
+            # the image is as large as it is because the UVs leave it nearly empty
+            where = ("; the PV faces use only %.2g %% of the UV square: this is a UV layout "
+                     "problem, pack their UVs to fill it (UV Map for PV Faces) and the image side "
+                     "shrinks about %.0fx" % (100 * uv_area, math.sqrt(0.7 / uv_area)))
         raise BakeInputError(
             "object %r: texel size %g m needs a %sx%s image for UV map %r (limit %dx%d, "
             "--max-image-side); a texel size of %.3g m or more fits%s" % (

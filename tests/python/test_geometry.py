@@ -238,3 +238,14 @@ def test_options_refuse_a_bad_beam_ratio():
     with pytest.raises(ValueError, match="sun beam ratio -1"):
         BakeOptions(sun_beam=True, sun_beam_ratio=-1.0).validate()
     BakeOptions(sun_beam=False, sun_beam_ratio=-1.0).validate()   # no beam: the ratio is unused
+
+
+def test_image_too_large_because_of_a_nearly_empty_uv_layout_says_so():
+    """0.026 % of the UV square used (seen on an IFC import after Smart UV
+    Project): the refusal points at the UV layout, not only the texel size."""
+    import pytest
+    from pvacc import geometry
+    with pytest.raises(geometry.BakeInputError,
+                       match=r"use only 0\.026 % of the UV square: this is a UV layout problem.*"
+                             r"shrinks about 52x"):
+        geometry.check_image_fits("Roof", "UVMap", 40.0, 0.00026, 0.01, 8192)
