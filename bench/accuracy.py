@@ -30,9 +30,10 @@ sys.path.insert(0, os.path.join(ROOT, "addon"))
 import bpy  # noqa: E402
 
 import pvacc  # noqa: E402
-from pvacc import bake, geometry  # noqa: E402
-from pvacc.options import BakeOptions  # noqa: E402
-from pvacc.quality import QUALITY_PRESETS  # noqa: E402
+from pvacc.core import geometry
+from pvacc.blender import bake  # noqa: E402
+from pvacc.core.options import BakeOptions  # noqa: E402
+from pvacc.core.quality import QUALITY_PRESETS  # noqa: E402
 
 SAMPLERS = ["cosine", "cosine-stratified", "sky-importance"]
 PRESETS = ["draft", "preview", "final"]

@@ -17,7 +17,7 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "addon"))
-from pvacc import engine  # noqa: E402
+from pvacc.core import engine  # noqa: E402
 
 GRID = 8  # points per side on each PV surface
 

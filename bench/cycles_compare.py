@@ -165,9 +165,10 @@ def loglog_slope(xs, ys):
 import bpy  # noqa: E402
 
 import pvacc  # noqa: E402
-from pvacc import bake, engine  # noqa: E402
-from pvacc.options import BakeOptions  # noqa: E402
-from pvacc.quality import QUALITY_PRESETS  # noqa: E402
+from pvacc.core import engine
+from pvacc.blender import bake  # noqa: E402
+from pvacc.core.options import BakeOptions  # noqa: E402
+from pvacc.core.quality import QUALITY_PRESETS  # noqa: E402
 
 
 def log(msg):

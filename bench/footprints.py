@@ -25,7 +25,7 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path[:0] = [os.path.join(ROOT, "addon"), os.path.join(ROOT, "tests", "python")]
-from pvacc import engine, geometry  # noqa: E402
+from pvacc.core import engine, geometry  # noqa: E402
 import test_footprints as cases  # noqa: E402  (the closed forms and layouts of the tests)
 
 

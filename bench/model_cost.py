@@ -20,8 +20,9 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "addon"))
 import pvacc  # noqa: E402
-from pvacc import bake, engine  # noqa: E402
-from pvacc.options import BakeOptions  # noqa: E402
+from pvacc.core import engine
+from pvacc.blender import bake  # noqa: E402
+from pvacc.core.options import BakeOptions  # noqa: E402
 
 FIXTURE = os.path.join(ROOT, "blend_fixtures", "dwelling.blend")
 TREE_BASE = (3.0, -9.0, 0.0)        # where the fixture's tree stands

@@ -25,7 +25,14 @@ def manifest():
 
 
 def _files():
-    return sorted(n for n in os.listdir(SOURCE) if n.endswith((".py", ".toml")))
+    """The package's sources, relative to it (core/ and blender/ included)."""
+    out = []
+    for base, dirs, files in os.walk(SOURCE):
+        dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+        for n in files:
+            if n.endswith((".py", ".toml")):
+                out.append(os.path.relpath(os.path.join(base, n), SOURCE))
+    return sorted(out)
 
 
 def legacy_zip(library, out):

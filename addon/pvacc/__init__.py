@@ -1,7 +1,10 @@
 """pvacc: accessibility of light (Acc) on PV cells, baked into UV textures.
 
-Pure logic (engine, geometry, falsecolor, stats_io, options) works without bpy;
-the Blender glue (props, operators, ui, bake) is imported only inside Blender.
+Layout (as glTF-Blender-IO does it): core/ is the Blender-free logic (numpy,
+ctypes: the native library's bindings, texel planning, options, outputs,
+statistics I/O), tested without Blender; blender/ is the thin bpy glue
+(scene reading, properties, operators, panels, viewport drawing), imported
+only inside Blender.  cli.py is the headless command line.
 """
 bl_info = {
     "name": "PV Accessibility (pvacc)",
@@ -27,8 +30,8 @@ if _HAVE_BPY:
         for _m in (engine, geometry, falsecolor, stats_io, options, compat, bake, props,  # noqa: F821
                    operators, layout_ops, overlay, ui):  # noqa: F821
             importlib.reload(_m)
-    from . import (engine, geometry, falsecolor, stats_io, options, compat, bake, props, operators,
-                   layout_ops, overlay, ui)
+    from .core import engine, geometry, falsecolor, stats_io, options
+    from .blender import compat, bake, props, operators, layout_ops, overlay, ui
 
 
 def register():

@@ -106,8 +106,9 @@ def _main(argv):
         import bpy
         _open_scene_as_module(bpy)
         import pvacc
-        from pvacc import bake, engine, outputs, stats_io
-        from pvacc.options import BakeOptions
+        from pvacc.blender import bake
+        from pvacc.core import engine, outputs, stats_io
+        from pvacc.core.options import BakeOptions
     except Exception as e:  # noqa: BLE001 - any import failure is a one-line error
         fail("cannot load the add-on: %s" % e)
     if not hasattr(bpy.types.Scene, "pvacc"):

@@ -16,7 +16,7 @@ import bpy
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
     os.path.abspath(__file__)))), "addon"))
 import pvacc  # noqa: E402
-from pvacc import operators  # noqa: E402
+from pvacc.blender import operators  # noqa: E402
 
 if not hasattr(bpy.types.Scene, "pvacc"):
     pvacc.register()

@@ -19,7 +19,7 @@ import bpy
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, os.path.join(ROOT, "addon"))
 import pvacc  # noqa: E402
-from pvacc import bake, operators  # noqa: E402
+from pvacc.blender import bake, operators  # noqa: E402
 
 if not hasattr(bpy.types.Scene, "pvacc"):
     pvacc.register()

@@ -20,7 +20,7 @@ import pytest
 
 from conftest import FIXTURES, open_fixture, run_cli
 from test_extremes import add_plate, run_points
-from pvacc.options import BakeOptions
+from pvacc.core.options import BakeOptions
 
 WELL = os.path.join(FIXTURES, "well.blend")
 

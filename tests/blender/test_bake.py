@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from conftest import open_fixture
-from pvacc import bake, engine, operators
-from pvacc.options import BakeOptions
+from pvacc.core import engine
+from pvacc.blender import bake, operators
+from pvacc.core.options import BakeOptions
 
 
 # ------------------------------------------------------------ closed forms

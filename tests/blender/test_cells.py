@@ -4,7 +4,7 @@ import bpy
 import numpy as np
 import pytest
 
-from pvacc import operators
+from pvacc.blender import operators
 
 
 def grid_object(name="Panel", nx=4, ny=2):

@@ -10,8 +10,8 @@ import pytest
 from conftest import open_fixture
 from test_extremes import add_quad
 from test_bake import _overlap_curved
-from pvacc import bake
-from pvacc.options import BakeOptions
+from pvacc.blender import bake
+from pvacc.core.options import BakeOptions
 
 
 def _select_all_faces(ob):

@@ -11,7 +11,7 @@ import sys
 import bpy
 import pytest
 
-from pvacc import engine
+from pvacc.core import engine
 
 
 def loaded_embrees():

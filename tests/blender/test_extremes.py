@@ -14,8 +14,8 @@ from mathutils import Matrix, Vector
 
 from conftest import open_fixture
 from test_bake import hottel_opposed_rectangles, point_factor
-from pvacc import bake
-from pvacc.options import BakeOptions
+from pvacc.blender import bake
+from pvacc.core.options import BakeOptions
 
 K = 4.0   # error bars: |a - b| <= K * combined sigma
 

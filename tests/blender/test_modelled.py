@@ -8,7 +8,7 @@ import pytest
 
 from conftest import open_fixture
 from test_extremes import K, add_plate, assert_finite, combined, run_points
-from pvacc.options import BakeOptions
+from pvacc.core.options import BakeOptions
 
 SCENE_KEYS = ("mesh_count", "instance_count", "world_triangle_count", "stored_triangle_count",
               "embree_bytes")

@@ -6,7 +6,7 @@ import bpy
 import numpy as np
 
 from conftest import open_fixture
-from pvacc import bake
+from pvacc.blender import bake
 
 
 def _material_of_pv_faces(ob):

@@ -28,7 +28,7 @@ def done(code=0):
 
 def bake(module):
     import importlib
-    engine = importlib.import_module(module + ".engine")
+    engine = importlib.import_module(module + ".core.engine")
     s = bpy.context.scene
     s.pvacc.quality = 'samples'
     s.pvacc.samples = 16

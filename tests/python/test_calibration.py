@@ -17,7 +17,7 @@ import pytest
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))),
                                 "bench"))
 import calibration  # noqa: E402
-from pvacc import engine  # noqa: E402
+from pvacc.core import engine  # noqa: E402
 
 
 @pytest.fixture(scope="module")

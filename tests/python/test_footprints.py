@@ -11,7 +11,7 @@ import sys
 import numpy as np
 import pytest
 
-from pvacc import engine, geometry, quality
+from pvacc.core import engine, geometry, quality
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))),
                                 "bench"))

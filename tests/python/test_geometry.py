@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from pvacc import engine, falsecolor, geometry, stats_io
-from pvacc.geometry import BakeInputError
-from pvacc.options import BakeOptions
+from pvacc.core import engine, falsecolor, geometry, stats_io
+from pvacc.core.geometry import BakeInputError
+from pvacc.core.options import BakeOptions
 
 
 def quad_grid(nx, ny, sx=1.0, sy=1.0, uv_scale=1.0, uv_offset=(0.0, 0.0)):
@@ -244,7 +244,7 @@ def test_image_too_large_because_of_a_nearly_empty_uv_layout_says_so():
     """0.026 % of the UV square used (seen on an IFC import after Smart UV
     Project): the refusal points at the UV layout, not only the texel size."""
     import pytest
-    from pvacc import geometry
+    from pvacc.core import geometry
     with pytest.raises(geometry.BakeInputError,
                        match=r"use only 0\.026 % of the UV square: this is a UV layout problem.*"
                              r"shrinks about 52x"):

@@ -4,7 +4,7 @@ import os
 
 import pytest
 
-from pvacc import memory, outputs
+from pvacc.core import memory, outputs
 
 
 def snapshot(folder):

@@ -3,7 +3,7 @@ import bpy
 from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty,
                        IntProperty, PointerProperty, StringProperty)
 
-from .options import BakeOptions
+from ..core.options import BakeOptions
 
 SKY_ITEMS = [("uniform", "Uniform Dome", "Uniform luminance over the sky (the paper's luminous dome)"),
              ("moon-spencer", "Moon & Spencer", "Traditional CIE overcast sky, L = Lz (1 + 2 cos Z) / 3"),

@@ -8,7 +8,8 @@ import gpu
 from bpy_extras.view3d_utils import location_3d_to_region_2d
 from gpu_extras.batch import batch_for_shader
 
-from . import compat, falsecolor
+from ..core import falsecolor
+from . import compat
 
 _handle = None
 FONT = 0

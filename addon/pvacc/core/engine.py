@@ -50,9 +50,10 @@ def find_library():
         if not os.path.isfile(env):
             raise PvaccError("PVACC_LIBRARY=%s: no such file" % env)
         return env
+    package = os.path.dirname(_HERE)          # addon/pvacc (core/ is in it)
     candidates = [
-        os.path.join(_HERE, LIBRARY_NAME),
-        os.path.join(os.path.dirname(os.path.dirname(_HERE)), "build", LIBRARY_NAME),
+        os.path.join(package, LIBRARY_NAME),
+        os.path.join(os.path.dirname(os.path.dirname(package)), "build", LIBRARY_NAME),
     ]
     for c in candidates:
         if os.path.isfile(c):

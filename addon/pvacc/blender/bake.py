@@ -9,8 +9,9 @@ import time
 import bpy
 import numpy as np
 
-from . import compat, engine, falsecolor, geometry, memory, quality, render_visibility
-from .geometry import BakeInputError
+from ..core import engine, falsecolor, geometry, memory, quality
+from . import compat, render_visibility
+from ..core.geometry import BakeInputError
 
 ATTRIBUTE = "pv_cell"
 IMAGE_PREFIX = "PVACC"

@@ -9,7 +9,8 @@ import numpy as np
 from bpy.props import BoolProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
 
-from . import bake, engine, stats_io
+from ..core import engine, stats_io
+from . import bake
 
 ATTRIBUTE = bake.ATTRIBUTE
 
