@@ -24,6 +24,8 @@ if [ -x "$root/tests/blender/run.sh" ]; then
   echo "== Blender tests (blender -b)"
   PVACC_LIBRARY="$build/libpvacc.so" "$root/tests/blender/run.sh"
 fi
+echo "== Checks against independent reference tools (tools/run_reference_tests.sh: pvlib)"
+PVACC_LIBRARY="$build/libpvacc.so" "$root/tools/run_reference_tests.sh"
 echo "== Blender tests under the bpy wheels (tools/run_bpy_tests.sh: Blender 4.2 LTS, 4.5 LTS, 5.x)"
 PVACC_LIBRARY="$build/libpvacc.so" "$root/tools/run_bpy_tests.sh"
 echo "== all tests passed in $(( $(date +%s) - start )) s (after build)"

@@ -95,8 +95,17 @@ def cell_seeds():
             "empty_cell": u8(0, 0x31, 4, 4) + vals(4)}
 
 
+def weather_seeds():
+    """The first records of the TMY3 file the tests read, behind a date/place prefix."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    with open(os.path.join(here, "..", "data", "chicago.epw"), "rb") as f:
+        head = b"".join(f.readline() for _ in range(40))
+    prefix = u8(103, 6, 21) + grid(0.0, 41.98 / 25, -87.92 / 50)
+    return {"chicago_head": prefix + head, "location_only": prefix + head.split(b"\n")[0] + b"\n"}
+
+
 TARGETS = {"fuzz_scene": scene_seeds, "fuzz_sky": sky_seeds, "fuzz_job": job_seeds,
-           "fuzz_texels": texel_seeds, "fuzz_cells": cell_seeds}
+           "fuzz_texels": texel_seeds, "fuzz_cells": cell_seeds, "fuzz_weather": weather_seeds}
 
 
 def main(out):

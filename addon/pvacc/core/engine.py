@@ -134,6 +134,8 @@ _PROTOTYPES = {
     "pvacc_context_destroy": (None, [_vp]),
     "pvacc_context_last_error": (ctypes.c_char_p, [_vp]),
     "pvacc_context_embree_version": (ctypes.c_char_p, [_vp]),
+    "pvacc_sun_position": (_int, [_int, _int, _int, ctypes.c_double, ctypes.c_double, ctypes.c_double,
+                                  _P(ctypes.c_double), _P(ctypes.c_double)]),
     "pvacc_scene_create": (_int, [_vp, _P(_vp)]),
     "pvacc_scene_destroy": (None, [_vp]),
     "pvacc_scene_add_mesh": (_int, [_vp, ctypes.c_char_p, _vp, _u32, _vp, _u32, _P(_u32)]),
@@ -203,6 +205,18 @@ def load(path=None):
 def library_path():
     load()
     return _lib_path
+
+
+def sun_position(year, month, day, hour_ut, latitude, longitude):
+    """(altitude, azimuth) in degrees of the sun's centre, geometric (no
+    refraction), azimuth from north towards east (pvacc_weather.h)."""
+    alt, az = ctypes.c_double(), ctypes.c_double()
+    st = load().pvacc_sun_position(int(year), int(month), int(day), float(hour_ut), float(latitude),
+                                   float(longitude), ctypes.byref(alt), ctypes.byref(az))
+    if st != OK:
+        raise ValueError("sun position: date %04d-%02d-%02d %g h UT at (%g, %g) is out of range"
+                         % (year, month, day, hour_ut, latitude, longitude))
+    return alt.value, az.value
 
 
 def version():
