@@ -78,3 +78,15 @@ def test_long_object_names_keep_one_material_and_distinct_images():
     cell.select_set(True)
     bpy.context.view_layer.objects.active = cell
     assert bpy.ops.pvacc.assign_preview() == {'FINISHED'}
+
+
+def test_cell_labels_sit_at_the_cells_area_centroids():
+    """The overlay draws each cell's value at its area centroid (JSON: centre)."""
+    scene = open_fixture("well")
+    _bake(scene)
+    me = bpy.data.objects["WellCell"].data
+    co = np.array([v.co[:] for v in me.vertices])
+    lo, hi = co.min(axis=0), co.max(axis=0)
+    centre = np.array(scene.pvacc.results[0].centre[:])
+    print("WellCell spans", lo, hi, "label at", centre)
+    assert np.allclose(centre, (lo + hi) / 2, atol=1e-5)   # a rectangle: its middle

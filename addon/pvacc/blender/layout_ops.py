@@ -25,7 +25,14 @@ def _plane_axes(normal):
     return u, n.cross(u).normalized()
 
 
-class PVACC_OT_cell_grid(bpy.types.Operator):
+class _OnActiveMesh:
+    @classmethod
+    def poll(cls, context):
+        ob = context.active_object
+        return ob is not None and ob.type == 'MESH'
+
+
+class PVACC_OT_cell_grid(_OnActiveMesh, bpy.types.Operator):
     """Cut the selected faces into a grid of PV cells (by count or by cell size) and mark each as a new cell"""
     bl_idname = "pvacc.cell_grid"
     bl_label = "Split into Cell Grid"
@@ -38,11 +45,6 @@ class PVACC_OT_cell_grid(bpy.types.Operator):
     rows: IntProperty(name="Rows", min=1, max=1000, default=2)
     size_u: FloatProperty(name="Cell Width", min=1e-4, default=0.156, unit='LENGTH')
     size_v: FloatProperty(name="Cell Height", min=1e-4, default=0.156, unit='LENGTH')
-
-    @classmethod
-    def poll(cls, context):
-        ob = context.active_object
-        return ob is not None and ob.type == 'MESH'
 
     def execute(self, context):
         ob = context.active_object
@@ -113,7 +115,7 @@ class PVACC_OT_cell_grid(bpy.types.Operator):
         return len(used)
 
 
-class PVACC_OT_uv_for_pv(bpy.types.Operator):
+class PVACC_OT_uv_for_pv(_OnActiveMesh, bpy.types.Operator):
     """Give the PV faces a UV map of their own for baking ("PV Bake", Lightmap Pack: fast on large models) and make it the render UV map"""
     bl_idname = "pvacc.uv_for_pv"
     bl_label = "UV Map for PV Faces"
@@ -121,11 +123,6 @@ class PVACC_OT_uv_for_pv(bpy.types.Operator):
 
     margin: FloatProperty(name="Margin", min=0.0, max=1.0, default=0.1,
                           description="Space between islands, as Lightmap Pack's margin")
-
-    @classmethod
-    def poll(cls, context):
-        ob = context.active_object
-        return ob is not None and ob.type == 'MESH'
 
     def execute(self, context):
         ob = context.active_object

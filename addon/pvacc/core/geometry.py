@@ -307,31 +307,30 @@ def assemble_points(plans):
     return arrays, keys
 
 
+def _cell_faces(plans, keys):
+    """(global cell index, plan, mask of the plan's PV faces in that cell)."""
+    index = {k: i for i, k in enumerate(keys)}
+    for p in plans:
+        for v in np.unique(p.face_cell):
+            yield index[(p.name, int(v))], p, p.face_cell == v
+
+
 def cell_geometry(plans, keys):
     """Faces and world area per global cell (from the faces, not the texels)."""
     faces = np.zeros(len(keys), dtype=np.int64)
     area = np.zeros(len(keys))
-    index = {k: i for i, k in enumerate(keys)}
-    for p in plans:
-        for v in np.unique(p.face_cell):
-            sel = p.face_cell == v
-            i = index[(p.name, int(v))]
-            faces[i] = int(sel.sum())
-            area[i] = float(p.face_area[sel].sum())
+    for i, p, sel in _cell_faces(plans, keys):
+        faces[i] = int(sel.sum())
+        area[i] = float(p.face_area[sel].sum())
     return faces, area
 
 
 def cell_centres(plans, keys):
     """Area centroid (world) of each global cell: where its label is drawn."""
     moment = np.zeros((len(keys), 3))
-    area = np.zeros(len(keys))
-    index = {k: i for i, k in enumerate(keys)}
-    for p in plans:
-        for v in np.unique(p.face_cell):
-            sel = p.face_cell == v
-            i = index[(p.name, int(v))]
-            moment[i] = p.face_moment[sel].sum(axis=0)
-            area[i] = p.face_area[sel].sum()
+    _, area = cell_geometry(plans, keys)
+    for i, p, sel in _cell_faces(plans, keys):
+        moment[i] = p.face_moment[sel].sum(axis=0)
     return moment / np.maximum(area, 1e-300)[:, None]
 
 
