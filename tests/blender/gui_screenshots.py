@@ -1,7 +1,7 @@
 """GUI states as a new user sees them, as screenshots (needs a display, e.g.
 xvfb-run at 1600x1000; run.sh does it when xvfb-run is installed):
 
-    xvfb-run -a -s "-screen 0 1600x1000x24" blender --factory-startup \
+    xvfb-run -a -s "-screen 0 1600x1000x24" blender --factory-startup --enable-event-simulate \
         --window-geometry 0 0 1600 1000 blend_fixtures/dwelling.blend \
         -P tests/blender/gui_screenshots.py -- OUT_DIR
 
@@ -69,6 +69,18 @@ def tick():
         for a in props:
             a.spaces.active.context = 'RENDER'
         s.pvacc.quality = 'draft'
+        st["phase"] = "tab"
+        return 0.5
+    if st["phase"] == "tab":
+        # 3.4 has no API for the sidebar's tab: click it (needs --enable-event-simulate)
+        win, views = areas('VIEW_3D')
+        ui = next(r for r in views[0].regions if r.type == 'UI')
+        if not getattr(ui, "active_panel_category", None) and bpy.app.use_event_simulate:
+            x = ui.x + ui.width - 10            # the tabs' column at the region's right edge
+            y = ui.y + ui.height - 118          # "PV Acc", below "Tool" and "View"
+            win.event_simulate(type='MOUSEMOVE', value='NOTHING', x=x, y=y)
+            win.event_simulate(type='LEFTMOUSE', value='PRESS', x=x, y=y)
+            win.event_simulate(type='LEFTMOUSE', value='RELEASE', x=x, y=y)
         st["phase"] = "before"
         return 1.0
     if st["phase"] == "before":

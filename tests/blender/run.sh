@@ -16,7 +16,7 @@ if [ $# -eq 0 ]; then
     echo "$out" | grep -q '^gui_modal_check: OK' || { echo "$out" | tail -20; exit 1; }
     shots=$(mktemp -d)
     out=$(timeout 300 xvfb-run -a -s "-screen 0 1600x1000x24" blender --factory-startup \
-          --window-geometry 0 0 1600 1000 "$root/blend_fixtures/dwelling.blend" \
+          --enable-event-simulate --window-geometry 0 0 1600 1000 "$root/blend_fixtures/dwelling.blend" \
           -P "$here/gui_screenshots.py" -- "$shots" 2>&1) || { echo "$out" | tail -20; exit 1; }
     echo "$out" | grep '^gui_screenshots:' | grep -v wrote
     echo "$out" | grep -q '^gui_screenshots: OK' || { echo "$out" | tail -20; exit 1; }

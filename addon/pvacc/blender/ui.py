@@ -86,9 +86,11 @@ def draw_quality(layout, props, context):
         layout.prop_search(props, "uv_map", ob.data, "uv_layers", text="UV Map")
     else:
         layout.prop(props, "uv_map")
-    layout.prop(props, "show_preview")
-    layout.prop(props, "show_overlay")
-    layout.prop(props, "show_advanced")
+    toggles = layout.column(align=True)
+    toggles.use_property_split = False   # a narrow sidebar would cut the labels of split rows
+    toggles.prop(props, "show_preview")
+    toggles.prop(props, "show_overlay")
+    toggles.prop(props, "show_advanced")
     if props.show_advanced:
         col = layout.column()
         if props.quality != "samples":   # only presets have a target to override
