@@ -8,6 +8,7 @@
 
 #include "context.h"
 #include "pvacc_weather.h"
+#include "sun_position.h"
 
 enum { EPW_FIELDS = 35, FIELD_GHI = 14, FIELD_DNI = 15, FIELD_DHI = 16 };
 
@@ -132,7 +133,8 @@ static pvacc_status read_records(pvacc_context *ctx, FILE *f, const char *path, 
         }
         if (status != PVACC_OK) break;
         /* checked as numbers before they become integers (a year of 1e123 must not overflow) */
-        if (!(v[0] >= 1900 && v[0] <= 2100) || !(v[1] >= 1 && v[1] <= 12) || !(v[2] >= 1 && v[2] <= 31) ||
+        if (!(v[0] >= 1900 && v[0] <= 2100) || !(v[1] >= 1 && v[1] <= 12) || !(v[2] >= 1) ||
+            !(v[2] <= pv_days_in_month((int)v[0], (int)v[1])) ||
             !(v[3] >= 1 && v[3] <= 24) || v[0] != floor(v[0]) || v[1] != floor(v[1]) || v[2] != floor(v[2]) ||
             v[3] != floor(v[3])) {
             status = pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT,
@@ -220,6 +222,20 @@ pvacc_status pvacc_weather_get_hours(const pvacc_weather *weather, int32_t *year
         if (ghi) ghi[i] = h->ghi;
         if (dni) dni[i] = h->dni;
         if (dhi) dhi[i] = h->dhi;
+    }
+    return PVACC_OK;
+}
+
+pvacc_status pvacc_weather_get_sun_positions(const pvacc_weather *weather, double *altitude_deg, double *azimuth_deg)
+{
+    if (!weather || !altitude_deg || !azimuth_deg) return PVACC_ERROR_INVALID_ARGUMENT;
+    const pvacc_weather_info *info = &weather->info;
+    for (uint32_t i = 0; i < info->hour_count; ++i) {
+        const epw_hour *h = &weather->hours[i];
+        /* mid-hour, local standard time -> UT (a negative zone is behind UTC) */
+        double hours_ut = h->hour - 0.5 - info->time_zone_hours;
+        pv_sun_at_julian_day(pv_julian_day(h->year, h->month, h->day) + hours_ut / 24.0, info->latitude_deg,
+                             info->longitude_deg, &altitude_deg[i], &azimuth_deg[i]);
     }
     return PVACC_OK;
 }

@@ -5,34 +5,30 @@
 #include <math.h>
 
 #include "pvacc_weather.h"
+#include "sun_position.h"
 
 static const double DEG = M_PI / 180.0;
 static const double DELTA_T_SECONDS = 67.0;
 static const double SOLAR_PARALLAX_DEG = 0.00244; /* 8.794 arcseconds at 1 au */
 
 /* Julian day at 0h UT of a Gregorian date (Meeus, Astronomical Algorithms 7.1). */
-static double julian_day(int year, int month, int day)
+double pv_julian_day(int year, int month, int day)
 {
     if (month <= 2) year -= 1, month += 12;
     int a = year / 100, b = 2 - a + a / 4;
     return floor(365.25 * (year + 4716)) + floor(30.6001 * (month + 1)) + day + b - 1524.5;
 }
 
-static int days_in_month(int year, int month)
+int pv_days_in_month(int year, int month)
 {
     static const int days[12] = {31, 28, 31, 30, 31, 30, 31, 31, 30, 31, 30, 31};
     int leap = (year % 4 == 0 && year % 100 != 0) || year % 400 == 0;
     return month == 2 ? 28 + leap : days[month - 1];
 }
 
-pvacc_status pvacc_sun_position(int year, int month, int day, double hour_ut, double latitude_deg,
-                                double longitude_deg, double *out_altitude_deg, double *out_azimuth_deg)
+void pv_sun_at_julian_day(double jd, double latitude_deg, double longitude_deg, double *out_altitude_deg,
+                          double *out_azimuth_deg)
 {
-    if (!out_altitude_deg || !out_azimuth_deg || year < 1900 || year > 2100 || month < 1 || month > 12 ||
-        day < 1 || day > days_in_month(year, month) || !(hour_ut >= 0 && hour_ut <= 24) ||
-        !(latitude_deg >= -90 && latitude_deg <= 90) || !isfinite(longitude_deg))
-        return PVACC_ERROR_INVALID_ARGUMENT;
-    const double jd = julian_day(year, month, day) + hour_ut / 24.0;
     /* dynamical time for the sun's motion (Delta T, as SPA's test case and
      * pvlib's default: 67 s; its drift of about a minute moves the sun 0.001 deg) */
     const double T = (jd + DELTA_T_SECONDS / 86400.0 - 2451545.0) / 36525.0;
@@ -61,5 +57,16 @@ pvacc_status pvacc_sun_position(int year, int month, int day, double hour_ut, do
                            sin(declination) * cos(phi) - cos(declination) * cos(hour_angle) * sin(phi));
     *out_altitude_deg = altitude / DEG;
     *out_azimuth_deg = fmod(azimuth / DEG + 360.0, 360.0);
+}
+
+pvacc_status pvacc_sun_position(int year, int month, int day, double hour_ut, double latitude_deg,
+                                double longitude_deg, double *out_altitude_deg, double *out_azimuth_deg)
+{
+    if (!out_altitude_deg || !out_azimuth_deg || year < 1900 || year > 2100 || month < 1 || month > 12 ||
+        day < 1 || day > pv_days_in_month(year, month) || !(hour_ut >= 0 && hour_ut <= 24) ||
+        !(latitude_deg >= -90 && latitude_deg <= 90) || !isfinite(longitude_deg))
+        return PVACC_ERROR_INVALID_ARGUMENT;
+    pv_sun_at_julian_day(pv_julian_day(year, month, day) + hour_ut / 24.0, latitude_deg, longitude_deg,
+                         out_altitude_deg, out_azimuth_deg);
     return PVACC_OK;
 }

@@ -63,6 +63,12 @@ PVACC_API pvacc_status pvacc_weather_get_hours(const pvacc_weather *weather, int
                                                int32_t *day, int32_t *hour, double *ghi, double *dni,
                                                double *dhi);
 
+/* The sun at the middle of each record's hour (its time stamp - 0.5 h, local
+ * standard time of the file's time zone, on the record's own date; DESIGN.md
+ * 6.1), hour_count values into each array (pvacc_sun_position's model). */
+PVACC_API pvacc_status pvacc_weather_get_sun_positions(const pvacc_weather *weather, double *altitude_deg,
+                                                       double *azimuth_deg);
+
 #ifdef __cplusplus
 }
 #endif

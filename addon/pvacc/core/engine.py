@@ -136,6 +136,11 @@ _PROTOTYPES = {
     "pvacc_context_embree_version": (ctypes.c_char_p, [_vp]),
     "pvacc_sun_position": (_int, [_int, _int, _int, ctypes.c_double, ctypes.c_double, ctypes.c_double,
                                   _P(ctypes.c_double), _P(ctypes.c_double)]),
+    "pvacc_weather_read_epw": (_int, [_vp, ctypes.c_char_p, _P(_vp)]),
+    "pvacc_weather_destroy": (None, [_vp]),
+    "pvacc_weather_get_info": (_int, [_vp, _vp]),
+    "pvacc_weather_get_hours": (_int, [_vp, _vp, _vp, _vp, _vp, _vp, _vp, _vp]),
+    "pvacc_weather_get_sun_positions": (_int, [_vp, _vp, _vp]),
     "pvacc_scene_create": (_int, [_vp, _P(_vp)]),
     "pvacc_scene_destroy": (None, [_vp]),
     "pvacc_scene_add_mesh": (_int, [_vp, ctypes.c_char_p, _vp, _u32, _vp, _u32, _P(_u32)]),
@@ -266,6 +271,12 @@ class _Handle:
 
 # -------------------------------------------------------------------- context
 
+class WeatherInfoStruct(ctypes.Structure):
+    _fields_ = [("location", ctypes.c_char * 128), ("latitude_deg", ctypes.c_double),
+                ("longitude_deg", ctypes.c_double), ("time_zone_hours", ctypes.c_double),
+                ("elevation_m", ctypes.c_double), ("hour_count", ctypes.c_uint32)]
+
+
 class Context(_Handle):
     """Owns the Embree device and the last error message."""
 
@@ -296,6 +307,45 @@ class Context(_Handle):
 
     def _release(self, handle):
         self.lib.pvacc_context_destroy(handle)
+
+
+class Weather(_Handle):
+    """An EPW weather file (pvacc_weather.h): .info (location, latitude,
+    longitude, time zone, elevation) and .hours(), .sun() as numpy arrays."""
+
+    def __init__(self, ctx, path):
+        self.ctx, self.lib = ctx, ctx.lib
+        h = ctypes.c_void_p()
+        ctx.check(self.lib.pvacc_weather_read_epw(ctx.handle, os.fsencode(path), ctypes.byref(h)),
+                  "weather file")
+        self.handle = h
+        info = WeatherInfoStruct()
+        ctx.check(self.lib.pvacc_weather_get_info(h, ctypes.byref(info)), "weather info")
+        self.info = {"location": info.location.decode(errors="replace"),
+                     "latitude": info.latitude_deg, "longitude": info.longitude_deg,
+                     "time_zone": info.time_zone_hours, "elevation": info.elevation_m,
+                     "hours": int(info.hour_count)}
+
+    def hours(self):
+        """year, month, day, hour (1-24), ghi, dni, dhi: one value per record."""
+        n = self.info["hours"]
+        ints = {k: np.empty(n, np.int32) for k in ("year", "month", "day", "hour")}
+        reals = {k: np.empty(n, np.float64) for k in ("ghi", "dni", "dhi")}
+        self.ctx.check(self.lib.pvacc_weather_get_hours(
+            self.handle, *[_ptr(ints[k]) for k in ("year", "month", "day", "hour")],
+            *[_ptr(reals[k]) for k in ("ghi", "dni", "dhi")]), "weather hours")
+        return dict(ints, **reals)
+
+    def sun(self):
+        """(altitude, azimuth) in degrees at the middle of each record's hour."""
+        n = self.info["hours"]
+        alt, az = np.empty(n), np.empty(n)
+        self.ctx.check(self.lib.pvacc_weather_get_sun_positions(self.handle, _ptr(alt), _ptr(az)),
+                       "sun positions")
+        return alt, az
+
+    def _release(self, handle):
+        self.lib.pvacc_weather_destroy(handle)
 
 
 class Scene(_Handle):
