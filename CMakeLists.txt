@@ -21,13 +21,18 @@ if(PVACC_SANITIZE)
 endif()
 
 find_package(Threads REQUIRED)
+# Debian 12 ships Embree 3, Debian 13 Embree 4: take what the system has
+if(NOT PVACC_EMBREE4)
+  find_package(embree 3 QUIET)
+  if(NOT embree_FOUND)
+    message(STATUS "pvacc: no Embree 3, building against Embree 4")
+    set(PVACC_EMBREE4 ON)
+  endif()
+endif()
 if(PVACC_EMBREE4)
   find_package(embree 4 REQUIRED)
-  set(PVACC_EMBREE_TARGET embree)
-else()
-  find_package(embree 3 REQUIRED)
-  set(PVACC_EMBREE_TARGET embree)
 endif()
+set(PVACC_EMBREE_TARGET embree)
 
 # One concept per file; every .c under csrc/ is part of the library.
 file(GLOB PVACC_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/csrc/*.c)

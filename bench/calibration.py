@@ -28,6 +28,16 @@ def corner_view_factor(a, b, c):
     return (x / sx * math.atan(y / sx) + y / sy * math.atan(x / sy)) / (2 * math.pi)
 
 
+def parallel_rectangles_view_factor(a, b, c):
+    """Hottel: view factor between directly opposed parallel a x b rectangles at c."""
+    x, y = a / c, b / c
+    return 2 / (math.pi * x * y) * (
+        math.log(math.sqrt((1 + x * x) * (1 + y * y) / (1 + x * x + y * y)))
+        + x * math.sqrt(1 + y * y) * math.atan(x / math.sqrt(1 + y * y))
+        + y * math.sqrt(1 + x * x) * math.atan(y / math.sqrt(1 + x * x))
+        - x * math.atan(x) - y * math.atan(y))
+
+
 def point_view_factor(x, y, c):
     return sum(corner_view_factor(w, h, c) for w in (x, 1 - x) for h in (y, 1 - y) if w > 0 and h > 0)
 

@@ -9,8 +9,9 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
 FIXTURES = os.path.join(ROOT, "blend_fixtures")
 CLI = os.path.join(ROOT, "addon", "pvacc", "cli.py")
-if os.path.join(ROOT, "addon") not in sys.path:
-    sys.path.append(os.path.join(ROOT, "addon"))
+for _p in (os.path.join(ROOT, "addon"), os.path.join(ROOT, "bench")):
+    if _p not in sys.path:
+        sys.path.append(_p)
 
 import pvacc  # noqa: E402
 

@@ -6,6 +6,7 @@ import bpy
 import numpy as np
 import pytest
 
+import calibration  # noqa: E402  (bench/: the closed forms the benchmarks use)
 from conftest import open_fixture
 from pvacc.core import engine
 from pvacc.blender import bake, operators
@@ -16,12 +17,7 @@ from pvacc.core.options import BakeOptions
 
 def hottel_opposed_rectangles(a, b, c):
     """View factor between directly opposed parallel a x b rectangles at distance c."""
-    X, Y = a / c, b / c
-    return 2 / (math.pi * X * Y) * (
-        math.log(math.sqrt((1 + X * X) * (1 + Y * Y) / (1 + X * X + Y * Y)))
-        + X * math.sqrt(1 + Y * Y) * math.atan(X / math.sqrt(1 + Y * Y))
-        + Y * math.sqrt(1 + X * X) * math.atan(Y / math.sqrt(1 + X * X))
-        - X * math.atan(X) - Y * math.atan(Y))
+    return calibration.parallel_rectangles_view_factor(a, b, c)
 
 
 def corner_factor(w, h, c):

@@ -156,12 +156,7 @@ def test_point_targets_meet_the_texel_target_on_the_texel_value():
 
 def hottel_parallel(a, b, c):
     """View factor between directly opposed parallel a x b rectangles at c."""
-    x, y = a / c, b / c
-    return 2 / (math.pi * x * y) * (
-        math.log(math.sqrt((1 + x * x) * (1 + y * y) / (1 + x * x + y * y)))
-        + x * math.sqrt(1 + y * y) * math.atan(x / math.sqrt(1 + y * y))
-        + y * math.sqrt(1 + x * x) * math.atan(y / math.sqrt(1 + x * x))
-        - x * math.atan(x) - y * math.atan(y))
+    return calibration.parallel_rectangles_view_factor(a, b, c)
 
 
 def point_vf(x, y, c):

@@ -251,11 +251,4 @@ class PVACC_OT_select_faces(bpy.types.Operator):
 classes = (PVACC_OT_cell_grid, PVACC_OT_uv_for_pv, PVACC_OT_suggest_texel_size, PVACC_OT_select_faces)
 
 
-def register():
-    for c in classes:
-        bpy.utils.register_class(c)
-
-
-def unregister():
-    for c in reversed(classes):
-        bpy.utils.unregister_class(c)
+register, unregister = bpy.utils.register_classes_factory(classes)

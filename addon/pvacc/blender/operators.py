@@ -398,11 +398,4 @@ classes = (PVACC_OT_cell_mark_new, PVACC_OT_cell_add, PVACC_OT_cell_clear, PVACC
            PVACC_OT_bake, PVACC_OT_export_csv, PVACC_OT_export_json, PVACC_OT_assign_preview)
 
 
-def register():
-    for c in classes:
-        bpy.utils.register_class(c)
-
-
-def unregister():
-    for c in reversed(classes):
-        bpy.utils.unregister_class(c)
+register, unregister = bpy.utils.register_classes_factory(classes)

@@ -240,11 +240,4 @@ classes = (PVACC_UL_results, PVACC_UL_results_table, PVACC_PT_main, PVACC_PT_cel
            PVACC_PT_render_results)
 
 
-def register():
-    for c in classes:
-        bpy.utils.register_class(c)
-
-
-def unregister():
-    for c in reversed(classes):
-        bpy.utils.unregister_class(c)
+register, unregister = bpy.utils.register_classes_factory(classes)
