@@ -56,6 +56,30 @@ static const char *irradiation_name(int field)
     return field == FIELD_GHI ? "global horizontal" : field == FIELD_DNI ? "direct normal" : "diffuse horizontal";
 }
 
+/* One line into *line (grown with our own realloc): not getline(), whose
+ * buffer libc allocates with whatever malloc the host process interposes
+ * (Blender's jemalloc) while our free() is bound to libc's (RTLD_DEEPBIND).
+ * Returns 0 at the end of the file or if memory runs out (*failed = 1). */
+static int read_line(FILE *f, char **line, size_t *capacity, int *failed)
+{
+    size_t length = 0;
+    for (;;) {
+        if (*capacity - length < 2) {
+            size_t grown = *capacity ? 2 * *capacity : 256;
+            char *p = realloc(*line, grown);
+            if (!p) {
+                *failed = 1;
+                return 0;
+            }
+            *line = p, *capacity = grown;
+        }
+        if (!fgets(*line + length, (int)(*capacity - length > INT32_MAX ? INT32_MAX : *capacity - length), f))
+            return length > 0;
+        length += strlen(*line + length);
+        if (length && (*line)[length - 1] == '\n') return 1;
+    }
+}
+
 static pvacc_status read_records(pvacc_context *ctx, FILE *f, const char *path, pvacc_weather *w)
 {
     char *line = NULL, *fields[EPW_FIELDS + 1];
@@ -63,7 +87,8 @@ static pvacc_status read_records(pvacc_context *ctx, FILE *f, const char *path, 
     long number = 0;
     int have_location = 0;
     pvacc_status status = PVACC_OK;
-    while (getline(&line, &capacity, f) != -1) {
+    int out_of_memory = 0;
+    while (read_line(f, &line, &capacity, &out_of_memory)) {
         number++;
         size_t len = strlen(line);
         while (len && (line[len - 1] == '\n' || line[len - 1] == '\r')) line[--len] = 0;
@@ -166,6 +191,8 @@ static pvacc_status read_records(pvacc_context *ctx, FILE *f, const char *path, 
         w->hours[count++] = h;
     }
     free(line);
+    if (status == PVACC_OK && out_of_memory)
+        status = pv_fail(ctx, PVACC_ERROR_OUT_OF_MEMORY, "%s, line %ld: out of memory", path, number + 1);
     if (status == PVACC_OK && !have_location)
         status = pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "%s: no LOCATION line (not an EPW file?)", path);
     if (status == PVACC_OK && !count)

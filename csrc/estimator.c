@@ -10,6 +10,7 @@
 #include "estimator.h"
 
 #include <math.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "sampling.h"
@@ -24,6 +25,7 @@ typedef struct pv_packet {
     _Alignas(32) int valid[PV_PACKET]; /* Embree loads the mask with aligned vector loads */
     double value[PV_PACKET];
     uint32_t slot[PV_PACKET];
+    uint32_t bin[PV_PACKET];   /* tally bin of the ray */
     int count;
 } pv_packet;
 
@@ -45,9 +47,11 @@ static void packet_reset(pv_packet *packet, const float origin[3])
     packet->count = 0;
 }
 
-static void packet_add(pv_packet *packet, const float origin[3], const double d[3], double value, uint32_t slot)
+static void packet_add(pv_packet *packet, const float origin[3], const double d[3], double value, uint32_t slot,
+                       uint32_t bin)
 {
     int k = packet->count++;
+    packet->bin[k] = bin;
     packet->rays.org_x[k] = origin[0];
     packet->rays.org_y[k] = origin[1];
     packet->rays.org_z[k] = origin[2];
@@ -60,15 +64,44 @@ static void packet_add(pv_packet *packet, const float origin[3], const double d[
     packet->value[k] = value;
 }
 
+static void tally_push(pv_worker_state *s, uint32_t bin, double value)
+{
+    if (s->tally_count == s->tally_capacity) {
+        size_t capacity = s->tally_capacity ? 2 * s->tally_capacity : 1024;
+        uint32_t *bins = realloc(s->tally_bin, capacity * sizeof *bins);
+        if (bins) s->tally_bin = bins;
+        double *values = realloc(s->tally_value, capacity * sizeof *values);
+        if (values) s->tally_value = values;
+        if (!bins || !values) {
+            s->out_of_memory = 1;
+            return;
+        }
+        s->tally_capacity = capacity;
+    }
+    s->tally_bin[s->tally_count] = bin;
+    s->tally_value[s->tally_count++] = value;
+}
+
+void pv_worker_state_free(pv_worker_state *state)
+{
+    free(state->sun_cdf);
+    free(state->tally_bin);
+    free(state->tally_value);
+    state->sun_cdf = NULL, state->tally_bin = NULL, state->tally_value = NULL;
+}
+
 /* Traces the packet and adds the values of unoccluded rays to their batches. */
-static void packet_flush(const pv_estimator *e, pv_packet *packet, double *sums)
+static void packet_flush(const pv_estimator *e, pv_worker_state *s, pv_packet *packet, double *sums)
 {
     if (!packet->count) return;
     pv_occluded_args args;
     pv_occluded_args_init(&args);
     PV_OCCLUDED8(packet->valid, e->scene, &args, &packet->rays);
     for (int k = 0; k < packet->count; ++k) {
-        if (packet->rays.tfar[k] >= 0) sums[packet->slot[k]] += packet->value[k];
+        if (packet->rays.tfar[k] >= 0) {
+            sums[packet->slot[k]] += packet->value[k];
+            if (s->tally_on) tally_push(s, packet->bin[k], packet->value[k]);
+        }
         packet->valid[k] = 0;
     }
     packet->count = 0;
@@ -244,10 +277,60 @@ static void position_sample(uint32_t k, uint32_t size, uint64_t seed, double *s,
 
 static double open_accessibility(const pv_estimator *e, const double n[3])
 {
-    const pv_beam *beam = pv_sky_beam(e->sky);
-    double open = pv_sky_open_diffuse(e->sky, n);
-    if (beam->enabled) open += beam->normal_irradiance * pv_beam_disc_cosine(beam, n);
-    return open * e->inverse_reference;
+    return (pv_sky_open_diffuse(e->sky, n) + pv_suns_open(pv_sky_suns(e->sky), n)) * e->inverse_reference;
+}
+
+/* The suns' sampling weights for normal n: irradiance times an upper bound of
+ * max(0, n.d) over the disc, so that every sun that can light the face has a
+ * positive probability.  Returns 0 if the buffer cannot grow. */
+static int build_sun_weights(const pv_estimator *e, pv_worker_state *s, const double n[3])
+{
+    const pv_sun_set *suns = pv_sky_suns(e->sky);
+    s->sun_weight_total = 0;
+    if (!suns->count) return 1;
+    if (s->sun_cdf_capacity < suns->count) {
+        double *cdf = realloc(s->sun_cdf, suns->count * sizeof *cdf);
+        if (!cdf) return 0;
+        s->sun_cdf = cdf;
+        s->sun_cdf_capacity = suns->count;
+    }
+    const double margin = sin(PV_SUN_HALF_ANGLE) + 1e-9;
+    double total = 0;
+    for (uint32_t k = 0; k < suns->count; ++k) {
+        const double *d = suns->directions + 3 * k;
+        double bound = n[0] * d[0] + n[1] * d[1] + n[2] * d[2] + margin;
+        if (d[2] <= -margin) bound = 0; /* wholly below the horizon */
+        total += suns->irradiance[k] * (bound > 0 ? fmin(bound, 1.0) : 0);
+        s->sun_cdf[k] = total;
+    }
+    s->sun_weight_total = total;
+    return 1;
+}
+
+/* Picks a sun for u in [0, 1) by its weight; returns its index, u rescaled to
+ * [0, 1) within the sun's share, and total / weight. */
+static uint32_t pick_sun(const pv_worker_state *s, uint32_t count, double *u, double *inverse_probability)
+{
+    if (count == 1) {
+        *inverse_probability = 1;
+        return 0;
+    }
+    double x = *u * s->sun_weight_total;
+    uint32_t lo = 0, hi = count - 1;
+    while (lo < hi) { /* the first sun whose running weight exceeds x */
+        uint32_t mid = lo + (hi - lo) / 2;
+        if (x < s->sun_cdf[mid]) hi = mid;
+        else lo = mid + 1;
+    }
+    double start = lo ? s->sun_cdf[lo - 1] : 0, w = s->sun_cdf[lo] - start;
+    while (w <= 0 && lo > 0) { /* rounding at the end: the last sun of positive weight */
+        lo--;
+        start = lo ? s->sun_cdf[lo - 1] : 0, w = s->sun_cdf[lo] - start;
+    }
+    double within = w > 0 ? (x - start) / w : 0;
+    *u = within < 0 ? 0 : within >= 1 ? 0x1.fffffffffffffp-1 : within;
+    *inverse_probability = s->sun_weight_total / w;
+    return lo;
 }
 
 /* Queues one batch: size hemisphere directions plus sun_samples disc rays, each
@@ -285,22 +368,34 @@ static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
             s->ground_rays++;
         double ps = 0, pt = 0;
         if (origins->footprint) position_sample(k, size, position_seed, &ps, &pt);
-        packet_add(packet, origin_at(origins, ps, pt, origin_buffer), d, scale * radiance / density, slot);
-        if (packet->count == PV_PACKET) packet_flush(e, packet, sums);
+        uint32_t bin = 0;
+        if (e->tally) {
+            int patch = d[2] > 0 ? pvacc_sky_patch_of_direction(d[0], d[1], d[2]) : -1;
+            bin = patch >= 0 ? (uint32_t)patch : e->patch_count;
+        }
+        packet_add(packet, origin_at(origins, ps, pt, origin_buffer), d, scale * radiance / density, slot, bin);
+        if (packet->count == PV_PACKET) packet_flush(e, s, packet, sums);
     }
     if (!e->sun_samples) return;
-    const pv_beam *beam = pv_sky_beam(e->sky);
-    double st[3], sb[3];
-    pv_basis(beam->direction, st, sb);
-    const double cos_max = cos(PV_SUN_HALF_ANGLE), sun_scale = beam->normal_irradiance * e->inverse_reference / e->sun_samples;
+    const pv_sun_set *suns = pv_sky_suns(e->sky);
+    if (!(s->sun_weight_total > 0)) { /* no sun can light this face */
+        s->skipped += e->sun_samples;
+        return;
+    }
+    const double cos_max = cos(PV_SUN_HALF_ANGLE), sun_scale = e->inverse_reference / e->sun_samples;
     const uint64_t sun_seed = pv_hash3(point_seed, batch, 0x5011ull);
     const uint64_t sun_position_seed = pv_hash3(point_seed, batch, 0x5011a7ull);
     for (uint32_t k = 0; k < e->sun_samples; ++k) {
-        double u, v;
+        double u, v, inverse_probability;
         pv_owen_sobol2(k, sun_seed, &u, &v);
+        /* u picks the sun and, rescaled, the ring within its disc */
+        uint32_t which = pick_sun(s, suns->count, &u, &inverse_probability);
+        const double *sun = suns->directions + 3 * which;
+        double st[3], sb[3];
+        pv_basis(sun, st, sb);
         double cos_theta = 1 - u * (1 - cos_max), sin_theta = sqrt(fmax(0.0, 1 - cos_theta * cos_theta));
         double local[3] = {sin_theta * cos(2 * M_PI * v), sin_theta * sin(2 * M_PI * v), cos_theta}, d[3];
-        pv_to_world(local, st, sb, beam->direction, d);
+        pv_to_world(local, st, sb, sun, d);
         double c = n[0] * d[0] + n[1] * d[1] + n[2] * d[2];
         if (c <= 0 || d[2] <= 0) { /* behind the face or below the horizon */
             s->skipped++;
@@ -309,8 +404,10 @@ static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
         s->sun_rays++;
         double ps = 0, pt = 0;
         if (origins->footprint) position_sample(k, e->sun_samples, sun_position_seed, &ps, &pt);
-        packet_add(packet, origin_at(origins, ps, pt, origin_buffer), d, sun_scale * c, slot);
-        if (packet->count == PV_PACKET) packet_flush(e, packet, sums);
+        packet_add(packet, origin_at(origins, ps, pt, origin_buffer), d,
+                   sun_scale * suns->irradiance[which] * inverse_probability * c, slot,
+                   e->patch_count + 1 + which);
+        if (packet->count == PV_PACKET) packet_flush(e, s, packet, sums);
     }
 }
 
@@ -334,7 +431,7 @@ static int run_batches(const pv_estimator *e, pv_worker_state *s, pv_packet *pac
         double sums[PV_GROUP] = {0};
         for (uint32_t k = 0; k < in_group; ++k)
             queue_batch(e, s, packet, sums, k, point_seed, first + group + k, size, t, b, n, origins);
-        packet_flush(e, packet, sums);
+        packet_flush(e, s, packet, sums);
         for (uint32_t k = 0; k < in_group; ++k) {
             double x = sums[k];
             out->count++;
@@ -357,6 +454,10 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     if (!s->have_cache || memcmp(n, s->cached_normal, sizeof n) != 0) {
         s->cached_open = open_accessibility(e, n);
         if (e->sampler == PVACC_SAMPLER_SKY_IMPORTANCE) build_table(e, s, t, b, n);
+        if (!build_sun_weights(e, s, n)) {
+            s->out_of_memory = 1;
+            return 0;
+        }
         memcpy(s->cached_normal, n, sizeof n);
         s->have_cache = 1;
     }
@@ -379,6 +480,8 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
         first_count = (uint32_t)((plan->fixed_samples + first_size - 1) / first_size);
     }
     batch_stats stats;
+    s->tally_on = e->tally && plan->stream == 0;
+    s->tally_count = 0;
     if (!run_batches(e, s, &packet, point_seed, 0, first_count, first_size, t, b, n, &origins, cancel, &stats)) return 0;
     uint64_t traced = (uint64_t)stats.count * stats.size; /* samples drawn, pilot included */
     if (adaptive) {
@@ -402,6 +505,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
         if (fresh < PV_MIN_BATCHES) fresh = PV_MIN_BATCHES;
         if ((double)fresh * fresh_size > room) fresh = (uint32_t)(room / fresh_size);
         if (fresh >= 2) {
+            s->tally_count = 0; /* the pilot only sized the run */
             if (!run_batches(e, s, &packet, point_seed, stats.count, fresh, fresh_size, t, b, n, &origins, cancel,
                              &stats))
                 return 0;
@@ -424,6 +528,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     out->acc = mean;
     out->acc_stderr = stderr_acc;
     out->samples = traced > UINT32_MAX ? UINT32_MAX : (uint32_t)traced;
+    out->tally_scale = 1.0 / batches;
     out->open = s->cached_open;
     if (s->cached_open > 0) {
         out->sf = mean / s->cached_open;
@@ -433,4 +538,70 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
         out->sf_stderr = 0;
     }
     return 1;
+}
+
+void pv_estimate_cell_sun(const pv_estimator *e, const pv_point_source *source, const pv_cell_points *cell,
+                          uint32_t which, uint32_t rays, uint64_t seed, double *mean, double *stderr)
+{
+    *mean = *stderr = 0;
+    const pv_sun_set *suns = pv_sky_suns(e->sky);
+    if (!cell->count || which >= suns->count || !rays) return;
+    const double *sun = suns->directions + 3 * which, cos_max = cos(PV_SUN_HALF_ANGLE);
+    const double scale = suns->irradiance[which] * e->inverse_reference;
+    double st[3], sb[3];
+    pv_basis(sun, st, sb);
+    const double shift = pv_unit(pv_hash3(seed, which, 0x5117ull));
+    double sum = 0, sum2 = 0;
+    pv_occluded_args args;
+    pv_occluded_args_init(&args);
+    for (uint32_t k = 0; k < rays; ++k) {
+        uint64_t bits = pv_hash3(seed, which, k);
+        /* the point: stratified by weight share */
+        double x = (k + shift) / rays;
+        size_t lo = 0, hi = cell->count - 1;
+        while (lo < hi) {
+            size_t mid = lo + (hi - lo) / 2;
+            if (x < cell->cumulative[mid]) hi = mid;
+            else lo = mid + 1;
+        }
+        size_t i = cell->points[lo];
+        const double *n = source->normals + 3 * i;
+        /* the direction: uniform on the disc */
+        double u = pv_unit(bits), v = pv_unit(pv_mix64(bits));
+        double cos_theta = 1 - u * (1 - cos_max), sin_theta = sqrt(fmax(0.0, 1 - cos_theta * cos_theta));
+        double local[3] = {sin_theta * cos(2 * M_PI * v), sin_theta * sin(2 * M_PI * v), cos_theta}, d[3];
+        pv_to_world(local, st, sb, sun, d);
+        double c = n[0] * d[0] + n[1] * d[1] + n[2] * d[2];
+        if (c <= 0 || d[2] <= 0) continue;
+        /* the position: uniform in the point's footprint */
+        pv_footprint footprint, *fp = NULL;
+        if (source->footprint_first) {
+            uint64_t first = source->footprint_first[i];
+            footprint.triangles = source->footprint_triangles + 9 * first;
+            footprint.cumulative = source->footprint_cumulative + first;
+            footprint.count = (uint32_t)(source->footprint_first[i + 1] - first);
+            fp = &footprint;
+        }
+        double relative[3];
+        for (int m = 0; m < 3; ++m) relative[m] = source->positions[3 * i + m] - e->center[m];
+        pv_origins origins;
+        double size = source->sizes[i];
+        origins_init(&origins, relative, n, size > 0 ? size : e->half_extent, fp);
+        float buffer[3];
+        uint64_t position_bits = pv_mix64(bits ^ 0x9051710aull);
+        const float *o = origin_at(&origins, pv_unit(position_bits), pv_unit(pv_mix64(position_bits)), buffer);
+        struct RTCRay ray;
+        ray.org_x = o[0], ray.org_y = o[1], ray.org_z = o[2];
+        ray.dir_x = (float)d[0], ray.dir_y = (float)d[1], ray.dir_z = (float)d[2];
+        ray.tnear = 0, ray.tfar = INFINITY, ray.time = 0, ray.mask = 0xFFFFFFFFu, ray.id = 0, ray.flags = 0;
+        PV_OCCLUDED1(e->scene, &args, &ray);
+        if (ray.tfar >= 0) {
+            double value = scale * c;
+            sum += value;
+            sum2 += value * value;
+        }
+    }
+    *mean = sum / rays;
+    double variance = rays > 1 ? fmax(0.0, (sum2 - sum * sum / rays) / (rays - 1)) : 0;
+    *stderr = sqrt(variance / rays);
 }

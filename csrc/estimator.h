@@ -47,6 +47,8 @@ typedef struct pv_estimator {
     int piecewise_uniform;     /* sky and ground each of one radiance: no model to evaluate per ray */
     double upper_radiance, lower_radiance;
     double sample_bound;       /* largest value a batch mean can take */
+    int tally;                 /* record each unoccluded ray's bin (weather skies' cell tallies) */
+    uint32_t patch_count;      /* tally bins: patches, then the ground, then one per sun */
 } pv_estimator;
 
 typedef struct pv_worker_state {
@@ -56,12 +58,28 @@ typedef struct pv_worker_state {
     double cell_probability[PV_TABLE_RINGS * PV_TABLE_SECTORS];
     double ring_probability[PV_TABLE_RINGS];
     uint64_t sky_rays, ground_rays, sun_rays, skipped, samples;
+    /* Suns: per cached normal, the running sum of each sun's sampling weight
+     * (its irradiance times a bound of its cosine over the disc). */
+    double *sun_cdf;
+    uint32_t sun_cdf_capacity;
+    double sun_weight_total;
+    /* Tallies of the point being estimated: (bin, value) of each unoccluded
+     * ray of the run that gives the estimate. */
+    int tally_on;
+    uint32_t *tally_bin;
+    double *tally_value;
+    size_t tally_count, tally_capacity;
+    int out_of_memory;         /* a buffer above could not grow: the job fails */
 } pv_worker_state;
+
+/* Frees the buffers of a worker state. */
+void pv_worker_state_free(pv_worker_state *state);
 
 typedef struct pv_point_estimate {
     double acc, acc_stderr, sf, sf_stderr;
     double open;           /* E_open(n) / E_ref: the most any point of this orientation can reach */
     uint32_t samples;
+    double tally_scale;    /* the worker's tally values times this sum to acc */
 } pv_point_estimate;
 
 /* The part of the surface a point stands for: triangles (in one plane, the
@@ -90,6 +108,30 @@ typedef struct pv_point_plan {
 int pv_estimate_point(const pv_estimator *estimator, pv_worker_state *state, const pv_point_plan *plan,
                       const double position[3], const double normal[3], double size, const pv_footprint *footprint,
                       const atomic_int *cancel, pv_point_estimate *out);
+
+/* The points of one cell for the per-hour sun pass (pv_estimate_cell_sun):
+ * indices into the job's arrays, with the running share of their weight. */
+typedef struct pv_cell_points {
+    const size_t *points;
+    const double *cumulative; /* per point, the last one 1 */
+    size_t count;
+} pv_cell_points;
+
+/* Where a job's points are: positions, unit normals, sizes and (optional)
+ * footprints, as in pvacc_job. */
+typedef struct pv_point_source {
+    const double *positions, *normals, *sizes;
+    const uint64_t *footprint_first;   /* NULL: points are points */
+    const double *footprint_triangles;  /* relative to the scene centre */
+    const double *footprint_cumulative;
+} pv_point_source;
+
+/* The mean over a cell's area of the irradiance from sun `which` of the sky,
+ * relative to E_ref: `rays` rays from positions spread over the cell (points
+ * chosen by weight, stratified, each position uniform in its footprint) to
+ * directions uniform on the solar disc.  *mean and *stderr (of the mean). */
+void pv_estimate_cell_sun(const pv_estimator *e, const pv_point_source *source, const pv_cell_points *cell,
+                          uint32_t which, uint32_t rays, uint64_t seed, double *mean, double *stderr);
 
 /* The ray origin: the point lifted along its unit normal by a distance that
  * scales with the float precision of its coordinates and of its face, so the

@@ -11,8 +11,14 @@
 #include "cell_stats.h"
 #include "estimator.h"
 #include "extremes.h"
+#include "pvacc_weather.h"
 #include "scene.h"
+#include "sampling.h"
 #include "sky.h"
+
+/* Cell tallies in fixed point, so that their sums do not depend on which
+ * thread adds what first (results are bitwise identical for any thread count). */
+#define PV_TALLY_ONE 0x1p50
 
 /* Candidates re-estimated per extreme and cell, and how wide their net is. */
 #define PV_EXTREME_CANDIDATES 32
@@ -56,6 +62,14 @@ struct pvacc_job {
     pthread_cond_t start_signal;
     int start_word; /* 0 wait, 1 go, 2 give up (not every worker could be started) */
     pvacc_cell_result *cell_results;
+    /* cell tallies (weather skies): cell_count x tally_bins fixed-point sums */
+    _Atomic int64_t *tallies;
+    uint32_t tally_bins;
+    double *tally_cell_weight; /* per cell, sum of its point weights */
+    atomic_int out_of_memory;  /* a worker's buffer could not grow */
+    /* the per-hour sun pass (weather skies): cell_count x sun_count */
+    double *cell_sun_mean, *cell_sun_stderr;
+    uint32_t cell_sun_rays;
     job_state state;
     /* Each on its own cache line: workers poll cancel once per batch, and a
      * line shared with counters that the other core writes would miss every
@@ -139,8 +153,8 @@ static pvacc_status configure(pvacc_job *job, const pvacc_scene *scene, const pv
     } else {
         e->min_batches = e->max_batches = (s->samples + batch - 1) / batch;
     }
-    const pv_beam *beam = pv_sky_beam(sky);
-    if (beam->enabled) {
+    const pv_sun_set *suns = pv_sky_suns(sky);
+    if (suns->count) {
         if (s->sun_samples_per_batch < 1)
             return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "settings: the sun beam needs sun_samples_per_batch >= 1");
         e->sun_samples = s->sun_samples_per_batch;
@@ -156,7 +170,7 @@ static pvacc_status configure(pvacc_job *job, const pvacc_scene *scene, const pv
     e->lower_radiance = pv_sky_radiance(sky, down);
     double largest = M_PI * pv_sky_max_radiance(sky) * e->inverse_reference;
     if (e->sampler == PVACC_SAMPLER_SKY_IMPORTANCE) largest /= PV_DEFENSIVE_MIX;
-    if (beam->enabled) largest += beam->normal_irradiance * e->inverse_reference;
+    largest += suns->total * e->inverse_reference; /* a sun ray's value is at most total / K */
     e->sample_bound = largest;
     return PVACC_OK;
 }
@@ -311,6 +325,20 @@ static const pv_footprint *footprint_of(const pvacc_job *job, size_t i, pv_footp
     return buffer;
 }
 
+/* Adds the point's share of its cell mean, bin by bin. */
+static void commit_tallies(pvacc_job *job, pv_worker_state *state, size_t i, double scale)
+{
+    uint32_t c = job->cells[i];
+    double w = job->tally_cell_weight[c];
+    if (!(w > 0)) return;
+    double factor = scale * job->weights[i] / w * PV_TALLY_ONE;
+    _Atomic int64_t *row = job->tallies + (size_t)c * job->tally_bins;
+    for (size_t k = 0; k < state->tally_count; ++k)
+        atomic_fetch_add_explicit(&row[state->tally_bin[k]], llround(state->tally_value[k] * factor),
+                                  memory_order_relaxed);
+    state->tally_count = 0;
+}
+
 static void main_pass(pvacc_job *job, pv_worker_state *state)
 {
     for (;;) {
@@ -331,6 +359,7 @@ static void main_pass(pvacc_job *job, pv_worker_state *state)
             job->sf[i] = r.sf;
             job->sf_stderr[i] = r.sf_stderr;
             job->samples[i] = r.samples;
+            if (job->tallies) commit_tallies(job, state, i, r.tally_scale);
         }
         atomic_fetch_add_explicit(&job->points_done, last - first, memory_order_relaxed);
     }
@@ -422,6 +451,11 @@ static void *worker(void *argument)
     if (pthread_barrier_wait(&job->barrier) == PTHREAD_BARRIER_SERIAL_THREAD) select_winners(job);
     pthread_barrier_wait(&job->barrier);
     refine_pass(job, &state, 2);
+    if (state.out_of_memory) {
+        atomic_store(&job->out_of_memory, 1);
+        atomic_store(&job->cancel, 1);
+    }
+    pv_worker_state_free(&state);
     pthread_mutex_lock(&job->stats_lock);
     job->stats.hemisphere_samples += state.samples;
     job->stats.sky_rays += state.sky_rays;
@@ -449,6 +483,9 @@ pvacc_status pvacc_job_start(pvacc_job *job)
     atomic_store(&job->points_done, 0);
     atomic_store(&job->next_refine, 0);
     atomic_store(&job->next_winner, 0);
+    atomic_store(&job->out_of_memory, 0);
+    if (job->tallies)
+        for (size_t k = 0; k < (size_t)job->cell_count * job->tally_bins; ++k) atomic_store(&job->tallies[k], 0);
     job->refine_failed = 0;
     job->thread_count = job->settings.threads ? job->settings.threads : default_threads();
     free(job->threads);
@@ -492,6 +529,10 @@ pvacc_status pvacc_job_wait(pvacc_job *job)
     job->stats.seconds = (now.tv_sec - job->started.tv_sec) + 1e-9 * (now.tv_nsec - job->started.tv_nsec);
     job->stats.points = job->count;
     job->stats.sampler = job->estimator.sampler;
+    if (atomic_load(&job->out_of_memory)) {
+        job->state = JOB_CANCELLED;
+        return pv_fail(job->context, PVACC_ERROR_OUT_OF_MEMORY, "job: out of memory for a worker's buffers");
+    }
     if (atomic_load(&job->cancel)) {
         job->state = JOB_CANCELLED;
         return pv_fail(job->context, PVACC_ERROR_CANCELLED, "job: cancelled after %llu of %zu points",
@@ -624,6 +665,15 @@ pvacc_status pvacc_job_get_point_results(const pvacc_job *job, double *acc, doub
     return PVACC_OK;
 }
 
+pvacc_status pvacc_job_get_point_open_accessibility(const pvacc_job *job, double *open)
+{
+    if (!job || !open) return PVACC_ERROR_INVALID_ARGUMENT;
+    pvacc_status status = require_done(job, "point open accessibility");
+    if (status != PVACC_OK) return status;
+    memcpy(open, job->open, sizeof(double) * job->count);
+    return PVACC_OK;
+}
+
 pvacc_status pvacc_job_get_cell_results(const pvacc_job *job, pvacc_cell_result *out_cells)
 {
     if (!job || !out_cells) return PVACC_ERROR_INVALID_ARGUMENT;
@@ -655,8 +705,173 @@ void pvacc_job_destroy(pvacc_job *job)
     free(job->acc), free(job->acc_stderr), free(job->sf), free(job->sf_stderr), free(job->samples);
     free(job->cell_results), free(job->threads), free(job->refine), free(job->extreme_acc), free(job->extreme_stderr);
     free(job->winners), free(job->winner_acc), free(job->winner_stderr);
+    free((void *)job->tallies), free(job->tally_cell_weight);
+    free(job->cell_sun_mean), free(job->cell_sun_stderr);
     pthread_mutex_destroy(&job->stats_lock);
     pthread_mutex_destroy(&job->start_lock);
     pthread_cond_destroy(&job->start_signal);
     free(job);
+}
+
+pvacc_status pvacc_job_enable_cell_tallies(pvacc_job *job)
+{
+    if (!job) return PVACC_ERROR_INVALID_ARGUMENT;
+    if (job->state == JOB_RUNNING) return pv_fail(job->context, PVACC_ERROR_INVALID_STATE, "cell tallies: job running");
+    pvacc_weather_sky_info info;
+    if (pvacc_sky_get_weather_info(job->estimator.sky, &info) != PVACC_OK)
+        return pv_fail(job->context, PVACC_ERROR_INVALID_ARGUMENT,
+                       "cell tallies: only a weather sky (pvacc_sky_create_weather) has tally bins");
+    if (job->tallies) return PVACC_OK;
+    size_t n = (size_t)job->cell_count * info.bin_count;
+    if (n / info.bin_count != job->cell_count || n > SIZE_MAX / sizeof(int64_t))
+        return pv_fail(job->context, PVACC_ERROR_OUT_OF_MEMORY, "cell tallies: %u cells x %u bins is too many",
+                       job->cell_count, info.bin_count);
+    job->tallies = calloc(n, sizeof(int64_t));
+    job->tally_cell_weight = calloc(job->cell_count, sizeof(double));
+    if (!job->tallies || !job->tally_cell_weight) {
+        free((void *)job->tallies), free(job->tally_cell_weight);
+    free(job->cell_sun_mean), free(job->cell_sun_stderr);
+        job->tallies = NULL, job->tally_cell_weight = NULL;
+        return pv_fail(job->context, PVACC_ERROR_OUT_OF_MEMORY, "cell tallies: out of memory for %u cells x %u bins",
+                       job->cell_count, info.bin_count);
+    }
+    for (size_t i = 0; i < job->count; ++i) job->tally_cell_weight[job->cells[i]] += job->weights[i];
+    job->tally_bins = info.bin_count;
+    job->estimator.tally = 1;
+    job->estimator.patch_count = info.patch_count;
+    return PVACC_OK;
+}
+
+pvacc_status pvacc_job_get_cell_tallies(const pvacc_job *job, double *out_tallies)
+{
+    if (!job || !out_tallies) return PVACC_ERROR_INVALID_ARGUMENT;
+    if (!job->tallies)
+        return pv_fail(job->context, PVACC_ERROR_INVALID_STATE, "cell tallies: not enabled before the run");
+    pvacc_status status = require_done(job, "cell tallies");
+    if (status != PVACC_OK) return status;
+    for (size_t k = 0; k < (size_t)job->cell_count * job->tally_bins; ++k)
+        out_tallies[k] = (double)atomic_load(&job->tallies[k]) / PV_TALLY_ONE;
+    return PVACC_OK;
+}
+
+/* ------------------------------------------------- the per-hour sun pass */
+
+typedef struct cell_sun_pass {
+    pvacc_job *job;
+    pv_point_source source;
+    pv_cell_points *cells;
+    uint32_t sun_count;
+    atomic_uint_fast64_t next;
+} cell_sun_pass;
+
+static void *cell_sun_worker(void *argument)
+{
+    cell_sun_pass *pass = argument;
+    pvacc_job *job = pass->job;
+    const uint64_t pairs = (uint64_t)job->cell_count * pass->sun_count;
+    const uint64_t seed = pv_mix64(job->settings.seed ^ 0xce115011ull);
+    for (;;) {
+        uint64_t first = atomic_fetch_add(&pass->next, 64);
+        if (first >= pairs || atomic_load(&job->cancel)) return NULL;
+        uint64_t last = first + 64 < pairs ? first + 64 : pairs;
+        for (uint64_t k = first; k < last; ++k) {
+            uint32_t c = (uint32_t)(k / pass->sun_count), sun = (uint32_t)(k % pass->sun_count);
+            pv_estimate_cell_sun(&job->estimator, &pass->source, &pass->cells[c], sun, job->cell_sun_rays,
+                                 pv_hash3(seed, c, 0x5eedull), &job->cell_sun_mean[k], &job->cell_sun_stderr[k]);
+        }
+    }
+}
+
+pvacc_status pvacc_job_run_cell_suns(pvacc_job *job, uint32_t rays_per_cell_and_sun)
+{
+    if (!job) return PVACC_ERROR_INVALID_ARGUMENT;
+    pvacc_status status = require_done(job, "cell suns");
+    if (status != PVACC_OK) return status;
+    pvacc_context *ctx = job->context;
+    if (rays_per_cell_and_sun < 1 || rays_per_cell_and_sun > PVACC_MAX_SAMPLES)
+        return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "cell suns: %u rays per cell and sun (must be 1..%u)",
+                       rays_per_cell_and_sun, PVACC_MAX_SAMPLES);
+    const pv_sun_set *suns = pv_sky_suns(job->estimator.sky);
+    uint64_t pairs = (uint64_t)job->cell_count * suns->count;
+    free(job->cell_sun_mean), free(job->cell_sun_stderr);
+    job->cell_sun_mean = malloc(sizeof(double) * (pairs ? pairs : 1));
+    job->cell_sun_stderr = malloc(sizeof(double) * (pairs ? pairs : 1));
+    cell_sun_pass pass;
+    memset(&pass, 0, sizeof pass);
+    pass.cells = calloc(job->cell_count, sizeof *pass.cells);
+    size_t *sorted = malloc(sizeof(size_t) * (job->count ? job->count : 1));
+    double *cumulative = malloc(sizeof(double) * (job->count ? job->count : 1));
+    size_t *start = calloc((size_t)job->cell_count + 1, sizeof(size_t));
+    pthread_t *threads = NULL;
+    if (!job->cell_sun_mean || !job->cell_sun_stderr || !pass.cells || !sorted || !cumulative || !start) {
+        status = pv_fail(ctx, PVACC_ERROR_OUT_OF_MEMORY, "cell suns: out of memory for %u cells x %u suns",
+                         job->cell_count, suns->count);
+        goto done;
+    }
+    /* points grouped by cell, with their running weight share */
+    for (size_t i = 0; i < job->count; ++i) start[job->cells[i] + 1]++;
+    for (uint32_t c = 0; c < job->cell_count; ++c) start[c + 1] += start[c];
+    {
+        size_t *fill = calloc(job->cell_count, sizeof(size_t));
+        if (!fill) {
+            status = pv_fail(ctx, PVACC_ERROR_OUT_OF_MEMORY, "cell suns: out of memory");
+            goto done;
+        }
+        for (size_t i = 0; i < job->count; ++i) sorted[start[job->cells[i]] + fill[job->cells[i]]++] = i;
+        free(fill);
+    }
+    for (uint32_t c = 0; c < job->cell_count; ++c) {
+        double total = 0;
+        for (size_t k = start[c]; k < start[c + 1]; ++k) total += job->weights[sorted[k]];
+        double running = 0;
+        for (size_t k = start[c]; k < start[c + 1]; ++k) {
+            running += job->weights[sorted[k]];
+            cumulative[k] = total > 0 ? running / total : (double)(k - start[c] + 1) / (start[c + 1] - start[c]);
+        }
+        if (start[c + 1] > start[c]) cumulative[start[c + 1] - 1] = 1;
+        pass.cells[c].points = sorted + start[c];
+        pass.cells[c].cumulative = cumulative + start[c];
+        pass.cells[c].count = start[c + 1] - start[c];
+    }
+    pass.job = job;
+    pass.sun_count = suns->count;
+    pass.source.positions = job->positions, pass.source.normals = job->normals, pass.source.sizes = job->sizes;
+    pass.source.footprint_first = job->footprint_first;
+    pass.source.footprint_triangles = job->footprint_triangles;
+    pass.source.footprint_cumulative = job->footprint_cumulative;
+    job->cell_sun_rays = rays_per_cell_and_sun;
+    atomic_store(&pass.next, 0);
+    atomic_store(&job->cancel, 0);
+    uint32_t thread_count = job->settings.threads ? job->settings.threads : default_threads(), started = 0;
+    threads = calloc(thread_count, sizeof *threads);
+    if (!threads) {
+        status = pv_fail(ctx, PVACC_ERROR_OUT_OF_MEMORY, "cell suns: out of memory for threads");
+        goto done;
+    }
+    while (started < thread_count && pthread_create(&threads[started], NULL, cell_sun_worker, &pass) == 0) started++;
+    if (!started) cell_sun_worker(&pass); /* no thread could start: do it here */
+    for (uint32_t t = 0; t < started; ++t) pthread_join(threads[t], NULL);
+    if (atomic_load(&job->cancel)) {
+        status = pv_fail(ctx, PVACC_ERROR_CANCELLED, "cell suns: cancelled");
+        free(job->cell_sun_mean), free(job->cell_sun_stderr);
+        job->cell_sun_mean = job->cell_sun_stderr = NULL;
+    }
+done:
+    if (status != PVACC_OK && status != PVACC_ERROR_CANCELLED) {
+        free(job->cell_sun_mean), free(job->cell_sun_stderr);
+        job->cell_sun_mean = job->cell_sun_stderr = NULL;
+    }
+    free(threads), free(pass.cells), free(sorted), free(cumulative), free(start);
+    return status;
+}
+
+pvacc_status pvacc_job_get_cell_suns(const pvacc_job *job, double *mean, double *stderr_out)
+{
+    if (!job) return PVACC_ERROR_INVALID_ARGUMENT;
+    if (!job->cell_sun_mean)
+        return pv_fail(job->context, PVACC_ERROR_INVALID_STATE, "cell suns: pvacc_job_run_cell_suns has not run");
+    size_t n = (size_t)job->cell_count * pv_sky_suns(job->estimator.sky)->count;
+    if (mean) memcpy(mean, job->cell_sun_mean, sizeof(double) * n);
+    if (stderr_out) memcpy(stderr_out, job->cell_sun_stderr, sizeof(double) * n);
+    return PVACC_OK;
 }

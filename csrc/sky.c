@@ -6,9 +6,16 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "perez.h"
 #include "quadrature.h"
 
-typedef enum pv_sky_kind { PV_SKY_UNIFORM, PV_SKY_CIE, PV_SKY_MOON_SPENCER, PV_SKY_TABULATED } pv_sky_kind;
+typedef enum pv_sky_kind {
+    PV_SKY_UNIFORM,
+    PV_SKY_CIE,
+    PV_SKY_MOON_SPENCER,
+    PV_SKY_TABULATED,
+    PV_SKY_PEREZ
+} pv_sky_kind;
 
 /* ISO 15469:2004 / CIE S 011/E:2003 gradation (a, b) and indicatrix (c, d, e). */
 static const double cie_parameters[15][5] = {
@@ -34,9 +41,23 @@ struct pvacc_sky {
     double sun[3];           /* CIE sun direction (unit) */
     double cie_norm;         /* 1 / (f(Zs) phi(0)) */
     double albedo;
+    double level;            /* uniform sky: its radiance */
+    pvacc_perez_parameters perez;
+    double perez_scale;      /* Perez sky: radiance = perez_scale * lv */
+    double perez_horizontal; /* integral of lv cos Z, by pv_perez_horizontal */
     pv_beam beam;
     float *map;              /* tabulated radiance */
     uint32_t map_width, map_height;
+    int map_lower_black;     /* the map's lower half is all zero */
+    /* The suns: the beam, or the suns of a weather period (owned arrays). */
+    pv_sun_set suns;
+    double beam_direction[3], beam_irradiance;
+    double *weather_sun_directions, *weather_sun_irradiance;
+    uint32_t *weather_sun_hours;
+    /* Weather period: per patch (and the ground, last), each hour's share of
+     * the patch's cumulative radiance. */
+    float *patch_shares;
+    uint32_t patch_count, share_hours;
     /* Derived, recomputed by update_derived(): */
     double diffuse_horizontal; /* integral of L cos over the sky (upper) */
     double ground_radiance;    /* model skies: constant radiance below the horizon */
@@ -52,9 +73,10 @@ struct pvacc_sky {
 const pv_beam *pv_sky_beam(const pvacc_sky *sky) { return &sky->beam; }
 double pv_sky_reference(const pvacc_sky *sky) { return sky->reference; }
 double pv_sky_max_radiance(const pvacc_sky *sky) { return sky->max_radiance; }
+const pv_sun_set *pv_sky_suns(const pvacc_sky *sky) { return &sky->suns; }
 int pv_sky_ground_is_black(const pvacc_sky *sky)
 {
-    return sky->kind == PV_SKY_TABULATED ? 0 : sky->ground_radiance == 0;
+    return sky->kind == PV_SKY_TABULATED ? sky->map_lower_black : sky->ground_radiance == 0;
 }
 int pv_sky_is_piecewise_uniform(const pvacc_sky *sky)
 {
@@ -81,7 +103,16 @@ static double map_lookup(const pvacc_sky *sky, const double d[3])
 static double sky_part(const pvacc_sky *sky, const double d[3])
 {
     switch (sky->kind) {
-    case PV_SKY_UNIFORM: return 1.0;
+    case PV_SKY_UNIFORM: return sky->level;
+    case PV_SKY_PEREZ: {
+        double cx = d[1] * sky->sun[2] - d[2] * sky->sun[1];
+        double cy = d[2] * sky->sun[0] - d[0] * sky->sun[2];
+        double cz = d[0] * sky->sun[1] - d[1] * sky->sun[0];
+        double cos_gamma = d[0] * sky->sun[0] + d[1] * sky->sun[1] + d[2] * sky->sun[2];
+        /* acos loses precision only near the sun, where atan2 takes over */
+        double gamma = cos_gamma < 0.99 ? acos(fmax(cos_gamma, -1.0)) : atan2(sqrt(cx * cx + cy * cy + cz * cz), cos_gamma);
+        return d[2] > 0 ? sky->perez_scale * pv_perez_relative(&sky->perez, fmin(d[2], 1.0), gamma, cos_gamma) : 0;
+    }
     case PV_SKY_MOON_SPENCER: return (1 + 2 * fmin(d[2], 1.0)) / 3;
     case PV_SKY_TABULATED: return map_lookup(sky, d);
     case PV_SKY_CIE: {
@@ -118,10 +149,14 @@ float pv_sky_table_lookup(const pvacc_sky *sky, const double d[3])
     return sky->table[row * PV_SKY_TABLE_COLS + col];
 }
 
-double pv_beam_disc_cosine(const pv_beam *beam, const double n[3])
+double pv_sun_disc_cosine(const double s[3], const double n[3])
 {
     enum { RINGS = 8, SECTORS = 16 };
-    const double *s = beam->direction;
+    const double sin_half = sin(PV_SUN_HALF_ANGLE), ns = n[0] * s[0] + n[1] * s[1] + n[2] * s[2];
+    /* The disc wholly in front of the face and above the horizon: the mean of
+     * d over a spherical cap is s (1 + cos half angle) / 2. */
+    if (ns >= sin_half && s[2] >= sin_half) return ns * 0.5 * (1 + cos(PV_SUN_HALF_ANGLE));
+    if (ns <= -sin_half || s[2] <= -sin_half) return 0;
     double t[3], b[3];
     /* any basis around s */
     if (fabs(s[2]) < 0.9) {
@@ -146,15 +181,23 @@ double pv_beam_disc_cosine(const pv_beam *beam, const double n[3])
     return sum / (RINGS * SECTORS);
 }
 
+double pv_suns_open(const pv_sun_set *suns, const double n[3])
+{
+    double sum = 0;
+    for (uint32_t k = 0; k < suns->count; ++k)
+        if (suns->irradiance[k] > 0) sum += suns->irradiance[k] * pv_sun_disc_cosine(suns->directions + 3 * k, n);
+    return sum;
+}
+
 static double sun_cos_zenith(const pvacc_sky *sky)
 {
-    if (sky->kind == PV_SKY_CIE) return sky->sun[2];
+    if (sky->kind == PV_SKY_CIE || sky->kind == PV_SKY_PEREZ) return sky->sun[2];
     return 0.5;
 }
 
 static double sun_azimuth(const pvacc_sky *sky)
 {
-    return sky->kind == PV_SKY_CIE ? azimuth_of(sky->sun) : 0.0;
+    return sky->kind == PV_SKY_CIE || sky->kind == PV_SKY_PEREZ ? azimuth_of(sky->sun) : 0.0;
 }
 
 /* Exact integral of a piecewise-constant map's upper half times cos Z. */
@@ -173,26 +216,45 @@ static double tabulated_horizontal(const pvacc_sky *sky)
     return total;
 }
 
+/* Integral of a model sky's radiance times cos Z by the sun-aligned rule
+ * (NaN if out of memory). */
+static double model_horizontal(const pvacc_sky *sky)
+{
+    size_t count = 0;
+    pv_direction_node *rule = pv_hemisphere_rule(sun_cos_zenith(sky), sun_azimuth(sky), PV_REF_PANELS,
+                                                 PV_REF_ORDER, &count);
+    if (!rule) return NAN;
+    double sum = 0;
+    for (size_t i = 0; i < count; ++i) sum += rule[i].weight * sky_part(sky, rule[i].d) * rule[i].d[2];
+    free(rule);
+    return sum;
+}
+
 /* Recomputes E_ref, the ground, the node sets and the importance table. */
 static pvacc_status update_derived(pvacc_sky *sky)
 {
     if (sky->kind == PV_SKY_TABULATED) {
         sky->diffuse_horizontal = tabulated_horizontal(sky);
     } else if (sky->kind == PV_SKY_UNIFORM) {
-        sky->diffuse_horizontal = M_PI;
+        sky->diffuse_horizontal = M_PI * sky->level;
+    } else if (sky->kind == PV_SKY_PEREZ) { /* its own rule, split where lv is clamped */
+        sky->diffuse_horizontal = sky->perez_scale * sky->perez_horizontal;
     } else {
-        size_t count = 0;
-        pv_direction_node *rule = pv_hemisphere_rule(sun_cos_zenith(sky), sun_azimuth(sky), PV_REF_PANELS,
-                                                     PV_REF_ORDER, &count);
-        if (!rule) return pv_fail(sky->context, PVACC_ERROR_OUT_OF_MEMORY, "sky: out of memory");
-        double sum = 0;
-        for (size_t i = 0; i < count; ++i) sum += rule[i].weight * sky_part(sky, rule[i].d) * rule[i].d[2];
-        free(rule);
-        sky->diffuse_horizontal = sum;
+        sky->diffuse_horizontal = model_horizontal(sky);
+        if (!(sky->diffuse_horizontal >= 0)) return pv_fail(sky->context, PVACC_ERROR_OUT_OF_MEMORY, "sky: out of memory");
     }
+    if (!sky->weather_sun_directions) { /* the suns are the beam, if any */
+        memcpy(sky->beam_direction, sky->beam.direction, sizeof sky->beam_direction);
+        sky->beam_irradiance = sky->beam.normal_irradiance;
+        sky->suns.count = sky->beam.enabled ? 1 : 0;
+        sky->suns.directions = sky->beam_direction;
+        sky->suns.irradiance = &sky->beam_irradiance;
+        sky->suns.hours = NULL;
+    }
+    sky->suns.total = 0;
+    for (uint32_t k = 0; k < sky->suns.count; ++k) sky->suns.total += sky->suns.irradiance[k];
     const double up[3] = {0, 0, 1};
-    double beam_horizontal = sky->beam.enabled ? sky->beam.normal_irradiance * pv_beam_disc_cosine(&sky->beam, up) : 0;
-    sky->reference = sky->diffuse_horizontal + beam_horizontal;
+    sky->reference = sky->diffuse_horizontal + pv_suns_open(&sky->suns, up);
     sky->ground_radiance = sky->kind == PV_SKY_TABULATED ? 0 : sky->albedo * sky->reference / M_PI;
 
     /* Node set for E_open over the sky (and the lower half of a map). */
@@ -256,7 +318,8 @@ static pvacc_status update_derived(pvacc_sky *sky)
 double pv_sky_open_diffuse(const pvacc_sky *sky, const double n[3])
 {
     double ground_part = sky->ground_radiance * M_PI * 0.5 * (1 - n[2]);
-    if (pv_sky_is_piecewise_uniform(sky)) return M_PI * 0.5 * (1 + n[2]) + ground_part;
+    if (pv_sky_is_piecewise_uniform(sky))
+        return (sky->kind == PV_SKY_UNIFORM ? sky->level : 1.0) * M_PI * 0.5 * (1 + n[2]) + ground_part;
     double sum = 0;
     for (size_t i = 0; i < sky->open_node_count; ++i) {
         const pv_direction_node *node = &sky->open_nodes[i];
@@ -278,6 +341,7 @@ static pvacc_status new_sky(pvacc_context *context, pv_sky_kind kind, pvacc_sky 
     if (!sky) return pv_fail(context, PVACC_ERROR_OUT_OF_MEMORY, "sky: out of memory");
     sky->context = context;
     sky->kind = kind;
+    sky->level = 1;
     *out_sky = sky;
     return PVACC_OK;
 }
@@ -381,6 +445,14 @@ pvacc_status pvacc_sky_create_tabulated(pvacc_context *context, const float *rad
     memcpy(sky->map, radiance, sizeof(float) * (size_t)width * height);
     sky->map_width = width;
     sky->map_height = height;
+    /* rows wholly below the horizon: black ground if all are zero */
+    sky->map_lower_black = 1;
+    for (size_t i = (size_t)((height + 1) / 2) * width; i < (size_t)width * height && sky->map_lower_black; ++i)
+        if (radiance[i] != 0) sky->map_lower_black = 0;
+    if (height % 2) { /* the middle row straddles the horizon: its lower half too */
+        for (size_t i = (size_t)(height / 2) * width; i < (size_t)(height / 2 + 1) * width; ++i)
+            if (radiance[i] != 0) sky->map_lower_black = 0;
+    }
     status = finish(sky, out_sky);
     if (status == PVACC_OK && (*out_sky)->diffuse_horizontal <= 0) {
         pvacc_sky_destroy(*out_sky);
@@ -395,6 +467,10 @@ void pvacc_sky_destroy(pvacc_sky *sky)
 {
     if (!sky) return;
     free(sky->map);
+    free(sky->weather_sun_directions);
+    free(sky->weather_sun_irradiance);
+    free(sky->weather_sun_hours);
+    free(sky->patch_shares);
     free(sky->open_nodes);
     free(sky->lower_nodes);
     free(sky);
@@ -416,6 +492,9 @@ pvacc_status pvacc_sky_set_sun_beam(pvacc_sky *sky, double sun_altitude_deg, dou
                                     double direct_normal_over_diffuse_horizontal)
 {
     if (!sky) return PVACC_ERROR_INVALID_ARGUMENT;
+    if (sky->weather_sun_directions || sky->kind == PV_SKY_PEREZ)
+        return pv_fail(sky->context, PVACC_ERROR_INVALID_ARGUMENT,
+                       "sun beam: a Perez or weather sky carries its own sun (DNI)");
     double ratio = direct_normal_over_diffuse_horizontal;
     if (!(ratio >= 0) || !isfinite(ratio))
         return pv_fail(sky->context, PVACC_ERROR_INVALID_ARGUMENT,
@@ -450,7 +529,95 @@ double pvacc_sky_open_accessibility(const pvacc_sky *sky, double nx, double ny, 
     double length = sqrt(nx * nx + ny * ny + nz * nz);
     if (!(length > 0)) return NAN;
     double n[3] = {nx / length, ny / length, nz / length};
-    double open = pv_sky_open_diffuse(sky, n);
-    if (sky->beam.enabled) open += sky->beam.normal_irradiance * pv_beam_disc_cosine(&sky->beam, n);
-    return open / sky->reference;
+    return (pv_sky_open_diffuse(sky, n) + pv_suns_open(&sky->suns, n)) / sky->reference;
 }
+
+pvacc_status pvacc_sky_create_perez(pvacc_context *context, double sun_altitude_deg, double sun_azimuth_deg,
+                                    double dhi, double dni, int day_of_year, pvacc_sky **out_sky)
+{
+    if (!context || !out_sky) return PVACC_ERROR_INVALID_ARGUMENT;
+    *out_sky = NULL;
+    if (!isfinite(sun_altitude_deg) || !isfinite(sun_azimuth_deg) || fabs(sun_altitude_deg) > 90)
+        return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT,
+                       "Perez sky: sun altitude %g / azimuth %g deg (altitude must be in -90..90)", sun_altitude_deg,
+                       sun_azimuth_deg);
+    if (!(dhi >= 0) || !isfinite(dhi) || !(dni >= 0) || !isfinite(dni))
+        return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT,
+                       "Perez sky: DHI %g and DNI %g must be finite and >= 0", dhi, dni);
+    if (day_of_year < 1 || day_of_year > 366)
+        return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT, "Perez sky: day of the year %d is not in 1..366",
+                       day_of_year);
+    const int daylight = sun_altitude_deg > 0;
+    if (!(dhi > 0) && !(daylight && dni > 0))
+        return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT,
+                       "Perez sky: no light (DHI %g, DNI %g, sun altitude %g deg): Acc is undefined", dhi, dni,
+                       sun_altitude_deg);
+    pvacc_status status = new_sky(context, PV_SKY_UNIFORM, out_sky);
+    if (status != PVACC_OK) return status;
+    pvacc_sky *sky = *out_sky;
+    sky->level = dhi / M_PI; /* the fallback: a uniform sky of horizontal irradiance DHI */
+    if (daylight && dhi > 0) {
+        sky->kind = PV_SKY_PEREZ;
+        direction_from_angles(sun_altitude_deg, sun_azimuth_deg, sky->sun);
+        pv_perez_parameters((90 - sun_altitude_deg) * M_PI / 180, dhi, dni, day_of_year, &sky->perez);
+        sky->perez_scale = 1;
+        double horizontal = pv_perez_horizontal(&sky->perez, sky->sun); /* of lv itself */
+        sky->perez_horizontal = horizontal;
+        if (horizontal > 0 && isfinite(horizontal))
+            sky->perez_scale = dhi / horizontal;
+        else
+            sky->kind = PV_SKY_UNIFORM;
+    }
+    if (daylight && dni > 0) {
+        sky->beam.enabled = 1;
+        direction_from_angles(sun_altitude_deg, sun_azimuth_deg, sky->beam.direction);
+        sky->beam.normal_irradiance = dni;
+    }
+    return finish(sky, out_sky);
+}
+
+pvacc_status pv_sky_adopt_cumulative(pvacc_context *context, float *map, uint32_t width, uint32_t height,
+                                     uint32_t sun_count, double *sun_directions, double *sun_irradiance,
+                                     uint32_t *sun_hours, float *patch_shares, uint32_t patch_count,
+                                     uint32_t share_hours, pvacc_sky **out_sky)
+{
+    pvacc_status status = new_sky(context, PV_SKY_TABULATED, out_sky);
+    if (status != PVACC_OK) {
+        free(map), free(sun_directions), free(sun_irradiance), free(sun_hours), free(patch_shares);
+        return status;
+    }
+    pvacc_sky *sky = *out_sky;
+    sky->map = map;
+    sky->map_width = width;
+    sky->map_height = height;
+    sky->map_lower_black = 1;
+    for (size_t i = (size_t)(height / 2) * width; i < (size_t)width * height && sky->map_lower_black; ++i)
+        if (map[i] != 0) sky->map_lower_black = 0;
+    sky->weather_sun_directions = sun_directions;
+    sky->weather_sun_irradiance = sun_irradiance;
+    sky->weather_sun_hours = sun_hours;
+    sky->suns.count = sun_count;
+    sky->suns.directions = sun_directions;
+    sky->suns.irradiance = sun_irradiance;
+    sky->suns.hours = sun_hours;
+    sky->patch_shares = patch_shares;
+    sky->patch_count = patch_count;
+    sky->share_hours = share_hours;
+    status = finish(sky, out_sky);
+    if (status == PVACC_OK && !((*out_sky)->reference > 0)) {
+        pvacc_sky_destroy(*out_sky);
+        *out_sky = NULL;
+        return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT,
+                       "weather sky: the period has no light (no diffuse and no sun hours): Acc is undefined");
+    }
+    return status;
+}
+
+const float *pv_sky_patch_shares(const pvacc_sky *sky, uint32_t *patch_count, uint32_t *share_hours)
+{
+    *patch_count = sky->patch_count;
+    *share_hours = sky->share_hours;
+    return sky->patch_shares;
+}
+
+double pv_sky_diffuse_horizontal(const pvacc_sky *sky) { return sky->diffuse_horizontal; }

@@ -5,6 +5,7 @@
 #include <math.h>
 
 #include "context.h"
+#include "pvacc_weather.h"
 
 /* Coarse radiance table over the sphere (rows uniform in z, columns in azimuth:
  * equal-area cells), used only to shape
@@ -21,9 +22,36 @@ typedef struct pv_beam {
 /* Solar disc of 0.533 degrees diameter. */
 #define PV_SUN_HALF_ANGLE (0.2665 * M_PI / 180)
 
-/* Mean over the solar disc of max(0, n.d), counting only directions above the
- * horizon (a setting sun is cut by the ground), by a fixed midpoint rule. */
-double pv_beam_disc_cosine(const pv_beam *beam, const double n[3]);
+/* The suns of a sky: none, the beam, or one per daylight hour of a weather
+ * period, each a 0.533 degree disc of the given normal irradiance. */
+typedef struct pv_sun_set {
+    uint32_t count;
+    const double *directions; /* 3 per sun, unit */
+    const double *irradiance; /* normal irradiance (radiance units x sr) */
+    const uint32_t *hours;    /* weather: the sun's hour within the period; else NULL */
+    double total;             /* sum of irradiance */
+} pv_sun_set;
+
+/* Mean over the solar disc around unit s of max(0, n.d), counting only
+ * directions above the horizon (a setting sun is cut by the ground): closed
+ * form when the disc is wholly in front and above, else a midpoint rule. */
+double pv_sun_disc_cosine(const double s[3], const double n[3]);
+/* Sum over the suns of irradiance * pv_sun_disc_cosine: their unobstructed
+ * irradiance on a plane with unit normal n. */
+double pv_suns_open(const pv_sun_set *suns, const double n[3]);
+const pv_sun_set *pv_sky_suns(const pvacc_sky *sky);
+/* Integral of the sky radiance (z > 0) times cos Z. */
+double pv_sky_diffuse_horizontal(const pvacc_sky *sky);
+
+/* A weather period's sky, taking ownership of every array (freed on failure
+ * too): the cumulative radiance map (pvacc_sky_create_tabulated's layout),
+ * the suns, and per patch (ground last) the share of each hour. */
+pvacc_status pv_sky_adopt_cumulative(pvacc_context *context, float *map, uint32_t width, uint32_t height,
+                                     uint32_t sun_count, double *sun_directions, double *sun_irradiance,
+                                     uint32_t *sun_hours, float *patch_shares, uint32_t patch_count,
+                                     uint32_t share_hours, pvacc_sky **out_sky);
+/* The patch shares of a weather sky (NULL otherwise). */
+const float *pv_sky_patch_shares(const pvacc_sky *sky, uint32_t *patch_count, uint32_t *share_hours);
 
 /* Exact model radiance towards unit direction d (ground below the horizon). */
 double pv_sky_radiance(const pvacc_sky *sky, const double d[3]);

@@ -290,6 +290,10 @@ PVACC_API pvacc_status pvacc_job_get_point_results(const pvacc_job *job, double 
                                                    double *acc_stderr, double *sf,
                                                    double *sf_stderr, uint32_t *samples);
 
+/* Per point E_open(n)/E_ref of its orientation (the denominator of its SF:
+ * the most any point so oriented can receive), count values. */
+PVACC_API pvacc_status pvacc_job_get_point_open_accessibility(const pvacc_job *job, double *open);
+
 typedef struct pvacc_cell_result {
     uint64_t point_count;
     double weight;            /* sum of point weights (area) */

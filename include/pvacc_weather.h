@@ -69,6 +69,109 @@ PVACC_API pvacc_status pvacc_weather_get_hours(const pvacc_weather *weather, int
 PVACC_API pvacc_status pvacc_weather_get_sun_positions(const pvacc_weather *weather, double *altitude_deg,
                                                        double *azimuth_deg);
 
+
+/* -------------------------------------------------------------- Perez sky
+ *
+ * Perez, Seals & Michalsky (1993) all-weather sky of one hour (DESIGN.md
+ * 6.1): lv = [1 + a exp(b / cos Z)] [1 + c exp(d gamma) + e cos^2 gamma],
+ * clearness epsilon with kappa = 1.041, brightness Delta = DHI m / E0n
+ * (Kasten & Young air mass, Spencer's eccentricity with 1367 W/m2), the
+ * coefficients of the paper's Table 1 by clearness bin 1..8. */
+typedef struct pvacc_perez_parameters {
+    double epsilon, delta;
+    int32_t bin;             /* 1..8: epsilon edges 1.065 1.230 1.500 1.950 2.800 4.500 6.200 */
+    double a, b, c, d, e;
+    double air_mass;         /* relative optical air mass */
+    double extraterrestrial_normal; /* E0n, W/m2 */
+} pvacc_perez_parameters;
+
+/* The parameters of an hour: sun altitude in (0, 90] degrees, DHI > 0 and
+ * DNI >= 0 (W/m2, or Wh/m2 over one hour), day of the year 1..366. */
+PVACC_API pvacc_status pvacc_perez_get_parameters(double sun_altitude_deg, double dhi, double dni, int day_of_year,
+                                                  pvacc_perez_parameters *out);
+
+/* The sky of one hour in absolute units (radiance in W/m2/sr for DHI and DNI
+ * in W/m2): with the sun above the horizon and DHI > 0, the Perez
+ * distribution, negative radiance set to 0, scaled so that its horizontal
+ * irradiance is DHI (a distribution with no positive integral becomes
+ * uniform), and the sun as DNI over the 0.533 degree disc.  With the sun at or
+ * below the horizon, DNI is dropped and DHI is a uniform sky.  Refused, naming
+ * the value, if it gives no light at all (E_ref = 0). */
+PVACC_API pvacc_status pvacc_sky_create_perez(pvacc_context *context, double sun_altitude_deg,
+                                              double sun_azimuth_deg, double dhi, double dni, int day_of_year,
+                                              pvacc_sky **out_sky);
+
+/* ---------------------------------------------------- a weather period's sky
+ *
+ * The hours first_hour .. first_hour + hour_count - 1 of a weather file as one
+ * cumulative sky (radiance in Wh/m2/sr, irradiance in Wh/m2): each hour's
+ * diffuse sky (pvacc_sky_create_perez's rule, its sun at mid-hour) summed
+ * into an equirectangular map of pixels_per_degree^2 pixels per square degree
+ * (each hour scaled so that the map's own horizontal integral is its DHI), the
+ * ground rho * GHI / pi of every hour, and each daylight hour's sun as its own
+ * 0.533 degree disc of DNI (not smeared over pixels).  A job on this sky
+ * gives Acc = H / H_ref: multiply by pvacc_weather_sky_info.reference_wh_m2
+ * for the period's irradiation H in Wh/m2. */
+typedef struct pvacc_weather_sky_options {
+    double albedo;               /* ground reflectance 0..1 (default 0.2) */
+    uint32_t pixels_per_degree;  /* map resolution 1..8 (default 1: 360 x 180 pixels) */
+} pvacc_weather_sky_options;
+
+PVACC_API void pvacc_weather_sky_options_init(pvacc_weather_sky_options *options);
+
+PVACC_API pvacc_status pvacc_sky_create_weather(pvacc_context *context, const pvacc_weather *weather,
+                                                uint32_t first_hour, uint32_t hour_count,
+                                                const pvacc_weather_sky_options *options, pvacc_sky **out_sky);
+
+/* Sky patches for the hourly split of cell results: Tregenza's 145 (rows of
+ * 12 degrees altitude with 30 30 24 24 18 12 6 patches from north towards
+ * east, and a zenith cap above 84 degrees), index 0..144. */
+#define PVACC_SKY_PATCHES 145
+
+typedef struct pvacc_weather_sky_info {
+    uint32_t hour_count;       /* hours of the period */
+    uint32_t sun_count;        /* daylight hours with a sun (DNI > 0, sun above the horizon) */
+    uint32_t patch_count;      /* PVACC_SKY_PATCHES */
+    uint32_t bin_count;        /* tally bins: patches, the ground, then one per sun */
+    double reference_wh_m2;    /* H_ref: unobstructed horizontal irradiation of the model */
+    double diffuse_horizontal_wh_m2; /* its diffuse part (sum of DHI) */
+    double beam_horizontal_wh_m2;    /* its sun part */
+} pvacc_weather_sky_info;
+
+PVACC_API pvacc_status pvacc_sky_get_weather_info(const pvacc_sky *sky, pvacc_weather_sky_info *out_info);
+
+/* The patch (0..144) of a direction above the horizon, -1 below it. */
+PVACC_API int pvacc_sky_patch_of_direction(double x, double y, double z);
+
+/* (patch_count + 1) x hour_count floats, row-major: for each patch, then the
+ * ground, the share of each hour in its cumulative radiance (rows sum to 1,
+ * or are 0 where the period gives that patch no light). */
+PVACC_API pvacc_status pvacc_sky_get_patch_shares(const pvacc_sky *sky, float *out_shares);
+/* sun_count values: the hour within the period (0-based) of each sun. */
+PVACC_API pvacc_status pvacc_sky_get_sun_hours(const pvacc_sky *sky, uint32_t *out_hours);
+
+/* Cell tallies, the daylight-coefficient split of a job's cell means: call
+ * before running a job on a weather sky.  Afterwards cell_count x bin_count
+ * doubles: tally[c][b] is the part of cell c's mean Acc (main pass) that came
+ * through bin b (a sky patch, the ground or one sun); each row sums to the
+ * cell's acc_mean up to 1e-12.  Hour h's share of cell c is then
+ * sum_p tally[c][p] share[p][h] + tally[c][ground] share[ground][h] + the
+ * tallies of the suns of hour h.  Deterministic for a seed, any thread count. */
+PVACC_API pvacc_status pvacc_job_enable_cell_tallies(pvacc_job *job);
+PVACC_API pvacc_status pvacc_job_get_cell_tallies(const pvacc_job *job, double *out_tallies);
+
+/* The per-hour sun pass, for cell series that hold hour by hour: after a job
+ * on a weather sky has run, each cell's mean irradiance from each sun (one per
+ * daylight hour), relative to E_ref (times reference_wh_m2: Wh/m2 in that
+ * hour), by rays_per_cell_and_sun rays from positions spread over the cell's
+ * area (points chosen by weight, stratified; uniform within their footprints)
+ * towards the solar disc.  Synchronous, on settings.threads threads;
+ * pvacc_job_cancel() from another thread stops it (PVACC_ERROR_CANCELLED). */
+PVACC_API pvacc_status pvacc_job_run_cell_suns(pvacc_job *job, uint32_t rays_per_cell_and_sun);
+/* cell_count x sun_count values each: the mean and its standard error (the
+ * plain sample error, which the stratification only makes conservative). */
+PVACC_API pvacc_status pvacc_job_get_cell_suns(const pvacc_job *job, double *mean, double *stderr_out);
+
 #ifdef __cplusplus
 }
 #endif

@@ -22,12 +22,25 @@ def build_parser():
     p = argparse.ArgumentParser(
         prog="blender -b SCENE.blend --python-exit-code 1 -P addon/pvacc/cli.py --",
         description="Bake the accessibility of light (Acc) on the PV cells of a scene.")
-    p.add_argument("--sky", default="uniform", help="uniform | moon-spencer | cie:N (N = 1..15)")
+    p.add_argument("--sky", default=None, help="uniform | moon-spencer | cie:N (N = 1..15); "
+                   "default uniform")
     p.add_argument("--sun-altitude", type=float, default=45.0, metavar="DEG",
                    help="sun altitude above the horizon (CIE skies, sun beam)")
     p.add_argument("--sun-azimuth", type=float, default=180.0, metavar="DEG",
                    help="sun azimuth from north towards east")
-    p.add_argument("--albedo", type=float, default=0.0, metavar="R", help="ground albedo 0..1")
+    p.add_argument("--albedo", type=float, default=None, metavar="R",
+                   help="ground albedo 0..1 (default 0, a black ground; 0.2 with --weather, as "
+                        "gendaymtx and Ladybug)")
+    w = p.add_argument_group("irradiation over a period (docs/annual.md)")
+    w.add_argument("--weather", metavar="FILE.epw",
+                   help="an EnergyPlus weather file: bake the period's irradiation (kWh/m2) under "
+                        "its hourly Perez skies and suns instead of one sky")
+    w.add_argument("--period", default=None, metavar="annual|month:N",
+                   help="the weather file's hours to sum (default annual)")
+    w.add_argument("--hourly", metavar="OUT.csv",
+                   help="write each cell's mean irradiance (W/m2) hour by hour")
+    w.add_argument("--series-rays", type=int, default=32, metavar="N",
+                   help="rays per cell and daylight hour for the hourly series (default 32)")
     p.add_argument("--sun-beam", type=float, default=0.0, metavar="RATIO",
                    help="add the sun beam: direct normal / diffuse horizontal irradiance (0 = off)")
     q = p.add_mutually_exclusive_group()
@@ -107,21 +120,35 @@ def _main(argv):
         _open_scene_as_module(bpy)
         import pvacc
         from pvacc.blender import bake
-        from pvacc.core import engine, outputs, stats_io
+        from pvacc.core import engine, irradiation, outputs, stats_io
         from pvacc.core.options import BakeOptions
     except Exception as e:  # noqa: BLE001 - any import failure is a one-line error
         fail("cannot load the add-on: %s" % e)
     if not hasattr(bpy.types.Scene, "pvacc"):
         pvacc.register()
 
+    if args.weather:
+        given = [flag for flag, value in (("--sky", args.sky), ("--sun-beam", args.sun_beam or None))
+                 if value is not None]
+        given += [flag for flag in ("--sun-altitude", "--sun-azimuth")
+                  if any(a == flag or a.startswith(flag + "=") for a in argv)]
+        if given:
+            fail("--weather gives the skies and the sun of every hour: leave out %s" % ", ".join(given))
+    else:
+        for flag, value in (("--period", args.period), ("--hourly", args.hourly)):
+            if value is not None:
+                fail("%s needs --weather FILE.epw" % flag)
     if args.samples is not None and args.samples < 1:
         fail("--samples %d: must be >= 1 (leave it out for a quality preset)" % args.samples)
     if args.sun_beam != 0 and not (args.sun_beam > 0 and args.sun_beam < float("inf")):
         fail("--sun-beam %r: must be a finite ratio > 0 (0 = no beam)" % args.sun_beam)
     scene = bpy.context.scene
     texel = args.texel_size if args.texel_size is not None else scene.pvacc.texel_size
-    opts = BakeOptions(sky=args.sky, sun_altitude=args.sun_altitude,
-                       sun_azimuth=args.sun_azimuth, albedo=args.albedo,
+    albedo = args.albedo if args.albedo is not None else (0.2 if args.weather else 0.0)
+    opts = BakeOptions(sky=args.sky or "uniform", sun_altitude=args.sun_altitude,
+                       sun_azimuth=args.sun_azimuth, albedo=albedo,
+                       weather=args.weather or "", period=args.period or "annual",
+                       series_rays=args.series_rays,
                        sun_beam=args.sun_beam > 0, sun_beam_ratio=args.sun_beam,
                        samples=args.samples or 0, quality=args.quality or "preview",
                        target_stderr=args.target_stderr, texel_size=texel, margin=args.margin,
@@ -151,8 +178,12 @@ def _main(argv):
             outputs.prepare_folder(args.images, "--images")
         if args.json:
             outputs.prepare_file(args.json, "--json")
+        if args.hourly:
+            outputs.prepare_file(args.hourly, "--hourly")
         print("pvacc: %s, sky %s, texel %g m, %s" % (
-            os.path.basename(bpy.data.filepath) or "(unsaved)", opts.sky, opts.texel_size,
+            os.path.basename(bpy.data.filepath) or "(unsaved)",
+            "weather %s (%s)" % (os.path.basename(opts.weather), opts.period) if opts.weather else opts.sky,
+            opts.texel_size,
             "%d samples" % opts.samples if opts.samples else "quality %s" % opts.quality),
             flush=True)
         report, images = bake.run_sync(bpy.context, opts, progress)
@@ -162,7 +193,11 @@ def _main(argv):
     try:
         with outputs.StagedFiles() as staged:
             if args.images:
-                report["images_written"] = bake.save_images(images, args.images, staged)
+                report["images_written"] = bake.save_images(images, args.images, staged, report)
+            if args.hourly:
+                series = report["_series"]
+                irradiation.hourly_csv(staged.path_for(args.hourly), series["stamps"], series["names"],
+                                       series["w_m2"])
             if args.json:
                 with open(staged.path_for(args.json), "w") as f:
                     stats_io.to_json(report, f)
@@ -176,6 +211,11 @@ def _main(argv):
     print("pvacc: %d texels (+%d points where a texel spans two cells or planes), %d rays, %.2f s"
           % (m["texels_traced"], m["extra_points"], report["rays_traced"], report["seconds"]))
     print(stats_io.format_table(report["cells"]), flush=True)
+    if "weather" in report:
+        w = report["weather"]
+        print("pvacc: %s, %s: %d hours, GHI %.1f kWh/m2, H_ref %.1f kWh/m2 (unobstructed horizontal)"
+              % (w["location"], w["period"], w["hours"], w["ghi_kwh_m2"], w["h_ref_kwh_m2"]))
+        print(stats_io.format_irradiation_table(report["cells"]), flush=True)
     if args.images:
         print("pvacc: images in %s" % os.path.abspath(args.images))
     if args.json:

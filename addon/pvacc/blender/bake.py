@@ -4,12 +4,13 @@ writes images, materials and the results table.  Used by the operators and by
 the headless CLI."""
 import hashlib
 import math
+import os
 import time
 
 import bpy
 import numpy as np
 
-from ..core import engine, falsecolor, geometry, memory, quality
+from ..core import charts, engine, falsecolor, geometry, irradiation, memory, quality
 from . import compat, render_visibility
 from ..core.geometry import BakeInputError
 
@@ -322,14 +323,24 @@ class BakeRun:
             for key, mat, _ in prepared.instances:
                 self.scene.add_instance(ids[key], mat)
             self.scene.commit()
-            self.sky = engine.Sky(self.ctx, opts.sky, opts.sun_altitude, opts.sun_azimuth,
-                                  opts.albedo, opts.sun_beam_ratio if opts.sun_beam else 0.0)
+            if opts.weather:
+                self.weather = engine.Weather(self.ctx, opts.weather)
+                self.weather_hours = self.weather.hours()
+                self.period = irradiation.period_records(self.weather_hours["month"], opts.period)
+                self.sky = engine.WeatherSky(self.ctx, self.weather, self.period[0], self.period[1],
+                                             albedo=opts.albedo)
+            else:
+                self.sky = engine.Sky(self.ctx, opts.sky, opts.sun_altitude, opts.sun_azimuth,
+                                      opts.albedo, opts.sun_beam_ratio if opts.sun_beam else 0.0)
             arrays, self.keys = geometry.assemble_points(prepared.plans)
             self.settings = opts.settings()
             self.job = engine.Job(self.ctx, self.scene, self.sky, arrays["positions"],
                                   arrays["normals"], arrays["weights"], arrays["cells"],
                                   len(self.keys), arrays["sizes"], self.settings)
             self.job.set_point_footprints(arrays["footprint_first"], arrays["footprint_triangles"])
+            self.arrays = arrays
+            if opts.weather:
+                self.job.enable_cell_tallies()
             s = self.settings.struct
             if s.target_stderr > 0 and self.settings.cell_target_stderr and len(arrays["cells"]):
                 self.job.set_point_targets(quality.point_targets(
@@ -361,7 +372,7 @@ class BakeRun:
             raise BakeError(str(e)) from None
 
     def close(self):
-        for name in ("job", "sky", "scene", "ctx"):
+        for name in ("job", "sky", "weather", "scene", "ctx"):
             obj = getattr(self, name, None)
             if obj is not None:
                 obj.close()
@@ -429,7 +440,70 @@ class BakeRun:
             "embree_runtime": self.ctx.embree_version(),
             "cells": rows,
         }
+        if self.opts.weather:
+            self._add_irradiation(report, images, cells, stats)
         return report, images
+
+    def _add_irradiation(self, report, images, cells, stats):
+        """Weather bakes: the period's irradiation per texel (images) and per
+        cell (period, monthly, hourly), DESIGN.md 6.1."""
+        opts, sky, hours = self.opts, self.sky, self.weather_hours
+        first, count = self.period
+        href = sky.info["reference_wh_m2"]
+        t0 = time.perf_counter()
+        sun_mean, sun_err = self.job.cell_suns(opts.series_rays)
+        series_seconds = time.perf_counter() - t0
+        hourly = irradiation.hourly_irradiance(self.job.cell_tallies(), sky.patch_shares(),
+                                               sky.sun_hours(), href, sun_mean)
+        months = hours["month"][first:first + count]
+        monthly = irradiation.monthly_kwh(hourly, months)
+        a = self.arrays
+        open_acc = irradiation.cell_open(self.job.point_open_accessibility(), a["weights"], a["cells"],
+                                         len(self.keys))
+        sel = slice(first, first + count)
+        info = self.weather.info
+        report["weather"] = {
+            "file": os.path.abspath(opts.weather), "location": info["location"],
+            "latitude": info["latitude"], "longitude": info["longitude"],
+            "time_zone": info["time_zone"], "elevation": info["elevation"], "period": opts.period,
+            "hours": int(count),
+            "ghi_kwh_m2": float(hours["ghi"][sel].sum() / 1000),
+            "dhi_kwh_m2": float(hours["dhi"][sel].sum() / 1000),
+            "dni_kwh_m2": float(hours["dni"][sel].sum() / 1000),
+            "h_ref_kwh_m2": href / 1000,
+            "sun_hours": int(sky.info["sun_count"]),
+            "series_rays_per_cell_and_hour": int(opts.series_rays),
+            "series_seconds": series_seconds,
+        }
+        for i, row in enumerate(report["cells"]):
+            c = cells[i]
+            # the period's total is the hourly series' sum (so months add up to it); its error:
+            # the bake's (which covers the diffuse part) and the sun pass's, in quadrature
+            total = float(hourly[i].sum() / 1000)
+            sun_var = float((sun_err[i] ** 2).sum()) * (href / 1000) ** 2
+            err = float(np.sqrt((c["acc_mean_stderr"] * href / 1000) ** 2 + sun_var))
+            h_open = float(open_acc[i] * href / 1000)
+            row.update(irradiation_kwh_m2=total, irradiation_kwh_m2_stderr=err,
+                       irradiation_open_kwh_m2=h_open,
+                       sf_period=total / h_open if h_open > 0 else 1.0,
+                       monthly_kwh_m2=[float(v) for v in monthly[i]],
+                       acc_mean=total * 1000 / href, acc_mean_stderr=err * 1000 / href)
+        top = falsecolor.nice_maximum(max([float(np.max(im["acc"][..., 0][im["written"]], initial=0))
+                                           for im in images] + [1e-9]) * href / 1000)
+        for im in images:
+            irr = im["acc"].copy()
+            irr[..., :3] *= href / 1000
+            im["irradiation"] = irr
+            im["irradiation_colour"] = falsecolor.false_colour(irr, 0.0, top)
+        report["irradiation_legend_max_kwh_m2"] = top
+        # not part of the JSON (keys with a leading underscore are private): the hourly
+        # series for --hourly and the monthly charts
+        report["_series"] = {
+            "stamps": irradiation.timestamps(hours["year"][sel], hours["month"][sel], hours["day"][sel],
+                                             hours["hour"][sel], info["time_zone"]),
+            "names": ["%s:%s" % (r["object"], r["cell"]) for r in report["cells"]],
+            "w_m2": hourly,
+        }
 
     def _scene_info(self):
         info = self.scene.info()
@@ -598,11 +672,12 @@ def apply_results(context, report, images):
             for k in ("object", "cell", "faces", "area", "acc_mean", "acc_mean_stderr",
                       "acc_min", "acc_max", "acc_min_over_max", "mad_g", "sf_mean", "centre"):
                 setattr(item, k, row[k])
-        props.last_report = json.dumps({k: v for k, v in report.items() if k != "cells"})
+        props.last_report = json.dumps({k: v for k, v in report.items()
+                                        if k != "cells" and not k.startswith("_")})
     return written
 
 
-def save_images(images, directory, staged):
+def save_images(images, directory, staged, report=None):
     """Writes <object>_<uv>_acc.exr (float) and _colour.png per object, and the
     legend, under temporary names staged to replace those files (outputs.py);
     returns the final paths.  The folder must exist (outputs.prepare_folder)."""
@@ -629,5 +704,16 @@ def save_images(images, directory, staged):
         base = os.path.join(directory, safe("%s_%s" % (im["object"], im["uv_map"])))
         write(im["acc"], base + "_acc.exr", 'OPEN_EXR', True)
         write(im["colour"], base + "_colour.png", 'PNG', False)
+        if "irradiation" in im:   # weather bakes: kWh/m2 over the period
+            write(im["irradiation"], base + "_irradiation.exr", 'OPEN_EXR', True)
+            write(im["irradiation_colour"], base + "_irradiation_colour.png", 'PNG', False)
     write(falsecolor.legend(), os.path.join(directory, "legend.png"), 'PNG', False)
+    if report is not None and "irradiation_legend_max_kwh_m2" in report:
+        top = report["irradiation_legend_max_kwh_m2"]
+        write(falsecolor.legend(0.0, top, unit="kWh/m2", digits=0 if top >= 10 else 1),
+              os.path.join(directory, "legend_kwh_m2.png"), 'PNG', False)
+        for row in report["cells"]:
+            write(charts.monthly_chart(row["monthly_kwh_m2"]),
+                  os.path.join(directory, safe("%s_%s_monthly.png" % (row["object"], row["cell"]))),
+                  'PNG', False)
     return paths

@@ -11,6 +11,7 @@ import numpy as np
 
 __all__ = (
     "PvaccError", "find_library", "load", "Context", "Scene", "Sky", "Settings", "Job",
+    "Weather", "PerezSky", "WeatherSky", "perez_parameters", "sky_patch",
     "rasterize", "extra_samples", "fragments", "dilate", "SAMPLERS",
 )
 
@@ -141,6 +142,18 @@ _PROTOTYPES = {
     "pvacc_weather_get_info": (_int, [_vp, _vp]),
     "pvacc_weather_get_hours": (_int, [_vp, _vp, _vp, _vp, _vp, _vp, _vp, _vp]),
     "pvacc_weather_get_sun_positions": (_int, [_vp, _vp, _vp]),
+    "pvacc_perez_get_parameters": (_int, [_dbl, _dbl, _dbl, _int, _vp]),
+    "pvacc_sky_create_perez": (_int, [_vp, _dbl, _dbl, _dbl, _dbl, _int, _P(_vp)]),
+    "pvacc_weather_sky_options_init": (None, [_vp]),
+    "pvacc_sky_create_weather": (_int, [_vp, _vp, _u32, _u32, _vp, _P(_vp)]),
+    "pvacc_sky_get_weather_info": (_int, [_vp, _vp]),
+    "pvacc_sky_patch_of_direction": (_int, [_dbl, _dbl, _dbl]),
+    "pvacc_sky_get_patch_shares": (_int, [_vp, _vp]),
+    "pvacc_sky_get_sun_hours": (_int, [_vp, _vp]),
+    "pvacc_job_enable_cell_tallies": (_int, [_vp]),
+    "pvacc_job_get_cell_tallies": (_int, [_vp, _vp]),
+    "pvacc_job_run_cell_suns": (_int, [_vp, _u32]),
+    "pvacc_job_get_cell_suns": (_int, [_vp, _vp, _vp]),
     "pvacc_scene_create": (_int, [_vp, _P(_vp)]),
     "pvacc_scene_destroy": (None, [_vp]),
     "pvacc_scene_add_mesh": (_int, [_vp, ctypes.c_char_p, _vp, _u32, _vp, _u32, _P(_u32)]),
@@ -168,6 +181,7 @@ _PROTOTYPES = {
     "pvacc_job_progress": (None, [_vp, _P(ctypes.c_uint64), _P(ctypes.c_uint64)]),
     "pvacc_job_get_point_results": (_int, [_vp, _vp, _vp, _vp, _vp, _vp]),
     "pvacc_job_get_cell_results": (_int, [_vp, _P(CellResultStruct)]),
+    "pvacc_job_get_point_open_accessibility": (_int, [_vp, _vp]),
     "pvacc_job_get_stats": (_int, [_vp, _P(JobStatsStruct)]),
     "pvacc_texels_rasterize": (_int, [_u32, _u32, _vp, _u32, _vp, _vp, _P(OverlapStruct)]),
     "pvacc_texels_extra_samples": (_int, [_u32, _u32, _vp, _u32, _vp, _u32, _vp, _vp, _vp,
@@ -275,6 +289,39 @@ class WeatherInfoStruct(ctypes.Structure):
     _fields_ = [("location", ctypes.c_char * 128), ("latitude_deg", ctypes.c_double),
                 ("longitude_deg", ctypes.c_double), ("time_zone_hours", ctypes.c_double),
                 ("elevation_m", ctypes.c_double), ("hour_count", ctypes.c_uint32)]
+
+
+class PerezParametersStruct(ctypes.Structure):
+    _fields_ = [("epsilon", ctypes.c_double), ("delta", ctypes.c_double), ("bin", ctypes.c_int32),
+                ("a", ctypes.c_double), ("b", ctypes.c_double), ("c", ctypes.c_double),
+                ("d", ctypes.c_double), ("e", ctypes.c_double), ("air_mass", ctypes.c_double),
+                ("extraterrestrial_normal", ctypes.c_double)]
+
+
+class WeatherSkyOptionsStruct(ctypes.Structure):
+    _fields_ = [("albedo", ctypes.c_double), ("pixels_per_degree", ctypes.c_uint32)]
+
+
+class WeatherSkyInfoStruct(ctypes.Structure):
+    _fields_ = [("hour_count", ctypes.c_uint32), ("sun_count", ctypes.c_uint32),
+                ("patch_count", ctypes.c_uint32), ("bin_count", ctypes.c_uint32),
+                ("reference_wh_m2", ctypes.c_double), ("diffuse_horizontal_wh_m2", ctypes.c_double),
+                ("beam_horizontal_wh_m2", ctypes.c_double)]
+
+
+def perez_parameters(sun_altitude, dhi, dni, day_of_year):
+    """The Perez (1993) parameters of an hour as a dict (pvacc_weather.h)."""
+    p = PerezParametersStruct()
+    if load().pvacc_perez_get_parameters(float(sun_altitude), float(dhi), float(dni), int(day_of_year),
+                                         ctypes.byref(p)) != OK:
+        raise ValueError("Perez parameters: sun altitude %r, DHI %r, DNI %r, day %r out of range"
+                         % (sun_altitude, dhi, dni, day_of_year))
+    return {f[0]: getattr(p, f[0]) for f in PerezParametersStruct._fields_}
+
+
+def sky_patch(direction):
+    """Tregenza patch (0..144) of a direction above the horizon, -1 below."""
+    return load().pvacc_sky_patch_of_direction(*[float(x) for x in direction])
 
 
 class Context(_Handle):
@@ -427,6 +474,57 @@ class Sky(_Handle):
         self.ctx.lib.pvacc_sky_destroy(handle)
 
 
+class PerezSky(Sky):
+    """The sky of one hour: Perez (1993) scaled to DHI and the sun as DNI over its
+    disc (W/m2/sr for W/m2 input; pvacc_sky_create_perez)."""
+
+    def __init__(self, ctx, sun_altitude, sun_azimuth, dhi, dni, day_of_year):
+        self.ctx = ctx
+        h = ctypes.c_void_p()
+        ctx.check(ctx.lib.pvacc_sky_create_perez(ctx.handle, float(sun_altitude), float(sun_azimuth),
+                                                 float(dhi), float(dni), int(day_of_year),
+                                                 ctypes.byref(h)), "Perez sky")
+        self.handle = h
+        self.kind = "perez"
+
+    def radiance(self, direction):
+        return self.ctx.lib.pvacc_sky_radiance(self.handle, *[float(x) for x in direction])
+
+
+class WeatherSky(Sky):
+    """Hours first..first+count-1 of a Weather as one cumulative sky
+    (pvacc_sky_create_weather): a job on it gives Acc = H / H_ref."""
+
+    def __init__(self, ctx, weather, first_hour, hour_count, albedo=0.2, pixels_per_degree=1):
+        self.ctx = ctx
+        o = WeatherSkyOptionsStruct()
+        ctx.lib.pvacc_weather_sky_options_init(ctypes.byref(o))
+        o.albedo = float(albedo)
+        o.pixels_per_degree = int(pixels_per_degree)
+        h = ctypes.c_void_p()
+        ctx.check(ctx.lib.pvacc_sky_create_weather(ctx.handle, weather.handle, int(first_hour),
+                                                   int(hour_count), ctypes.byref(o), ctypes.byref(h)),
+                  "weather sky")
+        self.handle = h
+        self.kind = "weather"
+        i = WeatherSkyInfoStruct()
+        ctx.check(ctx.lib.pvacc_sky_get_weather_info(h, ctypes.byref(i)), "weather sky info")
+        self.info = {f[0]: getattr(i, f[0]) for f in WeatherSkyInfoStruct._fields_}
+
+    def patch_shares(self):
+        """(patch_count + 1, hour_count) float32: each hour's share of each
+        patch's (and, last row, the ground's) cumulative radiance."""
+        i = self.info
+        out = np.empty((i["patch_count"] + 1, i["hour_count"]), np.float32)
+        self.ctx.check(self.ctx.lib.pvacc_sky_get_patch_shares(self.handle, _ptr(out)), "patch shares")
+        return out
+
+    def sun_hours(self):
+        out = np.empty(self.info["sun_count"], np.uint32)
+        self.ctx.check(self.ctx.lib.pvacc_sky_get_sun_hours(self.handle, _ptr(out)), "sun hours")
+        return out
+
+
 def parse_sky(kind):
     """Normalises and validates a sky name; raises ValueError with the reason."""
     k = str(kind).strip().lower()
@@ -546,6 +644,29 @@ class Job(_Handle):
         self.ctx.check(self.ctx.lib.pvacc_job_set_point_footprints(self.handle, _ptr(f), _ptr(t)),
                        "point footprints")
 
+    def enable_cell_tallies(self):
+        """Weather skies: record each cell mean's split over sky patches, the
+        ground and the suns (call before running)."""
+        self.ctx.check(self.ctx.lib.pvacc_job_enable_cell_tallies(self.handle), "cell tallies")
+        self.tally_bins = self.sky.info["bin_count"]
+
+    def cell_tallies(self):
+        """(cell_count, bin_count): each row sums to the cell's acc_mean."""
+        out = np.empty((self.cell_count, self.tally_bins))
+        self.ctx.check(self.ctx.lib.pvacc_job_get_cell_tallies(self.handle, _ptr(out)), "cell tallies")
+        return out
+
+    def cell_suns(self, rays_per_cell_and_sun):
+        """Weather skies, after run(): (mean, stderr), each (cell_count,
+        sun_count), of each cell's irradiance from each hour's sun (relative
+        to E_ref), by its own rays (pvacc_job_run_cell_suns)."""
+        self.ctx.check(self.ctx.lib.pvacc_job_run_cell_suns(self.handle, int(rays_per_cell_and_sun)),
+                       "cell suns")
+        n = (self.cell_count, self.sky.info["sun_count"])
+        mean, err = np.empty(n), np.empty(n)
+        self.ctx.check(self.ctx.lib.pvacc_job_get_cell_suns(self.handle, _ptr(mean), _ptr(err)), "cell suns")
+        return mean, err
+
     def run(self):
         self.ctx.check(self.ctx.lib.pvacc_job_run(self.handle), "running the job")
 
@@ -574,6 +695,13 @@ class Job(_Handle):
             self.handle, _ptr(acc), _ptr(err), _ptr(sf), _ptr(sferr), _ptr(samples)),
             "point results")
         return {"acc": acc, "acc_stderr": err, "sf": sf, "sf_stderr": sferr, "samples": samples}
+
+    def point_open_accessibility(self):
+        """E_open(n)/E_ref per point: what its orientation receives unobstructed."""
+        out = np.empty(self.count)
+        self.ctx.check(self.ctx.lib.pvacc_job_get_point_open_accessibility(self.handle, _ptr(out)),
+                       "point open accessibility")
+        return out
 
     def cell_results(self):
         arr = (CellResultStruct * max(self.cell_count, 1))()

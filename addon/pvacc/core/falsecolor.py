@@ -40,6 +40,10 @@ _FONT = {
     "3": "111001111001111", "4": "101101111001001", "5": "111100111001111",
     "6": "111100111101111", "7": "111001010010010", "8": "111101111101111",
     "9": "111101111001111", ".": "000000000000010", "-": "000000111000000",
+    # for units and titles (kWh/m2, Acc)
+    "k": "100101110101101", "W": "101101101111101", "h": "100100111101101",
+    "/": "001001010100100", "m": "000000111111101", "A": "010101111101101",
+    "c": "000000111100111", " ": "000000000000000",
 }
 
 
@@ -59,13 +63,29 @@ def _draw_text(img, text, x, y, scale, colour):
     return x
 
 
-def legend(vmin=0.0, vmax=1.0, width=96, height=320, ticks=5):
+def nice_maximum(value):
+    """The smallest 1, 2 or 5 times a power of ten that is >= value (> 0)."""
+    value = float(value)
+    if not value > 0 or not np.isfinite(value):
+        return 1.0
+    power = 10.0 ** np.floor(np.log10(value))
+    for m in (1.0, 2.0, 5.0, 10.0):
+        if m * power >= value * (1 - 1e-12):
+            return m * power
+    return 10.0 * power
+
+
+def legend(vmin=0.0, vmax=1.0, width=96, height=320, ticks=5, unit=None, digits=2):
     """A vertical colour bar with labelled ticks, (height, width, 4) sRGB,
-    row 0 at the bottom (bpy's pixel order)."""
+    row 0 at the bottom (bpy's pixel order); unit (e.g. 'kWh/m2') on top."""
+    if unit:
+        height += 16
     img = np.ones((height, width, 4), dtype=np.float32)
     img[..., :3] = 0.12
     bar_x0, bar_x1 = 8, 32
-    y0, y1 = 12, height - 12
+    y0, y1 = 12, height - 12 - (16 if unit else 0)
+    if unit:
+        _draw_text(img, unit, 6, height - 14, 2, 1.0)
     t = (np.arange(y1 - y0) + 0.5) / (y1 - y0)
     colours = colormap(vmin + t * (vmax - vmin), vmin, vmax)
     img[y0:y1, bar_x0:bar_x1, :3] = colours[:, None, :]
@@ -74,7 +94,7 @@ def legend(vmin=0.0, vmax=1.0, width=96, height=320, ticks=5):
         f = k / (ticks - 1)
         y = int(round(y0 + f * (y1 - y0 - 1)))
         img[y, bar_x1:bar_x1 + 6, :3] = 1.0
-        label = ("%.2f" % (vmin + f * (vmax - vmin)))
+        label = ("%.*f" % (digits, vmin + f * (vmax - vmin)))
         ty = min(max(y - 5, 0), height - 5 * scale - 1)
         _draw_text(img, label, bar_x1 + 9, ty, scale, 1.0)
     return img

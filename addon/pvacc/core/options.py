@@ -3,7 +3,9 @@ CLI; no bpy)."""
 import math
 from dataclasses import dataclass, field, asdict
 
-from . import engine
+import os
+
+from . import engine, irradiation
 
 MAX_SAMPLES = 1 << 30       # directions per texel: far beyond any preset, well inside 32 bits
 MAX_MARGIN = 4096
@@ -37,6 +39,9 @@ class BakeOptions:
     max_image_side: int = 8192
     excluded: list = field(default_factory=list)  # object names not used as occluders
     write_images: bool = True
+    weather: str = ""               # EPW file: irradiation over a period instead of one sky
+    period: str = "annual"          # annual | month:N
+    series_rays: int = 32           # rays per cell and daylight hour for the hourly series
 
     def validate(self):
         """Checks every value before any work starts; raises ValueError naming it.
@@ -63,6 +68,14 @@ class BakeOptions:
             raise ValueError("sampler %r: expected one of %s" % (self.sampler, ", ".join(engine.SAMPLERS)))
         if not 0.0 <= self.albedo <= 1.0:
             raise ValueError("albedo %r: must be in [0, 1]" % self.albedo)
+        if self.weather:
+            if not os.path.isfile(self.weather):
+                raise ValueError("weather file %r: no such file" % self.weather)
+            irradiation.parse_period(self.period)
+            _integer("series rays", self.series_rays, 1, MAX_SAMPLES)
+            if self.sky != "uniform" or self.sun_beam:
+                raise ValueError("a weather file gives the skies and the sun: leave out the sky (%s) "
+                                 "and the sun beam" % self.sky)
         if self.sky.startswith("cie:") or self.sun_beam:
             if not 0.0 <= self.sun_altitude <= 90.0:
                 raise ValueError("sun altitude %r: must be in [0, 90] degrees" % self.sun_altitude)
@@ -82,6 +95,9 @@ class BakeOptions:
                                target_stderr=self.target_stderr or None, sampler=self.sampler)
 
     def sky_description(self):
+        if self.weather:
+            return {"model": "weather", "albedo": self.albedo, "period": self.period,
+                    "sun_beam": "DNI of each hour"}
         d = {"model": self.sky, "albedo": self.albedo}
         if self.sky.startswith("cie:") or self.sun_beam:
             d.update(sun_altitude=self.sun_altitude, sun_azimuth=self.sun_azimuth)

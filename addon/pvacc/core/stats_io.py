@@ -36,8 +36,8 @@ def cells_to_csv(cells, fileobj=None):
 
 def to_json(report, fileobj=None):
     def clean(o):
-        if isinstance(o, dict):
-            return {k: clean(v) for k, v in o.items()}
+        if isinstance(o, dict):   # keys with a leading underscore are private (not reported)
+            return {k: clean(v) for k, v in o.items() if not str(k).startswith("_")}
         if isinstance(o, (list, tuple)):
             return [clean(v) for v in o]
         return _clean(o)
@@ -58,6 +58,25 @@ def format_table(cells):
                      "%.4f" % c["acc_min"], "%.4f" % c["acc_max"],
                      "%.4f" % c["acc_min_over_max"], "%.3f" % c["mad_g"],
                      "%.4f" % c["sf_mean"]])
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    lines = []
+    for k, r in enumerate(rows):
+        lines.append("  ".join(s.ljust(widths[i]) if i == 0 else s.rjust(widths[i])
+                               for i, s in enumerate(r)))
+        if k == 0:
+            lines.append("  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def format_irradiation_table(cells):
+    """Weather bakes: each cell's period irradiation, unshaded value, shading
+    factor and months, for the terminal."""
+    rows = [["object", "cell", "H kWh/m2", "+- stderr", "open kWh/m2", "SF period"]
+            + ["%d" % m for m in range(1, 13)]]
+    for c in cells:
+        rows.append([str(c["object"]), str(c["cell"]), "%.2f" % c["irradiation_kwh_m2"],
+                     "%.2f" % c["irradiation_kwh_m2_stderr"], "%.2f" % c["irradiation_open_kwh_m2"],
+                     "%.4f" % c["sf_period"]] + ["%.1f" % v for v in c["monthly_kwh_m2"]])
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     lines = []
     for k, r in enumerate(rows):

@@ -1,0 +1,242 @@
+/* weather_sky.c - a weather period as one cumulative sky (DESIGN.md 6.1):
+ * the hours' Perez skies summed into a radiance map, each hour's sun kept as
+ * its own disc, and per sky patch the share of every hour, so that a single
+ * bake gives the period's totals and its cell tallies split them by hour. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "perez.h"
+#include "sky.h"
+#include "sun_position.h"
+
+/* Tregenza's rows: patches per 12-degree band of altitude, the cap last. */
+static const int patch_row_counts[7] = {30, 30, 24, 24, 18, 12, 6};
+static const int patch_row_first[8] = {0, 30, 60, 84, 108, 126, 138, 144};
+
+static int patch_of(double altitude_deg, double azimuth_deg)
+{
+    if (altitude_deg >= 84) return PVACC_SKY_PATCHES - 1;
+    int row = (int)(altitude_deg / 12);
+    if (row > 6) row = 6;
+    int count = patch_row_counts[row], k = (int)(azimuth_deg * count / 360.0);
+    if (k >= count) k = count - 1;
+    if (k < 0) k = 0;
+    return patch_row_first[row] + k;
+}
+
+int pvacc_sky_patch_of_direction(double x, double y, double z)
+{
+    double length = sqrt(x * x + y * y + z * z);
+    if (!(length > 0) || !(z > 0)) return -1;
+    double azimuth = atan2(x, y) * 180 / M_PI;
+    if (azimuth < 0) azimuth += 360;
+    return patch_of(asin(fmin(z / length, 1.0)) * 180 / M_PI, azimuth);
+}
+
+void pvacc_weather_sky_options_init(pvacc_weather_sky_options *options)
+{
+    if (!options) return;
+    options->albedo = 0.2;
+    options->pixels_per_degree = 1;
+}
+
+typedef struct period_data {
+    int32_t *year, *month, *day, *hour;
+    double *ghi, *dni, *dhi, *altitude, *azimuth;
+} period_data;
+
+static void period_free(period_data *p)
+{
+    free(p->year), free(p->month), free(p->day), free(p->hour);
+    free(p->ghi), free(p->dni), free(p->dhi), free(p->altitude), free(p->azimuth);
+}
+
+static int period_read(const pvacc_weather *weather, uint32_t n, period_data *p)
+{
+    memset(p, 0, sizeof *p);
+    p->year = malloc(n * sizeof(int32_t)), p->month = malloc(n * sizeof(int32_t));
+    p->day = malloc(n * sizeof(int32_t)), p->hour = malloc(n * sizeof(int32_t));
+    p->ghi = malloc(n * sizeof(double)), p->dni = malloc(n * sizeof(double)), p->dhi = malloc(n * sizeof(double));
+    p->altitude = malloc(n * sizeof(double)), p->azimuth = malloc(n * sizeof(double));
+    if (!p->year || !p->month || !p->day || !p->hour || !p->ghi || !p->dni || !p->dhi || !p->altitude ||
+        !p->azimuth)
+        return 0;
+    pvacc_weather_get_hours(weather, p->year, p->month, p->day, p->hour, p->ghi, p->dni, p->dhi);
+    pvacc_weather_get_sun_positions(weather, p->altitude, p->azimuth);
+    return 1;
+}
+
+pvacc_status pvacc_sky_create_weather(pvacc_context *context, const pvacc_weather *weather, uint32_t first_hour,
+                                      uint32_t hour_count, const pvacc_weather_sky_options *options,
+                                      pvacc_sky **out_sky)
+{
+    if (!context || !weather || !out_sky) return PVACC_ERROR_INVALID_ARGUMENT;
+    *out_sky = NULL;
+    pvacc_weather_sky_options defaults;
+    pvacc_weather_sky_options_init(&defaults);
+    if (!options) options = &defaults;
+    pvacc_weather_info info;
+    pvacc_weather_get_info(weather, &info);
+    if (hour_count < 1 || first_hour >= info.hour_count || hour_count > info.hour_count - first_hour)
+        return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT,
+                       "weather sky: hours %u..%u are not within the file's %u hours", first_hour,
+                       first_hour + hour_count - 1, info.hour_count);
+    if (!(options->albedo >= 0 && options->albedo <= 1))
+        return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT, "weather sky: albedo %g is outside [0, 1]",
+                       options->albedo);
+    if (options->pixels_per_degree < 1 || options->pixels_per_degree > 8)
+        return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT, "weather sky: pixels_per_degree %u is not in 1..8",
+                       options->pixels_per_degree);
+
+    const uint32_t ppd = options->pixels_per_degree, width = 360 * ppd, height = 180 * ppd, upper = height / 2;
+    const uint32_t shares_rows = PVACC_SKY_PATCHES + 1;
+    period_data all;
+    double *row_cos = malloc(upper * sizeof(double)), *row_band = malloc(upper * sizeof(double));
+    double *row_solid = malloc(upper * sizeof(double)), *col_sin = malloc(width * sizeof(double));
+    double *col_cos = malloc(width * sizeof(double)), *lv = malloc((size_t)upper * width * sizeof(double));
+    double *sum = calloc((size_t)upper * width, sizeof(double)), *patch_sum = calloc(shares_rows, sizeof(double));
+    int *pixel_patch = malloc((size_t)upper * width * sizeof(int));
+    float *map = calloc((size_t)width * height, sizeof(float));
+    float *shares = calloc((size_t)shares_rows * hour_count, sizeof(float));
+    double *sun_directions = malloc(3 * (size_t)hour_count * sizeof(double));
+    double *sun_irradiance = malloc((size_t)hour_count * sizeof(double));
+    uint32_t *sun_hours = malloc((size_t)hour_count * sizeof(uint32_t));
+    int ok = period_read(weather, info.hour_count, &all) && row_cos && row_band && row_solid && col_sin && col_cos &&
+             lv && sum && patch_sum && pixel_patch && map && shares && sun_directions && sun_irradiance && sun_hours;
+    pvacc_status status = PVACC_OK;
+    uint32_t sun_count = 0;
+    if (!ok) {
+        status = pv_fail(context, PVACC_ERROR_OUT_OF_MEMORY, "weather sky: out of memory");
+        goto done;
+    }
+    /* Pixel centres, the cos-weighted solid angle of a pixel (exact for a
+     * piecewise-constant map: the map's horizontal integral) and its plain
+     * solid angle (for the patch shares). */
+    const double dphi = 2 * M_PI / width;
+    for (uint32_t r = 0; r < upper; ++r) {
+        double z0 = M_PI * r / height, z1 = M_PI * (r + 1) / height, zc = M_PI * (r + 0.5) / height;
+        row_cos[r] = cos(zc);
+        row_band[r] = 0.5 * (sin(z1) * sin(z1) - sin(z0) * sin(z0)) * dphi;
+        row_solid[r] = (cos(z0) - cos(z1)) * dphi;
+    }
+    for (uint32_t c = 0; c < width; ++c) {
+        double az = 2 * M_PI * (c + 0.5) / width;
+        col_sin[c] = sin(az), col_cos[c] = cos(az);
+    }
+    for (uint32_t r = 0; r < upper; ++r)
+        for (uint32_t c = 0; c < width; ++c)
+            pixel_patch[(size_t)r * width + c] =
+                patch_of(90 - 180.0 * (r + 0.5) / height, 360.0 * (c + 0.5) / width);
+
+    double ghi_total = 0;
+    for (uint32_t k = 0; k < hour_count; ++k) {
+        const uint32_t i = first_hour + k;
+        const double dhi = all.dhi[i], dni = all.dni[i], altitude = all.altitude[i];
+        ghi_total += all.ghi[i];
+        shares[(size_t)PVACC_SKY_PATCHES * hour_count + k] = (float)all.ghi[i];
+        if (altitude > 0 && dni > 0) { /* DNI of an hour whose sun has set at mid-hour is dropped */
+            double alt = altitude * M_PI / 180, az = all.azimuth[i] * M_PI / 180;
+            double *d = sun_directions + 3 * (size_t)sun_count;
+            d[0] = cos(alt) * sin(az), d[1] = cos(alt) * cos(az), d[2] = sin(alt);
+            sun_irradiance[sun_count] = dni;
+            sun_hours[sun_count++] = k;
+        }
+        if (!(dhi > 0)) continue;
+        double horizontal = 0;
+        if (altitude > 0) {
+            pvacc_perez_parameters p;
+            int day_of_year = (int)(pv_julian_day(all.year[i], all.month[i], all.day[i]) -
+                                    pv_julian_day(all.year[i], 1, 1)) + 1;
+            pv_perez_parameters((90 - altitude) * M_PI / 180, dhi, dni, day_of_year, &p);
+            double alt = altitude * M_PI / 180, az = all.azimuth[i] * M_PI / 180;
+            double s[3] = {cos(alt) * sin(az), cos(alt) * cos(az), sin(alt)};
+            for (uint32_t r = 0; r < upper; ++r) {
+                double cz = row_cos[r], sz = sqrt(fmax(0.0, 1 - cz * cz)), band = row_band[r];
+                double gradation = pv_perez_gradation(&p, cz);
+                for (uint32_t c = 0; c < width; ++c) {
+                    double cos_gamma = sz * (col_sin[c] * s[0] + col_cos[c] * s[1]) + cz * s[2];
+                    cos_gamma = fmin(1.0, fmax(-1.0, cos_gamma));
+                    double gamma = acos(cos_gamma);
+                    double value = gradation * pv_perez_indicatrix(&p, gamma, cos_gamma);
+                    value = value > 0 && isfinite(value) ? value : 0;
+                    lv[(size_t)r * width + c] = value;
+                    horizontal += value * band;
+                }
+            }
+        }
+        if (!(horizontal > 0) || !isfinite(horizontal)) { /* twilight, or no positive Perez integral: uniform */
+            for (size_t j = 0; j < (size_t)upper * width; ++j) lv[j] = 1;
+            horizontal = M_PI;
+        }
+        const double scale = dhi / horizontal;
+        double hour_patch[PVACC_SKY_PATCHES] = {0};
+        for (uint32_t r = 0; r < upper; ++r)
+            for (uint32_t c = 0; c < width; ++c) {
+                size_t j = (size_t)r * width + c;
+                double value = scale * lv[j];
+                sum[j] += value;
+                hour_patch[pixel_patch[j]] += value * row_solid[r];
+            }
+        for (int q = 0; q < PVACC_SKY_PATCHES; ++q) shares[(size_t)q * hour_count + k] = (float)hour_patch[q];
+    }
+    /* Shares: each patch's hours divided by its total. */
+    for (uint32_t q = 0; q < shares_rows; ++q) {
+        double total = 0;
+        for (uint32_t k = 0; k < hour_count; ++k) total += shares[(size_t)q * hour_count + k];
+        for (uint32_t k = 0; k < hour_count; ++k)
+            shares[(size_t)q * hour_count + k] = total > 0 ? (float)(shares[(size_t)q * hour_count + k] / total) : 0;
+    }
+    for (size_t j = 0; j < (size_t)upper * width; ++j) map[j] = (float)sum[j];
+    const float ground = (float)(options->albedo * ghi_total / M_PI);
+    for (size_t j = (size_t)upper * width; j < (size_t)width * height; ++j) map[j] = ground;
+
+done:
+    period_free(&all);
+    free(row_cos), free(row_band), free(row_solid), free(col_sin), free(col_cos), free(lv), free(sum);
+    free(patch_sum), free(pixel_patch);
+    if (status != PVACC_OK) {
+        free(map), free(shares), free(sun_directions), free(sun_irradiance), free(sun_hours);
+        return status;
+    }
+    return pv_sky_adopt_cumulative(context, map, width, height, sun_count, sun_directions, sun_irradiance, sun_hours,
+                                   shares, PVACC_SKY_PATCHES, hour_count, out_sky);
+}
+
+pvacc_status pvacc_sky_get_weather_info(const pvacc_sky *sky, pvacc_weather_sky_info *out_info)
+{
+    if (!sky || !out_info) return PVACC_ERROR_INVALID_ARGUMENT;
+    uint32_t patches, hours;
+    if (!pv_sky_patch_shares(sky, &patches, &hours)) return PVACC_ERROR_INVALID_ARGUMENT;
+    const pv_sun_set *suns = pv_sky_suns(sky);
+    const double up[3] = {0, 0, 1};
+    memset(out_info, 0, sizeof *out_info);
+    out_info->hour_count = hours;
+    out_info->sun_count = suns->count;
+    out_info->patch_count = patches;
+    out_info->bin_count = patches + 1 + suns->count;
+    out_info->diffuse_horizontal_wh_m2 = pv_sky_diffuse_horizontal(sky);
+    out_info->beam_horizontal_wh_m2 = pv_suns_open(suns, up);
+    out_info->reference_wh_m2 = pv_sky_reference(sky);
+    return PVACC_OK;
+}
+
+pvacc_status pvacc_sky_get_patch_shares(const pvacc_sky *sky, float *out_shares)
+{
+    if (!sky || !out_shares) return PVACC_ERROR_INVALID_ARGUMENT;
+    uint32_t patches, hours;
+    const float *shares = pv_sky_patch_shares(sky, &patches, &hours);
+    if (!shares) return PVACC_ERROR_INVALID_ARGUMENT;
+    memcpy(out_shares, shares, sizeof(float) * (size_t)(patches + 1) * hours);
+    return PVACC_OK;
+}
+
+pvacc_status pvacc_sky_get_sun_hours(const pvacc_sky *sky, uint32_t *out_hours)
+{
+    if (!sky || !out_hours) return PVACC_ERROR_INVALID_ARGUMENT;
+    uint32_t patches, hours;
+    if (!pv_sky_patch_shares(sky, &patches, &hours)) return PVACC_ERROR_INVALID_ARGUMENT;
+    const pv_sun_set *suns = pv_sky_suns(sky);
+    if (suns->count) memcpy(out_hours, suns->hours, sizeof(uint32_t) * suns->count);
+    return PVACC_OK;
+}
