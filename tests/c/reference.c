@@ -198,3 +198,65 @@ pvacc_status ref_run(pvacc_context *context, const pvacc_scene *scene, const pva
     pvacc_job_destroy(job);
     return status;
 }
+
+/* ------------------------------------------------------ adaptive quadrature */
+
+static const double kronrod_x[8] = {0.991455371120812639, 0.949107912342758525, 0.864864423359769073,
+                                    0.741531185599394440, 0.586087235467691130, 0.405845151377397167,
+                                    0.207784955007898468, 0.000000000000000000};
+static const double kronrod_w[8] = {0.022935322010529225, 0.063092092629978553, 0.104790010322250184,
+                                    0.140653259715525919, 0.169004726639267903, 0.190350578064785410,
+                                    0.204432940075298892, 0.209482141084727828};
+static const double gauss_w[4] = {0.129484966168869693, 0.279705391489276668, 0.381830050505118945,
+                                  0.417959183673469388};
+
+static double adaptive(ref_integrand_fn f, void *data, double a, double b, double tolerance, int depth)
+{
+    double centre = 0.5 * (a + b), half = 0.5 * (b - a), fc = f(centre, data);
+    double kronrod = kronrod_w[7] * fc, gauss = gauss_w[3] * fc;
+    for (int k = 0; k < 7; ++k) {
+        double dx = half * kronrod_x[k], sum = f(centre - dx, data) + f(centre + dx, data);
+        kronrod += kronrod_w[k] * sum;
+        if (k % 2 == 1) gauss += gauss_w[k / 2] * sum;
+    }
+    kronrod *= half, gauss *= half;
+    if (fabs(kronrod - gauss) <= tolerance || depth >= 40) return kronrod;
+    return adaptive(f, data, a, centre, tolerance / 2, depth + 1) + adaptive(f, data, centre, b, tolerance / 2, depth + 1);
+}
+
+double ref_adaptive(ref_integrand_fn f, void *data, double a, double b, double tolerance)
+{
+    return adaptive(f, data, a, b, tolerance, 0);
+}
+
+typedef struct sky_row {
+    ref_radiance_fn radiance;
+    const void *sky;
+    ref_weight_fn weight;
+    const void *weight_data;
+    double mu, sun_azimuth, tolerance;
+} sky_row;
+
+static double along_azimuth(double phi, void *data)
+{
+    const sky_row *r = data;
+    double s = sqrt(fmax(0.0, 1 - r->mu * r->mu)), d[3] = {s * sin(phi), s * cos(phi), r->mu};
+    double w = r->weight ? r->weight(d, r->weight_data) : 1;
+    return w != 0 ? w * r->radiance(r->sky, d) : 0;
+}
+
+static double along_cos_zenith(double mu, void *data)
+{
+    sky_row *r = data;
+    if (!(mu > 0)) return 0;
+    r->mu = mu;
+    return adaptive(along_azimuth, r, r->sun_azimuth, r->sun_azimuth + 2 * M_PI, r->tolerance, 0);
+}
+
+double ref_sky_integral(ref_radiance_fn radiance, const void *sky, ref_weight_fn weight, const void *weight_data,
+                        double sun_cos_z, double sun_azimuth, double tolerance)
+{
+    sky_row r = {radiance, sky, weight, weight_data, 0, sun_azimuth, tolerance * 0.1};
+    return adaptive(along_cos_zenith, &r, 0, sun_cos_z, tolerance / 2, 0) +
+           adaptive(along_cos_zenith, &r, sun_cos_z, 1, tolerance / 2, 0);
+}

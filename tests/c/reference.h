@@ -33,6 +33,16 @@ void ref_sun_direction(double altitude_deg, double azimuth_deg, double out[3]);
  * product rule in the frame of n; order is the points per panel. */
 double ref_open_irradiance(ref_radiance_fn radiance, const void *sky, const double n[3], int order);
 
+/* Adaptive Gauss-Kronrod (7/15) on [a, b] to an absolute tolerance: finds
+ * kinks (horizons, clamped radiance, cusps) by itself. */
+typedef double (*ref_integrand_fn)(double x, void *data);
+double ref_adaptive(ref_integrand_fn f, void *data, double a, double b, double tolerance);
+/* Integral over z > 0 of radiance(d) * weight(d) dw, nested adaptive rules in
+ * (cos Z, azimuth) split at the sun's cos Z and starting at its azimuth. */
+typedef double (*ref_weight_fn)(const double d[3], const void *data);
+double ref_sky_integral(ref_radiance_fn radiance, const void *sky, ref_weight_fn weight, const void *weight_data,
+                        double sun_cos_z, double sun_azimuth, double tolerance);
+
 /* Scene helpers (abort the test on failure). */
 void ref_add_quad(pvacc_scene *scene, const char *name, const double corners[4][3]);
 /* An open-topped a x b x c well: floor [0,a]x[0,b] at z=0 and four walls. */

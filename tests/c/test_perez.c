@@ -24,62 +24,22 @@ static int teardown(void **state)
     return 0;
 }
 
-/* Adaptive Gauss-Kronrod (7/15) on [a, b]: an integrator of the test's own,
- * independent of the library's fixed product rule, that finds kinks (the
- * horizon, clamped radiance, the circumsolar cusp) by itself. */
-typedef double (*integrand_fn)(double x, void *data);
-
-static const double kronrod_x[8] = {0.991455371120812639, 0.949107912342758525, 0.864864423359769073,
-                                    0.741531185599394440, 0.586087235467691130, 0.405845151377397167,
-                                    0.207784955007898468, 0.000000000000000000};
-static const double kronrod_w[8] = {0.022935322010529225, 0.063092092629978553, 0.104790010322250184,
-                                    0.140653259715525919, 0.169004726639267903, 0.190350578064785410,
-                                    0.204432940075298892, 0.209482141084727828};
-static const double gauss_w[4] = {0.129484966168869693, 0.279705391489276668, 0.381830050505118945,
-                                  0.417959183673469388};
-
-static double adaptive(integrand_fn f, void *data, double a, double b, double tolerance, int depth)
+static double sky_radiance(const void *sky, const double d[3])
 {
-    double centre = 0.5 * (a + b), half = 0.5 * (b - a), fc = f(centre, data);
-    double kronrod = kronrod_w[7] * fc, gauss = gauss_w[3] * fc;
-    for (int k = 0; k < 7; ++k) {
-        double dx = half * kronrod_x[k], sum = f(centre - dx, data) + f(centre + dx, data);
-        kronrod += kronrod_w[k] * sum;
-        if (k % 2 == 1) gauss += gauss_w[k / 2] * sum;
-    }
-    kronrod *= half, gauss *= half;
-    if (fabs(kronrod - gauss) <= tolerance || depth >= 40) return kronrod;
-    return adaptive(f, data, a, centre, tolerance / 2, depth + 1) + adaptive(f, data, centre, b, tolerance / 2, depth + 1);
+    return pvacc_sky_radiance(sky, d[0], d[1], d[2]);
 }
 
-typedef struct sky_row {
-    const pvacc_sky *sky;
-    double mu, sun_azimuth, tolerance;
-} sky_row;
-
-static double along_azimuth(double phi, void *data)
+static double cos_zenith(const double d[3], const void *data)
 {
-    const sky_row *r = data;
-    double s = sqrt(fmax(0.0, 1 - r->mu * r->mu));
-    return pvacc_sky_radiance(r->sky, s * sin(phi), s * cos(phi), r->mu);
+    (void)data;
+    return d[2];
 }
 
-static double along_cos_zenith(double mu, void *data)
-{
-    sky_row *r = data;
-    if (!(mu > 0)) return 0;
-    r->mu = mu;
-    /* the azimuth range starts at the sun, so the cusp is an end point */
-    return mu * adaptive(along_azimuth, r, r->sun_azimuth, r->sun_azimuth + 2 * M_PI, r->tolerance, 0);
-}
-
-/* Integral of the sky's radiance times cos Z over z > 0. */
+/* Integral of the sky's radiance times cos Z over z > 0 (the test's own
+ * adaptive rule, not the library's). */
 static double horizontal_integral(const pvacc_sky *sky, double sun_cos_z, double sun_azimuth, double tolerance)
 {
-    sky_row r = {sky, 0, sun_azimuth, tolerance * 0.1};
-    /* split at the sun's cos Z, so that the cusp is an end point of both */
-    return adaptive(along_cos_zenith, &r, 0, sun_cos_z, tolerance / 2, 0) +
-           adaptive(along_cos_zenith, &r, sun_cos_z, 1, tolerance / 2, 0);
+    return ref_sky_integral(sky_radiance, sky, cos_zenith, NULL, sun_cos_z, sun_azimuth, tolerance);
 }
 
 /* DNI that puts an hour's clearness exactly at epsilon. */

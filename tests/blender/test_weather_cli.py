@@ -1,0 +1,132 @@
+"""Irradiation from a weather file through the headless CLI (issue 8): the JSON
+contract, the hourly CSV, the images and charts, and the refusals."""
+import csv
+import json
+import os
+
+import bpy
+import numpy as np
+import pytest
+
+from conftest import FIXTURES, run_cli
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+EPW = os.path.join(os.path.dirname(HERE), "data", "chicago.epw")
+WEATHER_KEYS = {"file", "location", "latitude", "longitude", "time_zone", "elevation", "period",
+                "hours", "ghi_kwh_m2", "dhi_kwh_m2", "dni_kwh_m2", "h_ref_kwh_m2"}
+CELL_KEYS = {"irradiation_kwh_m2", "irradiation_kwh_m2_stderr", "irradiation_open_kwh_m2",
+             "sf_period", "monthly_kwh_m2", "acc_mean", "acc_mean_stderr", "acc_min", "acc_max"}
+
+
+def weather_run(tmp_path, fixture, *args):
+    out, hourly, imgs = tmp_path / "out.json", tmp_path / "hourly.csv", tmp_path / "images"
+    r = run_cli(os.path.join(FIXTURES, fixture + ".blend"), "--weather", EPW, "--json", out,
+                "--hourly", hourly, "--images", imgs, *args)
+    assert r.returncode == 0, r.stderr[-2000:] + r.stdout[-2000:]
+    with open(hourly) as f:
+        rows = list(csv.reader(f))
+    return json.loads(out.read_text()), rows, imgs, r
+
+
+def test_june_on_the_well_keeps_the_contract(tmp_path):
+    report, rows, imgs, r = weather_run(tmp_path, "well", "--period", "month:6", "--samples", "256",
+                                        "--texel-size", "0.1")
+    w = report["weather"]
+    assert WEATHER_KEYS <= set(w)
+    assert w["period"] == "month:6" and w["hours"] == 720
+    assert w["latitude"] == 41.98 and w["time_zone"] == -6
+    assert 150 < w["ghi_kwh_m2"] < 250 and w["h_ref_kwh_m2"] > 0
+    assert report["sky"]["model"] == "weather"
+    (cell,) = report["cells"]
+    assert CELL_KEYS <= set(cell)
+    monthly = cell["monthly_kwh_m2"]
+    assert len(monthly) == 12 and monthly[5] > 0
+    assert all(v == 0 for k, v in enumerate(monthly) if k != 5)
+    h = cell["irradiation_kwh_m2"]
+    assert sum(monthly) == pytest.approx(h, rel=1e-9)
+    assert cell["acc_mean"] == pytest.approx(h / w["h_ref_kwh_m2"], rel=1e-9)
+    assert cell["acc_mean_stderr"] == pytest.approx(cell["irradiation_kwh_m2_stderr"] / w["h_ref_kwh_m2"])
+    # the floor is horizontal: unshaded it receives H_ref (to the open rule's 1e-4)
+    assert cell["irradiation_open_kwh_m2"] == pytest.approx(w["h_ref_kwh_m2"], rel=2e-4)
+    assert cell["sf_period"] == pytest.approx(h / cell["irradiation_open_kwh_m2"])
+    # the 1 m well (c = 1) lets through about a quarter of June (0.2471 by quadrature, tests/c)
+    assert abs(cell["acc_mean"] - 0.2471) < 4 * cell["acc_mean_stderr"] + 0.003
+    # hourly CSV: header, one row per June hour, ISO stamps of the hour's end, W/m2 summing to H
+    assert rows[0] == ["timestamp", "%s:%s" % (cell["object"], cell["cell"])]
+    assert len(rows) == 1 + 720
+    assert rows[1][0].endswith("T01:00-06:00") and "-06-01T" in rows[1][0]
+    assert "-07-01T00:00-06:00" in rows[-1][0]   # hour 24 of June 30
+    values = np.array([float(x[1]) for x in rows[1:]])
+    assert values.min() >= 0 and values[:4].max() == 0   # night
+    assert values.sum() / 1000 == pytest.approx(h, rel=1e-6)
+    files = os.listdir(imgs)
+    for name in ("legend_kwh_m2.png", "%s_%s_monthly.png" % (cell["object"], cell["cell"])):
+        assert name in files
+    exr = [f for f in files if f.endswith("_irradiation.exr")]
+    assert len(exr) == 1
+    img = bpy.data.images.load(str(imgs / exr[0]))
+    acc = bpy.data.images.load(str(imgs / exr[0].replace("_irradiation.exr", "_acc.exr")))
+    try:
+        a, b = (np.empty(len(i.pixels), np.float32) for i in (img, acc))
+        img.pixels.foreach_get(a)
+        acc.pixels.foreach_get(b)
+        a, b = a.reshape(-1, 4), b.reshape(-1, 4)
+        written = b[:, 3] > 0.5
+        # the kWh/m2 image is the Acc image times H_ref
+        assert np.allclose(a[written, 0], b[written, 0] * w["h_ref_kwh_m2"], rtol=1e-5)
+    finally:
+        bpy.data.images.remove(img)
+        bpy.data.images.remove(acc)
+    assert "H kWh/m2" in r.stdout and "Chicago" in r.stdout
+
+
+def test_annual_dwelling_shading_and_months(tmp_path):
+    report, rows, imgs, _ = weather_run(tmp_path, "dwelling", "--samples", "64", "--texel-size", "0.1")
+    w = report["weather"]
+    assert w["hours"] == 8760 and len(rows) == 8761
+    names = rows[0][1:]
+    series = np.array([[float(v) for v in row[1:]] for row in rows[1:]])
+    for k, cell in enumerate(report["cells"]):
+        assert names[k] == "%s:%s" % (cell["object"], cell["cell"])
+        assert len(cell["monthly_kwh_m2"]) == 12 and min(cell["monthly_kwh_m2"]) > 0
+        assert sum(cell["monthly_kwh_m2"]) == pytest.approx(cell["irradiation_kwh_m2"], rel=1e-9)
+        assert series[:, k].sum() / 1000 == pytest.approx(cell["irradiation_kwh_m2"], rel=1e-6)
+        # shading only takes light away
+        assert 0 < cell["sf_period"] <= 1 + 4 * cell["irradiation_kwh_m2_stderr"] / cell["irradiation_open_kwh_m2"]
+    # the tree shades the wall more than the sky-facing roof
+    walls = [c["sf_period"] for c in report["cells"] if c["object"] == "Walls"]
+    roof = [c["sf_period"] for c in report["cells"] if c["object"] == "Roof"]
+    assert max(walls) < min(roof)
+    # albedo 0.2 by default with --weather
+    assert report["sky"]["albedo"] == 0.2
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--weather", EPW, "--sky", "cie:12"], "leave out --sky"),
+    (["--weather", EPW, "--sun-altitude", "30"], "leave out --sun-altitude"),
+    (["--period", "month:3"], "--period needs --weather"),
+    (["--hourly", "x.csv"], "--hourly needs --weather"),
+    (["--weather", EPW, "--period", "month:13"], "month:13"),
+    (["--weather", "/nonexistent.epw"], "/nonexistent.epw"),
+])
+def test_refusals_name_the_value(tmp_path, args, message):
+    r = run_cli(os.path.join(FIXTURES, "well.blend"), "--samples", "16", *args)
+    assert r.returncode != 0
+    assert message in r.stderr, r.stderr[-1000:]
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_a_broken_weather_file_names_its_line(tmp_path):
+    broken = tmp_path / "broken.epw"
+    lines = open(EPW).read().splitlines()
+    fields = lines[100].split(",")
+    fields[14] = "9999"
+    lines[100] = ",".join(fields)
+    broken.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "keep.json"
+    out.write_text("earlier")
+    r = run_cli(os.path.join(FIXTURES, "well.blend"), "--samples", "16", "--weather", broken,
+                "--json", out)
+    assert r.returncode != 0
+    assert "line 101" in r.stderr and "direct normal" in r.stderr, r.stderr
+    assert out.read_text() == "earlier"

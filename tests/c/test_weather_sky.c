@@ -1,0 +1,332 @@
+/* test_weather_sky.c - a weather period as one sky (DESIGN.md 6.1): its
+ * totals, the hourly shares of its patches, and jobs on it against
+ * quadratures of the same model hour by hour (unobstructed planes, the well's
+ * floor through f(w)); cell tallies and the per-hour sun pass. */
+#include "test_common.h"
+#include "pvacc_weather.h"
+
+#ifndef PVACC_TEST_DATA
+#define PVACC_TEST_DATA "tests/data"
+#endif
+
+static pvacc_context *context;
+static pvacc_weather *weather;
+static int32_t year[8760], month[8760], day[8760], hour[8760];
+static double ghi[8760], dni[8760], dhi[8760], altitude[8760], azimuth[8760];
+static uint32_t june_first, june_count;
+static const int first_day[13] = {0, 0, 31, 59, 90, 120, 151, 181, 212, 243, 273, 304, 334};
+
+static int setup(void **state)
+{
+    (void)state;
+    if (pvacc_context_create(&context) != PVACC_OK) return -1;
+    if (pvacc_weather_read_epw(context, PVACC_TEST_DATA "/chicago.epw", &weather) != PVACC_OK) return -1;
+    pvacc_weather_get_hours(weather, year, month, day, hour, ghi, dni, dhi);
+    pvacc_weather_get_sun_positions(weather, altitude, azimuth);
+    june_first = UINT32_MAX;
+    for (uint32_t i = 0; i < 8760; ++i)
+        if (month[i] == 6) {
+            if (june_first == UINT32_MAX) june_first = i;
+            june_count++;
+        }
+    return 0;
+}
+
+static int teardown(void **state)
+{
+    (void)state;
+    pvacc_weather_destroy(weather);
+    pvacc_context_destroy(context);
+    return 0;
+}
+
+static pvacc_sky *weather_sky(uint32_t first, uint32_t count, double albedo)
+{
+    pvacc_weather_sky_options options;
+    pvacc_weather_sky_options_init(&options);
+    options.albedo = albedo;
+    pvacc_sky *sky = NULL;
+    ASSERT_OK(context, pvacc_sky_create_weather(context, weather, first, count, &options, &sky));
+    return sky;
+}
+
+static void totals_and_shares(void **state)
+{
+    (void)state;
+    pvacc_sky *sky = weather_sky(0, 8760, 0.2);
+    pvacc_weather_sky_info info;
+    ASSERT_OK(context, pvacc_sky_get_weather_info(sky, &info));
+    double dhi_sum = 0, beam = 0;
+    uint32_t suns = 0;
+    const double h = 0.2665 * M_PI / 180;
+    for (int i = 0; i < 8760; ++i) {
+        dhi_sum += dhi[i];
+        if (altitude[i] > 0 && dni[i] > 0) {
+            suns++;
+            if (altitude[i] * M_PI / 180 > h) beam += dni[i] * sin(altitude[i] * M_PI / 180) * 0.5 * (1 + cos(h));
+        }
+    }
+    printf("  %u suns, H_ref %.1f kWh/m2 = diffuse %.1f + beam %.1f\n", info.sun_count, info.reference_wh_m2 / 1000,
+           info.diffuse_horizontal_wh_m2 / 1000, info.beam_horizontal_wh_m2 / 1000);
+    assert_int_equal(info.sun_count, suns);
+    assert_int_equal(info.bin_count, PVACC_SKY_PATCHES + 1 + suns);
+    ASSERT_NEAR("diffuse horizontal / sum of DHI", info.diffuse_horizontal_wh_m2 / dhi_sum, 1, 1e-9);
+    /* suns lower than the disc's radius are cut by the horizon: a few Wh */
+    ASSERT_NEAR("beam horizontal / sum of DNI cos Z", info.beam_horizontal_wh_m2 / beam, 1, 1e-5);
+    float *shares = malloc(sizeof(float) * (PVACC_SKY_PATCHES + 1) * 8760);
+    ASSERT_OK(context, pvacc_sky_get_patch_shares(sky, shares));
+    for (int p = 0; p <= PVACC_SKY_PATCHES; ++p) {
+        double sum = 0;
+        for (int k = 0; k < 8760; ++k) sum += shares[(size_t)p * 8760 + k];
+        if (fabs(sum - 1) > 1e-4) fail_msg("patch %d: shares sum to %.6f", p, sum);
+    }
+    /* the ground's shares are the hours' GHI */
+    double ghi_sum = 0;
+    for (int k = 0; k < 8760; ++k) ghi_sum += ghi[k];
+    ASSERT_NEAR("ground share of hour 4000 / its GHI share", shares[(size_t)PVACC_SKY_PATCHES * 8760 + 4000],
+                ghi[4000] / ghi_sum, 1e-7);
+    /* night hours have no diffuse share anywhere */
+    for (int p = 0; p < PVACC_SKY_PATCHES; ++p) assert_true(shares[(size_t)p * 8760 + 0] == 0);
+    /* patches: Tregenza's rows */
+    assert_int_equal(pvacc_sky_patch_of_direction(0, 1, 1e-6), 0);
+    assert_int_equal(pvacc_sky_patch_of_direction(0, 0, 1), 144);
+    assert_int_equal(pvacc_sky_patch_of_direction(1, 0, 1e-6), 7);  /* east: 90 / 12 */
+    assert_int_equal(pvacc_sky_patch_of_direction(0, 1, -0.1), -1);
+    free(shares);
+    pvacc_sky_destroy(sky);
+}
+
+static void refusals(void **state)
+{
+    (void)state;
+    pvacc_sky *sky = NULL;
+    pvacc_weather_sky_options options;
+    pvacc_weather_sky_options_init(&options);
+    assert_int_equal(pvacc_sky_create_weather(context, weather, 8000, 800, &options, &sky), PVACC_ERROR_INVALID_ARGUMENT);
+    printf("  %s\n", pvacc_context_last_error(context));
+    assert_non_null(strstr(pvacc_context_last_error(context), "8760"));
+    options.albedo = 1.5;
+    assert_int_equal(pvacc_sky_create_weather(context, weather, 0, 24, &options, &sky), PVACC_ERROR_INVALID_ARGUMENT);
+    assert_non_null(strstr(pvacc_context_last_error(context), "albedo 1.5"));
+    options.albedo = 0;
+    /* the first night of January: no light */
+    assert_int_equal(pvacc_sky_create_weather(context, weather, 0, 5, &options, &sky), PVACC_ERROR_INVALID_ARGUMENT);
+    assert_non_null(strstr(pvacc_context_last_error(context), "no light"));
+    assert_null(sky);
+    sky = weather_sky(0, 24, 0);
+    assert_int_equal(pvacc_sky_set_sun_beam(sky, 30, 180, 2), PVACC_ERROR_INVALID_ARGUMENT);
+    pvacc_sky_destroy(sky);
+}
+
+/* The well floor's share of direction d through the a = b = 1 opening at
+ * depth c (DESIGN.md 6.1); plain cos Z for an open plane (c = 0). */
+typedef struct floor_weight {
+    double c;
+    double n[3];
+} floor_weight;
+
+static double weight_of(const double d[3], const void *data)
+{
+    const floor_weight *w = data;
+    double cosine = w->n[0] * d[0] + w->n[1] * d[1] + w->n[2] * d[2];
+    if (cosine <= 0) return 0;
+    if (w->c == 0) return cosine;
+    double t = sqrt(fmax(0.0, 1 - d[2] * d[2])) / d[2], s = sqrt(fmax(0.0, 1 - d[2] * d[2]));
+    double cx = s > 0 ? d[0] / s : 0, cy = s > 0 ? d[1] / s : 0;
+    return cosine * fmax(0.0, 1 - w->c * fabs(t * cx)) * fmax(0.0, 1 - w->c * fabs(t * cy));
+}
+
+static double perez_radiance(const void *sky, const double d[3])
+{
+    return pvacc_sky_radiance(sky, d[0], d[1], d[2]);
+}
+
+/* Sum over the hours of the model's irradiance through the weight: the
+ * hour's Perez sky by the adaptive rule, its sun at its centre, the ground. */
+static double hourly_quadrature(uint32_t first, uint32_t count, const floor_weight *w, double albedo)
+{
+    double total = 0;
+    for (uint32_t k = 0; k < count; ++k) {
+        uint32_t i = first + k;
+        total += albedo * ghi[i] * 0.5 * (1 - w->n[2]) * (w->c == 0); /* the floor sees no ground */
+        pvacc_sky *sky;
+        if (pvacc_sky_create_perez(context, altitude[i], azimuth[i], dhi[i], dni[i], first_day[month[i]] + day[i],
+                                   &sky) != PVACC_OK)
+            continue; /* no light */
+        if (dhi[i] > 0) {
+            double mu = altitude[i] > 0 ? sin(altitude[i] * M_PI / 180) : 0.5;
+            total += ref_sky_integral(perez_radiance, sky, weight_of, w, mu, azimuth[i] * M_PI / 180, 2e-5 * dhi[i]);
+        }
+        if (altitude[i] > 0 && dni[i] > 0) {
+            double a = altitude[i] * M_PI / 180, z = azimuth[i] * M_PI / 180;
+            double s[3] = {cos(a) * sin(z), cos(a) * cos(z), sin(a)};
+            total += dni[i] * weight_of(s, w) * 0.5 * (1 + cos(0.2665 * M_PI / 180));
+        }
+        pvacc_sky_destroy(sky);
+    }
+    return total;
+}
+
+static void open_planes_match_the_hourly_quadrature(void **state)
+{
+    (void)state;
+    const double albedo = 0.2;
+    pvacc_sky *sky = weather_sky(june_first, june_count, albedo);
+    pvacc_weather_sky_info info;
+    ASSERT_OK(context, pvacc_sky_get_weather_info(sky, &info));
+    pvacc_scene *scene;
+    ASSERT_OK(context, pvacc_scene_create(context, &scene));
+    ASSERT_OK(context, pvacc_scene_commit(scene));
+    enum { N = 6 };
+    const char *names[N] = {"horizontal", "south 30", "south 60", "vertical S", "vertical E", "vertical N"};
+    const double tilt[N] = {0, 30, 60, 90, 90, 90}, facing[N] = {180, 180, 180, 180, 90, 0};
+    double positions[3 * N] = {0}, normals[3 * N];
+    uint32_t cells[N];
+    for (int k = 0; k < N; ++k) {
+        double b = tilt[k] * M_PI / 180, z = facing[k] * M_PI / 180;
+        normals[3 * k] = sin(b) * sin(z), normals[3 * k + 1] = sin(b) * cos(z), normals[3 * k + 2] = cos(b);
+        positions[3 * k] = 10.0 * k;
+        cells[k] = (uint32_t)k;
+    }
+    pvacc_points points = {N, positions, normals, NULL, cells, NULL, N};
+    pvacc_settings settings;
+    pvacc_settings_init(&settings);
+    settings.samples = 1024;
+    settings.seed = 11;
+    pvacc_job *job;
+    ASSERT_OK(context, pvacc_job_create(context, scene, sky, &points, &settings, &job));
+    ASSERT_OK(context, pvacc_job_enable_cell_tallies(job));
+    ASSERT_OK(context, pvacc_job_run(job));
+    double acc[N], err[N];
+    ASSERT_OK(context, pvacc_job_get_point_results(job, acc, err, NULL, NULL, NULL));
+    pvacc_cell_result cell[N];
+    ASSERT_OK(context, pvacc_job_get_cell_results(job, cell));
+    double *tallies = malloc(sizeof(double) * N * info.bin_count);
+    ASSERT_OK(context, pvacc_job_get_cell_tallies(job, tallies));
+    ASSERT_OK(context, pvacc_job_run_cell_suns(job, 16));
+    double *sun_mean = malloc(sizeof(double) * N * info.sun_count), *sun_err = malloc(sizeof(double) * N * info.sun_count);
+    ASSERT_OK(context, pvacc_job_get_cell_suns(job, sun_mean, sun_err));
+    for (int k = 0; k < N; ++k) {
+        floor_weight w = {0, {normals[3 * k], normals[3 * k + 1], normals[3 * k + 2]}};
+        double q = hourly_quadrature(june_first, june_count, &w, albedo) / info.reference_wh_m2;
+        char what[96];
+        snprintf(what, sizeof what, "June, %s: H / H_ref", names[k]);
+        printf("  %-44s %.5f +- %.5f  quadrature %.5f (%.2f sigma)\n", what, acc[k], err[k], q, (acc[k] - q) / err[k]);
+        if (!(fabs(acc[k] - q) <= 4 * err[k] + 0.003 * q)) fail_msg("%s: %.6f vs %.6f", what, acc[k], q);
+        double row = 0;
+        for (uint32_t b = 0; b < info.bin_count; ++b) row += tallies[(size_t)k * info.bin_count + b];
+        ASSERT_NEAR("  its tallies sum to its mean", row, cell[k].acc_mean, 1e-9);
+        /* the sun pass on an open plane: every ray reaches its sun */
+        double sun_total = 0, sun_exact = 0;
+        for (uint32_t s = 0; s < info.sun_count; ++s) sun_total += sun_mean[(size_t)k * info.sun_count + s];
+        for (uint32_t h = june_first; h < june_first + june_count; ++h)
+            if (altitude[h] > 0 && dni[h] > 0) {
+                double a = altitude[h] * M_PI / 180, z = azimuth[h] * M_PI / 180;
+                double s[3] = {cos(a) * sin(z), cos(a) * cos(z), sin(a)};
+                sun_exact += dni[h] * fmax(0.0, s[0] * w.n[0] + s[1] * w.n[1] + s[2] * w.n[2]);
+            }
+        ASSERT_NEAR("  sun pass / the suns' cosines", sun_total * info.reference_wh_m2 / sun_exact, 1, 2e-3);
+    }
+    free(tallies), free(sun_mean), free(sun_err);
+    pvacc_job_destroy(job);
+    pvacc_scene_destroy(scene);
+    pvacc_sky_destroy(sky);
+}
+
+/* The floor of a 1 x 1 x c well under June's skies and suns: exact by the
+ * hourly quadrature through f(w); footprints make the cell mean an area
+ * integral at any grid. */
+static void well_floor_through_f(void **state)
+{
+    (void)state;
+    pvacc_sky *sky = weather_sky(june_first, june_count, 0);
+    pvacc_weather_sky_info info;
+    ASSERT_OK(context, pvacc_sky_get_weather_info(sky, &info));
+    const double depths[2] = {0.25, 1.0};
+    for (int k = 0; k < 2; ++k) {
+        pvacc_scene *scene = ref_well_scene(context, 1, 1, depths[k], 1, NULL);
+        enum { G = 8 };
+        double positions[3 * G * G], normals[3 * G * G], triangles[2 * 9 * G * G];
+        uint64_t first[G * G + 1];
+        for (int i = 0; i < G; ++i)
+            for (int j = 0; j < G; ++j) {
+                int p = i * G + j;
+                double x0 = (double)i / G, x1 = (i + 1.0) / G, y0 = (double)j / G, y1 = (j + 1.0) / G;
+                positions[3 * p] = 0.5 * (x0 + x1), positions[3 * p + 1] = 0.5 * (y0 + y1), positions[3 * p + 2] = 0;
+                normals[3 * p] = 0, normals[3 * p + 1] = 0, normals[3 * p + 2] = 1;
+                double t[18] = {x0, y0, 0, x1, y0, 0, x1, y1, 0, x0, y0, 0, x1, y1, 0, x0, y1, 0};
+                memcpy(triangles + 18 * p, t, sizeof t);
+                first[p] = 2 * (uint64_t)p;
+            }
+        first[G * G] = 2 * G * G;
+        pvacc_points points = {G * G, positions, normals, NULL, NULL, NULL, 1};
+        pvacc_settings settings;
+        pvacc_settings_init(&settings);
+        settings.samples = 512;
+        settings.seed = 5;
+        pvacc_job *job;
+        ASSERT_OK(context, pvacc_job_create(context, scene, sky, &points, &settings, &job));
+        ASSERT_OK(context, pvacc_job_set_point_footprints(job, first, triangles));
+        ASSERT_OK(context, pvacc_job_run(job));
+        pvacc_cell_result cell;
+        ASSERT_OK(context, pvacc_job_get_cell_results(job, &cell));
+        floor_weight w = {depths[k], {0, 0, 1}};
+        double q = hourly_quadrature(june_first, june_count, &w, 0) / info.reference_wh_m2;
+        printf("  June, well floor c = %.2f: Acc %.5f +- %.5f  f(w) quadrature %.5f (%.2f sigma)\n", depths[k],
+               cell.acc_mean, cell.acc_mean_stderr, q, (cell.acc_mean - q) / cell.acc_mean_stderr);
+        if (!(fabs(cell.acc_mean - q) <= 4 * cell.acc_mean_stderr + 0.003 * q))
+            fail_msg("well c = %g: %.6f vs %.6f", depths[k], cell.acc_mean, q);
+        pvacc_job_destroy(job);
+        pvacc_scene_destroy(scene);
+    }
+    pvacc_sky_destroy(sky);
+}
+
+/* Bitwise the same cell tallies for one seed on 1 and 2 threads. */
+static void tallies_are_deterministic(void **state)
+{
+    (void)state;
+    pvacc_sky *sky = weather_sky(june_first, 24 * 7, 0.2);
+    pvacc_weather_sky_info info;
+    ASSERT_OK(context, pvacc_sky_get_weather_info(sky, &info));
+    pvacc_scene *scene = ref_well_scene(context, 1, 1, 0.5, 1, NULL);
+    enum { N = 64 };
+    double positions[3 * N], normals[3 * N];
+    uint32_t cells[N];
+    for (int p = 0; p < N; ++p) {
+        positions[3 * p] = (p % 8 + 0.5) / 8, positions[3 * p + 1] = (p / 8 + 0.5) / 8, positions[3 * p + 2] = 0;
+        normals[3 * p] = 0, normals[3 * p + 1] = 0, normals[3 * p + 2] = 1;
+        cells[p] = (uint32_t)(p % 3);
+    }
+    pvacc_points points = {N, positions, normals, NULL, cells, NULL, 3};
+    double *t[2];
+    for (int run = 0; run < 2; ++run) {
+        pvacc_settings settings;
+        pvacc_settings_init(&settings);
+        settings.samples = 128;
+        settings.threads = run + 1;
+        pvacc_job *job;
+        ASSERT_OK(context, pvacc_job_create(context, scene, sky, &points, &settings, &job));
+        ASSERT_OK(context, pvacc_job_enable_cell_tallies(job));
+        ASSERT_OK(context, pvacc_job_run(job));
+        t[run] = malloc(sizeof(double) * 3 * info.bin_count);
+        ASSERT_OK(context, pvacc_job_get_cell_tallies(job, t[run]));
+        pvacc_job_destroy(job);
+    }
+    assert_memory_equal(t[0], t[1], sizeof(double) * 3 * info.bin_count);
+    free(t[0]), free(t[1]);
+    pvacc_scene_destroy(scene);
+    pvacc_sky_destroy(sky);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(totals_and_shares),
+        cmocka_unit_test(refusals),
+        cmocka_unit_test(open_planes_match_the_hourly_quadrature),
+        cmocka_unit_test(well_floor_through_f),
+        cmocka_unit_test(tallies_are_deterministic),
+    };
+    return cmocka_run_group_tests(tests, setup, teardown);
+}

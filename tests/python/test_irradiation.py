@@ -1,0 +1,97 @@
+"""The weather period's arithmetic without Blender: periods, the hourly split
+of cell tallies, monthly sums, time stamps, and a weather sky's totals."""
+import io
+import os
+
+import numpy as np
+import pytest
+
+from pvacc.core import charts, engine, irradiation
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+EPW = os.path.join(os.path.dirname(HERE), "data", "chicago.epw")
+
+
+def test_periods():
+    assert irradiation.parse_period("annual") == ("annual", None)
+    assert irradiation.parse_period(" Month:7 ") == ("month", 7)
+    for bad in ("month:0", "month:13", "month:x", "year", ""):
+        with pytest.raises(ValueError, match="period"):
+            irradiation.parse_period(bad)
+    months = np.repeat(np.arange(1, 13), 10)
+    assert irradiation.period_records(months, "annual") == (0, 120)
+    assert irradiation.period_records(months, "month:3") == (20, 10)
+    with pytest.raises(ValueError, match="not contiguous"):
+        irradiation.period_records(np.array([1, 2, 1]), "month:1")
+    with pytest.raises(ValueError, match="no records in Feb"):
+        irradiation.period_records(np.array([1, 1, 3]), "month:2")
+
+
+def test_timestamps_end_of_hour_with_offset():
+    stamps = irradiation.timestamps([1999, 1999, 2001], [12, 6, 2], [31, 30, 28], [24, 1, 24], -6)
+    assert stamps == ["2000-01-01T00:00-06:00", "1999-06-30T01:00-06:00", "2001-03-01T00:00-06:00"]
+    assert irradiation.timestamps([2001], [1], [1], [5], 5.5) == ["2001-01-01T05:00+05:30"]
+
+
+def test_hourly_split_sums_to_the_tallies():
+    rng = np.random.default_rng(3)
+    cells, patches, hours, suns = 3, 5, 7, 4
+    shares = rng.random((patches + 1, hours))
+    shares /= shares.sum(axis=1, keepdims=True)
+    tallies = rng.random((cells, patches + 1 + suns))
+    sun_hours = np.array([1, 1, 4, 6])
+    hourly = irradiation.hourly_irradiance(tallies, shares, sun_hours, 1000.0)
+    assert hourly.shape == (cells, hours)
+    assert np.allclose(hourly.sum(axis=1), tallies.sum(axis=1) * 1000)
+    # hour 1 has two suns, hour 0 none
+    assert np.allclose(hourly[:, 1] - (tallies[:, :patches + 1] @ shares[:, 1]) * 1000,
+                       (tallies[:, patches + 1] + tallies[:, patches + 2]) * 1000)
+    own = rng.random((cells, suns))
+    h2 = irradiation.hourly_irradiance(tallies, shares, sun_hours, 1000.0, own)
+    assert np.allclose(h2.sum(axis=1), (tallies[:, :patches + 1].sum(axis=1) + own.sum(axis=1)) * 1000)
+    with pytest.raises(ValueError, match="suns"):
+        irradiation.hourly_irradiance(tallies, shares, sun_hours[:3], 1.0)
+    m = irradiation.monthly_kwh(hourly, np.array([1, 1, 2, 2, 2, 12, 12]))
+    assert m.shape == (cells, 12) and np.allclose(m.sum(axis=1), hourly.sum(axis=1) / 1000)
+    assert np.all(m[:, 2:11] == 0)
+    out = io.StringIO()
+    irradiation.hourly_csv(out, ["a", "b", "c", "d", "e", "f", "g"], ["O:1", "O:2", "P:1"], hourly)
+    lines = out.getvalue().splitlines()
+    assert lines[0] == "timestamp,O:1,O:2,P:1" and len(lines) == 8
+
+
+def test_cell_open_is_the_area_mean():
+    o = irradiation.cell_open([1.0, 0.5, 2.0], [1.0, 3.0, 2.0], [0, 0, 1], 3)
+    assert np.allclose(o, [(1 + 1.5) / 4, 2.0, 0.0])
+
+
+def test_weather_sky_totals_and_perez_parameters():
+    ctx = engine.Context()
+    w = engine.Weather(ctx, EPW)
+    hours = w.hours()
+    first, count = irradiation.period_records(hours["month"], "month:1")
+    sky = engine.WeatherSky(ctx, w, first, count, albedo=0.0)
+    info = sky.info
+    assert info["hour_count"] == count == 744
+    assert info["diffuse_horizontal_wh_m2"] == pytest.approx(hours["dhi"][first:first + count].sum(), rel=1e-9)
+    shares = sky.patch_shares()
+    assert shares.shape == (146, 744)
+    lit = shares.sum(axis=1) > 0
+    assert np.allclose(shares.sum(axis=1)[lit], 1, atol=1e-4)
+    sun_hours = sky.sun_hours()
+    assert len(sun_hours) == info["sun_count"] and np.all(np.diff(sun_hours.astype(int)) > 0)
+    assert np.all(hours["dni"][first + sun_hours] > 0)
+    p = engine.perez_parameters(30, 100, 0, 15)
+    assert p["bin"] == 1 and p["epsilon"] == 1
+    assert engine.sky_patch((0, 0, 1)) == 144 and engine.sky_patch((0, 1, -1)) == -1
+    with pytest.raises(ValueError):
+        engine.perez_parameters(-1, 100, 0, 15)
+
+
+def test_monthly_chart_draws_bars_to_scale():
+    img = charts.monthly_chart([10, 20, 30, 40, 50, 60, 70, 80, 90, 100, 50, 0])
+    assert img.shape == (240, 480, 4) and img.dtype == np.float32
+    bar = np.all(np.isclose(img[..., :3], charts.SHADED), axis=-1)
+    heights = [bar[:, int(64 + (m + 0.5) * (480 - 10 - 64) / 12)].sum() for m in range(12)]
+    assert heights[11] == 0 and heights[9] == max(heights)
+    assert heights[4] == pytest.approx(heights[9] / 2, abs=1)
