@@ -356,8 +356,10 @@ static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
         double local[3], d[3];
         pv_cosine_local(u, v, local);
         pv_to_world(local, t, b, n, d);
+        int patch = -1;
         double radiance = e->piecewise_uniform ? (d[2] > 0 ? e->upper_radiance : e->lower_radiance)
-                                               : pv_sky_radiance(e->sky, d);
+                          : e->tally       ? pv_sky_radiance_and_patch(e->sky, d, &patch)
+                                           : pv_sky_radiance(e->sky, d);
         if (radiance <= 0) { /* nothing to see that way: no ray */
             s->skipped++;
             continue;
@@ -368,11 +370,7 @@ static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
             s->ground_rays++;
         double ps = 0, pt = 0;
         if (origins->footprint) position_sample(k, size, position_seed, &ps, &pt);
-        uint32_t bin = 0;
-        if (e->tally) {
-            int patch = d[2] > 0 ? pvacc_sky_patch_of_direction(d[0], d[1], d[2]) : -1;
-            bin = patch >= 0 ? (uint32_t)patch : e->patch_count;
-        }
+        uint32_t bin = patch >= 0 ? (uint32_t)patch : e->patch_count; /* a patch, or the ground */
         packet_add(packet, origin_at(origins, ps, pt, origin_buffer), d, scale * radiance / density, slot, bin);
         if (packet->count == PV_PACKET) packet_flush(e, s, packet, sums);
     }

@@ -49,6 +49,9 @@ struct pvacc_sky {
     float *map;              /* tabulated radiance */
     uint32_t map_width, map_height;
     int map_lower_black;     /* the map's lower half is all zero */
+    double *map_row_cos;     /* cos of each row's upper zenith edge, height + 1 (descending) */
+    uint32_t *map_row_of_z;  /* PV_ROW_LOOKUP + 1 entries: the row at z = 1 - 2 k / PV_ROW_LOOKUP */
+    int16_t *pixel_patch;    /* weather: each upper-half pixel's sky patch */
     /* The suns: the beam, or the suns of a weather period (owned arrays). */
     pv_sun_set suns;
     double beam_direction[3], beam_irradiance;
@@ -89,14 +92,57 @@ static double azimuth_of(const double d[3])
     return az < 0 ? az + 2 * M_PI : az;
 }
 
+/* The map pixel of unit direction d: the row by bisection of the rows' cos
+ * edges (no acos per ray), the column by azimuth. */
+#define PV_ROW_LOOKUP 4096
+
+static size_t map_pixel(const pvacc_sky *sky, const double d[3], uint32_t *out_row)
+{
+    const double z = d[2];
+    /* the row at the lookup node above z, then down to z's row (a step or two at most) */
+    int k = (int)((1 - z) * 0.5 * PV_ROW_LOOKUP);
+    k = k < 0 ? 0 : k > PV_ROW_LOOKUP ? PV_ROW_LOOKUP : k;
+    uint32_t lo = sky->map_row_of_z[k];
+    while (lo + 1 < sky->map_height && z < sky->map_row_cos[lo + 1]) lo++;
+    uint32_t col = (uint32_t)(azimuth_of(d) / (2 * M_PI) * sky->map_width);
+    if (col >= sky->map_width) col = sky->map_width - 1;
+    *out_row = lo;
+    return (size_t)lo * sky->map_width + col;
+}
+
 static double map_lookup(const pvacc_sky *sky, const double d[3])
 {
-    double zenith = acos(fmin(1.0, fmax(-1.0, d[2])));
-    uint32_t row = (uint32_t)(zenith / M_PI * sky->map_height);
-    uint32_t col = (uint32_t)(azimuth_of(d) / (2 * M_PI) * sky->map_width);
-    if (row >= sky->map_height) row = sky->map_height - 1;
-    if (col >= sky->map_width) col = sky->map_width - 1;
-    return sky->map[(size_t)row * sky->map_width + col];
+    uint32_t row;
+    return sky->map[map_pixel(sky, d, &row)];
+}
+
+double pv_sky_radiance_and_patch(const pvacc_sky *sky, const double d[3], int *patch)
+{
+    if (sky->kind != PV_SKY_TABULATED || !sky->pixel_patch) {
+        *patch = -1;
+        return pv_sky_radiance(sky, d);
+    }
+    uint32_t row;
+    size_t pixel = map_pixel(sky, d, &row);
+    *patch = row < sky->map_height / 2 ? sky->pixel_patch[pixel] : -1;
+    return sky->map[pixel];
+}
+
+static int map_rows_init(pvacc_sky *sky)
+{
+    sky->map_row_cos = malloc(sizeof(double) * (sky->map_height + 1));
+    if (!sky->map_row_cos) return 0;
+    for (uint32_t r = 0; r <= sky->map_height; ++r) sky->map_row_cos[r] = cos(M_PI * r / sky->map_height);
+    sky->map_row_cos[0] = 2, sky->map_row_cos[sky->map_height] = -2; /* every z falls inside */
+    sky->map_row_of_z = malloc(sizeof(uint32_t) * (PV_ROW_LOOKUP + 1));
+    if (!sky->map_row_of_z) return 0;
+    uint32_t row = 0;
+    for (int k = 0; k <= PV_ROW_LOOKUP; ++k) { /* the row holding z_k = 1 - 2k/N, or the one above it */
+        double z = 1 - 2.0 * k / PV_ROW_LOOKUP;
+        while (row + 1 < sky->map_height && z < sky->map_row_cos[row + 1]) row++;
+        sky->map_row_of_z[k] = row;
+    }
+    return 1;
 }
 
 /* Radiance of the sky part for z > 0, relative to the zenith for model skies. */
@@ -445,6 +491,11 @@ pvacc_status pvacc_sky_create_tabulated(pvacc_context *context, const float *rad
     memcpy(sky->map, radiance, sizeof(float) * (size_t)width * height);
     sky->map_width = width;
     sky->map_height = height;
+    if (!map_rows_init(sky)) {
+        pvacc_sky_destroy(sky);
+        *out_sky = NULL;
+        return pv_fail(context, PVACC_ERROR_OUT_OF_MEMORY, "tabulated sky: out of memory");
+    }
     /* rows wholly below the horizon: black ground if all are zero */
     sky->map_lower_black = 1;
     for (size_t i = (size_t)((height + 1) / 2) * width; i < (size_t)width * height && sky->map_lower_black; ++i)
@@ -467,6 +518,9 @@ void pvacc_sky_destroy(pvacc_sky *sky)
 {
     if (!sky) return;
     free(sky->map);
+    free(sky->map_row_cos);
+    free(sky->map_row_of_z);
+    free(sky->pixel_patch);
     free(sky->weather_sun_directions);
     free(sky->weather_sun_irradiance);
     free(sky->weather_sun_hours);
@@ -579,17 +633,25 @@ pvacc_status pvacc_sky_create_perez(pvacc_context *context, double sun_altitude_
 pvacc_status pv_sky_adopt_cumulative(pvacc_context *context, float *map, uint32_t width, uint32_t height,
                                      uint32_t sun_count, double *sun_directions, double *sun_irradiance,
                                      uint32_t *sun_hours, float *patch_shares, uint32_t patch_count,
-                                     uint32_t share_hours, pvacc_sky **out_sky)
+                                     uint32_t share_hours, int16_t *pixel_patch, pvacc_sky **out_sky)
 {
     pvacc_status status = new_sky(context, PV_SKY_TABULATED, out_sky);
     if (status != PVACC_OK) {
         free(map), free(sun_directions), free(sun_irradiance), free(sun_hours), free(patch_shares);
+        free(pixel_patch);
         return status;
     }
     pvacc_sky *sky = *out_sky;
     sky->map = map;
     sky->map_width = width;
     sky->map_height = height;
+    sky->pixel_patch = pixel_patch;
+    if (!map_rows_init(sky)) {
+        free(sun_directions), free(sun_irradiance), free(sun_hours), free(patch_shares);
+        pvacc_sky_destroy(sky);
+        *out_sky = NULL;
+        return pv_fail(context, PVACC_ERROR_OUT_OF_MEMORY, "weather sky: out of memory");
+    }
     sky->map_lower_black = 1;
     for (size_t i = (size_t)(height / 2) * width; i < (size_t)width * height && sky->map_lower_black; ++i)
         if (map[i] != 0) sky->map_lower_black = 0;

@@ -3,6 +3,7 @@
 #define PVACC_SKY_H
 
 #include <math.h>
+#include <stdint.h>
 
 #include "context.h"
 #include "pvacc_weather.h"
@@ -49,7 +50,10 @@ double pv_sky_diffuse_horizontal(const pvacc_sky *sky);
 pvacc_status pv_sky_adopt_cumulative(pvacc_context *context, float *map, uint32_t width, uint32_t height,
                                      uint32_t sun_count, double *sun_directions, double *sun_irradiance,
                                      uint32_t *sun_hours, float *patch_shares, uint32_t patch_count,
-                                     uint32_t share_hours, pvacc_sky **out_sky);
+                                     uint32_t share_hours, int16_t *pixel_patch, pvacc_sky **out_sky);
+/* pv_sky_radiance, and the sky patch of d (weather skies; -1 below the
+ * horizon or for other skies) from the same map pixel. */
+double pv_sky_radiance_and_patch(const pvacc_sky *sky, const double d[3], int *patch);
 /* The patch shares of a weather sky (NULL otherwise). */
 const float *pv_sky_patch_shares(const pvacc_sky *sky, uint32_t *patch_count, uint32_t *share_hours);
 

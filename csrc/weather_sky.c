@@ -3,8 +3,11 @@
  * its own disc, and per sky patch the share of every hour, so that a single
  * bake gives the period's totals and its cell tallies split them by hour. */
 #include <math.h>
+#include <pthread.h>
+#include <stdatomic.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "perez.h"
 #include "sky.h"
@@ -67,6 +70,98 @@ static int period_read(const pvacc_weather *weather, uint32_t n, period_data *p)
     return 1;
 }
 
+/* The hours are summed in a fixed number of chunks, each into its own map,
+ * and the chunks' maps in order: the same sums on any number of threads. */
+#define PV_WEATHER_CHUNKS 8
+/* Nodes of the per-hour indicatrix table. */
+#define PV_INDICATRIX_NODES 2048
+
+typedef struct sky_build {
+    const period_data *all;
+    uint32_t first_hour, hour_count, width, height, upper;
+    const double *row_cos, *row_band, *row_solid, *col_sin, *col_cos;
+    const int16_t *pixel_patch;
+    double *chunk_sums;     /* PV_WEATHER_CHUNKS x upper x width */
+    float *shares;          /* (patches + 1) x hour_count */
+    atomic_int next_chunk;
+    atomic_int out_of_memory;
+} sky_build;
+
+/* Adds the diffuse skies of hours [k0, k1) of the period into sum. */
+static int add_hours(const sky_build *b, uint32_t k0, uint32_t k1, double *sum)
+{
+    const uint32_t upper = b->upper, width = b->width, hour_count = b->hour_count;
+    double *lv = malloc((size_t)upper * width * sizeof(double));
+    if (!lv) return 0;
+    for (uint32_t k = k0; k < k1; ++k) {
+        const uint32_t i = b->first_hour + k;
+        const double dhi = b->all->dhi[i], dni = b->all->dni[i], altitude = b->all->altitude[i];
+        if (!(dhi > 0)) continue;
+        double horizontal = 0;
+        if (altitude > 0) {
+            pvacc_perez_parameters p;
+            const period_data *all = b->all;
+            int day_of_year = (int)(pv_julian_day(all->year[i], all->month[i], all->day[i]) -
+                                    pv_julian_day(all->year[i], 1, 1)) + 1;
+            pv_perez_parameters((90 - altitude) * M_PI / 180, dhi, dni, day_of_year, &p);
+            double alt = altitude * M_PI / 180, az = all->azimuth[i] * M_PI / 180;
+            double s[3] = {cos(alt) * sin(az), cos(alt) * cos(az), sin(alt)};
+            /* The indicatrix tabulated in q = sin(gamma / 2) = sqrt((1 - cos gamma) / 2), in which it
+             * is smooth (exp(d gamma) has a cusp in cos gamma at the sun): no acos and exp per pixel,
+             * and linear interpolation errs by ~1e-6 of the pixel value, far below the pixel's own
+             * discretisation (docs/annual.md). */
+            double table[PV_INDICATRIX_NODES + 1];
+            for (int q = 0; q <= PV_INDICATRIX_NODES; ++q) {
+                double gamma = 2 * asin((double)q / PV_INDICATRIX_NODES);
+                table[q] = pv_perez_indicatrix(&p, gamma, cos(gamma));
+            }
+            for (uint32_t r = 0; r < upper; ++r) {
+                double cz = b->row_cos[r], sz = sqrt(fmax(0.0, 1 - cz * cz)), band = b->row_band[r];
+                double gradation = pv_perez_gradation(&p, cz);
+                for (uint32_t c = 0; c < width; ++c) {
+                    double cos_gamma = sz * (b->col_sin[c] * s[0] + b->col_cos[c] * s[1]) + cz * s[2];
+                    double x = sqrt(fmin(1.0, fmax(0.0, 0.5 * (1 - cos_gamma)))) * PV_INDICATRIX_NODES;
+                    int q = (int)x;
+                    if (q >= PV_INDICATRIX_NODES) q = PV_INDICATRIX_NODES - 1;
+                    double f = x - q, value = gradation * (table[q] + f * (table[q + 1] - table[q]));
+                    value = value > 0 && isfinite(value) ? value : 0;
+                    lv[(size_t)r * width + c] = value;
+                    horizontal += value * band;
+                }
+            }
+        }
+        if (!(horizontal > 0) || !isfinite(horizontal)) { /* twilight, or no positive Perez integral: uniform */
+            for (size_t j = 0; j < (size_t)upper * width; ++j) lv[j] = 1;
+            horizontal = M_PI;
+        }
+        const double scale = dhi / horizontal;
+        double hour_patch[PVACC_SKY_PATCHES] = {0};
+        for (uint32_t r = 0; r < upper; ++r)
+            for (uint32_t c = 0; c < width; ++c) {
+                size_t j = (size_t)r * width + c;
+                double value = scale * lv[j];
+                sum[j] += value;
+                hour_patch[b->pixel_patch[j]] += value * b->row_solid[r];
+            }
+        for (int q = 0; q < PVACC_SKY_PATCHES; ++q) b->shares[(size_t)q * hour_count + k] = (float)hour_patch[q];
+    }
+    free(lv);
+    return 1;
+}
+
+static void *sky_build_worker(void *argument)
+{
+    sky_build *b = argument;
+    const size_t pixels = (size_t)b->upper * b->width;
+    for (;;) {
+        int chunk = atomic_fetch_add(&b->next_chunk, 1);
+        if (chunk >= PV_WEATHER_CHUNKS) return NULL;
+        uint32_t k0 = (uint32_t)((uint64_t)b->hour_count * chunk / PV_WEATHER_CHUNKS);
+        uint32_t k1 = (uint32_t)((uint64_t)b->hour_count * (chunk + 1) / PV_WEATHER_CHUNKS);
+        if (!add_hours(b, k0, k1, b->chunk_sums + pixels * chunk)) atomic_store(&b->out_of_memory, 1);
+    }
+}
+
 pvacc_status pvacc_sky_create_weather(pvacc_context *context, const pvacc_weather *weather, uint32_t first_hour,
                                       uint32_t hour_count, const pvacc_weather_sky_options *options,
                                       pvacc_sky **out_sky)
@@ -94,16 +189,17 @@ pvacc_status pvacc_sky_create_weather(pvacc_context *context, const pvacc_weathe
     period_data all;
     double *row_cos = malloc(upper * sizeof(double)), *row_band = malloc(upper * sizeof(double));
     double *row_solid = malloc(upper * sizeof(double)), *col_sin = malloc(width * sizeof(double));
-    double *col_cos = malloc(width * sizeof(double)), *lv = malloc((size_t)upper * width * sizeof(double));
+    double *col_cos = malloc(width * sizeof(double));
     double *sum = calloc((size_t)upper * width, sizeof(double)), *patch_sum = calloc(shares_rows, sizeof(double));
-    int *pixel_patch = malloc((size_t)upper * width * sizeof(int));
+    int16_t *pixel_patch = malloc((size_t)upper * width * sizeof(int16_t));
+    double *chunk_sums = calloc((size_t)PV_WEATHER_CHUNKS * upper * width, sizeof(double));
     float *map = calloc((size_t)width * height, sizeof(float));
     float *shares = calloc((size_t)shares_rows * hour_count, sizeof(float));
     double *sun_directions = malloc(3 * (size_t)hour_count * sizeof(double));
     double *sun_irradiance = malloc((size_t)hour_count * sizeof(double));
     uint32_t *sun_hours = malloc((size_t)hour_count * sizeof(uint32_t));
     int ok = period_read(weather, info.hour_count, &all) && row_cos && row_band && row_solid && col_sin && col_cos &&
-             lv && sum && patch_sum && pixel_patch && map && shares && sun_directions && sun_irradiance && sun_hours;
+             sum && patch_sum && pixel_patch && chunk_sums && map && shares && sun_directions && sun_irradiance && sun_hours;
     pvacc_status status = PVACC_OK;
     uint32_t sun_count = 0;
     if (!ok) {
@@ -127,12 +223,12 @@ pvacc_status pvacc_sky_create_weather(pvacc_context *context, const pvacc_weathe
     for (uint32_t r = 0; r < upper; ++r)
         for (uint32_t c = 0; c < width; ++c)
             pixel_patch[(size_t)r * width + c] =
-                patch_of(90 - 180.0 * (r + 0.5) / height, 360.0 * (c + 0.5) / width);
+                (int16_t)patch_of(90 - 180.0 * (r + 0.5) / height, 360.0 * (c + 0.5) / width);
 
     double ghi_total = 0;
     for (uint32_t k = 0; k < hour_count; ++k) {
         const uint32_t i = first_hour + k;
-        const double dhi = all.dhi[i], dni = all.dni[i], altitude = all.altitude[i];
+        const double dni = all.dni[i], altitude = all.altitude[i];
         ghi_total += all.ghi[i];
         shares[(size_t)PVACC_SKY_PATCHES * hour_count + k] = (float)all.ghi[i];
         if (altitude > 0 && dni > 0) { /* DNI of an hour whose sun has set at mid-hour is dropped */
@@ -142,43 +238,24 @@ pvacc_status pvacc_sky_create_weather(pvacc_context *context, const pvacc_weathe
             sun_irradiance[sun_count] = dni;
             sun_hours[sun_count++] = k;
         }
-        if (!(dhi > 0)) continue;
-        double horizontal = 0;
-        if (altitude > 0) {
-            pvacc_perez_parameters p;
-            int day_of_year = (int)(pv_julian_day(all.year[i], all.month[i], all.day[i]) -
-                                    pv_julian_day(all.year[i], 1, 1)) + 1;
-            pv_perez_parameters((90 - altitude) * M_PI / 180, dhi, dni, day_of_year, &p);
-            double alt = altitude * M_PI / 180, az = all.azimuth[i] * M_PI / 180;
-            double s[3] = {cos(alt) * sin(az), cos(alt) * cos(az), sin(alt)};
-            for (uint32_t r = 0; r < upper; ++r) {
-                double cz = row_cos[r], sz = sqrt(fmax(0.0, 1 - cz * cz)), band = row_band[r];
-                double gradation = pv_perez_gradation(&p, cz);
-                for (uint32_t c = 0; c < width; ++c) {
-                    double cos_gamma = sz * (col_sin[c] * s[0] + col_cos[c] * s[1]) + cz * s[2];
-                    cos_gamma = fmin(1.0, fmax(-1.0, cos_gamma));
-                    double gamma = acos(cos_gamma);
-                    double value = gradation * pv_perez_indicatrix(&p, gamma, cos_gamma);
-                    value = value > 0 && isfinite(value) ? value : 0;
-                    lv[(size_t)r * width + c] = value;
-                    horizontal += value * band;
-                }
-            }
+    }
+    {
+        sky_build b = {&all, first_hour, hour_count, width, height, upper, row_cos, row_band, row_solid,
+                       col_sin, col_cos, pixel_patch, chunk_sums, shares, 0, 0};
+        long cores = sysconf(_SC_NPROCESSORS_ONLN);
+        int thread_count = cores <= 1 ? 0 : cores > PV_WEATHER_CHUNKS ? PV_WEATHER_CHUNKS - 1 : (int)cores - 1;
+        int started = 0;
+        pthread_t threads[PV_WEATHER_CHUNKS];
+        while (started < thread_count && pthread_create(&threads[started], NULL, sky_build_worker, &b) == 0)
+            started++;
+        sky_build_worker(&b); /* this thread works too (and alone if none could start) */
+        for (int t = 0; t < started; ++t) pthread_join(threads[t], NULL);
+        if (atomic_load(&b.out_of_memory)) {
+            status = pv_fail(context, PVACC_ERROR_OUT_OF_MEMORY, "weather sky: out of memory");
+            goto done;
         }
-        if (!(horizontal > 0) || !isfinite(horizontal)) { /* twilight, or no positive Perez integral: uniform */
-            for (size_t j = 0; j < (size_t)upper * width; ++j) lv[j] = 1;
-            horizontal = M_PI;
-        }
-        const double scale = dhi / horizontal;
-        double hour_patch[PVACC_SKY_PATCHES] = {0};
-        for (uint32_t r = 0; r < upper; ++r)
-            for (uint32_t c = 0; c < width; ++c) {
-                size_t j = (size_t)r * width + c;
-                double value = scale * lv[j];
-                sum[j] += value;
-                hour_patch[pixel_patch[j]] += value * row_solid[r];
-            }
-        for (int q = 0; q < PVACC_SKY_PATCHES; ++q) shares[(size_t)q * hour_count + k] = (float)hour_patch[q];
+        for (int chunk = 0; chunk < PV_WEATHER_CHUNKS; ++chunk)
+            for (size_t j = 0; j < (size_t)upper * width; ++j) sum[j] += chunk_sums[(size_t)chunk * upper * width + j];
     }
     /* Shares: each patch's hours divided by its total. */
     for (uint32_t q = 0; q < shares_rows; ++q) {
@@ -193,14 +270,14 @@ pvacc_status pvacc_sky_create_weather(pvacc_context *context, const pvacc_weathe
 
 done:
     period_free(&all);
-    free(row_cos), free(row_band), free(row_solid), free(col_sin), free(col_cos), free(lv), free(sum);
-    free(patch_sum), free(pixel_patch);
+    free(row_cos), free(row_band), free(row_solid), free(col_sin), free(col_cos), free(sum);
+    free(patch_sum), free(chunk_sums);
     if (status != PVACC_OK) {
-        free(map), free(shares), free(sun_directions), free(sun_irradiance), free(sun_hours);
+        free(map), free(shares), free(sun_directions), free(sun_irradiance), free(sun_hours), free(pixel_patch);
         return status;
     }
     return pv_sky_adopt_cumulative(context, map, width, height, sun_count, sun_directions, sun_irradiance, sun_hours,
-                                   shares, PVACC_SKY_PATCHES, hour_count, out_sky);
+                                   shares, PVACC_SKY_PATCHES, hour_count, pixel_patch, out_sky);
 }
 
 pvacc_status pvacc_sky_get_weather_info(const pvacc_sky *sky, pvacc_weather_sky_info *out_info)

@@ -1,0 +1,96 @@
+"""What irradiation over a year costs (issue 8): an annual per-texel bake on a
+weather file against a single-sky bake at the same sampling, on the dwelling
+and the calculator, in one run (median of 3, interleaved), with the weather
+sky's build time, the hourly series' sun pass and the memory they add.  Inside
+Blender:
+
+    blender -b --factory-startup --python-exit-code 1 -P bench/annual.py -- --out docs
+
+Writes docs/annual_bench.md (and prints it); docs/annual.md quotes it.
+"""
+import argparse
+import os
+import statistics
+import sys
+import time
+
+import bpy  # noqa: F401  (the bake reads the open scene)
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(ROOT, "addon"))
+import pvacc  # noqa: E402
+from pvacc.blender import bake  # noqa: E402
+from pvacc.core import engine  # noqa: E402
+from pvacc.core.options import BakeOptions  # noqa: E402
+
+EPW = os.path.join(ROOT, "tests", "data", "chicago.epw")
+CASES = [("dwelling", 0.02), ("calculator", 0.0005)]
+
+
+def one(fixture, texel, weather, samples, quality):
+    bpy.ops.wm.open_mainfile(filepath=os.path.join(ROOT, "blend_fixtures", fixture + ".blend"))
+    if not hasattr(bpy.types.Scene, "pvacc"):
+        pvacc.register()
+    opts = BakeOptions(texel_size=texel, samples=samples, quality=quality, seed=7,
+                       sky="uniform" if weather else "cie:12",
+                       sun_beam=not weather, sun_beam_ratio=4.0, sun_altitude=40, sun_azimuth=200,
+                       weather=EPW if weather else "", albedo=0.2)
+    t0 = time.perf_counter()
+    report, _ = bake.run_sync(bpy.context, opts)
+    seconds = time.perf_counter() - t0
+    return seconds, report
+
+
+def main():
+    argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--out", default=os.path.join(ROOT, "docs"))
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--samples", type=int, default=256)
+    args = ap.parse_args(argv)
+    lines = ["# Annual irradiation: cost against one sky (measured by `bench/annual.py`)", "",
+             "Library %s.  Same texels, same sampling (%d directions per texel, 8 sun rays per batch), "
+             "seed 7, 2 threads.  Single sky: CIE 12 with a sun beam (DNI/DHI = 4), albedo 0.2.  "
+             "Annual: chicago.epw, 8760 hours, albedo 0.2 (the weather sky's build and the hourly "
+             "series' sun pass included).  Wall times are medians of %d interleaved runs."
+             % (engine.version(), args.samples, args.repeat), "",
+             "| scene | texels | cells | one sky s | annual s | ratio | of which: weather sky s | sun pass s "
+             "| rays one sky | rays annual |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for fixture, texel in CASES:
+        single, annual, sky_build, series = [], [], [], []
+        for _ in range(args.repeat):
+            s, r1 = one(fixture, texel, False, args.samples, "preview")
+            single.append(s)
+            t0 = time.perf_counter()
+            ctx = engine.Context()
+            w = engine.Weather(ctx, EPW)
+            sk = engine.WeatherSky(ctx, w, 0, 8760, albedo=0.2)
+            sky_build.append(time.perf_counter() - t0)
+            sk.close(), w.close(), ctx.close()
+            a, r2 = one(fixture, texel, True, args.samples, "preview")
+            annual.append(a)
+            series.append(r2["weather"]["series_seconds"])
+        ms, ma = statistics.median(single), statistics.median(annual)
+        lines.append("| %s (%g m) | %d | %d | %.2f | %.2f | **%.2f** | %.2f | %.2f | %d | %d |" % (
+            fixture, texel, r1["modelled"]["texels_traced"], len(r1["cells"]), ms, ma, ma / ms,
+            statistics.median(sky_build), statistics.median(series), r1["rays_traced"], r2["rays_traced"]))
+        cells, suns = len(r2["cells"]), r2["weather"]["sun_hours"]
+        mem = {"sky map (360 x 180 float)": 360 * 180 * 4, "patch shares (146 x 8760 float)": 146 * 8760 * 4,
+               "suns (4 doubles each)": suns * 32,
+               "cell tallies (cells x bins, int64)": cells * (146 + suns) * 8,
+               "sun pass (cells x suns, 2 doubles)": cells * suns * 16}
+        lines.append("")
+        lines.append("Memory added by the annual bake of the %s (%d cells, %d suns): %s; in all %.1f MB." % (
+            fixture, cells, suns, ", ".join("%s %.2f MB" % (k, v / 1e6) for k, v in mem.items()),
+            sum(mem.values()) / 1e6))
+        lines.append("")
+        lines = lines[:-1] + [""] + lines[-1:]
+    text = "\n".join(lines) + "\n"
+    print(text)
+    os.makedirs(args.out, exist_ok=True)
+    with open(os.path.join(args.out, "annual_bench.md"), "w") as f:
+        f.write(text)
+
+
+main()
