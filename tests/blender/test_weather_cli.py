@@ -130,3 +130,80 @@ def test_a_broken_weather_file_names_its_line(tmp_path):
     assert r.returncode != 0
     assert "line 101" in r.stderr and "direct normal" in r.stderr, r.stderr
     assert out.read_text() == "earlier"
+
+
+# ------------------------------------------------------ through the panel's operator
+
+def test_operator_weather_bake_fills_the_table_in_kwh(tmp_path):
+    from conftest import open_fixture
+    from pvacc.blender import bake
+    scene = open_fixture("dwelling")
+    p = scene.pvacc
+    p.sky = 'weather'
+    p.weather_file = EPW
+    p.weather_period = 'month:7'
+    p.quality = 'samples'
+    p.samples = 32
+    p.texel_size = 0.1
+    assert bpy.ops.pvacc.bake() == {'FINISHED'}
+    rows = list(p.results)
+    assert len(rows) == 11 and all(r.irradiation_kwh_m2 > 0 for r in rows)
+    assert all(0 < r.sf_period <= 1.05 and r.irradiation_open_kwh_m2 > 0 for r in rows)
+    assert p.legend_unit == "kWh/m²" and p.legend_max >= max(r.irradiation_kwh_m2 for r in rows) * 0.5
+    # the kWh/m2 image is stored next to the Acc image, the model shows kWh/m2
+    assert bpy.data.images.get("PVACC Roof UVMap kWh") is not None
+    report = json.loads(p.last_report)
+    assert report["weather"]["period"] == "month:7" and report["weather"]["hours"] == 744
+    # one undo step takes the whole bake back
+    bpy.ops.ed.undo_push(message="after")
+    # a missing weather file is refused by name and loses nothing
+    before = [(r.object, r.cell, r.irradiation_kwh_m2) for r in p.results]
+    p.weather_file = str(tmp_path / "missing.epw")
+    with pytest.raises(RuntimeError, match="missing.epw"):
+        bpy.ops.pvacc.bake()
+    assert [(r.object, r.cell, r.irradiation_kwh_m2) for r in p.results] == before
+    p.weather_file = ""
+    with pytest.raises(RuntimeError, match="none chosen"):
+        bpy.ops.pvacc.bake()
+    # back to one sky: the table is in Acc again
+    p.sky = 'uniform'
+    assert bpy.ops.pvacc.bake() == {'FINISHED'}
+    assert all(r.irradiation_kwh_m2 == -1 for r in p.results) and p.legend_unit == "Acc"
+
+
+# ------------------------------------------------------ measured and indoor skies
+
+def _write_equirect(path, radiance_of, width=128, height=64):
+    img = bpy.data.images.new("pvacc_test_map", width, height, float_buffer=True)
+    try:
+        u = (np.arange(width) + 0.5) / width
+        v = (np.arange(height) + 0.5) / height
+        vv, uu = np.meshgrid(v, u, indexing="ij")
+        phi, el = (uu - 0.5) * 2 * np.pi, (vv - 0.5) * np.pi
+        d = np.stack([-np.cos(el) * np.cos(phi), np.cos(el) * np.sin(phi), np.sin(el)], axis=-1)
+        px = np.ones((height, width, 4), np.float32)
+        px[..., :3] = radiance_of(d)[..., None]
+        img.pixels.foreach_set(px.ravel())
+        img.filepath_raw = str(path)
+        img.file_format = 'OPEN_EXR'
+        img.save()
+    finally:
+        bpy.data.images.remove(img)
+
+
+def test_sky_map_uniform_upper_half_is_the_dome(tmp_path):
+    """An HDRI that is 1 above the horizon and black below is the uniform dome:
+    the well's floor reads Hottel's 0.199825 (DESIGN 5.2)."""
+    path = tmp_path / "dome.exr"
+    _write_equirect(path, lambda d: (d[..., 2] > 0).astype(float))
+    out = tmp_path / "map.json"
+    n_before = len(bpy.data.images)
+    r = run_cli(os.path.join(FIXTURES, "well.blend"), "--sky", "map:%s" % path, "--samples", "512",
+                "--texel-size", "0.05", "--json", out)
+    assert r.returncode == 0, r.stderr[-2000:]
+    (cell,) = json.loads(out.read_text())["cells"]
+    assert abs(cell["acc_mean"] - 0.199825) < 4 * cell["acc_mean_stderr"] + 2e-3
+    assert len(bpy.data.images) == n_before
+    r = run_cli(os.path.join(FIXTURES, "well.blend"), "--sky", "map:%s" % (tmp_path / "none.exr"),
+                "--samples", "16")
+    assert r.returncode != 0 and "none.exr" in r.stderr

@@ -10,7 +10,7 @@ import time
 import bpy
 import numpy as np
 
-from ..core import charts, engine, falsecolor, geometry, irradiation, memory, quality
+from ..core import charts, engine, falsecolor, geometry, irradiation, memory, quality, skymap
 from . import compat, render_visibility
 from ..core.geometry import BakeInputError
 
@@ -306,6 +306,30 @@ def _plan_pv_object(ob, orig, matrix_world, opts, memory_budget=None):
         ob.to_mesh_clear()
 
 
+def sky_map(path):
+    """An equirectangular image file (EXR, HDR, PNG, ...) read with Blender's own
+    image loader as pvacc's radiance map (core/skymap.py); leaves no image
+    datablock behind."""
+    try:
+        img = bpy.data.images.load(path, check_existing=False)
+    except RuntimeError as e:
+        raise BakeError("sky map %r: Blender cannot read it (%s)" % (path, e)) from None
+    try:
+        w, h = img.size[:]
+        if w < 2 or h < 2:
+            raise BakeError("sky map %r: %d x %d pixels is not an image to bake with" % (path, w, h))
+        px = np.empty(w * h * img.channels, np.float32)
+        img.pixels.foreach_get(px)
+        rgb = px.reshape(h, w, img.channels)
+        if img.channels < 3:
+            rgb = np.repeat(rgb[..., :1], 3, axis=-1)
+        if not img.is_float and img.colorspace_settings.name == 'sRGB':
+            rgb = skymap.srgb_to_linear(rgb)   # 8-bit pixels come as stored, encoded
+        return skymap.to_pvacc_map(skymap.luminance(rgb))
+    finally:
+        bpy.data.images.remove(img)
+
+
 # -------------------------------------------------------------------- running
 
 class BakeRun:
@@ -330,8 +354,10 @@ class BakeRun:
                 self.sky = engine.WeatherSky(self.ctx, self.weather, self.period[0], self.period[1],
                                              albedo=opts.albedo)
             else:
+                radiance_map = sky_map(opts.sky[4:]) if opts.sky.startswith("map:") else None
                 self.sky = engine.Sky(self.ctx, opts.sky, opts.sun_altitude, opts.sun_azimuth,
-                                      opts.albedo, opts.sun_beam_ratio if opts.sun_beam else 0.0)
+                                      opts.albedo, opts.sun_beam_ratio if opts.sun_beam else 0.0,
+                                      radiance_map=radiance_map)
             arrays, self.keys = geometry.assemble_points(prepared.plans)
             self.settings = opts.settings()
             self.job = engine.Job(self.ctx, self.scene, self.sky, arrays["positions"],
@@ -651,27 +677,42 @@ def apply_results(context, report, images):
     import json
     written = []
     props = getattr(context.scene, "pvacc", None)
+    weather = "irradiation_legend_max_kwh_m2" in report
     for im in images:
         acc_name, col_name = image_names(im["object"], im["uv_map"])
         acc = _swap_image(acc_name, im["width"], im["height"], im["acc"], True, 'Non-Color')
-        col = _swap_image(col_name, im["width"], im["height"], im["colour"], False, 'sRGB')
+        # a weather bake shows kWh/m2 on the model: what the designer decides with
+        colour = im["irradiation_colour"] if weather else im["colour"]
+        col = _swap_image(col_name, im["width"], im["height"], colour, False, 'sRGB')
         mat = preview_material(im["object"], im["uv_map"], col)
-        written.append({"object": im["object"], "acc": acc.name, "colour": col.name,
-                        "material": mat.name})
+        entry = {"object": im["object"], "acc": acc.name, "colour": col.name, "material": mat.name}
+        if weather:
+            kwh = _swap_image(datablock_name("%s %s %s" % (IMAGE_PREFIX, im["object"], im["uv_map"]), " kWh"),
+                              im["width"], im["height"], im["irradiation"], True, 'Non-Color')
+            entry["irradiation"] = kwh.name
+        written.append(entry)
         ob = bpy.data.objects.get(im["object"])
         if props is not None and props.show_preview and ob is not None:
             assign_preview(ob)   # the result on the model at once (same undo step)
     if props is not None and props.show_preview:
         show_textures_in_solid_views(context)
-    leg = falsecolor.legend()
+    top = report.get("irradiation_legend_max_kwh_m2", 1.0)
+    leg = falsecolor.legend(0.0, top, unit="kWh/m2", digits=0 if top >= 10 else 1) if weather \
+        else falsecolor.legend()
     _swap_image(LEGEND_NAME, leg.shape[1], leg.shape[0], leg, False, 'sRGB')
     if props is not None:
         props.results.clear()
+        props.legend_max = top if weather else 1.0
+        props.legend_unit = "kWh/m²" if weather else "Acc"
         for row in report["cells"]:
             item = props.results.add()
             for k in ("object", "cell", "faces", "area", "acc_mean", "acc_mean_stderr",
                       "acc_min", "acc_max", "acc_min_over_max", "mad_g", "sf_mean", "centre"):
                 setattr(item, k, row[k])
+            for k in ("irradiation_kwh_m2", "irradiation_kwh_m2_stderr", "irradiation_open_kwh_m2",
+                      "sf_period"):
+                if k in row:
+                    setattr(item, k, row[k])
         props.last_report = json.dumps({k: v for k, v in report.items()
                                         if k != "cells" and not k.startswith("_")})
     return written

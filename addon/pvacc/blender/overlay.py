@@ -32,7 +32,7 @@ def _text(x, y, text, size=13, colour=(1, 1, 1, 1)):
     blf.draw(FONT, text)
 
 
-def draw_legend(shader, region, steps=32):
+def draw_legend(shader, region, steps=32, top=1.0, unit="Acc"):
     x0, y0, w, h = region.width - 90, 40, 18, min(240, region.height - 120)
     if h < 60:
         return
@@ -43,8 +43,8 @@ def draw_legend(shader, region, steps=32):
         _rect(shader, x0, y0 + h * k / steps, x0 + w, y0 + h * (k + 1) / steps, (r, g, b, 1.0))
     for k in range(5):
         f = k / 4
-        _text(x0 + w + 6, y0 + h * f - 5, "%.2f" % f, size=12)
-    _text(x0 - 4, y0 + h + 10, "Acc", size=13)
+        _text(x0 + w + 6, y0 + h * f - 5, ("%.0f" if top >= 10 else "%.2f") % (f * top), size=12)
+    _text(x0 - 4, y0 + h + 10, unit, size=13)
 
 
 def draw(context=None):
@@ -58,12 +58,12 @@ def draw(context=None):
         return
     shader = compat.builtin_shader("UNIFORM_COLOR")
     gpu.state.blend_set('ALPHA')
-    draw_legend(shader, region)
+    draw_legend(shader, region, top=props.legend_max, unit=props.legend_unit)
     for row in props.results:
         p = location_3d_to_region_2d(region, rv3d, row.centre)
         if p is None:
             continue
-        label = "%.3f" % row.acc_mean
+        label = "%.0f kWh/m²" % row.irradiation_kwh_m2 if row.irradiation_kwh_m2 >= 0 else "%.3f" % row.acc_mean
         compat.blf_size(FONT, 14)
         w, h = blf.dimensions(FONT, label)
         _rect(shader, p.x - w / 2 - 4, p.y - 5, p.x + w / 2 + 4, p.y + h + 3, (0.05, 0.05, 0.05, 0.6))

@@ -7,7 +7,15 @@ from ..core.options import BakeOptions
 
 SKY_ITEMS = [("uniform", "Uniform Dome", "Uniform luminance over the sky (the paper's luminous dome)"),
              ("moon-spencer", "Moon & Spencer", "Traditional CIE overcast sky, L = Lz (1 + 2 cos Z) / 3"),
-             ("cie", "CIE General Sky", "CIE General Sky Standard (ISO 15469), types 1-15")]
+             ("cie", "CIE General Sky", "CIE General Sky Standard (ISO 15469), types 1-15"),
+             ("map", "Image (Equirectangular)", "A measured or indoor sky: an HDRI or a luminance "
+              "map, read as Blender's world maps it (+Z up, its centre column facing -X)"),
+             ("weather", "Weather File", "Irradiation (kWh/m2) over a period of an EPW weather file: "
+              "each hour's Perez sky and sun (docs/annual.md)")]
+PERIOD_ITEMS = [("annual", "Annual", "Every hour of the weather file")] + [
+    ("month:%d" % m, name, "The hours of %s" % name) for m, name in enumerate(
+        ("January", "February", "March", "April", "May", "June", "July", "August", "September",
+         "October", "November", "December"), start=1)]
 QUALITY_ITEMS = [("draft", "Draft", "Adaptive, target standard error 0.02 per texel"),
                  ("preview", "Preview", "Adaptive, target standard error 0.01 per texel"),
                  ("final", "Final", "Adaptive, target standard error 0.003 per texel"),
@@ -26,6 +34,13 @@ class PVACC_PG_cell_result(bpy.types.PropertyGroup):
     acc_min_over_max: FloatProperty(name="Min/Max", precision=4)
     mad_g: FloatProperty(name="MAD/G %", precision=3)
     sf_mean: FloatProperty(name="SF Mean", precision=4)
+    irradiation_kwh_m2: FloatProperty(name="Irradiation", precision=2, default=-1.0,
+                                      description="kWh/m2 over the weather period (-1: not a weather bake)")
+    irradiation_kwh_m2_stderr: FloatProperty(name="Irradiation Error", precision=2)
+    irradiation_open_kwh_m2: FloatProperty(name="Unshaded", precision=2,
+                                           description="kWh/m2 the cell would receive unshaded")
+    sf_period: FloatProperty(name="Shading Factor", precision=4,
+                             description="Irradiation over its unshaded value, over the period")
     centre: bpy.props.FloatVectorProperty(name="Centre", size=3, subtype='XYZ',
                                           description="Area centroid of the cell (world)")
 
@@ -39,6 +54,14 @@ class PVACC_PG_scene(bpy.types.PropertyGroup):
     sun_azimuth: FloatProperty(name="Sun Azimuth", min=0.0, max=360.0, default=180.0,
                                description="Degrees from north (+Y) towards east (+X)")
     albedo: FloatProperty(name="Ground Albedo", min=0.0, max=1.0, default=0.0)
+    sky_image: StringProperty(name="Sky Image", subtype='FILE_PATH', default="",
+                              description="Equirectangular image (EXR, HDR, PNG) of the sky and ground")
+    weather_file: StringProperty(name="Weather File", subtype='FILE_PATH', default="",
+                                 description="An EnergyPlus weather file (.epw)")
+    weather_period: EnumProperty(name="Period", items=PERIOD_ITEMS, default="annual")
+    weather_albedo: FloatProperty(name="Ground Albedo", min=0.0, max=1.0, default=0.2,
+                                  description="Ground reflectance under the weather file's skies "
+                                              "(0.2 as gendaymtx and Ladybug)")
     sun_beam: BoolProperty(name="Sun Beam", default=False,
                            description="Add the direct beam of the sun (sampled over its disc)")
     sun_beam_ratio: FloatProperty(name="Direct/Diffuse", min=0.0, default=4.0,
@@ -68,19 +91,29 @@ class PVACC_PG_scene(bpy.types.PropertyGroup):
                                description="Why the last bake was refused (cleared by a good one)")
     last_error_object: StringProperty(default="")
     last_error_faces: StringProperty(default="", description="Face indices the error names")
+    legend_max: FloatProperty(default=1.0, description="Top of the false-colour scale of the last bake")
+    legend_unit: StringProperty(default="Acc", description="Unit of the false-colour scale")
     results: CollectionProperty(type=PVACC_PG_cell_result)
     results_index: IntProperty()
     last_report: StringProperty()
 
     def to_options(self, context=None):
+        weather = self.sky == "weather"
         sky = "cie:%d" % self.cie_type if self.sky == "cie" else self.sky
+        if self.sky == "map":
+            if not self.sky_image:
+                raise ValueError("sky image: none chosen (Sky > Image)")
+            sky = "map:" + bpy.path.abspath(self.sky_image)
         excluded = []
         if context is not None:
             excluded = [ob.name for ob in context.scene.objects
                         if getattr(ob, "pvacc", None) is not None and ob.pvacc.exclude]
         return BakeOptions(
             sky=sky, sun_altitude=self.sun_altitude, sun_azimuth=self.sun_azimuth,
-            albedo=self.albedo, sun_beam=self.sun_beam, sun_beam_ratio=self.sun_beam_ratio,
+            albedo=self.weather_albedo if weather else (0.0 if self.sky == "map" else self.albedo),
+            sun_beam=self.sun_beam and not weather, sun_beam_ratio=self.sun_beam_ratio,
+            weather=bpy.path.abspath(self.weather_file) if weather and self.weather_file else "",
+            period=self.weather_period,
             samples=self.samples if self.quality == "samples" else 0,
             quality=self.quality if self.quality != "samples" else "preview",
             target_stderr=self.target_stderr,

@@ -28,7 +28,10 @@ class PVACC_UL_results(_SortedByAcc, bpy.types.UIList):
     def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index):
         split = layout.split(factor=0.62)
         split.label(text="%s #%d" % (item.object, item.cell))
-        split.label(text="%.3f" % item.acc_mean)
+        if item.irradiation_kwh_m2 >= 0:   # a weather bake: what the designer decides with
+            split.label(text="%.0f kWh/m²" % item.irradiation_kwh_m2)
+        else:
+            split.label(text="%.3f" % item.acc_mean)
 
 
 class PVACC_UL_results_table(_SortedByAcc, bpy.types.UIList):
@@ -39,6 +42,14 @@ class PVACC_UL_results_table(_SortedByAcc, bpy.types.UIList):
         split = row.split(factor=0.30)
         split.label(text="%s #%d" % (item.object, item.cell))
         cols = split.split(factor=0.30)
+        if item.irradiation_kwh_m2 >= 0:
+            cols.label(text="%.1f ± %.1f kWh/m²" % (item.irradiation_kwh_m2, item.irradiation_kwh_m2_stderr))
+            rest = cols.split(factor=0.33)
+            rest.label(text="unshaded %.1f" % item.irradiation_open_kwh_m2)
+            last = rest.split(factor=0.5)
+            last.label(text="SF %.3f" % item.sf_period)
+            last.label(text="Acc %.3f" % item.acc_mean)
+            return
         cols.label(text="%.4f ± %.4f" % (item.acc_mean, item.acc_mean_stderr))
         rest = cols.split(factor=0.33)
         rest.label(text="%.4f – %.4f" % (item.acc_min, item.acc_max))
@@ -61,6 +72,14 @@ def draw_cells(layout, context):
 def draw_sky(layout, props):
     layout.use_property_split = True
     layout.prop(props, "sky")
+    if props.sky == "map":   # the image carries its own ground
+        layout.prop(props, "sky_image")
+        return
+    if props.sky == "weather":   # the file gives every hour's sky and sun
+        layout.prop(props, "weather_file")
+        layout.prop(props, "weather_period")
+        layout.prop(props, "weather_albedo")
+        return
     if props.sky == "cie":
         layout.prop(props, "cie_type")
     sub = layout.column(align=True)
@@ -135,6 +154,10 @@ def draw_results(layout, props, table=False):
         box = layout.box()
         col = box.column(align=True)
         col.label(text="%s, cell %d (%d faces)" % (r.object, r.cell, r.faces))
+        if r.irradiation_kwh_m2 >= 0:
+            col.label(text="%.1f ± %.1f kWh/m² (unshaded %.1f)" % (
+                r.irradiation_kwh_m2, r.irradiation_kwh_m2_stderr, r.irradiation_open_kwh_m2))
+            col.label(text="shading factor %.3f" % r.sf_period)
         col.label(text="Acc mean %.4f ± %.4f" % (r.acc_mean, r.acc_mean_stderr))
         col.label(text="min %.4f  max %.4f  min/max %.4f" % (r.acc_min, r.acc_max,
                                                              r.acc_min_over_max))

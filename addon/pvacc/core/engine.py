@@ -163,6 +163,7 @@ _PROTOTYPES = {
     "pvacc_sky_create_uniform": (_int, [_vp, _P(_vp)]),
     "pvacc_sky_create_cie": (_int, [_vp, _int, _dbl, _dbl, _P(_vp)]),
     "pvacc_sky_create_moon_spencer": (_int, [_vp, _P(_vp)]),
+    "pvacc_sky_create_tabulated": (_int, [_vp, _vp, _u32, _u32, _P(_vp)]),
     "pvacc_sky_destroy": (None, [_vp]),
     "pvacc_sky_set_ground_albedo": (_int, [_vp, _dbl]),
     "pvacc_sky_set_sun_beam": (_int, [_vp, _dbl, _dbl, _dbl]),
@@ -440,12 +441,17 @@ class Sky(_Handle):
     """kind: 'uniform', 'moon-spencer' or 'cie:N' (N = 1..15)."""
 
     def __init__(self, ctx, kind="uniform", sun_altitude=45.0, sun_azimuth=180.0, albedo=0.0,
-                 sun_beam_ratio=0.0):
+                 sun_beam_ratio=0.0, radiance_map=None):
         self.ctx = ctx
         lib = ctx.lib
         h = ctypes.c_void_p()
         kind = parse_sky(kind)
-        if kind == "uniform":
+        if kind.startswith("map:"):   # radiance_map: (height, width) pvacc layout (core/skymap.py)
+            m = np.ascontiguousarray(radiance_map, dtype=np.float32)
+            if m.ndim != 2:
+                raise ValueError("sky %s: the radiance map must be 2-D" % kind)
+            st = lib.pvacc_sky_create_tabulated(ctx.handle, _ptr(m), m.shape[1], m.shape[0], ctypes.byref(h))
+        elif kind == "uniform":
             st = lib.pvacc_sky_create_uniform(ctx.handle, ctypes.byref(h))
         elif kind == "moon-spencer":
             st = lib.pvacc_sky_create_moon_spencer(ctx.handle, ctypes.byref(h))
@@ -527,6 +533,11 @@ class WeatherSky(Sky):
 
 def parse_sky(kind):
     """Normalises and validates a sky name; raises ValueError with the reason."""
+    if str(kind).strip().lower().startswith("map:"):   # a measured or indoor sky: an image file
+        path = str(kind).strip()[4:]
+        if not path:
+            raise ValueError("sky %r: map:FILE needs an image file (equirectangular)" % kind)
+        return "map:" + path
     k = str(kind).strip().lower()
     if k in ("uniform", "moon-spencer"):
         return k
@@ -538,7 +549,7 @@ def parse_sky(kind):
         if 1 <= n <= 15:
             return "cie:%d" % n
         raise ValueError("sky %r: the CIE type must be an integer 1..15" % kind)
-    raise ValueError("sky %r: expected uniform, moon-spencer or cie:N (N = 1..15)" % kind)
+    raise ValueError("sky %r: expected uniform, moon-spencer, cie:N (N = 1..15) or map:FILE" % kind)
 
 
 from .quality import QUALITY_PRESETS  # noqa: E402  (re-exported)

@@ -47,6 +47,10 @@ class BakeOptions:
         """Checks every value before any work starts; raises ValueError naming it.
         Integers are range-checked here because the library takes them as
         fixed-width integers (a sample count of 2^32 would wrap to 0)."""
+        if self.sky == "weather":   # the panel's choice: the file gives the skies
+            if not self.weather:
+                raise ValueError("weather file: none chosen (Sky > Weather File)")
+            self.sky = "uniform"
         self.sky = engine.parse_sky(self.sky)
         _integer("samples", self.samples, 0, MAX_SAMPLES, "0 = a quality preset")
         _integer("margin", self.margin, 0, MAX_MARGIN)
@@ -68,6 +72,11 @@ class BakeOptions:
             raise ValueError("sampler %r: expected one of %s" % (self.sampler, ", ".join(engine.SAMPLERS)))
         if not 0.0 <= self.albedo <= 1.0:
             raise ValueError("albedo %r: must be in [0, 1]" % self.albedo)
+        if self.sky.startswith("map:"):
+            if not os.path.isfile(self.sky[4:]):
+                raise ValueError("sky map %r: no such image file" % self.sky[4:])
+            if self.albedo:
+                raise ValueError("albedo %r: a sky map carries its own ground (its lower half)" % self.albedo)
         if self.weather:
             if not os.path.isfile(self.weather):
                 raise ValueError("weather file %r: no such file" % self.weather)
