@@ -61,8 +61,8 @@ void pv_perez_parameters(double zs, double dhi, double dni, int day_of_year, pva
 pvacc_status pvacc_perez_get_parameters(double sun_altitude_deg, double dhi, double dni, int day_of_year,
                                         pvacc_perez_parameters *out)
 {
-    if (!out || !(sun_altitude_deg > 0 && sun_altitude_deg <= 90) || !(dhi > 0) || !isfinite(dhi) ||
-        !(dni >= 0) || !isfinite(dni) || day_of_year < 1 || day_of_year > 366)
+    if (!out || !(sun_altitude_deg > 0 && sun_altitude_deg <= 90) || !(dhi > 0 && dhi <= PVACC_MAX_IRRADIANCE) ||
+        !(dni >= 0 && dni <= PVACC_MAX_IRRADIANCE) || day_of_year < 1 || day_of_year > 366)
         return PVACC_ERROR_INVALID_ARGUMENT;
     pv_perez_parameters((90 - sun_altitude_deg) * M_PI / 180, dhi, dni, day_of_year, out);
     return PVACC_OK;

@@ -595,9 +595,10 @@ pvacc_status pvacc_sky_create_perez(pvacc_context *context, double sun_altitude_
         return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT,
                        "Perez sky: sun altitude %g / azimuth %g deg (altitude must be in -90..90)", sun_altitude_deg,
                        sun_azimuth_deg);
-    if (!(dhi >= 0) || !isfinite(dhi) || !(dni >= 0) || !isfinite(dni))
+    if (!(dhi >= 0 && dhi <= PVACC_MAX_IRRADIANCE) || !(dni >= 0 && dni <= PVACC_MAX_IRRADIANCE))
         return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT,
-                       "Perez sky: DHI %g and DNI %g must be finite and >= 0", dhi, dni);
+                       "Perez sky: DHI %g and DNI %g must be in 0..%g W/m2 (PVACC_MAX_IRRADIANCE)", dhi, dni,
+                       PVACC_MAX_IRRADIANCE);
     if (day_of_year < 1 || day_of_year > 366)
         return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT, "Perez sky: day of the year %d is not in 1..366",
                        day_of_year);

@@ -228,6 +228,15 @@ pvacc_status pvacc_sky_create_weather(pvacc_context *context, const pvacc_weathe
     double ghi_total = 0;
     for (uint32_t k = 0; k < hour_count; ++k) {
         const uint32_t i = first_hour + k;
+        if (!(all.ghi[i] <= PVACC_MAX_IRRADIANCE && all.dni[i] <= PVACC_MAX_IRRADIANCE &&
+              all.dhi[i] <= PVACC_MAX_IRRADIANCE)) {
+            status = pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT,
+                             "weather sky: record %u (%04d-%02d-%02d hour %d) has GHI %g, DNI %g, DHI %g Wh/m2: "
+                             "more than %g (PVACC_MAX_IRRADIANCE; a wrong unit?)",
+                             i + 1, all.year[i], all.month[i], all.day[i], all.hour[i], all.ghi[i], all.dni[i],
+                             all.dhi[i], PVACC_MAX_IRRADIANCE);
+            goto done;
+        }
         const double dni = all.dni[i], altitude = all.altitude[i];
         ghi_total += all.ghi[i];
         shares[(size_t)PVACC_SKY_PATCHES * hour_count + k] = (float)all.ghi[i];

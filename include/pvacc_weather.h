@@ -77,6 +77,11 @@ PVACC_API pvacc_status pvacc_weather_get_sun_positions(const pvacc_weather *weat
  * clearness epsilon with kappa = 1.041, brightness Delta = DHI m / E0n
  * (Kasten & Young air mass, Spencer's eccentricity with 1367 W/m2), the
  * coefficients of the paper's Table 1 by clearness bin 1..8. */
+/* The largest DHI, DNI or GHI taken (W/m2, or Wh/m2 over an hour): forty
+ * times the solar constant, so a value in the wrong unit is refused rather
+ * than baked. */
+#define PVACC_MAX_IRRADIANCE 1e5
+
 typedef struct pvacc_perez_parameters {
     double epsilon, delta;
     int32_t bin;             /* 1..8: epsilon edges 1.065 1.230 1.500 1.950 2.800 4.500 6.200 */
@@ -85,8 +90,9 @@ typedef struct pvacc_perez_parameters {
     double extraterrestrial_normal; /* E0n, W/m2 */
 } pvacc_perez_parameters;
 
-/* The parameters of an hour: sun altitude in (0, 90] degrees, DHI > 0 and
- * DNI >= 0 (W/m2, or Wh/m2 over one hour), day of the year 1..366. */
+/* The parameters of an hour: sun altitude in (0, 90] degrees, DHI in
+ * (0, PVACC_MAX_IRRADIANCE] and DNI in [0, PVACC_MAX_IRRADIANCE] (W/m2, or
+ * Wh/m2 over one hour), day of the year 1..366. */
 PVACC_API pvacc_status pvacc_perez_get_parameters(double sun_altitude_deg, double dhi, double dni, int day_of_year,
                                                   pvacc_perez_parameters *out);
 
