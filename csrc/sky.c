@@ -602,8 +602,8 @@ pvacc_status pvacc_sky_create_perez(pvacc_context *context, double sun_altitude_
     if (day_of_year < 1 || day_of_year > 366)
         return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT, "Perez sky: day of the year %d is not in 1..366",
                        day_of_year);
-    const int daylight = sun_altitude_deg > 0;
-    if (!(dhi > 0) && !(daylight && dni > 0))
+    const int sun_up = sun_altitude_deg > 0;
+    if (!(dhi > 0) && !(sun_up && dni > 0))
         return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT,
                        "Perez sky: no light (DHI %g, DNI %g, sun altitude %g deg): Acc is undefined", dhi, dni,
                        sun_altitude_deg);
@@ -611,7 +611,7 @@ pvacc_status pvacc_sky_create_perez(pvacc_context *context, double sun_altitude_
     if (status != PVACC_OK) return status;
     pvacc_sky *sky = *out_sky;
     sky->level = dhi / M_PI; /* the fallback: a uniform sky of horizontal irradiance DHI */
-    if (daylight && dhi > 0) {
+    if (sun_up && dhi > 0) {
         sky->kind = PV_SKY_PEREZ;
         direction_from_angles(sun_altitude_deg, sun_azimuth_deg, sky->sun);
         pv_perez_parameters((90 - sun_altitude_deg) * M_PI / 180, dhi, dni, day_of_year, &sky->perez);
@@ -623,7 +623,7 @@ pvacc_status pvacc_sky_create_perez(pvacc_context *context, double sun_altitude_
         else
             sky->kind = PV_SKY_UNIFORM;
     }
-    if (daylight && dni > 0) {
+    if (sun_up && dni > 0) {
         sky->beam.enabled = 1;
         direction_from_angles(sun_altitude_deg, sun_azimuth_deg, sky->beam.direction);
         sky->beam.normal_irradiance = dni;
