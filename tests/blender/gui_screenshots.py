@@ -9,7 +9,8 @@ xvfb-run at 1600x1000; run.sh does it when xvfb-run is installed):
 2. after a modal bake: the model in false colour, the overlay's legend and
    cell values, the results list (after.png); checked: the preview material
    is on the PV faces and the Solid views show textures;
-3. the results table in Render Properties (table.png).
+3. the same house under June of a weather file (gui_weather.png): the panel's
+   Weather section, the table, labels and legend in kWh/m2.
 Exits 0 on success, 1 with a message otherwise."""
 import os
 import sys
@@ -106,6 +107,28 @@ def tick():
         return 1.0
     if st["phase"] == "after":
         shot("gui_after.png")
+        # the same house under a weather file's June: the panel, table and model in kWh/m2
+        s.pvacc.sky = 'weather'
+        s.pvacc.weather_file = os.path.join(ROOT, "tests", "data", "chicago.epw")
+        s.pvacc.weather_period = 'month:6'
+        _, views = areas('VIEW_3D')
+        with bpy.context.temp_override(**override(views[0])):
+            if bpy.ops.pvacc.bake('INVOKE_DEFAULT') != {'RUNNING_MODAL'}:
+                fail("the weather bake did not start")
+        st["phase"] = "weather baking"
+        return 0.2
+    if st["phase"] == "weather baking":
+        if operators.bake_running() or not len(s.pvacc.results) or s.pvacc.results[0].irradiation_kwh_m2 < 0:
+            return 0.2
+        if s.pvacc.legend_unit != "kWh/m²":
+            fail("the weather bake's legend is not in kWh/m2")
+        _, views = areas('VIEW_3D')
+        for a in views:
+            a.tag_redraw()
+        st["phase"] = "weather"
+        return 1.0
+    if st["phase"] == "weather":
+        shot("gui_weather.png")
         st["phase"] = "done"
         print("gui_screenshots: OK (%d cells)" % len(s.pvacc.results), flush=True)
         os._exit(0)

@@ -26,9 +26,10 @@ class PVACC_UL_results(_SortedByAcc, bpy.types.UIList):
     """The sidebar's narrow list: one number per cell (the table has them all)."""
 
     def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index):
-        split = layout.split(factor=0.62)
+        weather = item.irradiation_kwh_m2 >= 0   # a weather bake: what the designer decides with
+        split = layout.split(factor=0.45 if weather else 0.62)
         split.label(text="%s #%d" % (item.object, item.cell))
-        if item.irradiation_kwh_m2 >= 0:   # a weather bake: what the designer decides with
+        if weather:
             split.label(text="%.0f kWh/m²" % item.irradiation_kwh_m2)
         else:
             split.label(text="%.3f" % item.acc_mean)
