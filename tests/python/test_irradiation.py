@@ -95,3 +95,42 @@ def test_monthly_chart_draws_bars_to_scale():
     heights = [bar[:, int(64 + (m + 0.5) * (480 - 10 - 64) / 12)].sum() for m in range(12)]
     assert heights[11] == 0 and heights[9] == max(heights)
     assert heights[4] == pytest.approx(heights[9] / 2, abs=1)
+
+
+def test_hourly_series_of_a_tilted_plane_hour_by_hour():
+    """June, a plane tilted 30 degrees to the south-west: each hour of the bake's
+    series (cell tallies + sun pass) against that hour's own Perez sky and sun
+    integrated over the plane's hemisphere (the same model, deterministically)."""
+    ctx = engine.Context()
+    w = engine.Weather(ctx, EPW)
+    hours = w.hours()
+    alt, az = w.sun()
+    first, count = irradiation.period_records(hours["month"], "month:6")
+    sky = engine.WeatherSky(ctx, w, first, count, albedo=0.2)
+    scene = engine.Scene(ctx)
+    scene.commit()
+    b, a = np.radians(30), np.radians(225)
+    n = np.array([np.sin(b) * np.sin(a), np.sin(b) * np.cos(a), np.cos(b)])
+    job = engine.Job(ctx, scene, sky, np.zeros((1, 3)), n[None], settings=engine.Settings(samples=2048, seed=4))
+    job.enable_cell_tallies()
+    job.run()
+    suns, _ = job.cell_suns(8)
+    href = sky.info["reference_wh_m2"]
+    series = irradiation.hourly_irradiance(job.cell_tallies(), sky.patch_shares(), sky.sun_hours(), href, suns)[0]
+    exact = np.zeros(count)
+    for k in range(count):
+        i = first + k
+        exact[k] = 0.2 * hours["ghi"][i] * 0.5 * (1 - n[2])
+        try:
+            s = engine.PerezSky(ctx, alt[i], az[i], hours["dhi"][i], hours["dni"][i], 152 + hours["day"][i])
+        except engine.PvaccError:
+            continue
+        exact[k] += s.open_accessibility(n) * s.reference_irradiance()
+        s.close()
+    dev = series - exact
+    rms = np.sqrt(np.mean(dev ** 2))
+    print("June, 30 deg SW: hourly RMS deviation %.2f W/m2, worst %.1f W/m2 (mean %.1f W/m2)"
+          % (rms, np.abs(dev).max(), exact.mean()))
+    assert rms < 2.0
+    assert np.all(np.abs(dev) <= 0.03 * exact + 5.0)
+    assert series.sum() == pytest.approx(exact.sum(), rel=0.01)
