@@ -42,6 +42,12 @@ def build_parser():
                    help="write each cell's mean irradiance (W/m2) hour by hour")
     w.add_argument("--series-rays", type=int, default=32, metavar="N",
                    help="rays per cell and daylight hour for the hourly series (default 32)")
+    e = p.add_argument_group("electrical model (docs/electrical.md)")
+    e.add_argument("--layout", metavar="LAYOUT.json",
+                   help="cells wired into bypass groups, modules and strings: report the power "
+                        "(with --weather, the period's energy hour by hour)")
+    e.add_argument("--irradiance-level", type=float, default=1000.0, metavar="W/M2",
+                   help="one sky: cell irradiance G = Acc x this (default 1000)")
     p.add_argument("--sun-beam", type=float, default=0.0, metavar="RATIO",
                    help="add the sun beam: direct normal / diffuse horizontal irradiance (0 = off)")
     q = p.add_mutually_exclusive_group()
@@ -86,6 +92,32 @@ def _open_scene_as_module(bpy):
     if not os.path.isfile(before[0]):
         fail("%s: no such .blend file" % before[0])
     bpy.ops.wm.open_mainfile(filepath=os.path.abspath(before[0]))
+
+
+def _electrical(layout, args, report):
+    """The wired cells' power: hour by hour from the hourly series (weather
+    bakes) or at G = Acc x --irradiance-level (one sky)."""
+    import numpy as np
+    from pvacc import electrical
+    names = ["%s:%s" % (c["object"], c["cell"]) for c in report["cells"]]
+    if "_series" in report:
+        series = report["_series"]
+        g = np.ascontiguousarray(np.asarray(series["w_m2"]).T)
+        result, _, _ = electrical.evaluate(layout, electrical.bind(layout, names, g), series["stamps"],
+                                           threads=args.threads)
+        hours = result.pop("hours")
+        worst = max(hours, key=lambda h: h["p_uniform_w"] - h["p_mp_w"]) if hours else None
+        result.update(layout=os.path.abspath(args.layout), hours=len(hours),
+                      hours_with_several_peaks=sum(len(h["peaks"]) > 1 for h in hours),
+                      hours_with_reverse_bias=sum(bool(h["reverse_cells"]) for h in hours),
+                      largest_loss_hour=worst)
+        return result
+    g = np.array([[c["acc_mean"] * args.irradiance_level for c in report["cells"]]])
+    result, _, _ = electrical.evaluate(layout, electrical.bind(layout, names, g), ["single sky"],
+                                       threads=args.threads)
+    hour = result["hours"][0]
+    hour.pop("timestamp")
+    return dict(hour, layout=os.path.abspath(args.layout), irradiance_level_w_m2=args.irradiance_level)
 
 
 def main(argv=None):
@@ -139,6 +171,15 @@ def _main(argv):
         for flag, value in (("--period", args.period), ("--hourly", args.hourly)):
             if value is not None:
                 fail("%s needs --weather FILE.epw" % flag)
+    layout = None
+    if args.layout:
+        try:
+            from pvacc import electrical
+            layout = electrical.load_layout(args.layout)
+        except Exception as e:  # noqa: BLE001 - a layout error names the key at fault
+            fail("--layout %s: %s" % (args.layout, e))
+    if not (args.irradiance_level > 0 and args.irradiance_level < float("inf")):
+        fail("--irradiance-level %r: must be a finite irradiance > 0 W/m2" % args.irradiance_level)
     if args.samples is not None and args.samples < 1:
         fail("--samples %d: must be >= 1 (leave it out for a quality preset)" % args.samples)
     if args.sun_beam != 0 and not (args.sun_beam > 0 and args.sun_beam < float("inf")):
@@ -191,6 +232,11 @@ def _main(argv):
     except (bake.BakeError, engine.PvaccError, ValueError, OSError) as e:
         fail(e)
     report["blend"] = bpy.data.filepath
+    if layout is not None:
+        try:
+            report["electrical"] = _electrical(layout, args, report)
+        except Exception as e:  # noqa: BLE001
+            fail("--layout %s: %s" % (args.layout, e))
     try:
         with outputs.StagedFiles() as staged:
             if args.images:
@@ -217,6 +263,17 @@ def _main(argv):
         print("pvacc: %s, %s: %d hours, GHI %.1f kWh/m2, H_ref %.1f kWh/m2 (unobstructed horizontal)"
               % (w["location"], w["period"], w["hours"], w["ghi_kwh_m2"], w["h_ref_kwh_m2"]))
         print(stats_io.format_irradiation_table(report["cells"]), flush=True)
+    if "electrical" in report:
+        e = report["electrical"]
+        if "energy_kwh" in e:
+            print("pvacc: electrical: %.3f kWh over the period (%.3f kWh at uniform irradiance, mismatch "
+                  "loss %.2f %%), %d hours with several power peaks, %d with cells in reverse bias"
+                  % (e["energy_kwh"], e["energy_uniform_kwh"], 100 * e["mismatch_loss"],
+                     e["hours_with_several_peaks"], e["hours_with_reverse_bias"]))
+        else:
+            print("pvacc: electrical: %.2f W at the maximum power point (%.2f W at uniform irradiance, "
+                  "mismatch loss %.2f %%), %d cells in reverse bias"
+                  % (e["p_mp_w"], e["p_uniform_w"], 100 * e["mismatch_loss"], len(e["reverse_cells"])))
     if args.images:
         print("pvacc: images in %s" % os.path.abspath(args.images))
     if args.json:

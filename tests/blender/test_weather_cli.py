@@ -207,3 +207,39 @@ def test_sky_map_uniform_upper_half_is_the_dome(tmp_path):
     r = run_cli(os.path.join(FIXTURES, "well.blend"), "--sky", "map:%s" % (tmp_path / "none.exr"),
                 "--samples", "16")
     assert r.returncode != 0 and "none.exr" in r.stderr
+
+
+# ------------------------------------------------------ the electrical model after a bake
+
+LAYOUT = {"cell": {"il_ref": 9.0, "g_ref": 1000.0, "i0": 1e-10, "n": 1.0, "i02": 0.0, "rs": 0.005,
+                   "rsh": 10.0, "temperature_c": 25.0, "breakdown": {"a": 0.002, "vbr": -15.0, "m": 3.0}},
+          "bypass_v": -0.5,
+          "modules": [{"name": "Roof", "cells": ["Roof:%d" % k for k in range(1, 9)], "bypass_groups": [4, 4]},
+                      {"name": "Wall", "cells": ["Walls:1", "Walls:2", "Walls:3"], "bypass_groups": []}],
+          "strings": [["Roof", "Wall"]]}
+
+
+def test_layout_after_one_sky_and_after_a_weather_bake(tmp_path):
+    layout = tmp_path / "layout.json"
+    layout.write_text(json.dumps(LAYOUT))
+    out = tmp_path / "one.json"
+    r = run_cli(os.path.join(FIXTURES, "dwelling.blend"), "--samples", "32", "--texel-size", "0.1",
+                "--layout", layout, "--irradiance-level", "800", "--json", out)
+    assert r.returncode == 0, r.stderr[-2000:]
+    e = json.loads(out.read_text())["electrical"]
+    assert e["irradiance_level_w_m2"] == 800
+    assert 0 < e["p_mp_w"] <= e["p_uniform_w"] * (1 + 1e-12)
+    assert e["mismatch_loss"] == pytest.approx(1 - e["p_mp_w"] / e["p_uniform_w"])
+    assert e["peaks"][0]["p_w"] == pytest.approx(e["p_mp_w"])
+    out2 = tmp_path / "year.json"
+    r = run_cli(os.path.join(FIXTURES, "dwelling.blend"), "--samples", "16", "--texel-size", "0.2",
+                "--weather", EPW, "--period", "month:6", "--layout", layout, "--json", out2)
+    assert r.returncode == 0, r.stderr[-2000:]
+    e = json.loads(out2.read_text())["electrical"]
+    assert e["hours"] == 720 and 0 < e["energy_kwh"] <= e["energy_uniform_kwh"]
+    assert "pvacc: electrical:" in r.stdout
+    bad = dict(LAYOUT, modules=[dict(LAYOUT["modules"][0], cells=["Roof:1", "Roof:99"], bypass_groups=[])],
+               strings=[["Roof"]])
+    layout.write_text(json.dumps(bad))
+    r = run_cli(os.path.join(FIXTURES, "dwelling.blend"), "--samples", "16", "--layout", layout)
+    assert r.returncode != 0 and "Roof:99" in r.stderr, r.stderr

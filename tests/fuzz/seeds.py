@@ -104,8 +104,22 @@ def weather_seeds():
     return {"chicago_head": prefix + head, "location_only": prefix + head.split(b"\n")[0] + b"\n"}
 
 
+def electrical_seeds():
+    """Default cells (every field byte 0): a 60-cell module in 3 groups with
+    one shaded cell, two strings of two modules, a module without bypass
+    diodes; layout as in tests/fuzz/fuzz_electrical.c."""
+    models = u8(*[0] * 26)  # two models, every field at its default (13 bytes each)
+    head = u8(0) + models + grid(0.5) + u8(125) + grid(1.0, -1.0) + u8(32)
+    module60 = u8(24, 3, 8, 8, 0x7F & 8, 0)  # 24 cells (the target's maximum), groups 8, 8, rest
+    one = head + u8(0) + module60 + u8(1, 1, 0) + u8(0x30) + u8(125) * 23 + u8(60) + u8(8)
+    two = head + u8(3) + module60 * 4 + u8(2, 2, 0, 1, 2, 2, 3) + u8(0x3C) + u8(120, 125) * 60 + u8(8)
+    chain = head + u8(0) + u8(12, 0, 0) + u8(1, 1, 0) + u8(0x2C) + u8(125) * 5 + u8(40) + u8(125) * 6 + u8(4)
+    return {"module_one_shaded": one, "two_strings": two, "no_bypass": chain}
+
+
 TARGETS = {"fuzz_scene": scene_seeds, "fuzz_sky": sky_seeds, "fuzz_job": job_seeds,
-           "fuzz_texels": texel_seeds, "fuzz_cells": cell_seeds, "fuzz_weather": weather_seeds}
+           "fuzz_texels": texel_seeds, "fuzz_cells": cell_seeds, "fuzz_weather": weather_seeds,
+           "fuzz_electrical": electrical_seeds}
 
 
 def main(out):

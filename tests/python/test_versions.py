@@ -36,3 +36,15 @@ def test_versions_agree_with_the_manifest():
     assert manifest["blender_version_min"] == "4.2.0"
     assert tuple(bl_info()["blender"]) == (3, 4, 0)
     assert manifest["platforms"] == ["linux-x64"] and "files" in manifest["permissions"]
+
+
+def test_both_zips_carry_the_electrical_package(tmp_path):
+    import zipfile
+    lib = tmp_path / "libpvacc.so"
+    lib.write_bytes(b"\x7fELF stand-in")
+    wanted = {"electrical/__init__.py", "electrical/__main__.py", "electrical/native.py"}
+    assert wanted <= set(package_addon._files())
+    legacy = zipfile.ZipFile(package_addon.legacy_zip(str(lib), str(tmp_path / "pvacc-addon.zip"))).namelist()
+    ext = zipfile.ZipFile(package_addon.extension_zip(str(lib), str(tmp_path / package_addon.extension_name()))).namelist()
+    assert {"pvacc/" + n for n in wanted} <= set(legacy)
+    assert wanted <= set(ext)
