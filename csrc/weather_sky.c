@@ -91,13 +91,13 @@ typedef struct sky_build {
 static int add_hours(const sky_build *b, uint32_t k0, uint32_t k1, double *sum)
 {
     const uint32_t upper = b->upper, width = b->width, hour_count = b->hour_count;
-    double *lv = malloc((size_t)upper * width * sizeof(double));
+    float *lv = malloc((size_t)upper * width * sizeof(float)); /* the hour's pixels, before scaling */
     if (!lv) return 0;
     for (uint32_t k = k0; k < k1; ++k) {
         const uint32_t i = b->first_hour + k;
         const double dhi = b->all->dhi[i], dni = b->all->dni[i], altitude = b->all->altitude[i];
         if (!(dhi > 0)) continue;
-        double horizontal = 0;
+        double horizontal = 0, hour_patch[PVACC_SKY_PATCHES] = {0};
         if (altitude > 0) {
             pvacc_perez_parameters p;
             const period_data *all = b->all;
@@ -115,35 +115,39 @@ static int add_hours(const sky_build *b, uint32_t k0, uint32_t k1, double *sum)
                 double gamma = 2 * asin((double)q / PV_INDICATRIX_NODES);
                 table[q] = pv_perez_indicatrix(&p, gamma, cos(gamma));
             }
+            /* one pass: the pixel values, their horizontal integral and each patch's radiance */
             for (uint32_t r = 0; r < upper; ++r) {
                 double cz = b->row_cos[r], sz = sqrt(fmax(0.0, 1 - cz * cz)), band = b->row_band[r];
-                double gradation = pv_perez_gradation(&p, cz);
+                double solid = b->row_solid[r], gradation = pv_perez_gradation(&p, cz), row_sum = 0;
+                double sx = sz * s[0], sy = sz * s[1], szz = cz * s[2];
+                const int16_t *patch = b->pixel_patch + (size_t)r * width;
+                float *out = lv + (size_t)r * width;
                 for (uint32_t c = 0; c < width; ++c) {
-                    double cos_gamma = sz * (b->col_sin[c] * s[0] + b->col_cos[c] * s[1]) + cz * s[2];
+                    double cos_gamma = b->col_sin[c] * sx + b->col_cos[c] * sy + szz;
                     double x = sqrt(fmin(1.0, fmax(0.0, 0.5 * (1 - cos_gamma)))) * PV_INDICATRIX_NODES;
                     int q = (int)x;
                     if (q >= PV_INDICATRIX_NODES) q = PV_INDICATRIX_NODES - 1;
                     double f = x - q, value = gradation * (table[q] + f * (table[q + 1] - table[q]));
                     value = value > 0 && isfinite(value) ? value : 0;
-                    lv[(size_t)r * width + c] = value;
-                    horizontal += value * band;
+                    out[c] = (float)value;
+                    row_sum += value;
+                    hour_patch[patch[c]] += value * solid;
                 }
+                horizontal += row_sum * band;
             }
         }
         if (!(horizontal > 0) || !isfinite(horizontal)) { /* twilight, or no positive Perez integral: uniform */
-            for (size_t j = 0; j < (size_t)upper * width; ++j) lv[j] = 1;
+            memset(hour_patch, 0, sizeof hour_patch);
+            for (uint32_t r = 0; r < upper; ++r)
+                for (uint32_t c = 0; c < width; ++c) {
+                    lv[(size_t)r * width + c] = 1;
+                    hour_patch[b->pixel_patch[(size_t)r * width + c]] += b->row_solid[r];
+                }
             horizontal = M_PI;
         }
         const double scale = dhi / horizontal;
-        double hour_patch[PVACC_SKY_PATCHES] = {0};
-        for (uint32_t r = 0; r < upper; ++r)
-            for (uint32_t c = 0; c < width; ++c) {
-                size_t j = (size_t)r * width + c;
-                double value = scale * lv[j];
-                sum[j] += value;
-                hour_patch[b->pixel_patch[j]] += value * b->row_solid[r];
-            }
-        for (int q = 0; q < PVACC_SKY_PATCHES; ++q) b->shares[(size_t)q * hour_count + k] = (float)hour_patch[q];
+        for (size_t j = 0; j < (size_t)upper * width; ++j) sum[j] += scale * lv[j];
+        for (int q = 0; q < PVACC_SKY_PATCHES; ++q) b->shares[(size_t)q * hour_count + k] = (float)(scale * hour_patch[q]);
     }
     free(lv);
     return 1;

@@ -18,6 +18,54 @@ CELL_KEYS = {"irradiation_kwh_m2", "irradiation_kwh_m2_stderr", "irradiation_ope
              "sf_period", "monthly_kwh_m2", "acc_mean", "acc_mean_stderr", "acc_min", "acc_max"}
 
 
+def june_well_quadrature(c):
+    """The floor of a 1 x 1 x c well under June's skies and suns, in Wh/m2: each
+    hour's Perez sky re-implemented here from its parameters (DESIGN 6.1),
+    normalised to DHI and integrated with f(w) on a fine (cos Z, azimuth)
+    midpoint grid; its sun at the disc's centre.  Independent of the library's
+    map, sampler and rules."""
+    from pvacc.core import engine, irradiation
+    ctx = engine.Context()
+    w = engine.Weather(ctx, EPW)
+    hours = w.hours()
+    alt, az = w.sun()
+    first, count = irradiation.period_records(hours["month"], "month:6")
+    nm, nphi = 400, 720
+    mu = (np.arange(nm) + 0.5) / nm
+    phi = 2 * np.pi * (np.arange(nphi) + 0.5) / nphi
+    M, P = np.meshgrid(mu, phi, indexing="ij")
+    S = np.sqrt(1 - M * M)
+    d = np.stack([S * np.sin(P), S * np.cos(P), M], axis=-1)
+    dw = (1.0 / nm) * (2 * np.pi / nphi)
+    tan = S / M
+    f = np.maximum(0, 1 - c * np.abs(tan * np.sin(P))) * np.maximum(0, 1 - c * np.abs(tan * np.cos(P)))
+    total = 0.0
+    for k in range(count):
+        i = first + k
+        dhi, dni = hours["dhi"][i], hours["dni"][i]
+        a = np.radians(alt[i])
+        s = np.array([np.cos(a) * np.sin(np.radians(az[i])), np.cos(a) * np.cos(np.radians(az[i])), np.sin(a)])
+        if dhi > 0:
+            lv = np.ones_like(M)
+            if alt[i] > 0:
+                p = engine.perez_parameters(alt[i], dhi, dni, 152 + hours["day"][i])
+                cz = np.maximum(M, 0.10452846326765347) if (p["a"] > 0 and p["b"] > 0) else M
+                gamma = np.arccos(np.clip(d @ s, -1, 1))
+                lv = (1 + p["a"] * np.exp(p["b"] / cz)) * (1 + p["c"] * np.exp(p["d"] * gamma)
+                                                           + p["e"] * np.cos(gamma) ** 2)
+                lv = np.where(np.isfinite(lv) & (lv > 0), lv, 0)
+                if not (lv * M).sum() > 0:
+                    lv = np.ones_like(M)
+            total += dhi * (lv * M * f).sum() / (lv * M).sum()
+        if alt[i] > 0 and dni > 0:
+            t = np.hypot(s[0], s[1]) / s[2]
+            fs = max(0, 1 - c * abs(t * s[0] / np.hypot(s[0], s[1]))) * \
+                max(0, 1 - c * abs(t * s[1] / np.hypot(s[0], s[1])))
+            total += dni * s[2] * fs * 0.5 * (1 + np.cos(np.radians(0.2665)))
+    assert dw > 0
+    return total
+
+
 def weather_run(tmp_path, fixture, *args):
     out, hourly, imgs = tmp_path / "out.json", tmp_path / "hourly.csv", tmp_path / "images"
     r = run_cli(os.path.join(FIXTURES, fixture + ".blend"), "--weather", EPW, "--json", out,
@@ -49,8 +97,11 @@ def test_june_on_the_well_keeps_the_contract(tmp_path):
     # the floor is horizontal: unshaded it receives H_ref (to the open rule's 1e-4)
     assert cell["irradiation_open_kwh_m2"] == pytest.approx(w["h_ref_kwh_m2"], rel=2e-4)
     assert cell["sf_period"] == pytest.approx(h / cell["irradiation_open_kwh_m2"])
-    # the 1 m well (c = 1) lets through about a quarter of June (0.2471 by quadrature, tests/c)
-    assert abs(cell["acc_mean"] - 0.2471) < 4 * cell["acc_mean_stderr"] + 0.003
+    # the 1 m well (c = 1): the floor's June against a quadrature through f(w) of its own
+    exact = june_well_quadrature(1.0) / 1000 / w["h_ref_kwh_m2"]
+    print("June, well floor: Acc %.5f +- %.5f, f(w) quadrature %.5f" % (cell["acc_mean"], cell["acc_mean_stderr"],
+                                                                        exact))
+    assert abs(cell["acc_mean"] - exact) <= 4 * cell["acc_mean_stderr"] + 0.003 * exact
     # hourly CSV: header, one row per June hour, ISO stamps of the hour's end, W/m2 summing to H
     assert rows[0] == ["timestamp", "%s:%s" % (cell["object"], cell["cell"])]
     assert len(rows) == 1 + 720
