@@ -97,27 +97,10 @@ def _open_scene_as_module(bpy):
 def _electrical(layout, args, report):
     """The wired cells' power: hour by hour from the hourly series (weather
     bakes) or at G = Acc x --irradiance-level (one sky)."""
-    import numpy as np
-    from pvacc import electrical
-    names = ["%s:%s" % (c["object"], c["cell"]) for c in report["cells"]]
-    if "_series" in report:
-        series = report["_series"]
-        g = np.ascontiguousarray(np.asarray(series["w_m2"]).T)
-        result, _, _ = electrical.evaluate(layout, electrical.bind(layout, names, g), series["stamps"],
-                                           threads=args.threads)
-        hours = result.pop("hours")
-        worst = max(hours, key=lambda h: h["p_uniform_w"] - h["p_mp_w"]) if hours else None
-        result.update(layout=os.path.abspath(args.layout), hours=len(hours),
-                      hours_with_several_peaks=sum(len(h["peaks"]) > 1 for h in hours),
-                      hours_with_reverse_bias=sum(bool(h["reverse_cells"]) for h in hours),
-                      largest_loss_hour=worst)
-        return result
-    g = np.array([[c["acc_mean"] * args.irradiance_level for c in report["cells"]]])
-    result, _, _ = electrical.evaluate(layout, electrical.bind(layout, names, g), ["single sky"],
-                                       threads=args.threads)
-    hour = result["hours"][0]
-    hour.pop("timestamp")
-    return dict(hour, layout=os.path.abspath(args.layout), irradiance_level_w_m2=args.irradiance_level)
+    from pvacc.electrical import bake_power
+    result = bake_power.power_after_bake(layout, report, args.irradiance_level, args.threads)
+    result["layout"] = os.path.abspath(args.layout)
+    return result
 
 
 def main(argv=None):

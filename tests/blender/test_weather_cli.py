@@ -294,3 +294,38 @@ def test_layout_after_one_sky_and_after_a_weather_bake(tmp_path):
     layout.write_text(json.dumps(bad))
     r = run_cli(os.path.join(FIXTURES, "dwelling.blend"), "--samples", "16", "--layout", layout)
     assert r.returncode != 0 and "Roof:99" in r.stderr, r.stderr
+
+
+def test_panel_wiring_in_cell_order_and_from_a_file(tmp_path):
+    from conftest import open_fixture
+    scene = open_fixture("dwelling")
+    p = scene.pvacc
+    p.quality = 'samples'
+    p.samples = 16
+    p.texel_size = 0.2
+    p.electrical = 'order'
+    p.module_count = 1
+    p.cells_per_group = 4
+    p.irradiance_level = 900
+    assert bpy.ops.pvacc.bake() == {'FINISHED'}
+    e = json.loads(p.electrical_report)
+    assert e["irradiance_level_w_m2"] == 900 and 0 < e["p_mp_w"] <= e["p_uniform_w"] * (1 + 1e-12)
+    # the walls are shaded: cells of the string are driven into reverse bias
+    assert all(r["v_v"] < 0 and r["p_w"] >= 0 for r in e["reverse_cells"])
+    # a layout file with an unknown cell is refused by name; the earlier results stay
+    before = (p.electrical_report, [(r.object, r.cell, r.acc_mean) for r in p.results])
+    layout = tmp_path / "layout.json"
+    layout.write_text(json.dumps(dict(LAYOUT, modules=[dict(LAYOUT["modules"][0], cells=["Roof:1", "Roof:42"],
+                                                             bypass_groups=[])], strings=[["Roof"]])))
+    p.electrical = 'file'
+    p.layout_file = str(layout)
+    with pytest.raises(RuntimeError, match="Roof:42"):
+        bpy.ops.pvacc.bake()
+    assert (p.electrical_report, [(r.object, r.cell, r.acc_mean) for r in p.results]) == before
+    layout.write_text(json.dumps(LAYOUT))
+    p.sky = 'weather'
+    p.weather_file = EPW
+    p.weather_period = 'month:1'
+    assert bpy.ops.pvacc.bake() == {'FINISHED'}
+    e = json.loads(p.electrical_report)
+    assert e["hours"] == 744 and 0 < e["energy_kwh"] <= e["energy_uniform_kwh"]

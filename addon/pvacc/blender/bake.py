@@ -713,9 +713,32 @@ def apply_results(context, report, images):
                       "sf_period"):
                 if k in row:
                     setattr(item, k, row[k])
+        props.electrical_report = json.dumps(report["electrical"]) if "electrical" in report else ""
         props.last_report = json.dumps({k: v for k, v in report.items()
                                         if k != "cells" and not k.startswith("_")})
     return written
+
+
+def electrical_for_panel(props, report):
+    """The panel's wiring applied to a bake's report (adds report["electrical"]);
+    raises BakeError naming the layout's fault.  Before apply_results, so a
+    refused layout leaves everything as it was."""
+    if props is None or props.electrical == "off":
+        return
+    from ..electrical import LayoutError, bake_power, load_layout
+    try:
+        if props.electrical == "file":
+            if not props.layout_file:
+                raise LayoutError("layout file: none chosen (Electrical > Layout File)")
+            layout = load_layout(bpy.path.abspath(props.layout_file))
+        else:
+            layout = bake_power.layout_in_cell_order(
+                ["%s:%s" % (c["object"], c["cell"]) for c in report["cells"]], props.cells_per_group,
+                props.module_count)
+        report["electrical"] = bake_power.power_after_bake(layout, report, props.irradiance_level,
+                                                           props.threads)
+    except (LayoutError, ValueError, OSError, engine.PvaccError) as e:
+        raise BakeError("electrical: %s" % e) from None
 
 
 def save_images(images, directory, staged, report=None):

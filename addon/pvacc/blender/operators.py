@@ -247,6 +247,7 @@ class PVACC_OT_bake(bpy.types.Operator):
                     last[0] = now
                     print("pvacc: %d/%d points (%.0f%%)" % (done, total, 100.0 * done / max(total, 1)))
             report, images = bake.run_sync(context, opts, progress if bpy.app.background else None)
+            bake.electrical_for_panel(context.scene.pvacc, report)
             bake.apply_results(context, report, images)
         except engine.CancelledError:
             self.report({'WARNING'}, "bake cancelled: nothing changed")
@@ -326,6 +327,7 @@ class PVACC_OT_bake(bpy.types.Operator):
         try:
             run.wait()
             report, images = run.results()
+            bake.electrical_for_panel(context.scene.pvacc, report)
             bake.apply_results(context, report, images)
         except Exception as e:  # noqa: BLE001
             self._end(context)

@@ -91,6 +91,19 @@ class PVACC_PG_scene(bpy.types.PropertyGroup):
                                description="Why the last bake was refused (cleared by a good one)")
     last_error_object: StringProperty(default="")
     last_error_faces: StringProperty(default="", description="Face indices the error names")
+    electrical: EnumProperty(name="Wiring", default="off", items=[
+        ("off", "Off", "No electrical model"),
+        ("order", "Cells in Order", "The baked cells in series, in object and cell order, as equal modules "
+                                    "of one string with bypass groups of a fixed size"),
+        ("file", "Layout File", "Modules, bypass groups and strings from a LAYOUT.json (docs/electrical.md)")])
+    layout_file: StringProperty(name="Layout File", subtype='FILE_PATH', default="",
+                                description="LAYOUT.json: cells, bypass groups, modules, strings")
+    cells_per_group: IntProperty(name="Cells per Bypass Diode", min=0, default=20,
+                                 description="Cells behind each bypass diode (0 = no bypass diodes)")
+    module_count: IntProperty(name="Modules", min=1, default=1, description="Equal modules in the string")
+    irradiance_level: FloatProperty(name="Irradiance", min=1e-3, default=1000.0,
+                                    description="One sky: a cell's irradiance is its Acc times this (W/m2)")
+    electrical_report: StringProperty(default="", description="The electrical summary of the last bake (JSON)")
     legend_max: FloatProperty(default=1.0, description="Top of the false-colour scale of the last bake")
     legend_unit: StringProperty(default="Acc", description="Unit of the false-colour scale")
     results: CollectionProperty(type=PVACC_PG_cell_result)

@@ -170,6 +170,38 @@ def draw_results(layout, props, table=False):
     layout.operator("pvacc.assign_preview", icon='MATERIAL')
 
 
+def draw_electrical(layout, props):
+    layout.use_property_split = True
+    layout.prop(props, "electrical")
+    if props.electrical == "off":
+        return
+    if props.electrical == "file":
+        layout.prop(props, "layout_file")
+    else:
+        layout.prop(props, "module_count")
+        layout.prop(props, "cells_per_group")
+    if props.sky != "weather":
+        layout.prop(props, "irradiance_level")
+    if not props.electrical_report:
+        return
+    import json
+    e = json.loads(props.electrical_report)
+    col = layout.box().column(align=True)
+    if "energy_kwh" in e:
+        col.label(text="%.2f kWh over the period" % e["energy_kwh"])
+        col.label(text="%.2f kWh at uniform irradiance" % e["energy_uniform_kwh"])
+        col.label(text="mismatch loss %.1f %%" % (100 * e["mismatch_loss"]))
+        col.label(text="%d hours with cells in reverse bias" % e["hours_with_reverse_bias"])
+    else:
+        col.label(text="%.2f W at the maximum power point" % e["p_mp_w"])
+        col.label(text="%.2f W at uniform irradiance" % e["p_uniform_w"])
+        col.label(text="mismatch loss %.1f %%" % (100 * e["mismatch_loss"]))
+        for r in e["reverse_cells"][:5]:   # hot-spot risk first
+            row = col.row()
+            row.alert = True
+            row.label(text="%s reverse %.2f V, %.2f W" % (r["cell"], r["v_v"], r["p_w"]))
+
+
 class _Sidebar:
     bl_space_type = 'VIEW_3D'
     bl_region_type = 'UI'
@@ -209,6 +241,15 @@ class PVACC_PT_quality(_Sidebar, bpy.types.Panel):
 
     def draw(self, context):
         draw_quality(self.layout, context.scene.pvacc, context)
+
+
+class PVACC_PT_electrical(_Sidebar, bpy.types.Panel):
+    bl_label = "Electrical"
+    bl_parent_id = "PVACC_PT_main"
+    bl_options = {'DEFAULT_CLOSED'}
+
+    def draw(self, context):
+        draw_electrical(self.layout, context.scene.pvacc)
 
 
 class PVACC_PT_occluders(_Sidebar, bpy.types.Panel):
@@ -260,7 +301,7 @@ class PVACC_PT_render_results(bpy.types.Panel):
 
 
 classes = (PVACC_UL_results, PVACC_UL_results_table, PVACC_PT_main, PVACC_PT_cells, PVACC_PT_sky,
-           PVACC_PT_quality, PVACC_PT_occluders, PVACC_PT_results, PVACC_PT_render,
+           PVACC_PT_quality, PVACC_PT_occluders, PVACC_PT_electrical, PVACC_PT_results, PVACC_PT_render,
            PVACC_PT_render_results)
 
 
