@@ -49,6 +49,7 @@ def main():
     ap.add_argument("--out", default=os.path.join(ROOT, "docs"))
     a = ap.parse_args()
     g = year_irradiance()
+    load_start = os.getloadavg()[0]
     model = native.CellModel.from_dict(CELL)
     circuit = native.Circuit([(model, CELLS, [20, 20, 20])] * MODULES, [list(range(MODULES))], -0.5)
     day = np.nonzero(g.max(axis=1) > 0)[0]
@@ -113,6 +114,7 @@ def main():
     rels = {n: np.abs(np.array(pvm_p[n]) / ours_p - 1) for n in grids}
     rel = rels[101]
     low = suns_mean < 0.2
+    load_end = os.getloadavg()[0]
     ours_year = statistics.median(timings[1])
     ours_year2 = statistics.median(timings[2])
     pvm_hour = statistics.median(pvm_t)
@@ -138,8 +140,9 @@ def main():
                                                        rels[n].max()) for n in grids)
     md = f"""# Electrical model: what the shading costs in watts
 
-Written by `.venv/reference/bin/python bench/electrical.py` (this machine: {os.cpu_count()} cores); every
-number below was measured in the run that wrote this file.
+Written by `.venv/reference/bin/python bench/electrical.py` (this machine: {os.cpu_count()} cores, load
+average {load_start:.1f} at the start of the run and {load_end:.1f} at its end: timings on a shared machine
+are upper bounds); every number below was measured in the run that wrote this file.
 
 ## Method
 

@@ -32,36 +32,32 @@ double pvacc_thermal_voltage(double temperature_c)
     return PVACC_BOLTZMANN_J_PER_K * (temperature_c + 273.15) / PVACC_ELEMENTARY_CHARGE_C;
 }
 
+/* value in [low, high], else a message naming it and the range. */
+static pvacc_status in_range(pvacc_context *ctx, const char *name, double value, double low, double high,
+                             int low_open)
+{
+    if (isfinite(value) && (low_open ? value > low : value >= low) && value <= high) return PVACC_OK;
+    return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "cell: %s = %g must be in %s%g, %g] (a PV cell's range; "
+                   "pvacc_electrical.h)", name, value, low_open ? "(" : "[", low, high);
+}
+
 pvacc_status pvacc_cell_model_check(pvacc_context *ctx, const pvacc_cell_model *m)
 {
     if (!m) return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "cell: no parameters (NULL)");
-    if (!(isfinite(m->il_ref) && m->il_ref >= 0))
-        return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "cell: il_ref = %g must be finite and >= 0", m->il_ref);
-    if (!(isfinite(m->g_ref) && m->g_ref > 0))
-        return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "cell: g_ref = %g must be finite and > 0", m->g_ref);
-    if (!(isfinite(m->i0) && m->i0 > 0))
-        return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "cell: i0 = %g must be finite and > 0", m->i0);
-    if (!(isfinite(m->n) && m->n > 0))
-        return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "cell: n = %g must be finite and > 0", m->n);
-    if (!(isfinite(m->i02) && m->i02 >= 0))
-        return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "cell: i02 = %g must be finite and >= 0", m->i02);
-    if (!(isfinite(m->rs) && m->rs >= 0))
-        return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "cell: rs = %g must be finite and >= 0", m->rs);
-    if (!(isfinite(m->rsh) && m->rsh > 0))
-        return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "cell: rsh = %g must be finite and > 0", m->rsh);
-    if (!(isfinite(m->temperature_c) && m->temperature_c > -273.15))
-        return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "cell: temperature_c = %g must be finite and > -273.15",
-                       m->temperature_c);
-    if (!(isfinite(m->breakdown_a) && m->breakdown_a >= 0))
-        return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "cell: breakdown a = %g must be finite and >= 0",
-                       m->breakdown_a);
+    /* Bounds far outside any real cell, inside which the solves stay in floating-point range. */
+    pvacc_status st;
+    if ((st = in_range(ctx, "il_ref", m->il_ref, 0, 1e4, 0)) || (st = in_range(ctx, "g_ref", m->g_ref, 1e-3, 1e5, 0)) ||
+        (st = in_range(ctx, "i0", m->i0, 1e-40, 1e2, 0)) || (st = in_range(ctx, "n", m->n, 0.1, 100, 0)) ||
+        (st = in_range(ctx, "i02", m->i02, 0, 1e2, 0)) || (st = in_range(ctx, "rs", m->rs, 0, 1e4, 0)) ||
+        (st = in_range(ctx, "rsh", m->rsh, 1e-6, 1e12, 0)) ||
+        (st = in_range(ctx, "temperature_c", m->temperature_c, -273.15, 1000, 1)) ||
+        (st = in_range(ctx, "breakdown a", m->breakdown_a, 0, 1e3, 0)))
+        return st;
     if (m->breakdown_a > 0) {
-        if (!(isfinite(m->breakdown_vbr) && m->breakdown_vbr < 0))
-            return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "cell: breakdown vbr = %g must be finite and < 0",
+        if (!(isfinite(m->breakdown_vbr) && m->breakdown_vbr < 0 && m->breakdown_vbr >= -1e4))
+            return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "cell: breakdown vbr = %g must be in [-1e4, 0)",
                            m->breakdown_vbr);
-        if (!(isfinite(m->breakdown_m) && m->breakdown_m >= 0))
-            return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "cell: breakdown m = %g must be finite and >= 0",
-                           m->breakdown_m);
+        if ((st = in_range(ctx, "breakdown m", m->breakdown_m, 0, 100, 0))) return st;
     }
     return PVACC_OK;
 }

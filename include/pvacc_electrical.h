@@ -66,7 +66,10 @@ PVACC_API void pvacc_cell_model_init(pvacc_cell_model *model);
 /* k T / q in volts. */
 PVACC_API double pvacc_thermal_voltage(double temperature_c);
 
-/* PVACC_ERROR_INVALID_ARGUMENT naming the first field at fault (NULL context allowed). */
+/* PVACC_ERROR_INVALID_ARGUMENT naming the first field at fault (NULL context allowed): each value
+ * finite and within bounds far outside any real cell (il_ref <= 1e4 A, g_ref 1e-3..1e5, i0 1e-40..100 A,
+ * n 0.1..100, i02 <= 100 A, rs <= 1e4 ohm, rsh 1e-6..1e12 ohm, temperature -273.15..1000 C, breakdown
+ * a <= 1000, vbr -1e4..0, m <= 100), inside which every solve stays in floating-point range. */
 PVACC_API pvacc_status pvacc_cell_model_check(pvacc_context *context, const pvacc_cell_model *model);
 
 /* The explicit parametrisation: current and voltage of a cell at irradiance g
