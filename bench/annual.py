@@ -52,13 +52,15 @@ def main():
              "Library %s.  Same texels, same sampling (%d directions per texel, 8 sun rays per batch), "
              "seed 7, 2 threads.  Single sky: CIE 12 with a sun beam (DNI/DHI = 4), albedo 0.2.  "
              "Annual: chicago.epw, 8760 hours, albedo 0.2 (the weather sky's build and the hourly "
-             "series' sun pass included).  Wall times are medians of %d interleaved runs."
+             "series' sun pass included in a first bake; baked again, the add-on keeps the last weather "
+             "sky).  Wall times are medians of %d interleaved runs."
              % (engine.version(), args.samples, args.repeat), "",
-             "| scene | texels | cells | one sky s | annual s | ratio | of which: weather sky s | sun pass s "
-             "| rays one sky | rays annual |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "| scene | texels | cells | one sky s | annual s (first bake) | ratio | annual s (baked again) | ratio "
+             "| of which: weather sky s | sun pass s | rays one sky | rays annual |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    notes = []
     for fixture, texel in CASES:
-        single, annual, sky_build, series = [], [], [], []
+        single, annual, warm, sky_build, series = [], [], [], [], []
         for _ in range(args.repeat):
             s, r1 = one(fixture, texel, False, args.samples, "preview")
             single.append(s)
@@ -68,24 +70,25 @@ def main():
             sk = engine.WeatherSky(ctx, w, 0, 8760, albedo=0.2)
             sky_build.append(time.perf_counter() - t0)
             sk.close(), w.close(), ctx.close()
+            bake.forget_weather_sky()   # a first bake: the weather sky is built
             a, r2 = one(fixture, texel, True, args.samples, "preview")
             annual.append(a)
+            warm.append(one(fixture, texel, True, args.samples, "preview")[0])   # baked again: kept
             series.append(r2["weather"]["series_seconds"])
         ms, ma = statistics.median(single), statistics.median(annual)
-        lines.append("| %s (%g m) | %d | %d | %.2f | %.2f | **%.2f** | %.2f | %.2f | %d | %d |" % (
-            fixture, texel, r1["modelled"]["texels_traced"], len(r1["cells"]), ms, ma, ma / ms,
+        mw = statistics.median(warm)
+        lines.append("| %s (%g m) | %d | %d | %.2f | %.2f | **%.2f** | %.2f | **%.2f** | %.2f | %.2f | %d | %d |" % (
+            fixture, texel, r1["modelled"]["texels_traced"], len(r1["cells"]), ms, ma, ma / ms, mw, mw / ms,
             statistics.median(sky_build), statistics.median(series), r1["rays_traced"], r2["rays_traced"]))
         cells, suns = len(r2["cells"]), r2["weather"]["sun_hours"]
         mem = {"sky map (360 x 180 float)": 360 * 180 * 4, "patch shares (146 x 8760 float)": 146 * 8760 * 4,
                "suns (4 doubles each)": suns * 32,
                "cell tallies (cells x bins, int64)": cells * (146 + suns) * 8,
                "sun pass (cells x suns, 2 doubles)": cells * suns * 16}
-        lines.append("")
-        lines.append("Memory added by the annual bake of the %s (%d cells, %d suns): %s; in all %.1f MB." % (
+        notes.append("Memory added by the annual bake of the %s (%d cells, %d suns): %s; in all %.1f MB." % (
             fixture, cells, suns, ", ".join("%s %.2f MB" % (k, v / 1e6) for k, v in mem.items()),
             sum(mem.values()) / 1e6))
-        lines.append("")
-        lines = lines[:-1] + [""] + lines[-1:]
+    lines += [""] + sum(([n, ""] for n in notes), [])
     text = "\n".join(lines) + "\n"
     print(text)
     os.makedirs(args.out, exist_ok=True)

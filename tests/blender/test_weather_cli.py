@@ -329,3 +329,28 @@ def test_panel_wiring_in_cell_order_and_from_a_file(tmp_path):
     assert bpy.ops.pvacc.bake() == {'FINISHED'}
     e = json.loads(p.electrical_report)
     assert e["hours"] == 744 and 0 < e["energy_kwh"] <= e["energy_uniform_kwh"]
+
+
+def test_a_kept_weather_sky_gives_the_same_bake():
+    """The add-on keeps the last weather period's sky for the next bake: the
+    results are bitwise those of a sky built afresh, and another albedo or
+    period builds a new one."""
+    from conftest import open_fixture
+    from pvacc.blender import bake
+    scene = open_fixture("well")
+    p = scene.pvacc
+    p.sky, p.weather_file, p.weather_period = 'weather', EPW, 'month:3'
+    p.quality, p.samples, p.texel_size = 'samples', 32, 0.2
+    bake.forget_weather_sky()
+    assert bpy.ops.pvacc.bake() == {'FINISHED'}
+    first = [(r.irradiation_kwh_m2, r.acc_mean) for r in p.results]
+    kept = bake._weather_cache["value"][3]
+    assert bpy.ops.pvacc.bake() == {'FINISHED'}
+    assert bake._weather_cache["value"][3] is kept
+    assert [(r.irradiation_kwh_m2, r.acc_mean) for r in p.results] == first
+    bake.forget_weather_sky()
+    assert bpy.ops.pvacc.bake() == {'FINISHED'}
+    assert [(r.irradiation_kwh_m2, r.acc_mean) for r in p.results] == first
+    p.weather_albedo = 0.5
+    assert bpy.ops.pvacc.bake() == {'FINISHED'}
+    assert bake._weather_cache["value"][3] is not kept

@@ -330,6 +330,46 @@ def sky_map(path):
         bpy.data.images.remove(img)
 
 
+# The last weather period's sky, kept for the next bake: a designer who bakes
+# again against the same file, period and albedo does not pay for building it
+# again (0.6 s for a year).  It lives in a context of its own, which outlives
+# every job that uses the sky (a committed sky is immutable and may be shared,
+# pvacc.h); only one bake runs at a time.
+_weather_cache = {}
+
+
+def weather_sky(path, period, albedo):
+    """(weather info, hours, (first, count), WeatherSky) for a file's period."""
+    st = os.stat(path)
+    key = (os.path.abspath(path), st.st_mtime_ns, st.st_size, period, float(albedo))
+    if _weather_cache.get("key") != key:
+        forget_weather_sky()
+        ctx = engine.Context()
+        try:
+            weather = engine.Weather(ctx, path)
+            try:
+                hours = weather.hours()
+                first, count = irradiation.period_records(hours["month"], period)
+                sky = engine.WeatherSky(ctx, weather, first, count, albedo=albedo)  # copies what it needs
+            finally:
+                weather.close()
+        except BaseException:
+            ctx.close()
+            raise
+        _weather_cache.update(key=key, value=(weather.info, hours, (first, count), sky, ctx))
+    info, hours, span, sky, _ = _weather_cache["value"]
+    return info, hours, span, sky
+
+
+def forget_weather_sky():
+    """Drops the kept weather sky (tests, benchmarks of a first bake)."""
+    old = _weather_cache.pop("value", None)
+    _weather_cache.clear()
+    if old is not None:
+        old[3].close()
+        old[4].close()
+
+
 # -------------------------------------------------------------------- running
 
 class BakeRun:
@@ -348,11 +388,9 @@ class BakeRun:
                 self.scene.add_instance(ids[key], mat)
             self.scene.commit()
             if opts.weather:
-                self.weather = engine.Weather(self.ctx, opts.weather)
-                self.weather_hours = self.weather.hours()
-                self.period = irradiation.period_records(self.weather_hours["month"], opts.period)
-                self.sky = engine.WeatherSky(self.ctx, self.weather, self.period[0], self.period[1],
-                                             albedo=opts.albedo)
+                cached = weather_sky(opts.weather, opts.period, opts.albedo)
+                self.weather_info, self.weather_hours, self.period, self.sky = cached
+                self.sky_is_shared = True
             else:
                 radiance_map = sky_map(opts.sky[4:]) if opts.sky.startswith("map:") else None
                 self.sky = engine.Sky(self.ctx, opts.sky, opts.sun_altitude, opts.sun_azimuth,
@@ -398,7 +436,8 @@ class BakeRun:
             raise BakeError(str(e)) from None
 
     def close(self):
-        for name in ("job", "sky", "weather", "scene", "ctx"):
+        names = ("job", "scene", "ctx") if getattr(self, "sky_is_shared", False) else ("job", "sky", "scene", "ctx")
+        for name in names:
             obj = getattr(self, name, None)
             if obj is not None:
                 obj.close()
@@ -487,7 +526,7 @@ class BakeRun:
         open_acc = irradiation.cell_open(self.job.point_open_accessibility(), a["weights"], a["cells"],
                                          len(self.keys))
         sel = slice(first, first + count)
-        info = self.weather.info
+        info = self.weather_info
         report["weather"] = {
             "file": os.path.abspath(opts.weather), "location": info["location"],
             "latitude": info["latitude"], "longitude": info["longitude"],
