@@ -78,7 +78,9 @@ void pv_cell_prepare(const pvacc_cell_model *m, pv_cell *c)
     c->vbr = m->breakdown_vbr;
     c->m = m->breakdown_m;
     c->n_is_one = m->n == 1.0;
-    c->m_int = (m->breakdown_m == floor(m->breakdown_m) && m->breakdown_m <= 8) ? (int)m->breakdown_m : -1;
+    c->m_int = (m->breakdown_m >= 0 && m->breakdown_m <= 8 && m->breakdown_m == floor(m->breakdown_m))
+                   ? (int)m->breakdown_m
+                   : -1; /* m is not checked when a = 0: any value may come */
 }
 
 double pv_cell_current(const pv_cell *c, double il, double vd, double *di_dvd, double *scale)
