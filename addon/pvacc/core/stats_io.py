@@ -58,14 +58,7 @@ def format_table(cells):
                      "%.4f" % c["acc_min"], "%.4f" % c["acc_max"],
                      "%.4f" % c["acc_min_over_max"], "%.3f" % c["mad_g"],
                      "%.4f" % c["sf_mean"]])
-    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
-    lines = []
-    for k, r in enumerate(rows):
-        lines.append("  ".join(s.ljust(widths[i]) if i == 0 else s.rjust(widths[i])
-                               for i, s in enumerate(r)))
-        if k == 0:
-            lines.append("  ".join("-" * w for w in widths))
-    return "\n".join(lines)
+    return _fixed_width(rows)
 
 
 def format_irradiation_table(cells):
@@ -77,6 +70,12 @@ def format_irradiation_table(cells):
         rows.append([str(c["object"]), str(c["cell"]), "%.2f" % c["irradiation_kwh_m2"],
                      "%.2f" % c["irradiation_kwh_m2_stderr"], "%.2f" % c["irradiation_open_kwh_m2"],
                      "%.4f" % c["sf_period"]] + ["%.1f" % v for v in c["monthly_kwh_m2"]])
+    return _fixed_width(rows)
+
+
+def _fixed_width(rows):
+    """Rows of strings as columns: the first left-aligned, the others right,
+    a rule under the header."""
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     lines = []
     for k, r in enumerate(rows):
