@@ -134,3 +134,52 @@ def test_hourly_series_of_a_tilted_plane_hour_by_hour():
     assert rms < 2.0
     assert np.all(np.abs(dev) <= 0.03 * exact + 5.0)
     assert series.sum() == pytest.approx(exact.sum(), rel=0.01)
+
+
+@pytest.mark.parametrize("period", ["month:6", pytest.param("month:12", marks=pytest.mark.xfail(
+    strict=False, reason="known bias of the 1-degree map under a near-zenith summer sun: vertical walls "
+    "1-4 % low, shrinking with pixels_per_degree (docs/annual.md, Limits)"))])
+def test_another_climate_southern_hemisphere(tmp_path, period):
+    """The file's hours under Sydney's sky (33.95 S, UTC+10): suns in the north,
+    winter in June, many hours whose DNI falls after sunset.  Unobstructed
+    planes from one bake against the same model hour by hour."""
+    lines = open(EPW).read().splitlines()
+    assert lines[0].startswith("LOCATION")
+    f = lines[0].split(",")
+    f[1], f[6], f[7], f[8], f[9] = "Sydney (test)", "-33.95", "151.18", "10.0", "6.0"
+    path = tmp_path / "sydney.epw"
+    path.write_text("\n".join([",".join(f)] + lines[1:]) + "\n")
+    ctx = engine.Context()
+    w = engine.Weather(ctx, str(path))
+    hours = w.hours()
+    alt, az = w.sun()
+    first, count = irradiation.period_records(hours["month"], period)
+    sky = engine.WeatherSky(ctx, w, first, count, albedo=0.2)
+    scene = engine.Scene(ctx)
+    scene.commit()
+    tilt, facing = np.radians([0, 30, 90, 90]), np.radians([0, 0, 0, 180])   # horizontal, N 30, N wall, S wall
+    n = np.stack([np.sin(tilt) * np.sin(facing), np.sin(tilt) * np.cos(facing), np.cos(tilt)], axis=1)
+    job = engine.Job(ctx, scene, sky, np.arange(4)[:, None] * np.array([[10.0, 0, 0]]), n,
+                     cells=np.arange(4, dtype=np.uint32), cell_count=4,
+                     settings=engine.Settings(samples=2048, seed=9))
+    job.run()
+    pts = job.point_results()
+    href = sky.info["reference_wh_m2"]
+    day0 = 335 if period == "month:12" else 152
+    exact = np.zeros(4)
+    for k in range(count):
+        i = first + k
+        exact += 0.2 * hours["ghi"][i] * 0.5 * (1 - n[:, 2])
+        try:
+            s = engine.PerezSky(ctx, alt[i], az[i], hours["dhi"][i], hours["dni"][i], day0 + hours["day"][i] - 1)
+        except engine.PvaccError:
+            continue
+        e = s.reference_irradiance()
+        exact += np.array([s.open_accessibility(v) * e for v in n])
+        s.close()
+    h, err = pts["acc"] * href, pts["acc_stderr"] * href
+    print(period, "Sydney:", np.round(h / 1000, 2), "+-", np.round(err / 1000, 2), "exact", np.round(exact / 1000, 2))
+    assert np.all(np.abs(h - exact) <= 3 * err + 0.001 * exact)
+    # the sun is in the north: the north wall gets more than the south wall in June (winter)
+    if period == "month:6":
+        assert h[2] > 2 * h[3]
