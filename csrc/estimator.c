@@ -383,14 +383,18 @@ static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
     const double cos_max = cos(PV_SUN_HALF_ANGLE), sun_scale = e->inverse_reference / e->sun_samples;
     const uint64_t sun_seed = pv_hash3(point_seed, batch, 0x5011ull);
     const uint64_t sun_position_seed = pv_hash3(point_seed, batch, 0x5011a7ull);
+    double st[3] = {0}, sb[3] = {0};
+    uint32_t basis_of = UINT32_MAX; /* the sun whose basis st, sb hold: one sun needs it once */
     for (uint32_t k = 0; k < e->sun_samples; ++k) {
         double u, v, inverse_probability;
         pv_owen_sobol2(k, sun_seed, &u, &v);
         /* u picks the sun and, rescaled, the ring within its disc */
         uint32_t which = pick_sun(s, suns->count, &u, &inverse_probability);
         const double *sun = suns->directions + 3 * which;
-        double st[3], sb[3];
-        pv_basis(sun, st, sb);
+        if (which != basis_of) {
+            pv_basis(sun, st, sb);
+            basis_of = which;
+        }
         double cos_theta = 1 - u * (1 - cos_max), sin_theta = sqrt(fmax(0.0, 1 - cos_theta * cos_theta));
         double local[3] = {sin_theta * cos(2 * M_PI * v), sin_theta * sin(2 * M_PI * v), cos_theta}, d[3];
         pv_to_world(local, st, sb, sun, d);

@@ -340,8 +340,14 @@ class PVACC_OT_bake(bpy.types.Operator):
 
 # ------------------------------------------------------------ export etc.
 
+WEATHER_FIELDS = ("irradiation_kwh_m2", "irradiation_kwh_m2_stderr", "irradiation_open_kwh_m2", "sf_period")
+
+
 def _rows(scene):
-    return [{f: getattr(r, f) for f in stats_io.CELL_FIELDS} for r in scene.pvacc.results]
+    """The table's rows; a weather bake's also carry its irradiation."""
+    return [dict({f: getattr(r, f) for f in stats_io.CELL_FIELDS},
+                 **({f: getattr(r, f) for f in WEATHER_FIELDS} if r.irradiation_kwh_m2 >= 0 else {}))
+            for r in scene.pvacc.results]
 
 
 class PVACC_OT_export_csv(bpy.types.Operator, ExportHelper):
