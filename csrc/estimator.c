@@ -138,10 +138,25 @@ static double highest_z(double u0, double u1, double p0, double p1, const double
     return best;
 }
 
+/* The lowest world z inside the same cell, and its direction: the highest
+ * of the frame turned upside down. */
+static double lowest_z(double u0, double u1, double p0, double p1, const double t[3], const double b[3],
+                       const double n[3], double out[3])
+{
+    const double t_[3] = {-t[0], -t[1], -t[2]}, b_[3] = {-b[0], -b[1], -b[2]}, n_[3] = {-n[0], -n[1], -n[2]};
+    double z = -highest_z(u0, u1, p0, p1, t_, b_, n_, out);
+    out[0] = -out[0], out[1] = -out[1], out[2] = -out[2];
+    return z;
+}
+
 /* Builds the per-point density over (ring, sector) cells of the cosine-warped
  * square from the sky's radiance table: the brightest of each cell's centre,
- * corners and highest direction, mixed with a uniform density over the cells
- * that can see any light.  Over a black ground, a cell entirely below the
+ * corners and highest direction, and, under a sky brighter towards the
+ * horizon, its lowest (lifted to just above the horizon when the cell crosses
+ * it: a bright band along the horizon, such as some hours' Perez skies, would
+ * otherwise fall between the probes of the cells it crosses and be sampled
+ * as rarely as dark sky: heavy-tailed weights, sigma under-reported), mixed
+ * with a uniform density over the cells that can see any light.  Over a black ground, a cell entirely below the
  * horizon has zero radiance everywhere and gets probability 0; every other
  * cell keeps a share of the uniform density, so the estimator stays unbiased
  * and its weights bounded (no rare, huge samples). */
@@ -151,7 +166,7 @@ static void build_table(const pv_estimator *e, pv_worker_state *s, const double 
     enum { R = PV_TABLE_RINGS, S = PV_TABLE_SECTORS };
     float corner[(R + 1) * S];
     double local[3], d[3];
-    const int black_ground = pv_sky_ground_is_black(e->sky);
+    const int black_ground = pv_sky_ground_is_black(e->sky), low_probes = pv_sky_brightens_at_horizon(e->sky);
     for (int i = 0; i <= R; ++i)
         for (int j = 0; j < S; ++j) {
             pv_cosine_local(fmin((double)i / R, 1.0), (double)j / S, local);
@@ -168,7 +183,21 @@ static void build_table(const pv_estimator *e, pv_worker_state *s, const double 
                 s->cell_probability[i * S + j] = -1;
                 continue;
             }
-            double value = pv_sky_table_lookup(e->sky, d);
+            double value = pv_sky_table_lookup(e->sky, d), low[3], bottom = 1;
+            if (low_probes) bottom = lowest_z((double)i / R, (double)(i + 1) / R, 2 * M_PI * j / S, 2 * M_PI * (j + 1) / S,
+                                     t, b, n, low);
+            if (bottom < 0 && top > 0) { /* where the chord from the lowest to the highest crosses z = 0+ */
+                double f = (1e-6 - bottom) / (top - bottom), h[3], length;
+                for (int k = 0; k < 3; ++k) h[k] = low[k] + f * (d[k] - low[k]);
+                length = sqrt(h[0] * h[0] + h[1] * h[1] + h[2] * h[2]);
+                if (length > 0) {
+                    for (int k = 0; k < 3; ++k) h[k] /= length;
+                    h[2] = fmax(h[2], 1e-9);
+                    value = fmax(value, pv_sky_table_lookup(e->sky, h));
+                }
+            } else if (low_probes) {
+                value = fmax(value, pv_sky_table_lookup(e->sky, low));
+            }
             pv_cosine_local((i + 0.5) / R, (j + 0.5) / S, local);
             pv_to_world(local, t, b, n, d);
             value = fmax(value, pv_sky_table_lookup(e->sky, d));

@@ -49,7 +49,8 @@ struct pvacc_sky {
     float *map;              /* tabulated radiance */
     uint32_t map_width, map_height;
     int map_lower_black;     /* the map's lower half is all zero */
-    double *map_row_cos;     /* cos of each row's upper zenith edge, height + 1 (descending) */
+    double *map_row_cos;     /* cos Z of the rows' edges, height + 1, from 1 down to -1: uniform in Z,
+                              * or (weather) graded towards the horizon */
     uint32_t *map_row_of_z;  /* PV_ROW_LOOKUP + 1 entries: the row at z = 1 - 2 k / PV_ROW_LOOKUP */
     int16_t *pixel_patch;    /* weather: each upper-half pixel's sky patch */
     /* The suns: the beam, or the suns of a weather period (owned arrays). */
@@ -71,6 +72,7 @@ struct pvacc_sky {
     pv_direction_node *lower_nodes; /* tabulated: the lower hemisphere, weight * L */
     size_t lower_node_count;
     float table[PV_SKY_TABLE_ROWS * PV_SKY_TABLE_COLS];
+    int horizon_brightening; /* the table's row just above the horizon outshines the one above it */
 };
 
 const pv_beam *pv_sky_beam(const pvacc_sky *sky) { return &sky->beam; }
@@ -81,6 +83,7 @@ int pv_sky_ground_is_black(const pvacc_sky *sky)
 {
     return sky->kind == PV_SKY_TABULATED ? sky->map_lower_black : sky->ground_radiance == 0;
 }
+int pv_sky_brightens_at_horizon(const pvacc_sky *sky) { return sky->horizon_brightening; }
 int pv_sky_is_piecewise_uniform(const pvacc_sky *sky)
 {
     return sky->kind == PV_SKY_UNIFORM || (sky->kind == PV_SKY_CIE && sky->cie_type == 5);
@@ -128,12 +131,14 @@ double pv_sky_radiance_and_patch(const pvacc_sky *sky, const double d[3], int *p
     return sky->map[pixel];
 }
 
-static int map_rows_init(pvacc_sky *sky)
+/* The rows' edges: row_cos (adopted) or, if NULL, rows uniform in Z. */
+static int map_rows_init(pvacc_sky *sky, double *row_cos)
 {
-    sky->map_row_cos = malloc(sizeof(double) * (sky->map_height + 1));
+    sky->map_row_cos = row_cos ? row_cos : malloc(sizeof(double) * (sky->map_height + 1));
     if (!sky->map_row_cos) return 0;
-    for (uint32_t r = 0; r <= sky->map_height; ++r) sky->map_row_cos[r] = cos(M_PI * r / sky->map_height);
-    sky->map_row_cos[0] = 2, sky->map_row_cos[sky->map_height] = -2; /* every z falls inside */
+    if (!row_cos)
+        for (uint32_t r = 0; r <= sky->map_height; ++r) sky->map_row_cos[r] = cos(M_PI * r / sky->map_height);
+    sky->map_row_cos[0] = 1, sky->map_row_cos[sky->map_height] = -1;
     sky->map_row_of_z = malloc(sizeof(uint32_t) * (PV_ROW_LOOKUP + 1));
     if (!sky->map_row_of_z) return 0;
     uint32_t row = 0;
@@ -251,10 +256,9 @@ static double tabulated_horizontal(const pvacc_sky *sky)
 {
     double total = 0, dphi = 2 * M_PI / sky->map_width;
     for (uint32_t row = 0; row < sky->map_height; ++row) {
-        double z0 = M_PI * row / sky->map_height, z1 = M_PI * (row + 1) / sky->map_height;
-        if (z0 >= M_PI / 2) break;
-        z1 = fmin(z1, M_PI / 2);
-        double band = 0.5 * (sin(z1) * sin(z1) - sin(z0) * sin(z0)) * dphi; /* int cos sin dZ dphi */
+        double c0 = sky->map_row_cos[row], c1 = fmax(sky->map_row_cos[row + 1], 0.0);
+        if (c0 <= 0) break;
+        double band = 0.5 * (c0 * c0 - c1 * c1) * dphi; /* int cos sin dZ dphi */
         double sum = 0;
         for (uint32_t col = 0; col < sky->map_width; ++col) sum += sky->map[(size_t)row * sky->map_width + col];
         total += sum * band;
@@ -341,6 +345,12 @@ static pvacc_status update_derived(pvacc_sky *sky)
             sky->table[row * PV_SKY_TABLE_COLS + col] = (float)best;
             if (best > sky->max_radiance) sky->max_radiance = best;
         }
+    sky->horizon_brightening = 0;
+    for (int col = 0; col < PV_SKY_TABLE_COLS; ++col) {
+        const int above = PV_SKY_TABLE_ROWS / 2 - 1; /* 0 < z <= 2 / rows */
+        if (sky->table[above * PV_SKY_TABLE_COLS + col] > sky->table[(above - 1) * PV_SKY_TABLE_COLS + col])
+            sky->horizon_brightening = 1;
+    }
     if (sky->kind == PV_SKY_CIE) { /* the peak itself, at the sun */
         double peak = sky_part(sky, sky->sun);
         if (peak > sky->max_radiance) sky->max_radiance = peak;
@@ -349,7 +359,8 @@ static pvacc_status update_derived(pvacc_sky *sky)
         for (uint32_t row = 0; row < sky->map_height; ++row)
             for (uint32_t col = 0; col < sky->map_width; ++col) {
                 float value = sky->map[(size_t)row * sky->map_width + col];
-                double zenith = M_PI * (row + 0.5) / sky->map_height, az = 2 * M_PI * (col + 0.5) / sky->map_width;
+                double zenith = 0.5 * (acos(sky->map_row_cos[row]) + acos(sky->map_row_cos[row + 1]));
+                double az = 2 * M_PI * (col + 0.5) / sky->map_width;
                 double d[3] = {sin(zenith) * sin(az), sin(zenith) * cos(az), cos(zenith)};
                 int r = (int)((1 - d[2]) * 0.5 * PV_SKY_TABLE_ROWS), c = (int)(az / (2 * M_PI) * PV_SKY_TABLE_COLS);
                 if (r >= PV_SKY_TABLE_ROWS) r = PV_SKY_TABLE_ROWS - 1;
@@ -491,7 +502,7 @@ pvacc_status pvacc_sky_create_tabulated(pvacc_context *context, const float *rad
     memcpy(sky->map, radiance, sizeof(float) * (size_t)width * height);
     sky->map_width = width;
     sky->map_height = height;
-    if (!map_rows_init(sky)) {
+    if (!map_rows_init(sky, NULL)) {
         pvacc_sky_destroy(sky);
         *out_sky = NULL;
         return pv_fail(context, PVACC_ERROR_OUT_OF_MEMORY, "tabulated sky: out of memory");
@@ -634,12 +645,13 @@ pvacc_status pvacc_sky_create_perez(pvacc_context *context, double sun_altitude_
 pvacc_status pv_sky_adopt_cumulative(pvacc_context *context, float *map, uint32_t width, uint32_t height,
                                      uint32_t sun_count, double *sun_directions, double *sun_irradiance,
                                      uint32_t *sun_hours, float *patch_shares, uint32_t patch_count,
-                                     uint32_t share_hours, int16_t *pixel_patch, pvacc_sky **out_sky)
+                                     uint32_t share_hours, int16_t *pixel_patch, double *row_cos,
+                                     pvacc_sky **out_sky)
 {
     pvacc_status status = new_sky(context, PV_SKY_TABULATED, out_sky);
     if (status != PVACC_OK) {
         free(map), free(sun_directions), free(sun_irradiance), free(sun_hours), free(patch_shares);
-        free(pixel_patch);
+        free(pixel_patch), free(row_cos);
         return status;
     }
     pvacc_sky *sky = *out_sky;
@@ -647,7 +659,7 @@ pvacc_status pv_sky_adopt_cumulative(pvacc_context *context, float *map, uint32_
     sky->map_width = width;
     sky->map_height = height;
     sky->pixel_patch = pixel_patch;
-    if (!map_rows_init(sky)) {
+    if (!map_rows_init(sky, row_cos)) {
         free(sun_directions), free(sun_irradiance), free(sun_hours), free(patch_shares);
         pvacc_sky_destroy(sky);
         *out_sky = NULL;

@@ -45,12 +45,15 @@ const pv_sun_set *pv_sky_suns(const pvacc_sky *sky);
 double pv_sky_diffuse_horizontal(const pvacc_sky *sky);
 
 /* A weather period's sky, taking ownership of every array (freed on failure
- * too): the cumulative radiance map (pvacc_sky_create_tabulated's layout),
- * the suns, and per patch (ground last) the share of each hour. */
+ * too): the cumulative radiance map (pvacc_sky_create_tabulated's layout, but
+ * with rows between the zenith cosines row_cos[0] = 1 > ... > row_cos[height]
+ * = -1, the lower half mirroring the upper), the suns, and per patch (ground
+ * last) the share of each hour. */
 pvacc_status pv_sky_adopt_cumulative(pvacc_context *context, float *map, uint32_t width, uint32_t height,
                                      uint32_t sun_count, double *sun_directions, double *sun_irradiance,
                                      uint32_t *sun_hours, float *patch_shares, uint32_t patch_count,
-                                     uint32_t share_hours, int16_t *pixel_patch, pvacc_sky **out_sky);
+                                     uint32_t share_hours, int16_t *pixel_patch, double *row_cos,
+                                     pvacc_sky **out_sky);
 /* pv_sky_radiance, and the sky patch of d (weather skies; -1 below the
  * horizon or for other skies) from the same map pixel. */
 double pv_sky_radiance_and_patch(const pvacc_sky *sky, const double d[3], int *patch);
@@ -61,6 +64,10 @@ const float *pv_sky_patch_shares(const pvacc_sky *sky, uint32_t *patch_count, ui
 double pv_sky_radiance(const pvacc_sky *sky, const double d[3]);
 /* Table value for unit direction d (nearest cell). */
 float pv_sky_table_lookup(const pvacc_sky *sky, const double d[3]);
+/* Whether the table's row just above the horizon is brighter than the row
+ * above it somewhere (a sky brighter towards the horizon: its band can fall
+ * between an importance cell's probes). */
+int pv_sky_brightens_at_horizon(const pvacc_sky *sky);
 /* E_ref, the normaliser of Acc. */
 double pv_sky_reference(const pvacc_sky *sky);
 /* Unobstructed diffuse (sky + ground) irradiance on a plane with unit normal n,

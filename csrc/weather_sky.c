@@ -37,6 +37,29 @@ int pvacc_sky_patch_of_direction(double x, double y, double z)
     return patch_of(asin(fmin(z / length, 1.0)) * 180 / M_PI, azimuth);
 }
 
+/* Zenith angles (degrees) of the map's upper rows' edges, 0 to 90: rows of
+ * h = 1 / pixels_per_degree, halved twice and thrice towards the horizon
+ * (h/2 below 6h, h/4 below 2h, h/8 below h altitude).  A piecewise-constant
+ * row multiplies its value by the row's exact cos Z weight, which varies
+ * relatively most near the horizon: there an hour whose gradation is
+ * positive only in a band a few degrees high (a < -1, b near 0: TMY3 hours
+ * under a high summer sun) would be normalised to DHI on too coarse a row and
+ * its light on walls come out up to 25 % low (-4 % on a month's walls with 1
+ * degree rows; -0.06 % with these).  Returns the row count, 90 / h + 14. */
+static uint32_t graded_row_edges(uint32_t pixels_per_degree, double *zenith_deg)
+{
+    const double h = 1.0 / pixels_per_degree;
+    uint32_t n = 0;
+    const uint32_t coarse = 90 * pixels_per_degree - 6;
+    for (uint32_t r = 0; r < coarse; ++r) zenith_deg[n++] = r * h;
+    for (int r = 0; r < 8; ++r) zenith_deg[n++] = 90 - 6 * h + r * h / 2;
+    for (int r = 0; r < 4; ++r) zenith_deg[n++] = 90 - 2 * h + r * h / 4;
+    for (int r = 0; r < 8; ++r) zenith_deg[n++] = 90 - h + r * h / 8;
+    zenith_deg[n] = 90;
+    return n;
+}
+#define PV_GRADED_EXTRA_ROWS 14
+
 void pvacc_weather_sky_options_init(pvacc_weather_sky_options *options)
 {
     if (!options) return;
@@ -115,23 +138,33 @@ static int add_hours(const sky_build *b, uint32_t k0, uint32_t k1, double *sum)
                 double gamma = 2 * asin((double)q / PV_INDICATRIX_NODES);
                 table[q] = pv_perez_indicatrix(&p, gamma, cos(gamma));
             }
-            /* one pass: the pixel values, their horizontal integral and each patch's radiance */
+            /* one pass: the pixel values, their horizontal integral and each patch's radiance
+             * (a row's patches are runs of columns: b->row_runs) */
             for (uint32_t r = 0; r < upper; ++r) {
                 double cz = b->row_cos[r], sz = sqrt(fmax(0.0, 1 - cz * cz)), band = b->row_band[r];
                 double solid = b->row_solid[r], gradation = pv_perez_gradation(&p, cz), row_sum = 0;
                 double sx = sz * s[0], sy = sz * s[1], szz = cz * s[2];
                 const int16_t *patch = b->pixel_patch + (size_t)r * width;
                 float *out = lv + (size_t)r * width;
-                for (uint32_t c = 0; c < width; ++c) {
-                    double cos_gamma = b->col_sin[c] * sx + b->col_cos[c] * sy + szz;
-                    double x = sqrt(fmin(1.0, fmax(0.0, 0.5 * (1 - cos_gamma)))) * PV_INDICATRIX_NODES;
-                    int q = (int)x;
-                    if (q >= PV_INDICATRIX_NODES) q = PV_INDICATRIX_NODES - 1;
-                    double f = x - q, value = gradation * (table[q] + f * (table[q + 1] - table[q]));
-                    value = value > 0 && isfinite(value) ? value : 0;
-                    out[c] = (float)value;
-                    row_sum += value;
-                    hour_patch[patch[c]] += value * solid;
+                for (uint32_t c0 = 0; c0 < width;) {
+                    uint32_t c1 = c0 + 1;
+                    while (c1 < width && patch[c1] == patch[c0]) c1++;
+                    double run_sum = 0;
+                    for (uint32_t c = c0; c < c1; ++c) {
+                        double cos_gamma = b->col_sin[c] * sx + b->col_cos[c] * sy + szz;
+                        double h = 0.5 * (1 - cos_gamma); /* sin^2(gamma / 2), clamped (no libm calls) */
+                        h = h < 0 ? 0 : h > 1 ? 1 : h;
+                        double x = sqrt(h) * PV_INDICATRIX_NODES;
+                        int q = (int)x;
+                        q = q < PV_INDICATRIX_NODES ? q : PV_INDICATRIX_NODES - 1;
+                        double f = x - q, value = gradation * (table[q] + f * (table[q + 1] - table[q]));
+                        value = value > 0 && value < INFINITY ? value : 0;
+                        out[c] = (float)value;
+                        run_sum += value;
+                    }
+                    hour_patch[patch[c0]] += run_sum * solid;
+                    row_sum += run_sum;
+                    c0 = c1;
                 }
                 horizontal += row_sum * band;
             }
@@ -188,7 +221,8 @@ pvacc_status pvacc_sky_create_weather(pvacc_context *context, const pvacc_weathe
         return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT, "weather sky: pixels_per_degree %u is not in 1..8",
                        options->pixels_per_degree);
 
-    const uint32_t ppd = options->pixels_per_degree, width = 360 * ppd, height = 180 * ppd, upper = height / 2;
+    const uint32_t ppd = options->pixels_per_degree, width = 360 * ppd;
+    const uint32_t upper = 90 * ppd + PV_GRADED_EXTRA_ROWS, height = 2 * upper;
     const uint32_t shares_rows = PVACC_SKY_PATCHES + 1;
     period_data all;
     double *row_cos = malloc(upper * sizeof(double)), *row_band = malloc(upper * sizeof(double));
@@ -199,11 +233,12 @@ pvacc_status pvacc_sky_create_weather(pvacc_context *context, const pvacc_weathe
     double *chunk_sums = calloc((size_t)PV_WEATHER_CHUNKS * upper * width, sizeof(double));
     float *map = calloc((size_t)width * height, sizeof(float));
     float *shares = calloc((size_t)shares_rows * hour_count, sizeof(float));
+    double *edges = malloc((upper + 1) * sizeof(double)), *map_row_cos = malloc((height + 1) * sizeof(double));
     double *sun_directions = malloc(3 * (size_t)hour_count * sizeof(double));
     double *sun_irradiance = malloc((size_t)hour_count * sizeof(double));
     uint32_t *sun_hours = malloc((size_t)hour_count * sizeof(uint32_t));
     int ok = period_read(weather, info.hour_count, &all) && row_cos && row_band && row_solid && col_sin && col_cos &&
-             sum && patch_sum && pixel_patch && chunk_sums && map && shares && sun_directions && sun_irradiance && sun_hours;
+             sum && patch_sum && pixel_patch && chunk_sums && map && shares && sun_directions && sun_irradiance && sun_hours && edges && map_row_cos;
     pvacc_status status = PVACC_OK;
     uint32_t sun_count = 0;
     if (!ok) {
@@ -214,12 +249,18 @@ pvacc_status pvacc_sky_create_weather(pvacc_context *context, const pvacc_weathe
      * piecewise-constant map: the map's horizontal integral) and its plain
      * solid angle (for the patch shares). */
     const double dphi = 2 * M_PI / width;
+    graded_row_edges(ppd, edges); /* upper rows, by construction */
     for (uint32_t r = 0; r < upper; ++r) {
-        double z0 = M_PI * r / height, z1 = M_PI * (r + 1) / height, zc = M_PI * (r + 0.5) / height;
+        double z0 = edges[r] * M_PI / 180, z1 = edges[r + 1] * M_PI / 180, zc = 0.5 * (z0 + z1);
         row_cos[r] = cos(zc);
         row_band[r] = 0.5 * (sin(z1) * sin(z1) - sin(z0) * sin(z0)) * dphi;
         row_solid[r] = (cos(z0) - cos(z1)) * dphi;
     }
+    for (uint32_t r = 0; r <= upper; ++r) { /* the lower half mirrors the upper */
+        map_row_cos[r] = cos(edges[r] * M_PI / 180);
+        map_row_cos[height - r] = -map_row_cos[r];
+    }
+    map_row_cos[upper] = 0;
     for (uint32_t c = 0; c < width; ++c) {
         double az = 2 * M_PI * (c + 0.5) / width;
         col_sin[c] = sin(az), col_cos[c] = cos(az);
@@ -227,7 +268,7 @@ pvacc_status pvacc_sky_create_weather(pvacc_context *context, const pvacc_weathe
     for (uint32_t r = 0; r < upper; ++r)
         for (uint32_t c = 0; c < width; ++c)
             pixel_patch[(size_t)r * width + c] =
-                (int16_t)patch_of(90 - 180.0 * (r + 0.5) / height, 360.0 * (c + 0.5) / width);
+                (int16_t)patch_of(90 - 0.5 * (edges[r] + edges[r + 1]), 360.0 * (c + 0.5) / width);
 
     double ghi_total = 0;
     for (uint32_t k = 0; k < hour_count; ++k) {
@@ -284,13 +325,14 @@ pvacc_status pvacc_sky_create_weather(pvacc_context *context, const pvacc_weathe
 done:
     period_free(&all);
     free(row_cos), free(row_band), free(row_solid), free(col_sin), free(col_cos), free(sum);
-    free(patch_sum), free(chunk_sums);
+    free(patch_sum), free(chunk_sums), free(edges);
     if (status != PVACC_OK) {
         free(map), free(shares), free(sun_directions), free(sun_irradiance), free(sun_hours), free(pixel_patch);
+        free(map_row_cos);
         return status;
     }
     return pv_sky_adopt_cumulative(context, map, width, height, sun_count, sun_directions, sun_irradiance, sun_hours,
-                                   shares, PVACC_SKY_PATCHES, hour_count, pixel_patch, out_sky);
+                                   shares, PVACC_SKY_PATCHES, hour_count, pixel_patch, map_row_cos, out_sky);
 }
 
 pvacc_status pvacc_sky_get_weather_info(const pvacc_sky *sky, pvacc_weather_sky_info *out_info)

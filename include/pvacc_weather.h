@@ -112,15 +112,16 @@ PVACC_API pvacc_status pvacc_sky_create_perez(pvacc_context *context, double sun
  * The hours first_hour .. first_hour + hour_count - 1 of a weather file as one
  * cumulative sky (radiance in Wh/m2/sr, irradiance in Wh/m2): each hour's
  * diffuse sky (pvacc_sky_create_perez's rule, its sun at mid-hour) summed
- * into an equirectangular map of pixels_per_degree^2 pixels per square degree
- * (each hour scaled so that the map's own horizontal integral is its DHI), the
+ * into a map of pixels_per_degree columns per degree of azimuth and rows of
+ * 1 / pixels_per_degree degree, graded to 1/8 of that towards the horizon
+ * (90 * pixels_per_degree + 14 rows over the upper half; each hour scaled so that the map's own horizontal integral is its DHI), the
  * ground rho * GHI / pi of every hour, and each daylight hour's sun as its own
  * 0.533 degree disc of DNI (not smeared over pixels).  A job on this sky
  * gives Acc = H / H_ref: multiply by pvacc_weather_sky_info.reference_wh_m2
  * for the period's irradiation H in Wh/m2. */
 typedef struct pvacc_weather_sky_options {
     double albedo;               /* ground reflectance 0..1 (default 0.2) */
-    uint32_t pixels_per_degree;  /* map resolution 1..8 (default 1: 360 x 180 pixels) */
+    uint32_t pixels_per_degree;  /* map resolution 1..8 (default 1: 360 columns, 104 rows above the horizon) */
 } pvacc_weather_sky_options;
 
 PVACC_API void pvacc_weather_sky_options_init(pvacc_weather_sky_options *options);

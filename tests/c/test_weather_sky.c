@@ -233,6 +233,81 @@ static void open_planes_match_the_hourly_quadrature(void **state)
     pvacc_sky_destroy(sky);
 }
 
+/* The file's hours under Sydney's geometry (33.95 S): December's high sun
+ * gives hours whose gradation is positive only in a band a few degrees above
+ * the horizon (a < -1, b near 0).  The cumulative map, integrated finely (its
+ * rows are as thin as 1/8 degree at the horizon), must carry every plane's
+ * diffuse irradiation as the hour-by-hour adaptive quadrature does: 1-degree
+ * rows put the walls 4 % low. */
+static void map_holds_horizon_bands(void **state)
+{
+    (void)state;
+    FILE *in = fopen(PVACC_TEST_DATA "/chicago.epw", "rb");
+    assert_non_null(in);
+    char path[] = "/tmp/pvacc_sydney_XXXXXX";
+    int fd = mkstemp(path);
+    assert_true(fd >= 0);
+    FILE *out = fdopen(fd, "wb");
+    char line[4096];
+    assert_non_null(fgets(line, sizeof line, in));
+    fputs("LOCATION,Sydney (test),NSW,AUS,TMY3,725300,-33.95,151.18,10.0,6.0\n", out);
+    while (fgets(line, sizeof line, in)) fputs(line, out);
+    fclose(in), fclose(out);
+    pvacc_weather *sydney;
+    ASSERT_OK(context, pvacc_weather_read_epw(context, path, &sydney));
+    remove(path);
+    static double s_alt[8760], s_az[8760];
+    pvacc_weather_get_sun_positions(sydney, s_alt, s_az);
+    uint32_t first = UINT32_MAX, count = 0;
+    for (uint32_t i = 0; i < 8760; ++i)
+        if (month[i] == 12) {
+            if (first == UINT32_MAX) first = i;
+            count++;
+        }
+    pvacc_weather_sky_options options;
+    pvacc_weather_sky_options_init(&options);
+    pvacc_sky *map;
+    ASSERT_OK(context, pvacc_sky_create_weather(context, sydney, first, count, &options, &map));
+    enum { N = 4 };
+    const char *names[N] = {"horizontal", "vertical N", "vertical S", "vertical E"};
+    const double normals[N][3] = {{0, 0, 1}, {0, 1, 0}, {0, -1, 0}, {1, 0, 0}};
+    /* the map by the midpoint rule on cells far finer than its rows */
+    double on_map[N] = {0};
+    const int columns = 1440;
+    for (int band = 0; band < 2; ++band) {
+        const double z0 = band ? 86 : 0, step = band ? 0.005 : 0.25;
+        const int rows = (int)lround((band ? 4 : 86) / step);
+        for (int r = 0; r < rows; ++r) {
+            double zc = (z0 + (r + 0.5) * step) * M_PI / 180, dz = step * M_PI / 180;
+            for (int c = 0; c < columns; ++c) {
+                double az = 2 * M_PI * (c + 0.5) / columns;
+                double d[3] = {sin(zc) * sin(az), sin(zc) * cos(az), cos(zc)};
+                double l = pvacc_sky_radiance(map, d[0], d[1], d[2]) * sin(zc) * dz * 2 * M_PI / columns;
+                for (int k = 0; k < N; ++k)
+                    on_map[k] += l * fmax(0.0, d[0] * normals[k][0] + d[1] * normals[k][1] + d[2] * normals[k][2]);
+            }
+        }
+    }
+    for (int k = 0; k < N; ++k) {
+        floor_weight w = {0, {normals[k][0], normals[k][1], normals[k][2]}};
+        double exact = 0;
+        for (uint32_t i = first; i < first + count; ++i) {
+            pvacc_sky *sky;
+            if (!(dhi[i] > 0) || pvacc_sky_create_perez(context, s_alt[i], s_az[i], dhi[i], dni[i],
+                                                        first_day[month[i]] + day[i], &sky) != PVACC_OK)
+                continue;
+            double mu = s_alt[i] > 0 ? sin(s_alt[i] * M_PI / 180) : 0.5;
+            exact += ref_sky_integral(perez_radiance, sky, weight_of, &w, mu, s_az[i] * M_PI / 180, 2e-5 * dhi[i]);
+            pvacc_sky_destroy(sky);
+        }
+        printf("  Sydney December, %-12s diffuse on the map %.2f, hour by hour %.2f Wh/m2 (%+.3f %%)\n", names[k],
+               on_map[k], exact, 100 * (on_map[k] / exact - 1));
+        if (!(fabs(on_map[k] / exact - 1) <= 2e-3)) fail_msg("%s: map %.3f vs hourly %.3f", names[k], on_map[k], exact);
+    }
+    pvacc_sky_destroy(map);
+    pvacc_weather_destroy(sydney);
+}
+
 /* The floor of a 1 x 1 x c well under June's skies and suns: exact by the
  * hourly quadrature through f(w); footprints make the cell mean an area
  * integral at any grid. */
@@ -325,6 +400,7 @@ int main(void)
         cmocka_unit_test(totals_and_shares),
         cmocka_unit_test(refusals),
         cmocka_unit_test(open_planes_match_the_hourly_quadrature),
+        cmocka_unit_test(map_holds_horizon_bands),
         cmocka_unit_test(well_floor_through_f),
         cmocka_unit_test(tallies_are_deterministic),
     };

@@ -136,12 +136,11 @@ def test_hourly_series_of_a_tilted_plane_hour_by_hour():
     assert series.sum() == pytest.approx(exact.sum(), rel=0.01)
 
 
-@pytest.mark.parametrize("period", ["month:6", pytest.param("month:12", marks=pytest.mark.xfail(
-    strict=False, reason="known bias of the 1-degree map under a near-zenith summer sun: vertical walls "
-    "1-4 % low, shrinking with pixels_per_degree (docs/annual.md, Limits)"))])
+@pytest.mark.parametrize("period", ["month:6", "month:12"])
 def test_another_climate_southern_hemisphere(tmp_path, period):
     """The file's hours under Sydney's sky (33.95 S, UTC+10): suns in the north,
-    winter in June, many hours whose DNI falls after sunset.  Unobstructed
+    winter in June, many hours whose DNI falls after sunset; in December, hours
+    whose Perez sky is bright only in a band a few degrees above the horizon.  Unobstructed
     planes from one bake against the same model hour by hour."""
     lines = open(EPW).read().splitlines()
     assert lines[0].startswith("LOCATION")
