@@ -40,7 +40,9 @@ add_library(pvacc SHARED ${PVACC_SOURCES})
 target_include_directories(pvacc PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
                                  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/csrc)
 target_compile_definitions(pvacc PRIVATE _DEFAULT_SOURCE)
-target_compile_options(pvacc PRIVATE -Wall -Wextra -Wshadow -Wno-unused-parameter -fvisibility=hidden)
+# -fno-math-errno: sqrt inline (nothing reads errno), so that loops such as the
+# weather map's rows vectorise
+target_compile_options(pvacc PRIVATE -Wall -Wextra -Wshadow -Wno-unused-parameter -fvisibility=hidden -fno-math-errno)
 if(PVACC_EMBREE4)
   target_compile_definitions(pvacc PRIVATE PVACC_EMBREE4=1)
 endif()

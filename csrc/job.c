@@ -774,7 +774,7 @@ static void *cell_sun_worker(void *argument)
         uint64_t first = atomic_fetch_add(&pass->next, 64);
         if (first >= pairs || atomic_load(&job->cancel)) return NULL;
         uint64_t last = first + 64 < pairs ? first + 64 : pairs;
-        for (uint64_t k = first; k < last; ++k) {
+        for (uint64_t k = first; k < last && !atomic_load_explicit(&job->cancel, memory_order_relaxed); ++k) {
             uint32_t c = (uint32_t)(k / pass->sun_count), sun = (uint32_t)(k % pass->sun_count);
             pv_estimate_cell_sun(&job->estimator, &pass->source, &pass->cells[c], sun, job->cell_sun_rays,
                                  pv_hash3(seed, c, 0x5eedull), &job->cell_sun_mean[k], &job->cell_sun_stderr[k]);
@@ -841,7 +841,8 @@ pvacc_status pvacc_job_run_cell_suns(pvacc_job *job, uint32_t rays_per_cell_and_
     pass.source.footprint_cumulative = job->footprint_cumulative;
     job->cell_sun_rays = rays_per_cell_and_sun;
     atomic_store(&pass.next, 0);
-    atomic_store(&job->cancel, 0);
+    /* job->cancel is not cleared: a cancel that came after the job finished
+     * (e.g. while a caller's thread was about to start this pass) stops it too */
     uint32_t thread_count = job->settings.threads ? job->settings.threads : default_threads(), started = 0;
     threads = calloc(thread_count, sizeof *threads);
     if (!threads) {

@@ -104,11 +104,42 @@ typedef struct sky_build {
     uint32_t first_hour, hour_count, width, height, upper;
     const double *row_cos, *row_band, *row_solid, *col_sin, *col_cos;
     const int16_t *pixel_patch;
+    const double *node_gamma; /* gamma at the indicatrix table's nodes */
     double *chunk_sums;     /* PV_WEATHER_CHUNKS x upper x width */
     float *shares;          /* (patches + 1) x hour_count */
     atomic_int next_chunk;
     atomic_int out_of_memory;
 } sky_build;
+
+/* One row of an hour's pixels: the gradation (finite) times the indicatrix,
+ * linearly interpolated in its table over q = sin(gamma / 2); negative
+ * values are 0.  Written without branches or libm calls so that it
+ * vectorises (with AVX2's gathers where the processor has them). */
+__attribute__((target_clones("avx2", "default"))) static void
+indicatrix_row(uint32_t width, const double *restrict col_sin, const double *restrict col_cos, double sx, double sy,
+               double szz, double gradation, const double *restrict table, float *restrict out)
+{
+    for (uint32_t c = 0; c < width; ++c) {
+        double cos_gamma = col_sin[c] * sx + col_cos[c] * sy + szz;
+        /* sin^2(gamma / 2), which rounding can push a hair below 0 or above 1 */
+        double x = sqrt(fabs(0.5 - 0.5 * cos_gamma)) * PV_INDICATRIX_NODES;
+        int q = (int)x;
+        q = q < PV_INDICATRIX_NODES ? q : PV_INDICATRIX_NODES - 1;
+        double f = x - q, t0 = table[q], t1 = table[q + 1];
+        float value = (float)(gradation * (t0 + f * (t1 - t0)));
+        out[c] = value > 0 ? value : 0;
+    }
+}
+
+/* Sum of n floats in double, four partial sums (a fixed order). */
+static double run_total(const float *v, uint32_t n)
+{
+    double s0 = 0, s1 = 0, s2 = 0, s3 = 0;
+    uint32_t i = 0;
+    for (; i + 4 <= n; i += 4) s0 += v[i], s1 += v[i + 1], s2 += v[i + 2], s3 += v[i + 3];
+    for (; i < n; ++i) s0 += v[i];
+    return (s0 + s1) + (s2 + s3);
+}
 
 /* Adds the diffuse skies of hours [k0, k1) of the period into sum. */
 static int add_hours(const sky_build *b, uint32_t k0, uint32_t k1, double *sum)
@@ -135,33 +166,26 @@ static int add_hours(const sky_build *b, uint32_t k0, uint32_t k1, double *sum)
              * discretisation (docs/annual.md). */
             double table[PV_INDICATRIX_NODES + 1];
             for (int q = 0; q <= PV_INDICATRIX_NODES; ++q) {
-                double gamma = 2 * asin((double)q / PV_INDICATRIX_NODES);
-                table[q] = pv_perez_indicatrix(&p, gamma, cos(gamma));
+                double sin_half = (double)q / PV_INDICATRIX_NODES; /* cos gamma = 1 - 2 sin^2(gamma / 2) */
+                table[q] = pv_perez_indicatrix(&p, b->node_gamma[q], 1 - 2 * sin_half * sin_half);
             }
             /* one pass: the pixel values, their horizontal integral and each patch's radiance
-             * (a row's patches are runs of columns: b->row_runs) */
+             * (a row's patches are runs of columns) */
             for (uint32_t r = 0; r < upper; ++r) {
                 double cz = b->row_cos[r], sz = sqrt(fmax(0.0, 1 - cz * cz)), band = b->row_band[r];
                 double solid = b->row_solid[r], gradation = pv_perez_gradation(&p, cz), row_sum = 0;
                 double sx = sz * s[0], sy = sz * s[1], szz = cz * s[2];
                 const int16_t *patch = b->pixel_patch + (size_t)r * width;
                 float *out = lv + (size_t)r * width;
+                if (isfinite(gradation)) {
+                    indicatrix_row(width, b->col_sin, b->col_cos, sx, sy, szz, gradation, table, out);
+                } else { /* exp(b / cos Z) overflowed (b > 0): clamped to 0, like any non-finite value */
+                    memset(out, 0, width * sizeof *out);
+                }
                 for (uint32_t c0 = 0; c0 < width;) {
                     uint32_t c1 = c0 + 1;
                     while (c1 < width && patch[c1] == patch[c0]) c1++;
-                    double run_sum = 0;
-                    for (uint32_t c = c0; c < c1; ++c) {
-                        double cos_gamma = b->col_sin[c] * sx + b->col_cos[c] * sy + szz;
-                        double h = 0.5 * (1 - cos_gamma); /* sin^2(gamma / 2), clamped (no libm calls) */
-                        h = h < 0 ? 0 : h > 1 ? 1 : h;
-                        double x = sqrt(h) * PV_INDICATRIX_NODES;
-                        int q = (int)x;
-                        q = q < PV_INDICATRIX_NODES ? q : PV_INDICATRIX_NODES - 1;
-                        double f = x - q, value = gradation * (table[q] + f * (table[q + 1] - table[q]));
-                        value = value > 0 && value < INFINITY ? value : 0;
-                        out[c] = (float)value;
-                        run_sum += value;
-                    }
+                    double run_sum = run_total(out + c0, c1 - c0);
                     hour_patch[patch[c0]] += run_sum * solid;
                     row_sum += run_sum;
                     c0 = c1;
@@ -294,8 +318,10 @@ pvacc_status pvacc_sky_create_weather(pvacc_context *context, const pvacc_weathe
         }
     }
     {
+        double node_gamma[PV_INDICATRIX_NODES + 1]; /* read by the workers, joined below */
+        for (int q = 0; q <= PV_INDICATRIX_NODES; ++q) node_gamma[q] = 2 * asin((double)q / PV_INDICATRIX_NODES);
         sky_build b = {&all, first_hour, hour_count, width, height, upper, row_cos, row_band, row_solid,
-                       col_sin, col_cos, pixel_patch, chunk_sums, shares, 0, 0};
+                       col_sin, col_cos, pixel_patch, node_gamma, chunk_sums, shares, 0, 0};
         long cores = sysconf(_SC_NPROCESSORS_ONLN);
         int thread_count = cores <= 1 ? 0 : cores > PV_WEATHER_CHUNKS ? PV_WEATHER_CHUNKS - 1 : (int)cores - 1;
         int started = 0;

@@ -173,7 +173,9 @@ PVACC_API pvacc_status pvacc_job_get_cell_tallies(const pvacc_job *job, double *
  * hour), by rays_per_cell_and_sun rays from positions spread over the cell's
  * area (points chosen by weight, stratified; uniform within their footprints)
  * towards the solar disc.  Synchronous, on settings.threads threads;
- * pvacc_job_cancel() from another thread stops it (PVACC_ERROR_CANCELLED). */
+ * pvacc_job_cancel() from another thread stops it (PVACC_ERROR_CANCELLED),
+ * within one cell and sun's rays; so does a cancel made after the job
+ * finished and before this call (until the job runs again). */
 PVACC_API pvacc_status pvacc_job_run_cell_suns(pvacc_job *job, uint32_t rays_per_cell_and_sun);
 /* cell_count x sun_count values each: the mean and its standard error (the
  * plain sample error, which the stratification only makes conservative). */

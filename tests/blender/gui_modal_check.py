@@ -7,6 +7,8 @@ xvfb-run is installed):
 1. Invoke the bake, press Esc while it runs: cancelled, nothing changed.
 2. Invoke again and let it finish: results and images appear.
 3. One undo step removes the whole bake again.
+4. A weather bake: Esc while its hourly sun pass runs (after the points reach
+   100 %) cancels it too, and nothing changed.
 Exits 0 on success, 1 with a message otherwise (timers cannot raise into Blender)."""
 import os
 import sys
@@ -16,7 +18,16 @@ import bpy
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
     os.path.abspath(__file__)))), "addon"))
 import pvacc  # noqa: E402
-from pvacc.blender import operators  # noqa: E402
+from pvacc.blender import bake, operators  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+_start_series = bake.BakeRun.start_series
+
+
+def slow_start_series(run):
+    """A sun pass long enough to press Esc in (the panel's 32 rays take ms)."""
+    run.opts.series_rays = 400000
+    return _start_series(run)
 
 if not hasattr(bpy.types.Scene, "pvacc"):
     pvacc.register()
@@ -97,6 +108,30 @@ def tick():
         if (results(), images()) != st["before"]:
             fail("one undo did not restore the state before the bake: %s" % ((results(), images()),))
         print("gui_modal_check: one undo step removed the bake", flush=True)
+        p = s.pvacc
+        p.sky, p.weather_file, p.weather_period = 'weather', os.path.join(ROOT, "tests", "data", "chicago.epw"), 'month:7'
+        p.quality, p.samples, p.texel_size = 'samples', 16, 1.0 / 32
+        bake.BakeRun.start_series = slow_start_series
+        invoke()
+        st["phase"] = "sun pass"
+        return 0.05
+    if st["phase"] == "sun pass":
+        if not operators.bake_running():
+            fail("the weather bake ended before its sun pass could be cancelled")
+        run = operators._running[0]._run
+        if not run.series_running():
+            return 0.05
+        win = bpy.context.window_manager.windows[0]
+        win.event_simulate(type='ESC', value='PRESS')
+        win.event_simulate(type='ESC', value='RELEASE')
+        st["phase"] = "sun pass cancelled"
+        return 0.5
+    if st["phase"] == "sun pass cancelled":
+        if operators.bake_running():
+            fail("Esc did not stop the sun pass")
+        if (results(), images()) != st["before"]:
+            fail("Esc in the sun pass changed data: %s" % ((results(), images()),))
+        print("gui_modal_check: Esc in the weather bake's sun pass cancelled it, nothing changed", flush=True)
         print("gui_modal_check: OK", flush=True)
         os._exit(0)
     return 0.1

@@ -354,3 +354,49 @@ def test_a_kept_weather_sky_gives_the_same_bake():
     p.weather_albedo = 0.5
     assert bpy.ops.pvacc.bake() == {'FINISHED'}
     assert bake._weather_cache["value"][3] is not kept
+
+
+def test_the_sun_pass_runs_in_a_thread_and_esc_stops_it():
+    """The panel's bake runs the hourly sun pass in a thread so that the modal
+    operator keeps answering: cancel() stops it within a batch of rays, its
+    results are refused, and a finished pass gives the synchronous result."""
+    import time
+    from conftest import open_fixture
+    from pvacc.blender import bake
+    from pvacc.core import engine
+    from pvacc.core.options import BakeOptions
+    open_fixture("dwelling")
+    opts = BakeOptions(weather=EPW, period="month:7", samples=16, texel_size=0.2, series_rays=200000)
+    run = bake.BakeRun(bake.gather(bpy.context, opts), opts)
+    try:
+        run.start()
+        run.wait()
+        assert run.start_series() and run.series_running()
+        time.sleep(0.3)
+        assert run.series_running()    # 11 cells x ~430 suns x 200000 rays: minutes of work
+        t0 = time.perf_counter()
+        run.cancel()
+        run._join_series()
+        assert time.perf_counter() - t0 < 2.0 and not run.series_running()
+        with pytest.raises(engine.CancelledError):
+            run.results()
+    finally:
+        run.close()
+    # a pass that finishes in its thread gives what the synchronous pass gives
+    opts = BakeOptions(weather=EPW, period="month:7", samples=16, texel_size=0.2, series_rays=8)
+    got = []
+    for threaded in (True, False):
+        run = bake.BakeRun(bake.gather(bpy.context, opts), opts)
+        try:
+            run.start()
+            run.wait()
+            if threaded:
+                assert run.start_series()
+                while run.series_running():
+                    time.sleep(0.01)
+            report, _ = run.results()
+            got.append(report["_series"]["w_m2"] if "_series" in report else
+                       [c["monthly_kwh_m2"] for c in report["cells"]])
+        finally:
+            run.close()
+    assert np.array_equal(np.asarray(got[0]), np.asarray(got[1]))

@@ -5,6 +5,7 @@ the headless CLI."""
 import hashlib
 import math
 import os
+import threading
 import time
 
 import bpy
@@ -435,7 +436,39 @@ class BakeRun:
         except engine.PvaccError as e:
             raise BakeError(str(e)) from None
 
+    def start_series(self):
+        """Weather bakes, after the job: the per-hour sun pass in a thread (the
+        library call releases the GIL), so that a modal operator keeps drawing
+        and Esc (cancel()) stops it.  Returns False if there is none to run."""
+        if not self.opts.weather or getattr(self, "_series_thread", None) is not None:
+            return False
+        self._series = self._series_error = None
+
+        def work():
+            try:
+                t0 = time.perf_counter()
+                self._series = self.job.cell_suns(self.opts.series_rays)
+                self._series_seconds = time.perf_counter() - t0
+            except BaseException as e:  # noqa: BLE001  (re-raised in results())
+                self._series_error = e
+        self._series_thread = threading.Thread(target=work, name="pvacc sun pass", daemon=True)
+        self._series_thread.start()
+        return True
+
+    def series_started(self):
+        return getattr(self, "_series_thread", None) is not None
+
+    def series_running(self):
+        t = getattr(self, "_series_thread", None)
+        return t is not None and t.is_alive()
+
+    def _join_series(self):
+        t = getattr(self, "_series_thread", None)
+        if t is not None:
+            t.join()
+
     def close(self):
+        self._join_series()  # a cancelled sun pass stops within a batch of rays
         names = ("job", "scene", "ctx") if getattr(self, "sky_is_shared", False) else ("job", "sky", "scene", "ctx")
         for name in names:
             obj = getattr(self, name, None)
@@ -515,9 +548,15 @@ class BakeRun:
         opts, sky, hours = self.opts, self.sky, self.weather_hours
         first, count = self.period
         href = sky.info["reference_wh_m2"]
-        t0 = time.perf_counter()
-        sun_mean, sun_err = self.job.cell_suns(opts.series_rays)
-        series_seconds = time.perf_counter() - t0
+        if getattr(self, "_series_thread", None) is None:  # not run in a thread (CLI): run it here
+            t0 = time.perf_counter()
+            sun_mean, sun_err = self.job.cell_suns(opts.series_rays)
+            series_seconds = time.perf_counter() - t0
+        else:
+            self._join_series()
+            if self._series_error is not None:
+                raise self._series_error
+            (sun_mean, sun_err), series_seconds = self._series, self._series_seconds
         hourly = irradiation.hourly_irradiance(self.job.cell_tallies(), sky.patch_shares(),
                                                sky.sun_hours(), href, sun_mean)
         months = hours["month"][first:first + count]

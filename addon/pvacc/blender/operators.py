@@ -313,19 +313,24 @@ class PVACC_OT_bake(bpy.types.Operator):
                 run.wait()
             except engine.PvaccError:
                 pass
-            self._end(context)
+            self._end(context)  # joins a cancelled sun pass
             self.report({'WARNING'}, "bake cancelled: nothing changed")
             return {'CANCELLED'}
         if event.type != 'TIMER':
             return {'PASS_THROUGH'}
         done, total = run.progress()
         context.window_manager.progress_update(int(100 * done / max(total, 1)))
-        context.workspace.status_text_set(
-            "PV bake: %d / %d points (%.0f%%)   Esc: cancel" % (done, total, 100 * done / max(total, 1)))
-        if done < total:
+        if not run.series_started():
+            context.workspace.status_text_set(
+                "PV bake: %d / %d points (%.0f%%)   Esc: cancel" % (done, total, 100 * done / max(total, 1)))
+        if done < total or run.series_running():
             return {'RUNNING_MODAL'}
         try:
-            run.wait()
+            if not run.series_started():
+                run.wait()
+                if run.start_series():  # weather: the hourly sun pass, in a thread; Esc still cancels
+                    context.workspace.status_text_set("PV bake: hourly sun pass of the weather series   Esc: cancel")
+                    return {'RUNNING_MODAL'}
             report, images = run.results()
             bake.electrical_for_panel(context.scene.pvacc, report)
             bake.apply_results(context, report, images)
