@@ -24,7 +24,8 @@ def build_parser():
         description="Bake the accessibility of light (Acc) on the PV cells of a scene.")
     p.add_argument("--sky", default=None, help="uniform | moon-spencer | cie:N (N = 1..15) | "
                    "map:FILE (an equirectangular image, e.g. an HDRI, read as Blender's world "
-                   "maps it: +Z up, its centre column facing -X; docs/annual.md); default uniform")
+                   "maps it: +Z up, its centre column facing -X; docs/annual.md) | world:NAME (a World "
+                   "of the .blend file, rendered by Cycles to such a map); default uniform")
     p.add_argument("--sun-altitude", type=float, default=45.0, metavar="DEG",
                    help="sun altitude above the horizon (CIE skies, sun beam)")
     p.add_argument("--sun-azimuth", type=float, default=180.0, metavar="DEG",

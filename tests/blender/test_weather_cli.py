@@ -260,6 +260,69 @@ def test_sky_map_uniform_upper_half_is_the_dome(tmp_path):
     assert r.returncode != 0 and "none.exr" in r.stderr
 
 
+def test_a_world_is_rendered_as_its_image_reads(tmp_path):
+    """Sky > World: a World showing an HDRI through an Environment Texture,
+    rendered by Cycles, gives the map the HDRI file itself gives (the render
+    is laid out as the texture lays out the image), and the panel's bake on it
+    lights a north wall, not a south one; nothing is left behind."""
+    from conftest import open_fixture
+    from pvacc.blender import bake
+    from pvacc.core import engine
+    path = tmp_path / "north.exr"
+    _write_equirect(path, lambda d: np.clip(d[..., 1], 0, None) * (d[..., 2] > 0) + 0.05, width=180, height=90)
+    scene = open_fixture("well")
+    world = bpy.data.worlds.new("pvacc test north")
+    world.use_nodes = True
+    env = world.node_tree.nodes.new("ShaderNodeTexEnvironment")
+    env.image = bpy.data.images.load(str(path))
+    env.interpolation = 'Closest'
+    world.node_tree.links.new(env.outputs["Color"], world.node_tree.nodes["Background"].inputs["Color"])
+    def state():
+        return (sorted(i.name for i in bpy.data.images if i.type != 'RENDER_RESULT'), len(bpy.data.scenes),
+                len(bpy.data.objects), len(bpy.data.cameras),
+                getattr(getattr(world, "cycles", None), "sampling_method", None))
+    before = state()
+    rendered = bake.world_map(world.name)
+    assert state() == before
+    direct = bake.sky_map(str(path))
+    ctx = engine.Context()
+    skies = [engine.Sky(ctx, "map:x", radiance_map=m) for m in (rendered, direct)]
+    for n in ((0, 1, 0), (0, -1, 0), (1, 0, 0), (0, 0.5, 0.866), (0, 0, 1)):
+        a, b = (s.open_accessibility(n) * s.reference_irradiance() for s in skies)
+        assert a == pytest.approx(b, rel=2e-3), n
+    north, south = (skies[0].open_accessibility(n) for n in ((0, 1, 0), (0, -1, 0)))
+    assert north > 2 * south
+    for s in skies:
+        s.close()
+    ctx.close()
+    # through the panel
+    p = scene.pvacc
+    p.sky, p.sky_world = 'world', world
+    p.quality, p.samples, p.texel_size = 'samples', 64, 0.1
+    assert bpy.ops.pvacc.bake() == {'FINISHED'}
+    report = json.loads(p.last_report)
+    assert "world:pvacc test north" in json.dumps(report)
+    p.sky_world = None
+    with pytest.raises(RuntimeError, match="none chosen"):
+        bpy.ops.pvacc.bake()
+    with pytest.raises(bake.BakeError, match="no World of that name"):
+        bake.world_map("no such world")
+    # the headless CLI: a plain white World is the uniform sphere; the well's floor sees only its sky
+    white = bpy.data.worlds.new("pvacc white")
+    white.use_nodes = True
+    white.use_fake_user = True   # a World nothing uses is not saved otherwise
+    white.node_tree.nodes["Background"].inputs["Color"].default_value = (1, 1, 1, 1)
+    blend = tmp_path / "well_world.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend), copy=True)
+    out = tmp_path / "world.json"
+    r = run_cli(blend, "--sky", "world:pvacc white", "--samples", "512", "--texel-size", "0.05", "--json", out)
+    assert r.returncode == 0, r.stderr[-2000:]
+    (cell,) = json.loads(out.read_text())["cells"]
+    assert abs(cell["acc_mean"] - 0.199825) < 4 * cell["acc_mean_stderr"] + 2e-3
+    r = run_cli(blend, "--sky", "world:nowhere", "--samples", "16")
+    assert r.returncode != 0 and "nowhere" in r.stderr
+
+
 # ------------------------------------------------------ the electrical model after a bake
 
 LAYOUT = {"cell": {"il_ref": 9.0, "g_ref": 1000.0, "i0": 1e-10, "n": 1.0, "i02": 0.0, "rs": 0.005,

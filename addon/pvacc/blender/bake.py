@@ -5,6 +5,7 @@ the headless CLI."""
 import hashlib
 import math
 import os
+import tempfile
 import threading
 import time
 
@@ -331,6 +332,56 @@ def sky_map(path):
         bpy.data.images.remove(img)
 
 
+def world_map(name, width=720, samples=4):
+    """A World of the file rendered by Cycles to an equirectangular map (a
+    panoramic camera at the origin, turned so that the render is laid out as
+    Blender's Environment Texture lays out an image: docs/annual.md) and read
+    as sky_map() reads an image.  The scene, camera and temporary EXR go
+    again, the World is left as it was; Blender's Render Result image stays
+    (it cannot be removed while it exists; any render leaves it)."""
+    world = bpy.data.worlds.get(name)
+    if world is None:
+        raise BakeError("sky world %r: no World of that name in this file (%s)"
+                        % (name, ", ".join(sorted(w.name for w in bpy.data.worlds)) or "none"))
+    scene = bpy.data.scenes.new("pvacc world render")
+    camera_data = bpy.data.cameras.new("pvacc world camera")
+    camera = bpy.data.objects.new("pvacc world camera", camera_data)
+    fd, path = tempfile.mkstemp(prefix="pvacc_world_", suffix=".exr")
+    os.close(fd)
+    sampling = getattr(getattr(world, "cycles", None), "sampling_method", None)
+    try:
+        if sampling is not None:  # camera rays see the world directly: no importance map to build
+            world.cycles.sampling_method = 'NONE'
+        scene.world = world
+        scene.render.engine = 'CYCLES'
+        scene.cycles.device = 'CPU'
+        scene.cycles.samples = samples
+        scene.cycles.use_denoising = False
+        scene.cycles.filter_width = 0.01          # each pixel its own directions, no blur across pixels
+        scene.render.resolution_x, scene.render.resolution_y = width, width // 2
+        scene.render.resolution_percentage = 100
+        scene.render.film_transparent = False
+        scene.render.image_settings.file_format = 'OPEN_EXR'
+        scene.render.image_settings.color_depth = '32'
+        scene.render.filepath = path
+        compat.set_equirectangular(camera_data)
+        camera.rotation_euler = (math.pi / 2, 0.0, -math.pi / 2)
+        scene.collection.objects.link(camera)
+        scene.camera = camera
+        bpy.ops.render.render(write_still=True, scene=scene.name)
+        return sky_map(path)
+    except RuntimeError as e:
+        raise BakeError("sky world %r: Cycles could not render it (%s)" % (name, e)) from None
+    finally:
+        bpy.data.objects.remove(camera)
+        bpy.data.cameras.remove(camera_data)
+        bpy.data.scenes.remove(scene)
+        if sampling is not None:
+            world.cycles.sampling_method = sampling
+        if os.path.exists(path):
+            os.remove(path)
+
+
 # The last weather period's sky, kept for the next bake: a designer who bakes
 # again against the same file, period and albedo does not pay for building it
 # again (0.6 s for a year).  It lives in a context of its own, which outlives
@@ -393,8 +444,12 @@ class BakeRun:
                 self.weather_info, self.weather_hours, self.period, self.sky = cached
                 self.sky_is_shared = True
             else:
-                radiance_map = sky_map(opts.sky[4:]) if opts.sky.startswith("map:") else None
-                self.sky = engine.Sky(self.ctx, opts.sky, opts.sun_altitude, opts.sun_azimuth,
+                radiance_map, kind = None, opts.sky
+                if opts.sky.startswith("map:"):
+                    radiance_map = sky_map(opts.sky[4:])
+                elif opts.sky.startswith("world:"):
+                    radiance_map, kind = world_map(opts.sky[6:]), "map:" + opts.sky
+                self.sky = engine.Sky(self.ctx, kind, opts.sun_altitude, opts.sun_azimuth,
                                       opts.albedo, opts.sun_beam_ratio if opts.sun_beam else 0.0,
                                       radiance_map=radiance_map)
             arrays, self.keys = geometry.assemble_points(prepared.plans)

@@ -14,6 +14,16 @@ def use_material_nodes(material):
     return material.node_tree
 
 
+def set_equirectangular(camera_data):
+    """A panoramic camera of the equirectangular kind: Cycles' own property
+    until 4.0, the camera's from 4.0 on."""
+    camera_data.type = 'PANO'
+    if hasattr(camera_data, "panorama_type"):
+        camera_data.panorama_type = 'EQUIRECTANGULAR'
+    else:
+        camera_data.cycles.panorama_type = 'EQUIRECTANGULAR'
+
+
 def builtin_shader(name):
     """gpu's built-in shaders lost their "2D_"/"3D_" prefixes in 4.0."""
     import gpu

@@ -10,6 +10,8 @@ SKY_ITEMS = [("uniform", "Uniform Dome", "Uniform luminance over the sky (the pa
              ("cie", "CIE General Sky", "CIE General Sky Standard (ISO 15469), types 1-15"),
              ("map", "Image (Equirectangular)", "A measured or indoor sky: an HDRI or a luminance "
               "map, read as Blender's world maps it (+Z up, its centre column facing -X)"),
+             ("world", "World", "A Blender World (e.g. a Sky Texture or an HDRI set up in its nodes), "
+              "rendered by Cycles to an equirectangular luminance map and read like an image"),
              ("weather", "Weather File", "Irradiation (kWh/m2) over a period of an EPW weather file: "
               "each hour's Perez sky and sun (docs/annual.md)")]
 PERIOD_ITEMS = [("annual", "Annual", "Every hour of the weather file")] + [
@@ -56,6 +58,8 @@ class PVACC_PG_scene(bpy.types.PropertyGroup):
     albedo: FloatProperty(name="Ground Albedo", min=0.0, max=1.0, default=0.0)
     sky_image: StringProperty(name="Sky Image", subtype='FILE_PATH', default="",
                               description="Equirectangular image (EXR, HDR, PNG) of the sky and ground")
+    sky_world: PointerProperty(type=bpy.types.World, name="Sky World",
+                               description="The World whose luminance is the sky and ground")
     weather_file: StringProperty(name="Weather File", subtype='FILE_PATH', default="",
                                  description="An EnergyPlus weather file (.epw)")
     weather_period: EnumProperty(name="Period", items=PERIOD_ITEMS, default="annual")
@@ -117,13 +121,17 @@ class PVACC_PG_scene(bpy.types.PropertyGroup):
             if not self.sky_image:
                 raise ValueError("sky image: none chosen (Sky > Image)")
             sky = "map:" + bpy.path.abspath(self.sky_image)
+        if self.sky == "world":
+            if self.sky_world is None:
+                raise ValueError("sky world: none chosen (Sky > World)")
+            sky = "world:" + self.sky_world.name
         excluded = []
         if context is not None:
             excluded = [ob.name for ob in context.scene.objects
                         if getattr(ob, "pvacc", None) is not None and ob.pvacc.exclude]
         return BakeOptions(
             sky=sky, sun_altitude=self.sun_altitude, sun_azimuth=self.sun_azimuth,
-            albedo=self.weather_albedo if weather else (0.0 if self.sky == "map" else self.albedo),
+            albedo=self.weather_albedo if weather else (0.0 if self.sky in ("map", "world") else self.albedo),
             sun_beam=self.sun_beam and not weather, sun_beam_ratio=self.sun_beam_ratio,
             weather=bpy.path.abspath(self.weather_file) if weather and self.weather_file else "",
             period=self.weather_period,

@@ -76,6 +76,9 @@ def draw_sky(layout, props):
     if props.sky == "map":   # the image carries its own ground
         layout.prop(props, "sky_image")
         return
+    if props.sky == "world":   # so does the world
+        layout.prop(props, "sky_world")
+        return
     if props.sky == "weather":   # the file gives every hour's sky and sun
         layout.prop(props, "weather_file")
         layout.prop(props, "weather_period")

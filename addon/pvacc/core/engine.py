@@ -538,6 +538,11 @@ def parse_sky(kind):
         if not path:
             raise ValueError("sky %r: map:FILE needs an image file (equirectangular)" % kind)
         return "map:" + path
+    if str(kind).strip().lower().startswith("world:"):   # a Blender World, rendered to such a map
+        name = str(kind).strip()[6:]
+        if not name:
+            raise ValueError("sky %r: world:NAME needs the name of a World of the .blend file" % kind)
+        return "world:" + name
     k = str(kind).strip().lower()
     if k in ("uniform", "moon-spencer"):
         return k
@@ -549,7 +554,7 @@ def parse_sky(kind):
         if 1 <= n <= 15:
             return "cie:%d" % n
         raise ValueError("sky %r: the CIE type must be an integer 1..15" % kind)
-    raise ValueError("sky %r: expected uniform, moon-spencer, cie:N (N = 1..15) or map:FILE" % kind)
+    raise ValueError("sky %r: expected uniform, moon-spencer, cie:N (N = 1..15), map:FILE or world:NAME" % kind)
 
 
 from .quality import QUALITY_PRESETS  # noqa: E402  (re-exported)

@@ -75,8 +75,8 @@ class BakeOptions:
         if self.sky.startswith("map:"):
             if not os.path.isfile(self.sky[4:]):
                 raise ValueError("sky map %r: no such image file" % self.sky[4:])
-            if self.albedo:
-                raise ValueError("albedo %r: a sky map carries its own ground (its lower half)" % self.albedo)
+        if self.sky.startswith(("map:", "world:")) and self.albedo:
+            raise ValueError("albedo %r: a sky map or world carries its own ground (its lower half)" % self.albedo)
         if self.weather:
             if not os.path.isfile(self.weather):
                 raise ValueError("weather file %r: no such file" % self.weather)
