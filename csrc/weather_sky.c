@@ -98,13 +98,17 @@ static int period_read(const pvacc_weather *weather, uint32_t n, period_data *p)
 #define PV_WEATHER_CHUNKS 8
 /* Nodes of the per-hour indicatrix table. */
 #define PV_INDICATRIX_NODES 2048
+/* Runs of one patch in a map row: at most Tregenza's 30 per row. */
+#define PV_MAX_RUNS 32
 
 typedef struct sky_build {
     const period_data *all;
     uint32_t first_hour, hour_count, width, height, upper;
-    const double *row_cos, *row_band, *row_solid, *col_sin, *col_cos;
+    const double *row_cos, *row_band, *row_solid;
+    const float *col_sin, *col_cos;
     const int16_t *pixel_patch;
     const double *node_gamma; /* gamma at the indicatrix table's nodes */
+    const uint32_t *run_ends; /* per row, PV_MAX_RUNS: where each run of one patch ends (width last) */
     double *chunk_sums;     /* PV_WEATHER_CHUNKS x upper x width */
     float *shares;          /* (patches + 1) x hour_count */
     atomic_int next_chunk;
@@ -113,32 +117,40 @@ typedef struct sky_build {
 
 /* One row of an hour's pixels: the gradation (finite) times the indicatrix,
  * linearly interpolated in its table over q = sin(gamma / 2); negative
- * values are 0.  Written without branches or libm calls so that it
- * vectorises (with AVX2's gathers where the processor has them). */
+ * values are 0.  In float (the map's own precision: gamma to ~1e-5 rad at
+ * half a degree from the sun), without branches or libm calls, so that it
+ * vectorises eight pixels at a time where the processor has AVX2. */
 __attribute__((target_clones("avx2", "default"))) static void
-indicatrix_row(uint32_t width, const double *restrict col_sin, const double *restrict col_cos, double sx, double sy,
-               double szz, double gradation, const double *restrict table, float *restrict out)
+indicatrix_row(uint32_t width, const float *restrict col_sin, const float *restrict col_cos, float sx, float sy,
+               float szz, float gradation, const float *restrict table, float *restrict out)
 {
     for (uint32_t c = 0; c < width; ++c) {
-        double cos_gamma = col_sin[c] * sx + col_cos[c] * sy + szz;
+        float cos_gamma = col_sin[c] * sx + col_cos[c] * sy + szz;
         /* sin^2(gamma / 2), which rounding can push a hair below 0 or above 1 */
-        double x = sqrt(fabs(0.5 - 0.5 * cos_gamma)) * PV_INDICATRIX_NODES;
+        float x = sqrtf(fabsf(0.5f - 0.5f * cos_gamma)) * PV_INDICATRIX_NODES;
         int q = (int)x;
         q = q < PV_INDICATRIX_NODES ? q : PV_INDICATRIX_NODES - 1;
-        double f = x - q, t0 = table[q], t1 = table[q + 1];
-        float value = (float)(gradation * (t0 + f * (t1 - t0)));
+        float f = x - q, t0 = table[q], t1 = table[q + 1];
+        float value = gradation * (t0 + f * (t1 - t0));
         out[c] = value > 0 ? value : 0;
     }
 }
 
 /* Sum of n floats in double, four partial sums (a fixed order). */
-static double run_total(const float *v, uint32_t n)
+__attribute__((target_clones("avx2", "default"))) static double run_total(const float *v, uint32_t n)
 {
     double s0 = 0, s1 = 0, s2 = 0, s3 = 0;
     uint32_t i = 0;
     for (; i + 4 <= n; i += 4) s0 += v[i], s1 += v[i + 1], s2 += v[i + 2], s3 += v[i + 3];
     for (; i < n; ++i) s0 += v[i];
     return (s0 + s1) + (s2 + s3);
+}
+
+/* sum += scale * values, n of them. */
+__attribute__((target_clones("avx2", "default"))) static void
+add_scaled(double *restrict sum, const float *restrict values, double scale, size_t n)
+{
+    for (size_t j = 0; j < n; ++j) sum[j] += scale * values[j];
 }
 
 /* Adds the diffuse skies of hours [k0, k1) of the period into sum. */
@@ -164,10 +176,10 @@ static int add_hours(const sky_build *b, uint32_t k0, uint32_t k1, double *sum)
              * is smooth (exp(d gamma) has a cusp in cos gamma at the sun): no acos and exp per pixel,
              * and linear interpolation errs by ~1e-6 of the pixel value, far below the pixel's own
              * discretisation (docs/annual.md). */
-            double table[PV_INDICATRIX_NODES + 1];
+            float table[PV_INDICATRIX_NODES + 1];
             for (int q = 0; q <= PV_INDICATRIX_NODES; ++q) {
                 double sin_half = (double)q / PV_INDICATRIX_NODES; /* cos gamma = 1 - 2 sin^2(gamma / 2) */
-                table[q] = pv_perez_indicatrix(&p, b->node_gamma[q], 1 - 2 * sin_half * sin_half);
+                table[q] = (float)pv_perez_indicatrix(&p, b->node_gamma[q], 1 - 2 * sin_half * sin_half);
             }
             /* one pass: the pixel values, their horizontal integral and each patch's radiance
              * (a row's patches are runs of columns) */
@@ -177,18 +189,17 @@ static int add_hours(const sky_build *b, uint32_t k0, uint32_t k1, double *sum)
                 double sx = sz * s[0], sy = sz * s[1], szz = cz * s[2];
                 const int16_t *patch = b->pixel_patch + (size_t)r * width;
                 float *out = lv + (size_t)r * width;
-                if (isfinite(gradation)) {
-                    indicatrix_row(width, b->col_sin, b->col_cos, sx, sy, szz, gradation, table, out);
+                if (fabs(gradation) < 1e30) { /* and the table's values are a few units at most */
+                    indicatrix_row(width, b->col_sin, b->col_cos, (float)sx, (float)sy, (float)szz, (float)gradation,
+                                   table, out);
                 } else { /* exp(b / cos Z) overflowed (b > 0): clamped to 0, like any non-finite value */
                     memset(out, 0, width * sizeof *out);
                 }
-                for (uint32_t c0 = 0; c0 < width;) {
-                    uint32_t c1 = c0 + 1;
-                    while (c1 < width && patch[c1] == patch[c0]) c1++;
-                    double run_sum = run_total(out + c0, c1 - c0);
+                const uint32_t *ends = b->run_ends + (size_t)r * PV_MAX_RUNS;
+                for (uint32_t c0 = 0, run = 0; c0 < width; c0 = ends[run++]) {
+                    double run_sum = run_total(out + c0, ends[run] - c0);
                     hour_patch[patch[c0]] += run_sum * solid;
                     row_sum += run_sum;
-                    c0 = c1;
                 }
                 horizontal += row_sum * band;
             }
@@ -203,7 +214,7 @@ static int add_hours(const sky_build *b, uint32_t k0, uint32_t k1, double *sum)
             horizontal = M_PI;
         }
         const double scale = dhi / horizontal;
-        for (size_t j = 0; j < (size_t)upper * width; ++j) sum[j] += scale * lv[j];
+        add_scaled(sum, lv, scale, (size_t)upper * width);
         for (int q = 0; q < PVACC_SKY_PATCHES; ++q) b->shares[(size_t)q * hour_count + k] = (float)(scale * hour_patch[q]);
     }
     free(lv);
@@ -250,19 +261,20 @@ pvacc_status pvacc_sky_create_weather(pvacc_context *context, const pvacc_weathe
     const uint32_t shares_rows = PVACC_SKY_PATCHES + 1;
     period_data all;
     double *row_cos = malloc(upper * sizeof(double)), *row_band = malloc(upper * sizeof(double));
-    double *row_solid = malloc(upper * sizeof(double)), *col_sin = malloc(width * sizeof(double));
-    double *col_cos = malloc(width * sizeof(double));
+    double *row_solid = malloc(upper * sizeof(double));
+    float *col_sin = malloc(width * sizeof(float)), *col_cos = malloc(width * sizeof(float));
     double *sum = calloc((size_t)upper * width, sizeof(double)), *patch_sum = calloc(shares_rows, sizeof(double));
     int16_t *pixel_patch = malloc((size_t)upper * width * sizeof(int16_t));
     double *chunk_sums = calloc((size_t)PV_WEATHER_CHUNKS * upper * width, sizeof(double));
     float *map = calloc((size_t)width * height, sizeof(float));
     float *shares = calloc((size_t)shares_rows * hour_count, sizeof(float));
     double *edges = malloc((upper + 1) * sizeof(double)), *map_row_cos = malloc((height + 1) * sizeof(double));
+    uint32_t *run_ends = malloc((size_t)upper * PV_MAX_RUNS * sizeof(uint32_t));
     double *sun_directions = malloc(3 * (size_t)hour_count * sizeof(double));
     double *sun_irradiance = malloc((size_t)hour_count * sizeof(double));
     uint32_t *sun_hours = malloc((size_t)hour_count * sizeof(uint32_t));
     int ok = period_read(weather, info.hour_count, &all) && row_cos && row_band && row_solid && col_sin && col_cos &&
-             sum && patch_sum && pixel_patch && chunk_sums && map && shares && sun_directions && sun_irradiance && sun_hours && edges && map_row_cos;
+             sum && patch_sum && pixel_patch && chunk_sums && map && shares && sun_directions && sun_irradiance && sun_hours && edges && map_row_cos && run_ends;
     pvacc_status status = PVACC_OK;
     uint32_t sun_count = 0;
     if (!ok) {
@@ -287,12 +299,20 @@ pvacc_status pvacc_sky_create_weather(pvacc_context *context, const pvacc_weathe
     map_row_cos[upper] = 0;
     for (uint32_t c = 0; c < width; ++c) {
         double az = 2 * M_PI * (c + 0.5) / width;
-        col_sin[c] = sin(az), col_cos[c] = cos(az);
+        col_sin[c] = (float)sin(az), col_cos[c] = (float)cos(az);
     }
     for (uint32_t r = 0; r < upper; ++r)
         for (uint32_t c = 0; c < width; ++c)
             pixel_patch[(size_t)r * width + c] =
                 (int16_t)patch_of(90 - 0.5 * (edges[r] + edges[r + 1]), 360.0 * (c + 0.5) / width);
+
+    for (uint32_t r = 0; r < upper; ++r) { /* the runs of one patch along each row */
+        const int16_t *patch = pixel_patch + (size_t)r * width;
+        uint32_t k = 0;
+        for (uint32_t c = 1; c < width; ++c)
+            if (patch[c] != patch[c - 1] && k < PV_MAX_RUNS - 1) run_ends[(size_t)r * PV_MAX_RUNS + k++] = c;
+        run_ends[(size_t)r * PV_MAX_RUNS + k] = width;
+    }
 
     double ghi_total = 0;
     for (uint32_t k = 0; k < hour_count; ++k) {
@@ -321,7 +341,7 @@ pvacc_status pvacc_sky_create_weather(pvacc_context *context, const pvacc_weathe
         double node_gamma[PV_INDICATRIX_NODES + 1]; /* read by the workers, joined below */
         for (int q = 0; q <= PV_INDICATRIX_NODES; ++q) node_gamma[q] = 2 * asin((double)q / PV_INDICATRIX_NODES);
         sky_build b = {&all, first_hour, hour_count, width, height, upper, row_cos, row_band, row_solid,
-                       col_sin, col_cos, pixel_patch, node_gamma, chunk_sums, shares, 0, 0};
+                       col_sin, col_cos, pixel_patch, node_gamma, run_ends, chunk_sums, shares, 0, 0};
         long cores = sysconf(_SC_NPROCESSORS_ONLN);
         int thread_count = cores <= 1 ? 0 : cores > PV_WEATHER_CHUNKS ? PV_WEATHER_CHUNKS - 1 : (int)cores - 1;
         int started = 0;
@@ -351,7 +371,7 @@ pvacc_status pvacc_sky_create_weather(pvacc_context *context, const pvacc_weathe
 done:
     period_free(&all);
     free(row_cos), free(row_band), free(row_solid), free(col_sin), free(col_cos), free(sum);
-    free(patch_sum), free(chunk_sums), free(edges);
+    free(patch_sum), free(chunk_sums), free(edges), free(run_ends);
     if (status != PVACC_OK) {
         free(map), free(shares), free(sun_directions), free(sun_irradiance), free(sun_hours), free(pixel_patch);
         free(map_row_cos);
