@@ -10,8 +10,10 @@ Writes docs/annual_bench.md (and prints it); docs/annual.md quotes it.
 """
 import argparse
 import os
+import shutil
 import statistics
 import sys
+import tempfile
 import time
 
 import bpy  # noqa: F401  (the bake reads the open scene)
@@ -53,15 +55,19 @@ def main():
              "seed 7, 2 threads.  Single sky: CIE 12 with a sun beam (DNI/DHI = 4), albedo 0.2.  "
              "Annual: chicago.epw, 8760 hours, albedo 0.2 (the weather sky's build and the hourly "
              "series' sun pass included in a first bake; baked again, the add-on keeps the last weather "
-             "sky).  Wall times are medians of %d interleaved runs."
+             "sky in memory; in a new session, it is read from the cache on disk).  Wall times are medians "
+             "of %d interleaved runs."
              % (engine.version(), args.samples, args.repeat), "",
-             "| scene | texels | cells | one sky s | annual s (first bake) | ratio | annual s (baked again) | ratio "
+             "| scene | texels | cells | one sky s | annual s (first bake, empty cache) | ratio "
+             "| annual s (new session, sky on disk) | ratio | annual s (baked again) | ratio "
              "| of which: weather sky s | sun pass s | rays one sky | rays annual |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     notes = []
     for fixture, texel in CASES:
-        single, annual, warm, sky_build, series = [], [], [], [], []
+        single, annual, disk, warm, sky_build, series = [], [], [], [], [], []
         for _ in range(args.repeat):
+            cache = tempfile.mkdtemp(prefix="pvacc_bench_cache_")
+            os.environ["PVACC_CACHE_DIR"] = cache   # empty: the first bake builds the sky
             s, r1 = one(fixture, texel, False, args.samples, "preview")
             single.append(s)
             t0 = time.perf_counter()
@@ -74,14 +80,20 @@ def main():
             a, r2 = one(fixture, texel, True, args.samples, "preview")
             annual.append(a)
             warm.append(one(fixture, texel, True, args.samples, "preview")[0])   # baked again: kept
+            bake.forget_weather_sky()   # a new session: the sky is read from the cache on disk
+            disk.append(one(fixture, texel, True, args.samples, "preview")[0])
             series.append(r2["weather"]["series_seconds"])
+            bake.forget_weather_sky()
+            shutil.rmtree(cache, ignore_errors=True)
         ms, ma = statistics.median(single), statistics.median(annual)
-        mw = statistics.median(warm)
-        lines.append("| %s (%g m) | %d | %d | %.2f | %.2f | **%.2f** | %.2f | **%.2f** | %.2f | %.2f | %d | %d |" % (
-            fixture, texel, r1["modelled"]["texels_traced"], len(r1["cells"]), ms, ma, ma / ms, mw, mw / ms,
+        mw, md = statistics.median(warm), statistics.median(disk)
+        lines.append("| %s (%g m) | %d | %d | %.2f | %.2f | **%.2f** | %.2f | **%.2f** | %.2f | **%.2f** | %.2f | %.2f "
+                     "| %d | %d |" % (
+            fixture, texel, r1["modelled"]["texels_traced"], len(r1["cells"]), ms, ma, ma / ms, md, md / ms, mw, mw / ms,
             statistics.median(sky_build), statistics.median(series), r1["rays_traced"], r2["rays_traced"]))
         cells, suns = len(r2["cells"]), r2["weather"]["sun_hours"]
-        mem = {"sky map (360 x 180 float)": 360 * 180 * 4, "patch shares (146 x 8760 float)": 146 * 8760 * 4,
+        mem = {"sky map (360 x 208 float: 104 rows above the horizon, mirrored below)": 360 * 208 * 4,
+               "patch shares (146 x 8760 float)": 146 * 8760 * 4,
                "suns (4 doubles each)": suns * 32,
                "cell tallies (cells x bins, int64)": cells * (146 + suns) * 8,
                "sun pass (cells x suns, 2 doubles)": cells * suns * 16}

@@ -688,6 +688,21 @@ pvacc_status pv_sky_adopt_cumulative(pvacc_context *context, float *map, uint32_
     return status;
 }
 
+pvacc_context *pv_sky_context(const pvacc_sky *sky) { return sky->context; }
+
+int pv_sky_cumulative_parts(const pvacc_sky *sky, pv_cumulative_parts *out)
+{
+    if (!sky->patch_shares || !sky->pixel_patch || sky->kind != PV_SKY_TABULATED) return 0;
+    out->map = sky->map;
+    out->width = sky->map_width, out->height = sky->map_height;
+    out->row_cos = sky->map_row_cos;
+    out->pixel_patch = sky->pixel_patch;
+    out->suns = &sky->suns;
+    out->shares = sky->patch_shares;
+    out->patch_count = sky->patch_count, out->share_hours = sky->share_hours;
+    return 1;
+}
+
 const float *pv_sky_patch_shares(const pvacc_sky *sky, uint32_t *patch_count, uint32_t *share_hours)
 {
     *patch_count = sky->patch_count;

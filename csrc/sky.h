@@ -54,6 +54,18 @@ pvacc_status pv_sky_adopt_cumulative(pvacc_context *context, float *map, uint32_
                                      uint32_t *sun_hours, float *patch_shares, uint32_t patch_count,
                                      uint32_t share_hours, int16_t *pixel_patch, double *row_cos,
                                      pvacc_sky **out_sky);
+/* A weather sky's own arrays (for writing it to a file): 0 for other skies. */
+typedef struct pv_cumulative_parts {
+    const float *map;
+    uint32_t width, height;
+    const double *row_cos;      /* height + 1 */
+    const int16_t *pixel_patch; /* height / 2 x width */
+    const pv_sun_set *suns;
+    const float *shares;        /* (patch_count + 1) x share_hours */
+    uint32_t patch_count, share_hours;
+} pv_cumulative_parts;
+int pv_sky_cumulative_parts(const pvacc_sky *sky, pv_cumulative_parts *out);
+pvacc_context *pv_sky_context(const pvacc_sky *sky);
 /* pv_sky_radiance, and the sky patch of d (weather skies; -1 below the
  * horizon or for other skies) from the same map pixel. */
 double pv_sky_radiance_and_patch(const pvacc_sky *sky, const double d[3], int *patch);

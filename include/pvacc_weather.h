@@ -147,6 +147,17 @@ typedef struct pvacc_weather_sky_info {
 
 PVACC_API pvacc_status pvacc_sky_get_weather_info(const pvacc_sky *sky, pvacc_weather_sky_info *out_info);
 
+/* A weather sky written to a file and read back, so that a later bake on the
+ * same period need not build it again (the add-on keeps such files in its
+ * cache).  The file holds the sky's arrays in this machine's byte order with
+ * a format version; pvacc_sky_read_weather refuses, naming the file and what
+ * is wrong, a file that is not such a sky, of another version or byte order,
+ * truncated, or with a value out of range.  The sky read is the sky written:
+ * the same results bit for bit.  Writing a sky that is not a weather sky is
+ * refused. */
+PVACC_API pvacc_status pvacc_sky_write_weather(const pvacc_sky *sky, const char *path);
+PVACC_API pvacc_status pvacc_sky_read_weather(pvacc_context *context, const char *path, pvacc_sky **out_sky);
+
 /* The patch (0..144) of a direction above the horizon, -1 below it. */
 PVACC_API int pvacc_sky_patch_of_direction(double x, double y, double z);
 

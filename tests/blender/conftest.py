@@ -17,6 +17,19 @@ import pvacc  # noqa: E402
 
 
 @pytest.fixture(scope="session", autouse=True)
+def weather_sky_cache(tmp_path_factory):
+    """The weather skies the tests build are kept in a cache of this session
+    (it and the CLI runs it starts share it), not in the user's ~/.cache."""
+    old = os.environ.get("PVACC_CACHE_DIR")
+    os.environ["PVACC_CACHE_DIR"] = str(tmp_path_factory.mktemp("pvacc_cache"))
+    yield os.environ["PVACC_CACHE_DIR"]
+    if old is None:
+        os.environ.pop("PVACC_CACHE_DIR", None)
+    else:
+        os.environ["PVACC_CACHE_DIR"] = old
+
+
+@pytest.fixture(scope="session", autouse=True)
 def addon():
     if not hasattr(bpy.types.Scene, "pvacc"):
         pvacc.register()

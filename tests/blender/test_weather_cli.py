@@ -394,12 +394,13 @@ def test_panel_wiring_in_cell_order_and_from_a_file(tmp_path):
     assert e["hours"] == 744 and 0 < e["energy_kwh"] <= e["energy_uniform_kwh"]
 
 
-def test_a_kept_weather_sky_gives_the_same_bake():
+def test_a_kept_weather_sky_gives_the_same_bake(monkeypatch):
     """The add-on keeps the last weather period's sky for the next bake: the
     results are bitwise those of a sky built afresh, and another albedo or
     period builds a new one."""
     from conftest import open_fixture
     from pvacc.blender import bake
+    monkeypatch.setenv("PVACC_CACHE_DIR", "")   # built afresh: not read from the session's cache
     scene = open_fixture("well")
     p = scene.pvacc
     p.sky, p.weather_file, p.weather_period = 'weather', EPW, 'month:3'
@@ -463,3 +464,36 @@ def test_the_sun_pass_runs_in_a_thread_and_esc_stops_it():
         finally:
             run.close()
     assert np.array_equal(np.asarray(got[0]), np.asarray(got[1]))
+
+
+def test_a_weather_sky_is_kept_on_disk_between_sessions(tmp_path, monkeypatch):
+    """A weather period's sky is written to the cache and read back by the
+    next session's bake (bitwise the same results); a damaged cache file is
+    built again and replaced; PVACC_CACHE_DIR="" keeps nothing."""
+    import glob
+    from conftest import open_fixture
+    from pvacc.blender import bake
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("PVACC_CACHE_DIR", str(cache))
+    scene = open_fixture("well")
+    p = scene.pvacc
+    p.sky, p.weather_file, p.weather_period = 'weather', EPW, 'month:5'
+    p.quality, p.samples, p.texel_size = 'samples', 32, 0.2
+
+    def bake_fresh_session():
+        bake.forget_weather_sky()          # a new session: nothing in memory
+        assert bpy.ops.pvacc.bake() == {'FINISHED'}
+        return [(r.irradiation_kwh_m2, r.acc_mean, r.acc_mean_stderr) for r in p.results]
+    built = bake_fresh_session()
+    (kept,) = glob.glob(str(cache / "weather-sky-*-month5-albedo*.bin"))
+    written = os.path.getmtime(kept)
+    assert bake_fresh_session() == built and os.path.getmtime(kept) == written   # read, not rewritten
+    with open(kept, "r+b") as f:
+        f.write(b"garbage")
+    assert bake_fresh_session() == built
+    with open(kept, "rb") as f:
+        assert f.read(9) == b"PVACC-WEA"                                          # replaced
+    monkeypatch.setenv("PVACC_CACHE_DIR", "")
+    nothing = tmp_path / "none"
+    assert bake_fresh_session() == built and not nothing.exists()
+    bake.forget_weather_sky()

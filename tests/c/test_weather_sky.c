@@ -2,6 +2,8 @@
  * totals, the hourly shares of its patches, and jobs on it against
  * quadratures of the same model hour by hour (unobstructed planes, the well's
  * floor through f(w)); cell tallies and the per-hour sun pass. */
+#include <unistd.h>
+
 #include "test_common.h"
 #include "pvacc_weather.h"
 
@@ -308,6 +310,93 @@ static void map_holds_horizon_bands(void **state)
     pvacc_weather_destroy(sydney);
 }
 
+/* A weather sky written and read back is the same sky: the same job gives
+ * the same bits.  Damaged files are refused, naming the file and the fault. */
+static void expect_file_refusal(const char *path, const char *fault)
+{
+    pvacc_sky *sky = NULL;
+    assert_int_equal(pvacc_sky_read_weather(context, path, &sky), PVACC_ERROR_INVALID_ARGUMENT);
+    assert_null(sky);
+    const char *message = pvacc_context_last_error(context);
+    printf("  refused: %s\n", message);
+    assert_non_null(strstr(message, path));
+    assert_non_null(strstr(message, fault));
+}
+
+static void sky_file_round_trip_and_refusals(void **state)
+{
+    (void)state;
+    pvacc_sky *built = weather_sky(june_first, june_count, 0.2), *read = NULL;
+    char path[] = "/tmp/pvacc_sky_XXXXXX";
+    int fd = mkstemp(path);
+    assert_true(fd >= 0);
+    close(fd);
+    ASSERT_OK(context, pvacc_sky_write_weather(built, path));
+    ASSERT_OK(context, pvacc_sky_read_weather(context, path, &read));
+    pvacc_weather_sky_info a, b;
+    ASSERT_OK(context, pvacc_sky_get_weather_info(built, &a));
+    ASSERT_OK(context, pvacc_sky_get_weather_info(read, &b));
+    assert_memory_equal(&a, &b, sizeof a);
+    pvacc_scene *scene;
+    ASSERT_OK(context, pvacc_scene_create(context, &scene));
+    ASSERT_OK(context, pvacc_scene_commit(scene));
+    enum { N = 3 };
+    double positions[3 * N] = {0, 0, 0, 10, 0, 0, 20, 0, 0}, normals[3 * N] = {0, 0, 1, 0, -1, 0, 0.7071, 0, 0.7071};
+    uint32_t cells[N] = {0, 1, 2};
+    pvacc_points points = {N, positions, normals, NULL, cells, NULL, N};
+    pvacc_settings settings;
+    pvacc_settings_init(&settings);
+    settings.samples = 256;
+    double acc[2][N], err[2][N];
+    pvacc_sky *skies[2] = {built, read};
+    for (int k = 0; k < 2; ++k) {
+        pvacc_job *job;
+        ASSERT_OK(context, pvacc_job_create(context, scene, skies[k], &points, &settings, &job));
+        ASSERT_OK(context, pvacc_job_run(job));
+        ASSERT_OK(context, pvacc_job_get_point_results(job, acc[k], err[k], NULL, NULL, NULL));
+        pvacc_job_destroy(job);
+    }
+    assert_memory_equal(acc[0], acc[1], sizeof acc[0]);
+    assert_memory_equal(err[0], err[1], sizeof err[0]);
+    pvacc_scene_destroy(scene);
+    pvacc_sky_destroy(read);
+    /* the file's bytes, damaged in turn */
+    FILE *f = fopen(path, "rb");
+    assert_non_null(f);
+    fseek(f, 0, SEEK_END);
+    long size = ftell(f);
+    fseek(f, 0, SEEK_SET);
+    unsigned char *bytes = malloc((size_t)size);
+    assert_int_equal(fread(bytes, 1, (size_t)size, f), (size_t)size);
+    fclose(f);
+    struct { const char *what; long at; unsigned char value; long length; } damage[] = {
+        {"not a pvacc weather sky", 0, 'X', size},
+        {"of another format version", 24, 99, size},
+        {"truncated", -1, 0, size / 2},
+        {"longer than its header says", -1, 0, size + 1},
+        {"a radiance is negative", 56 + 8 * 209 + 3, 0xbf, size}, /* the first pixel's sign byte */
+    };
+    for (size_t d = 0; d < sizeof damage / sizeof damage[0]; ++d) {
+        unsigned char *copy = calloc((size_t)damage[d].length + 1, 1);
+        memcpy(copy, bytes, (size_t)(damage[d].length < size ? damage[d].length : size));
+        if (damage[d].at >= 0) copy[damage[d].at] = damage[d].value;
+        f = fopen(path, "wb");
+        fwrite(copy, 1, (size_t)damage[d].length, f);
+        fclose(f);
+        free(copy);
+        expect_file_refusal(path, damage[d].what);
+    }
+    free(bytes);
+    expect_file_refusal("/nonexistent/pvacc.sky", "cannot be opened");
+    /* only a weather sky is written */
+    pvacc_sky *uniform;
+    ASSERT_OK(context, pvacc_sky_create_uniform(context, &uniform));
+    assert_int_equal(pvacc_sky_write_weather(uniform, path), PVACC_ERROR_INVALID_ARGUMENT);
+    pvacc_sky_destroy(uniform);
+    remove(path);
+    pvacc_sky_destroy(built);
+}
+
 /* The floor of a 1 x 1 x c well under June's skies and suns: exact by the
  * hourly quadrature through f(w); footprints make the cell mean an area
  * integral at any grid. */
@@ -401,6 +490,7 @@ int main(void)
         cmocka_unit_test(refusals),
         cmocka_unit_test(open_planes_match_the_hourly_quadrature),
         cmocka_unit_test(map_holds_horizon_bands),
+        cmocka_unit_test(sky_file_round_trip_and_refusals),
         cmocka_unit_test(well_floor_through_f),
         cmocka_unit_test(tallies_are_deterministic),
     };

@@ -117,9 +117,20 @@ def electrical_seeds():
     return {"module_one_shaded": one, "two_strings": two, "no_bypass": chain}
 
 
+def sky_file_seeds():
+    """The smallest weather sky file pvacc_sky_read_weather takes (csrc/sky_file.c):
+    one column, a row above and one below the horizon, one hour, one sun."""
+    import struct
+    header = b"PVACC-WEATHER-SKY".ljust(24, b"\0") + struct.pack("<8I", 1, 0x01020304, 1, 2, 1, 145, 1, 0)
+    body = struct.pack("<3d", 1.0, 0.0, -1.0) + struct.pack("<2f", 10.0, 2.0) + struct.pack("<h", 144)
+    body += struct.pack("<3d", 0.6, 0.0, 0.8) + struct.pack("<d", 500.0) + struct.pack("<I", 0)
+    body += struct.pack("<146f", *([0.0] * 144 + [1.0, 1.0]))
+    return {"smallest": header + body}
+
+
 TARGETS = {"fuzz_scene": scene_seeds, "fuzz_sky": sky_seeds, "fuzz_job": job_seeds,
            "fuzz_texels": texel_seeds, "fuzz_cells": cell_seeds, "fuzz_weather": weather_seeds,
-           "fuzz_electrical": electrical_seeds}
+           "fuzz_electrical": electrical_seeds, "fuzz_sky_file": sky_file_seeds}
 
 
 def main(out):

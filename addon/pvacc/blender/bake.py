@@ -390,8 +390,78 @@ def world_map(name, width=720, samples=4):
 _weather_cache = {}
 
 
-def weather_sky(path, period, albedo):
+_weather_pending = {}
+
+
+def prefetch_weather_sky(opts):
+    """Starts building a weather bake's sky in a thread (the library call
+    releases the GIL) while the caller reads the scene: the build and the
+    reading overlap.  weather_sky() waits for it (and, if it failed, meets
+    the same error itself)."""
+    if not opts.weather or _weather_pending.get("thread") is not None:
+        return
+
+    def work():
+        try:
+            weather_sky(opts.weather, opts.period, opts.albedo, _from_prefetch=True)
+        except BaseException:  # noqa: BLE001  (weather_sky() on the main thread meets it again)
+            pass
+    _weather_pending.clear()
+    _weather_pending["thread"] = threading.Thread(target=work, name="pvacc weather sky", daemon=True)
+    _weather_pending["thread"].start()
+
+
+def weather_sky_cache_path(path, period, albedo):
+    """Where a period's weather sky is kept between sessions (pvacc_sky_write_weather):
+    $PVACC_CACHE_DIR (empty: no cache), else $XDG_CACHE_HOME/pvacc or
+    ~/.cache/pvacc; the name holds the file's content hash, the period, the
+    albedo and the library build (its size and time), so that no stale sky
+    is ever read."""
+    root = os.environ.get("PVACC_CACHE_DIR")
+    if root == "":
+        return None
+    if root is None:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        root = os.path.join(base, "pvacc")
+    with open(path, "rb") as f:
+        digest = hashlib.sha256(f.read()).hexdigest()[:24]
+    lib = os.stat(engine.find_library())
+    build = hashlib.sha256(("%s %d %d %r" % (engine.version(), lib.st_size, lib.st_mtime_ns, float(albedo))
+                            ).encode()).hexdigest()[:12]
+    return os.path.join(root, "weather-sky-%s-%s-albedo%.6g-%s.bin" % (digest, period.replace(":", ""), float(albedo),
+                                                                         build))
+
+
+def _kept_or_built_sky(ctx, weather, first, count, albedo, cache):
+    """The period's sky read from the cache file if it is there and sound, else
+    built (and written there for the next session; a cache that cannot be
+    written is no error)."""
+    if cache and os.path.isfile(cache):
+        try:
+            sky = engine.WeatherSky.read(ctx, cache)
+            if sky.info["hour_count"] == count:
+                return sky
+            sky.close()
+        except engine.PvaccError:
+            pass   # damaged or foreign: built again below, and the file replaced
+    sky = engine.WeatherSky(ctx, weather, first, count, albedo=albedo)  # copies what it needs
+    if cache:
+        tmp = "%s.%d.tmp" % (cache, os.getpid())
+        try:
+            os.makedirs(os.path.dirname(cache), exist_ok=True)
+            sky.write(tmp)
+            os.replace(tmp, cache)
+        except (OSError, engine.PvaccError):
+            if os.path.exists(tmp):
+                os.remove(tmp)
+    return sky
+
+
+def weather_sky(path, period, albedo, _from_prefetch=False):
     """(weather info, hours, (first, count), WeatherSky) for a file's period."""
+    if not _from_prefetch and _weather_pending.get("thread") is not None:
+        _weather_pending["thread"].join()
+        _weather_pending.clear()   # a failed prefetch is simply tried again below, reporting its error
     st = os.stat(path)
     key = (os.path.abspath(path), st.st_mtime_ns, st.st_size, period, float(albedo))
     if _weather_cache.get("key") != key:
@@ -402,7 +472,8 @@ def weather_sky(path, period, albedo):
             try:
                 hours = weather.hours()
                 first, count = irradiation.period_records(hours["month"], period)
-                sky = engine.WeatherSky(ctx, weather, first, count, albedo=albedo)  # copies what it needs
+                sky = _kept_or_built_sky(ctx, weather, first, count, albedo,
+                                         weather_sky_cache_path(path, period, albedo))
             finally:
                 weather.close()
         except BaseException:
@@ -415,6 +486,10 @@ def weather_sky(path, period, albedo):
 
 def forget_weather_sky():
     """Drops the kept weather sky (tests, benchmarks of a first bake)."""
+    pending = _weather_pending.get("thread")
+    if pending is not None and pending is not threading.current_thread():
+        pending.join()
+        _weather_pending.clear()
     old = _weather_cache.pop("value", None)
     _weather_cache.clear()
     if old is not None:
@@ -676,6 +751,7 @@ def run_sync(context, opts, progress=None, poll_seconds=0.25):
     progress(done, total) is called while the job runs; if it returns False the
     job is cancelled (raises engine.CancelledError)."""
     opts.validate()
+    prefetch_weather_sky(opts)   # builds while the scene is read
     prepared = gather(context, opts)
     run = BakeRun(prepared, opts)
     try:

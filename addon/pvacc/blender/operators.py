@@ -276,6 +276,7 @@ class PVACC_OT_bake(bpy.types.Operator):
             return self.execute(context)
         try:
             opts = self._prepare(context)
+            bake.prefetch_weather_sky(opts)   # builds while the scene is read
             prepared = bake.gather(context, opts)
             self._run = bake.BakeRun(prepared, opts)
             self._run.start()

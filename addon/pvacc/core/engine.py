@@ -147,6 +147,8 @@ _PROTOTYPES = {
     "pvacc_weather_sky_options_init": (None, [_vp]),
     "pvacc_sky_create_weather": (_int, [_vp, _vp, _u32, _u32, _vp, _P(_vp)]),
     "pvacc_sky_get_weather_info": (_int, [_vp, _vp]),
+    "pvacc_sky_write_weather": (_int, [_vp, ctypes.c_char_p]),
+    "pvacc_sky_read_weather": (_int, [_vp, ctypes.c_char_p, _P(_vp)]),
     "pvacc_sky_patch_of_direction": (_int, [_dbl, _dbl, _dbl]),
     "pvacc_sky_get_patch_shares": (_int, [_vp, _vp]),
     "pvacc_sky_get_sun_hours": (_int, [_vp, _vp]),
@@ -501,8 +503,16 @@ class WeatherSky(Sky):
     """Hours first..first+count-1 of a Weather as one cumulative sky
     (pvacc_sky_create_weather): a job on it gives Acc = H / H_ref."""
 
-    def __init__(self, ctx, weather, first_hour, hour_count, albedo=0.2, pixels_per_degree=1):
+    def __init__(self, ctx, weather, first_hour, hour_count, albedo=0.2, pixels_per_degree=1, path=None):
+        """Built from the weather's hours, or (path) read from a file that
+        write() made (pvacc_sky_read_weather)."""
         self.ctx = ctx
+        if path is not None:
+            h = ctypes.c_void_p()
+            ctx.check(ctx.lib.pvacc_sky_read_weather(ctx.handle, os.fsencode(path), ctypes.byref(h)),
+                      "weather sky file")
+            self._adopt(h)
+            return
         o = WeatherSkyOptionsStruct()
         ctx.lib.pvacc_weather_sky_options_init(ctypes.byref(o))
         o.albedo = float(albedo)
@@ -511,10 +521,20 @@ class WeatherSky(Sky):
         ctx.check(ctx.lib.pvacc_sky_create_weather(ctx.handle, weather.handle, int(first_hour),
                                                    int(hour_count), ctypes.byref(o), ctypes.byref(h)),
                   "weather sky")
+        self._adopt(h)
+
+    @classmethod
+    def read(cls, ctx, path):
+        return cls(ctx, None, 0, 0, path=path)
+
+    def write(self, path):
+        self.ctx.check(self.ctx.lib.pvacc_sky_write_weather(self.handle, os.fsencode(path)), "weather sky file")
+
+    def _adopt(self, h):
         self.handle = h
         self.kind = "weather"
         i = WeatherSkyInfoStruct()
-        ctx.check(ctx.lib.pvacc_sky_get_weather_info(h, ctypes.byref(i)), "weather sky info")
+        self.ctx.check(self.ctx.lib.pvacc_sky_get_weather_info(h, ctypes.byref(i)), "weather sky info")
         self.info = {f[0]: getattr(i, f[0]) for f in WeatherSkyInfoStruct._fields_}
 
     def patch_shares(self):
