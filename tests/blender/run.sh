@@ -6,6 +6,8 @@ set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/../.." && pwd)
 export PVACC_LIBRARY=${PVACC_LIBRARY:-$root/build/libpvacc.so}
+# weather skies built by the tests are cached here, not in the user's ~/.cache
+export PVACC_CACHE_DIR=${PVACC_CACHE_DIR:-$(mktemp -d)}
 blender -b --factory-startup --python-exit-code 1 -P "$here/pytest_in_blender.py" -- "$@"
 if [ $# -eq 0 ]; then
   if command -v xvfb-run >/dev/null 2>&1; then
