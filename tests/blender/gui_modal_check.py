@@ -55,6 +55,19 @@ def override():
                 region=next(r for r in area.regions if r.type == 'WINDOW'))
 
 
+def press_esc():
+    win = bpy.context.window_manager.windows[0]
+    win.event_simulate(type='ESC', value='PRESS')
+    win.event_simulate(type='ESC', value='RELEASE')
+
+
+def check_cancelled(what, st):
+    if operators.bake_running():
+        fail("Esc did not stop %s" % what)
+    if (results(), images()) != st["before"]:
+        fail("Esc in %s changed data: %s" % (what, (results(), images())))
+
+
 def invoke():
     with bpy.context.temp_override(**override()):
         r = bpy.ops.pvacc.bake('INVOKE_DEFAULT')
@@ -78,16 +91,11 @@ def tick():
     if st["phase"] == "cancel":
         if not operators.bake_running():
             fail("the modal bake is not running")
-        win = bpy.context.window_manager.windows[0]
-        win.event_simulate(type='ESC', value='PRESS')
-        win.event_simulate(type='ESC', value='RELEASE')
+        press_esc()
         st["phase"] = "cancelled"
         return 0.5
     if st["phase"] == "cancelled":
-        if operators.bake_running():
-            fail("Esc did not stop the modal bake")
-        if (results(), images()) != st["before"]:
-            fail("Esc changed data: %s" % ((results(), images()),))
+        check_cancelled("the modal bake", st)
         print("gui_modal_check: Esc cancelled the bake, nothing changed", flush=True)
         s.pvacc.texel_size = 1.0 / 128
         s.pvacc.quality = 'draft'
@@ -121,16 +129,11 @@ def tick():
         run = operators._running[0]._run
         if not run.series_running():
             return 0.05
-        win = bpy.context.window_manager.windows[0]
-        win.event_simulate(type='ESC', value='PRESS')
-        win.event_simulate(type='ESC', value='RELEASE')
+        press_esc()
         st["phase"] = "sun pass cancelled"
         return 0.5
     if st["phase"] == "sun pass cancelled":
-        if operators.bake_running():
-            fail("Esc did not stop the sun pass")
-        if (results(), images()) != st["before"]:
-            fail("Esc in the sun pass changed data: %s" % ((results(), images()),))
+        check_cancelled("the sun pass", st)
         print("gui_modal_check: Esc in the weather bake's sun pass cancelled it, nothing changed", flush=True)
         print("gui_modal_check: OK", flush=True)
         os._exit(0)
