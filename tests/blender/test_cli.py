@@ -128,6 +128,7 @@ def test_cli_dwelling_cie_sky(tmp_path):
 @pytest.mark.parametrize("args, message", [
     (["--sky", "cie:16"], "the CIE type must be an integer 1..15"),
     (["--sky", "perez"], "expected uniform, moon-spencer, cie:N (N = 1..15) or map:FILE"),
+    (["--sky", "perez"], "or world:NAME (a World of the file)"),
     (["--albedo", "2"], "albedo 2.0: must be in [0, 1]"),
     (["--texel-size", "1e-7"], "object 'WellCell': texel size 1e-07 m needs a"),
     (["--exclude", "Nope"], "--exclude: no object named 'Nope'"),

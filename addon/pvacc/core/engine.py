@@ -574,7 +574,8 @@ def parse_sky(kind):
         if 1 <= n <= 15:
             return "cie:%d" % n
         raise ValueError("sky %r: the CIE type must be an integer 1..15" % kind)
-    raise ValueError("sky %r: expected uniform, moon-spencer, cie:N (N = 1..15), map:FILE or world:NAME" % kind)
+    raise ValueError("sky %r: expected uniform, moon-spencer, cie:N (N = 1..15) or map:FILE (an image) "
+                     "or world:NAME (a World of the file)" % kind)
 
 
 from .quality import QUALITY_PRESETS  # noqa: E402  (re-exported)
