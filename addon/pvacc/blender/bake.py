@@ -384,7 +384,8 @@ def world_map(name, width=720, samples=4):
 
 # The last weather period's sky, kept for the next bake: a designer who bakes
 # again against the same file, period and albedo does not pay for building it
-# again (0.6 s for a year).  It lives in a context of its own, which outlives
+# again (under a second for a year; a new session reads it from the disk cache,
+# weather_sky_cache_path).  It lives in a context of its own, which outlives
 # every job that uses the sky (a committed sky is immutable and may be shared,
 # pvacc.h); only one bake runs at a time.
 _weather_cache = {}
