@@ -9,6 +9,7 @@
  * and each sample contributes pi * L * V / p(u, v) / E_ref. */
 #include "estimator.h"
 
+#include <float.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -47,8 +48,10 @@ static void packet_reset(pv_packet *packet, const float origin[3])
     packet->count = 0;
 }
 
+/* open: the bounds prove the ray unoccluded; it keeps its lane (so that values
+ * are summed in the same order as if it were traced) but is not traced. */
 static void packet_add(pv_packet *packet, const float origin[3], const double d[3], double value, uint32_t slot,
-                       uint32_t bin)
+                       uint32_t bin, int open)
 {
     int k = packet->count++;
     packet->bin[k] = bin;
@@ -60,7 +63,7 @@ static void packet_add(pv_packet *packet, const float origin[3], const double d[
     packet->rays.dir_y[k] = (float)d[1];
     packet->rays.dir_z[k] = (float)d[2];
     packet->rays.tfar[k] = INFINITY;
-    packet->valid[k] = -1;
+    packet->valid[k] = open ? 0 : -1;
     packet->value[k] = value;
 }
 
@@ -94,9 +97,13 @@ void pv_worker_state_free(pv_worker_state *state)
 static void packet_flush(const pv_estimator *e, pv_worker_state *s, pv_packet *packet, double *sums)
 {
     if (!packet->count) return;
-    pv_occluded_args args;
-    pv_occluded_args_init(&args);
-    PV_OCCLUDED8(packet->valid, e->scene, &args, &packet->rays);
+    int traced = 0;
+    for (int k = 0; k < packet->count; ++k) traced |= packet->valid[k];
+    if (traced) { /* Embree leaves invalid lanes (open sky) as they are: unoccluded */
+        pv_occluded_args args;
+        pv_occluded_args_init(&args);
+        PV_OCCLUDED8(packet->valid, e->scene, &args, &packet->rays);
+    }
     for (int k = 0; k < packet->count; ++k) {
         if (packet->rays.tfar[k] >= 0) {
             sums[packet->slot[k]] += packet->value[k];
@@ -225,26 +232,79 @@ static void build_table(const pv_estimator *e, pv_worker_state *s, const double 
     }
 }
 
-/* Maps (u, v) through the table; returns the density p(u, v) on the square. */
-static double warp_by_table(const pv_worker_state *s, double *u, double *v)
+/* Maps (u, v) through a table of R x S cells (ring_probability: the rings'
+ * sums of cell_probability); returns the density p(u, v) on the square. */
+static double warp_by_grid(const double *ring_probability, const double *cell_probability, int R, int S, double *u,
+                           double *v)
 {
-    enum { R = PV_TABLE_RINGS, S = PV_TABLE_SECTORS };
     double x = *u, cumulative = 0;
     int i = 0;
-    while (i < R - 1 && x >= cumulative + s->ring_probability[i]) cumulative += s->ring_probability[i++];
-    while (s->ring_probability[i] == 0) cumulative -= s->ring_probability[--i]; /* rounding at the end */
-    double ring = s->ring_probability[i];
+    while (i < R - 1 && x >= cumulative + ring_probability[i]) cumulative += ring_probability[i++];
+    while (ring_probability[i] == 0) cumulative -= ring_probability[--i]; /* rounding at the end */
+    double ring = ring_probability[i];
     double within = fmin(fmax((x - cumulative) / ring, 0.0), 1.0);
     double y = *v * ring;
     cumulative = 0;
     int j = 0;
-    const double *cells = &s->cell_probability[i * S];
+    const double *cells = &cell_probability[i * S];
     while (j < S - 1 && y >= cumulative + cells[j]) cumulative += cells[j++];
     while (cells[j] == 0) cumulative -= cells[--j];
     double across = fmin(fmax((y - cumulative) / cells[j], 0.0), 1.0);
     *u = fmin((i + within) / R, 1.0);
     *v = (j + across) / S;
     return cells[j] * (R * S);
+}
+
+static double warp_by_table(const pv_worker_state *s, double *u, double *v)
+{
+    return warp_by_grid(s->ring_probability, s->cell_probability, PV_TABLE_RINGS, PV_TABLE_SECTORS, u, v);
+}
+
+/* The fine table's warp: rings by binary search on their running sums, then
+ * the sector within the ring on its running sums (the same mapping as
+ * warp_by_grid, in log time: the fine table has 32 x 64 cells). */
+static double warp_fine(const pv_worker_state *s, double *u, double *v)
+{
+    enum { R = PV_OPEN_RINGS, S = PV_OPEN_SECTORS };
+    const double *rings = s->fine_ring_cumulative; /* R + 1, rings[0] = 0, rings[R] = 1 */
+    double x = *u;
+    /* a guide table gives the ring (sector) where a run of x starts: one or
+     * two steps from there, not a search with a dependent load per step */
+    int i = s->fine_ring_guide[(int)(x * (2 * R)) & (2 * R - 1)];
+    while (i < R - 1 && x >= rings[i + 1]) i++;
+    while (rings[i + 1] - rings[i] <= 0 && i > 0) i--; /* rounding at the end */
+    while (rings[i + 1] - rings[i] <= 0 && i < R - 1) i++;
+    double ring = rings[i + 1] - rings[i];
+    double within = fmin(fmax((x - rings[i]) / ring, 0.0), 1.0);
+    const double *cells = s->fine_cumulative + i * (S + 1); /* S + 1 per ring, normalised to the ring */
+    double y = *v;
+    int j = s->fine_sector_guide[i * S + ((int)(y * S) & (S - 1))];
+    while (j < S - 1 && y >= cells[j + 1]) j++;
+    while (cells[j + 1] - cells[j] <= 0 && j > 0) j--;
+    while (cells[j + 1] - cells[j] <= 0 && j < S - 1) j++;
+    double cell = cells[j + 1] - cells[j];
+    double across = fmin(fmax((y - cells[j]) / cell, 0.0), 1.0);
+    *u = fmin((i + within) / R, 1.0);
+    *v = (j + across) / S;
+    return ring * cell * (R * S);
+}
+
+/* Whether the fine cell holding (u, v) of the square is open sky. */
+static int open_at(const pv_worker_state *s, double u, double v)
+{
+    int i = (int)(u * PV_OPEN_RINGS), j = (int)(v * PV_OPEN_SECTORS);
+    i = i < 0 ? 0 : i >= PV_OPEN_RINGS ? PV_OPEN_RINGS - 1 : i;
+    j = j < 0 ? 0 : j >= PV_OPEN_SECTORS ? PV_OPEN_SECTORS - 1 : j;
+    return !((s->closed[i] >> j) & 1);
+}
+
+/* The same for a world direction d, in the point's frame. */
+static int open_towards(const pv_worker_state *s, const double d[3], const double t[3], const double b[3],
+                        const double n[3])
+{
+    double x = d[0] * t[0] + d[1] * t[1] + d[2] * t[2], y = d[0] * b[0] + d[1] * b[1] + d[2] * b[2];
+    double v = atan2(y, x) / (2 * M_PI);
+    return open_at(s, x * x + y * y, v < 0 ? v + 1 : v);
 }
 
 /* Where the rays of one point start: a fixed origin, or positions spread
@@ -256,6 +316,8 @@ typedef struct pv_origins {
     const pv_footprint *footprint; /* NULL: fixed */
     double lift[3];                /* the ray-origin offset, once per point: the
                                       bound of pv_ray_origin over the footprint */
+    double reach;                  /* every origin lies within reach of the point */
+    double height;                 /* and at least this far above its plane */
 } pv_origins;
 
 static void origins_init(pv_origins *o, const double relative[3], const double n[3], double size,
@@ -263,16 +325,34 @@ static void origins_init(pv_origins *o, const double relative[3], const double n
 {
     pv_ray_origin(relative, n, size, o->fixed);
     o->footprint = footprint && footprint->count ? footprint : NULL;
+    double offset[3], magnitude = 0;
+    for (int k = 0; k < 3; ++k) {
+        offset[k] = o->fixed[k] - relative[k];
+        magnitude = fmax(magnitude, fabs(relative[k]));
+    }
+    /* the float origin's rounding: half an ulp per coordinate, with margin */
+    double rounding = FLT_EPSILON * (magnitude + size);
+    o->reach = sqrt(offset[0] * offset[0] + offset[1] * offset[1] + offset[2] * offset[2]) + rounding;
+    o->height = offset[0] * n[0] + offset[1] * n[1] + offset[2] * n[2] - rounding;
     if (!o->footprint) return;
-    double magnitude = 0;
+    double far = 0;
     for (uint32_t k = 0; k < 9 * footprint->count; ++k) {
         double a = fabs(footprint->triangles[k]);
         magnitude = a > magnitude ? a : magnitude;
+    }
+    for (uint32_t k = 0; k < 3 * footprint->count; ++k) {
+        const double *q = footprint->triangles + 3 * k;
+        double dx = q[0] - relative[0], dy = q[1] - relative[1], dz = q[2] - relative[2];
+        far = fmax(far, sqrt(dx * dx + dy * dy + dz * dz));
     }
     float zero[3];
     const double origin[3] = {0, 0, 0};
     pv_ray_origin(origin, n, magnitude + size, zero); /* the same rule, at the footprint's largest coordinate */
     for (int k = 0; k < 3; ++k) o->lift[k] = zero[k];
+    rounding = FLT_EPSILON * (magnitude + size);
+    double lift = sqrt((double)zero[0] * zero[0] + (double)zero[1] * zero[1] + (double)zero[2] * zero[2]);
+    o->reach = far + lift + rounding;
+    o->height = (zero[0] * n[0] + zero[1] * n[1] + zero[2] * n[2]) - rounding;
 }
 
 static const float *origin_at(const pv_origins *o, double s, double t, float out[3])
@@ -302,6 +382,133 @@ static void position_sample(uint32_t k, uint32_t size, uint64_t seed, double *s,
     uint32_t index = pv_owen_scramble(k, (uint32_t)(seed >> 17) ^ 0x2545f491u);
     if ((size & (size - 1)) == 0) index &= size - 1; /* a permutation of the batch */
     pv_owen_sobol2(index, seed, s, t);
+}
+
+/* Per normal: the fine cells wholly above and wholly below the horizon
+ * (every direction of a cell lies within its ring's radius of its centre). */
+static void classify_horizon(const pv_estimator *e, pv_worker_state *s, const double t[3], const double b[3],
+                             const double n[3])
+{
+    const pv_open_grid *g = e->grid;
+    for (int i = 0; i < PV_OPEN_RINGS; ++i) {
+        uint64_t above = 0, below = 0;
+        for (int j = 0; j < PV_OPEN_SECTORS; ++j) {
+            const double *c = g->centre[i * PV_OPEN_SECTORS + j];
+            double z = c[0] * t[2] + c[1] * b[2] + c[2] * n[2];
+            double elevation = asin(fmax(-1.0, fmin(1.0, z)));
+            int up = elevation - g->ring_radius[i] > 1e-9, down = elevation + g->ring_radius[i] < -1e-9;
+            if (!up && !down) { /* near the horizon: the cell's exact extremes of z */
+                double u0 = (double)i / PV_OPEN_RINGS, u1 = (double)(i + 1) / PV_OPEN_RINGS;
+                double p0 = 2 * M_PI * j / PV_OPEN_SECTORS, p1 = 2 * M_PI * (j + 1) / PV_OPEN_SECTORS, d[3];
+                up = lowest_z(u0, u1, p0, p1, t, b, n, d) >= 0;
+                down = highest_z(u0, u1, p0, p1, t, b, n, d) <= 0;
+            }
+            above |= (uint64_t)up << j;
+            below |= (uint64_t)down << j;
+        }
+        s->above[i] = above, s->below[i] = below;
+    }
+}
+
+/* Per point: which cells the occluders can reach; under a piecewise-uniform
+ * sky, the value of the cells known without sampling and the table that
+ * samples the others (uniform over them, or the sky-importance table's
+ * density restricted to them). */
+static void classify_point(const pv_estimator *e, pv_worker_state *s, const double relative[3], const double t[3],
+                           const double b[3], const double n[3], double size, const pv_origins *origins)
+{
+    enum { R = PV_OPEN_RINGS, S = PV_OPEN_SECTORS };
+    if (!e->bounds) {
+        s->any_open = s->use_fine = 0;
+        s->exact_value = 0;
+        s->share = 1;
+        return;
+    }
+    if (s->open_valid) { /* a neighbour's classification, if it covers this point */
+        double gap[3], distance;
+        for (int k = 0; k < 3; ++k) gap[k] = relative[k] - s->open_anchor[k];
+        distance = sqrt(gap[0] * gap[0] + gap[1] * gap[1] + gap[2] * gap[2]);
+        double off_plane = fabs(gap[0] * n[0] + gap[1] * n[1] + gap[2] * n[2]);
+        if (off_plane <= 0.125 * s->open_clearance && distance + origins->reach <= s->open_radius &&
+            0.5 * origins->height - off_plane >= s->open_clearance)
+            return;
+    }
+    s->any_open = s->use_fine = 0;
+    s->exact_value = 0;
+    s->share = 1;
+    /* For this point and its next neighbours: a ball a few point spacings
+     * wide, at most a sixteenth of the face (cones a few degrees wider, for
+     * far fewer queries). */
+    const double radius = origins->reach + fmin(size / 16, e->neighbourhood);
+    s->open_valid = 1;
+    memcpy(s->open_anchor, relative, sizeof s->open_anchor);
+    s->open_radius = radius;
+    s->open_clearance = 0.4 * origins->height;
+    uint32_t closed = pv_occluder_bounds_closed(e->bounds, e->grid, relative, t, b, n, radius, s->open_clearance,
+                                                s->closed);
+    s->any_open = closed < R * S;
+    if (!e->piecewise_uniform) return;
+    uint32_t exact = 0, sampled = 0;
+    double value = 0, total = 0;
+    for (int i = 0; i < R; ++i) {
+        uint64_t above = s->above[i], below = s->below[i];
+        uint64_t known = (~s->closed[i] & (above | below)) | (e->lower_radiance <= 0 ? below : 0) |
+                         (e->upper_radiance <= 0 ? above : 0);
+        s->exact[i] = known;
+        exact += (uint32_t)__builtin_popcountll(known);
+        value += __builtin_popcountll(known & above) * e->upper_radiance +
+                 __builtin_popcountll(known & below) * e->lower_radiance;
+    }
+    if (!exact) return; /* nothing known: sampled as without bounds (rays skipped where open) */
+    s->use_fine = 1;
+    s->exact_value = M_PI * value / (R * S) * e->inverse_reference;
+    for (int i = 0; i < R; ++i) {
+        double ring = 0;
+        for (int j = 0; j < S; ++j) {
+            double w = 0;
+            if (!((s->exact[i] >> j) & 1)) {
+                w = e->sampler == PVACC_SAMPLER_SKY_IMPORTANCE
+                        ? s->cell_probability[(i * PV_TABLE_RINGS / R) * PV_TABLE_SECTORS + j * PV_TABLE_SECTORS / S]
+                        : 1.0;
+                sampled++;
+            }
+            s->fine_probability[i * S + j] = w;
+            ring += w;
+        }
+        s->fine_ring_probability[i] = ring;
+        total += ring;
+    }
+    if (!(total > 0)) { /* what is left has no light at all */
+        s->share = 0;
+        return;
+    }
+    double running = 0;
+    s->fine_ring_cumulative[0] = 0;
+    for (int i = 0; i < R; ++i) {
+        double ring = s->fine_ring_probability[i], within = 0, *c = s->fine_cumulative + i * (S + 1);
+        c[0] = 0;
+        for (int j = 0; j < S; ++j) {
+            within += s->fine_probability[i * S + j];
+            c[j + 1] = ring > 0 ? within / ring : (j + 1.0) / S;
+        }
+        c[S] = 1;
+        running += ring / total;
+        s->fine_ring_cumulative[i + 1] = running;
+    }
+    s->fine_ring_cumulative[R] = 1;
+    /* guides: for x = g / G, the last entry whose running sum is <= x */
+    for (int g = 0, i = 0; g < 2 * R; ++g) {
+        while (i < R - 1 && s->fine_ring_cumulative[i + 1] <= (double)g / (2 * R)) i++;
+        s->fine_ring_guide[g] = (uint8_t)i;
+    }
+    for (int i = 0; i < R; ++i) {
+        const double *c = s->fine_cumulative + i * (S + 1);
+        for (int g = 0, j = 0; g < S; ++g) {
+            while (j < S - 1 && c[j + 1] <= (double)g / S) j++;
+            s->fine_sector_guide[i * S + g] = (uint8_t)j;
+        }
+    }
+    s->share = (double)sampled / (R * S);
 }
 
 static double open_accessibility(const pv_estimator *e, const double n[3])
@@ -380,7 +587,10 @@ static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
             v = pv_unit(pv_mix64(bits));
         } else {
             pv_owen_sobol2(k, batch_seed, &u, &v);
-            if (e->sampler == PVACC_SAMPLER_SKY_IMPORTANCE) density = warp_by_table(s, &u, &v);
+            if (s->use_fine)
+                density = warp_fine(s, &u, &v);
+            else if (e->sampler == PVACC_SAMPLER_SKY_IMPORTANCE)
+                density = warp_by_table(s, &u, &v);
         }
         double local[3], d[3];
         pv_cosine_local(u, v, local);
@@ -393,14 +603,18 @@ static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
             s->skipped++;
             continue;
         }
-        if (d[2] > 0)
+        const int open = s->any_open && open_at(s, u, v);
+        if (open)
+            s->open_samples++;
+        else if (d[2] > 0)
             s->sky_rays++;
         else
             s->ground_rays++;
         double ps = 0, pt = 0;
         if (origins->footprint) position_sample(k, size, position_seed, &ps, &pt);
         uint32_t bin = patch >= 0 ? (uint32_t)patch : e->patch_count; /* a patch, or the ground */
-        packet_add(packet, origin_at(origins, ps, pt, origin_buffer), d, scale * radiance / density, slot, bin);
+        packet_add(packet, origin_at(origins, ps, pt, origin_buffer), d, scale * radiance / density, slot, bin,
+                   open);
         if (packet->count == PV_PACKET) packet_flush(e, s, packet, sums);
     }
     if (!e->sun_samples) return;
@@ -432,12 +646,16 @@ static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
             s->skipped++;
             continue;
         }
-        s->sun_rays++;
+        const int open = s->any_open && open_towards(s, d, t, b, n);
+        if (open)
+            s->open_samples++;
+        else
+            s->sun_rays++;
         double ps = 0, pt = 0;
         if (origins->footprint) position_sample(k, e->sun_samples, sun_position_seed, &ps, &pt);
         packet_add(packet, origin_at(origins, ps, pt, origin_buffer), d,
                    sun_scale * suns->irradiance[which] * inverse_probability * c, slot,
-                   e->patch_count + 1 + which);
+                   e->patch_count + 1 + which, open);
         if (packet->count == PV_PACKET) packet_flush(e, s, packet, sums);
     }
 }
@@ -485,6 +703,8 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     if (!s->have_cache || memcmp(n, s->cached_normal, sizeof n) != 0) {
         s->cached_open = open_accessibility(e, n);
         if (e->sampler == PVACC_SAMPLER_SKY_IMPORTANCE) build_table(e, s, t, b, n);
+        if (e->bounds) classify_horizon(e, s, t, b, n);
+        s->open_valid = 0; /* a classification holds for one normal */
         if (!build_sun_weights(e, s, n)) {
             s->out_of_memory = 1;
             return 0;
@@ -497,6 +717,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     for (int k = 0; k < 3; ++k) relative[k] = position[k] - e->center[k];
     pv_origins origins;
     origins_init(&origins, relative, n, size > 0 ? size : e->half_extent, footprint);
+    classify_point(e, s, relative, t, b, n, size > 0 ? size : e->half_extent, &origins);
     pv_packet packet;
     packet_reset(&packet, origins.fixed);
 
@@ -510,9 +731,26 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
             first_size *= 2;
         first_count = (uint32_t)((plan->fixed_samples + first_size - 1) / first_size);
     }
-    batch_stats stats;
     s->tally_on = e->tally && plan->stream == 0;
     s->tally_count = 0;
+    if (s->use_fine && !(s->share > 0)) { /* every cell is known: no sample, no error */
+        out->acc = s->exact_value;
+        out->acc_stderr = 0;
+        out->samples = 0;
+        out->tally_scale = 1;
+        out->open = s->cached_open;
+        out->sf = s->cached_open > 0 ? out->acc / s->cached_open : 1;
+        out->sf_stderr = 0;
+        return 1;
+    }
+    if (adaptive && s->use_fine) {
+        /* The pilot samples only the unknown cells, as densely as it would
+         * sample the whole hemisphere: its share of the pilot. */
+        double pilot = fmax(PV_MIN_BATCHES, ceil((double)first_count * first_size * s->share));
+        first_size = pv_batch_size((uint32_t)pilot, e->batch_cap);
+        first_count = (uint32_t)ceil(pilot / first_size);
+    }
+    batch_stats stats;
     if (!run_batches(e, s, &packet, point_seed, 0, first_count, first_size, t, b, n, &origins, cancel, &stats)) return 0;
     uint64_t traced = (uint64_t)stats.count * stats.size; /* samples drawn, pilot included */
     if (adaptive) {
@@ -556,6 +794,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     double resolution = fabs(mean) / ((double)batches * stats.size);
     stderr_acc = sqrt(stderr_acc * stderr_acc + 2 * resolution * resolution);
     s->samples += traced;
+    mean += s->exact_value; /* the sampled cells' estimate plus the known ones */
     out->acc = mean;
     out->acc_stderr = stderr_acc;
     out->samples = traced > UINT32_MAX ? UINT32_MAX : (uint32_t)traced;

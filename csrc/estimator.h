@@ -7,6 +7,7 @@
 #include <stdatomic.h>
 
 #include "embree_compat.h"
+#include "occluder_bounds.h"
 #include "pvacc.h"
 
 /* Per-point importance table over the cosine-warped unit square. */
@@ -49,6 +50,14 @@ typedef struct pv_estimator {
     double sample_bound;       /* largest value a batch mean can take */
     int tally;                 /* record each unoccluded ray's bin (weather skies' cell tallies) */
     uint32_t patch_count;      /* tally bins: patches, then the ground, then one per sun */
+    /* Where occluders can be (NULL: every direction is traced, as the plain
+     * cosine sampler always does).  Directions the bounds leave open need no
+     * ray; under a piecewise-uniform sky an open cell's light is integrated
+     * exactly and only the other cells are sampled. */
+    const pv_occluder_bounds *bounds;
+    const pv_open_grid *grid;
+    double neighbourhood;      /* a few times the typical distance between neighbouring points:
+                                  how far a point's open-sky classification is reused */
 } pv_estimator;
 
 typedef struct pv_worker_state {
@@ -70,6 +79,26 @@ typedef struct pv_worker_state {
     double *tally_value;
     size_t tally_count, tally_capacity;
     int out_of_memory;         /* a buffer above could not grow: the job fails */
+    /* The open sky of the point being estimated (estimator->bounds). */
+    uint64_t closed[PV_OPEN_RINGS];  /* cells a ray may be blocked in */
+    uint64_t exact[PV_OPEN_RINGS];   /* cells not sampled: their light is known */
+    uint64_t above[PV_OPEN_RINGS], below[PV_OPEN_RINGS]; /* wholly above / below the horizon (cached normal) */
+    int any_open;        /* some sampled direction may need no ray */
+    int use_fine;        /* some cell is exact: the fine table samples the others */
+    double exact_value;  /* Acc carried by the exact cells */
+    double share;        /* the sampled cells' share of the square */
+    double fine_probability[PV_OPEN_RINGS * PV_OPEN_SECTORS]; /* weights, while building */
+    double fine_ring_probability[PV_OPEN_RINGS];
+    double fine_cumulative[PV_OPEN_RINGS * (PV_OPEN_SECTORS + 1)]; /* per ring, running share of its sectors */
+    double fine_ring_cumulative[PV_OPEN_RINGS + 1];
+    uint8_t fine_ring_guide[2 * PV_OPEN_RINGS];                 /* where warp_fine starts looking */
+    uint8_t fine_sector_guide[PV_OPEN_RINGS * PV_OPEN_SECTORS];
+    uint64_t open_samples; /* samples of open directions: no ray */
+    /* The classification above holds for every origin within open_radius of
+     * open_anchor, in the plane of the cached normal through it, for ray
+     * origins at least open_clearance above that plane: neighbours reuse it. */
+    int open_valid;
+    double open_anchor[3], open_radius, open_clearance;
 } pv_worker_state;
 
 /* Frees the buffers of a worker state. */

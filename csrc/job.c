@@ -33,6 +33,7 @@ typedef enum job_state { JOB_READY, JOB_RUNNING, JOB_DONE, JOB_CANCELLED } job_s
 struct pvacc_job {
     pvacc_context *context;
     pv_estimator estimator;
+    pv_open_grid *open_grid;   /* the estimator's cells of open sky */
     pvacc_settings settings;
     size_t count;
     uint32_t cell_count;
@@ -102,6 +103,35 @@ void pvacc_settings_init(pvacc_settings *settings)
     settings->extreme_refinement = 16;
 }
 
+static int by_value(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+/* The median distance between points that follow each other in the order
+ * and share a normal (at most 65536 of them looked at); 0 if none. */
+static double typical_spacing(const size_t *order, size_t n, const double *normals, const double *positions)
+{
+    size_t stride = n / 65536 + 1, count = 0;
+    double *d = malloc(sizeof *d * (n / stride + 1));
+    if (!d) return 0;
+    for (size_t k = 1; k < n; k += stride) {
+        size_t i = order[k - 1], j = order[k];
+        if (memcmp(normals + 3 * i, normals + 3 * j, 3 * sizeof(double))) continue;
+        double dx = positions[3 * i] - positions[3 * j], dy = positions[3 * i + 1] - positions[3 * j + 1],
+               dz = positions[3 * i + 2] - positions[3 * j + 2], distance = sqrt(dx * dx + dy * dy + dz * dz);
+        if (distance > 0) d[count++] = distance;
+    }
+    double median = 0;
+    if (count) {
+        qsort(d, count, sizeof *d, by_value);
+        median = d[count / 2];
+    }
+    free(d);
+    return median;
+}
+
 static pvacc_status configure(pvacc_job *job, const pvacc_scene *scene, const pvacc_sky *sky)
 {
     pvacc_context *ctx = job->context;
@@ -161,6 +191,10 @@ static pvacc_status configure(pvacc_job *job, const pvacc_scene *scene, const pv
     }
     e->scene = pv_scene_embree(scene);
     e->sky = sky;
+    if (e->sampler != PVACC_SAMPLER_COSINE && pv_scene_bounds(scene)) {
+        e->bounds = pv_scene_bounds(scene);
+        e->grid = job->open_grid;
+    }
     pv_scene_frame(scene, e->center, &e->half_extent);
     e->seed = s->seed;
     e->inverse_reference = 1 / pv_sky_reference(sky);
@@ -177,6 +211,7 @@ static pvacc_status configure(pvacc_job *job, const pvacc_scene *scene, const pv
 
 typedef struct normal_key {
     double n[3];
+    uint64_t place; /* Morton code of the position */
     size_t index;
 } normal_key;
 
@@ -184,17 +219,40 @@ static int by_normal(const void *a, const void *b)
 {
     const normal_key *x = a, *y = b;
     int c = memcmp(x->n, y->n, sizeof x->n);
-    return c ? c : (x->index > y->index) - (x->index < y->index);
+    if (c) return c;
+    if (x->place != y->place) return x->place < y->place ? -1 : 1;
+    return (x->index > y->index) - (x->index < y->index);
 }
 
-/* Groups equal normals (bitwise) together, keeping the original order among
- * them (texels of one face stay in scan order). */
-static void sort_by_normal(size_t *order, size_t n, const double *normals)
+/* 21 bits of each coordinate in [0, 1], interleaved: neighbours in space are
+ * mostly neighbours in this order. */
+static uint64_t morton(const double unit[3])
+{
+    uint64_t code = 0;
+    uint32_t q[3];
+    for (int k = 0; k < 3; ++k) {
+        double x = unit[k] < 0 ? 0 : unit[k] > 1 ? 1 : unit[k];
+        q[k] = (uint32_t)(x * 2097151.0);
+    }
+    for (int bit = 20; bit >= 0; --bit)
+        for (int k = 0; k < 3; ++k) code = (code << 1) | ((q[k] >> bit) & 1u);
+    return code;
+}
+
+/* Groups equal normals (bitwise) together and, among them, orders points
+ * along a space-filling curve, so that neighbours come one after another
+ * (they share the open-sky classification, estimator.c). */
+static void sort_by_normal(size_t *order, size_t n, const double *normals, const double *positions,
+                           const double center[3], double half_extent)
 {
     normal_key *keys = malloc(sizeof *keys * (n ? n : 1));
     if (!keys) return; /* the identity order is still correct, only slower */
+    double span = half_extent > 0 ? 2 * half_extent : 1;
     for (size_t i = 0; i < n; ++i) {
         memcpy(keys[i].n, normals + 3 * i, sizeof keys[i].n);
+        double unit[3];
+        for (int k = 0; k < 3; ++k) unit[k] = (positions[3 * i + k] - center[k]) / span + 0.5;
+        keys[i].place = morton(unit);
         keys[i].index = i;
     }
     qsort(keys, n, sizeof *keys, by_normal);
@@ -275,7 +333,8 @@ static pvacc_status copy_points(pvacc_job *job, const pvacc_points *p)
         for (int k = 0; k < 3; ++k) job->normals[3 * i + k] = u[k] / length;
     }
     for (size_t i = 0; i < n; ++i) job->order[i] = i;
-    sort_by_normal(job->order, n, job->normals);
+    sort_by_normal(job->order, n, job->normals, job->positions, job->estimator.center, job->estimator.half_extent);
+    job->estimator.neighbourhood = 4 * typical_spacing(job->order, n, job->normals, job->positions);
     for (size_t i = 0; i < n; ++i) {
         job->weights[i] = p->weights ? p->weights[i] : 1.0;
         job->sizes[i] = p->sizes ? p->sizes[i] : 0.0;
@@ -304,7 +363,15 @@ pvacc_status pvacc_job_create(pvacc_context *context, const pvacc_scene *scene, 
         job->settings = *settings;
     else
         pvacc_settings_init(&job->settings);
-    pvacc_status status = configure(job, scene, sky);
+    pvacc_status status = PVACC_OK;
+    if (pv_scene_bounds(scene)) {
+        job->open_grid = malloc(sizeof *job->open_grid);
+        if (job->open_grid)
+            pv_open_grid_init(job->open_grid);
+        else
+            status = pv_fail(context, PVACC_ERROR_OUT_OF_MEMORY, "job: out of memory");
+    }
+    if (status == PVACC_OK) status = configure(job, scene, sky);
     if (status == PVACC_OK) status = copy_points(job, points);
     if (status != PVACC_OK) {
         pvacc_job_destroy(job);
@@ -461,7 +528,7 @@ static void *worker(void *argument)
     job->stats.sky_rays += state.sky_rays;
     job->stats.ground_rays += state.ground_rays;
     job->stats.sun_rays += state.sun_rays;
-    job->stats.skipped_samples += state.skipped;
+    job->stats.skipped_samples += state.skipped + state.open_samples;
     pthread_mutex_unlock(&job->stats_lock);
     return NULL;
 }
@@ -701,6 +768,7 @@ void pvacc_job_destroy(pvacc_job *job)
     }
     free(job->positions), free(job->normals), free(job->weights), free(job->sizes), free(job->cells), free(job->targets);
     free(job->order), free(job->footprint_first), free(job->footprint_triangles), free(job->footprint_cumulative);
+    free(job->open_grid);
     free(job->open);
     free(job->acc), free(job->acc_stderr), free(job->sf), free(job->sf_stderr), free(job->samples);
     free(job->cell_results), free(job->threads), free(job->refine), free(job->extreme_acc), free(job->extreme_stderr);

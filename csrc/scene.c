@@ -9,9 +9,9 @@
 
 typedef struct pv_mesh {
     char name[96];
-    float *vertices;     /* object space; freed after commit */
+    float *vertices;     /* object space; freed after commit unless the bounds use them */
     uint32_t vertex_count;
-    uint32_t *triangles; /* freed after commit */
+    uint32_t *triangles; /* the same */
     uint32_t triangle_count;
     double lo[3], hi[3]; /* object-space bounds */
     uint32_t placements;
@@ -30,6 +30,8 @@ struct pvacc_scene {
     pv_instance *instances;
     uint32_t instance_count, instance_capacity;
     int committed;
+    int bounds_off;                /* pvacc_scene_set_occluder_bounds(scene, 0) */
+    pv_occluder_bounds *bounds;    /* built at commit */
     RTCScene root;
     double center[3];
     double half_extent;
@@ -39,6 +41,7 @@ struct pvacc_scene {
 static const double identity[12] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0};
 
 RTCScene pv_scene_embree(const pvacc_scene *scene) { return scene->root; }
+const pv_occluder_bounds *pv_scene_bounds(const pvacc_scene *scene) { return scene->bounds; }
 int pv_scene_is_committed(const pvacc_scene *scene) { return scene->committed; }
 void pv_scene_frame(const pvacc_scene *scene, double center[3], double *half_extent)
 {
@@ -66,6 +69,7 @@ void pvacc_scene_destroy(pvacc_scene *scene)
         if (scene->meshes[i].embree) rtcReleaseScene(scene->meshes[i].embree);
     }
     if (scene->root) rtcReleaseScene(scene->root);
+    pv_occluder_bounds_destroy(scene->bounds);
     free(scene->meshes);
     free(scene->instances);
     free(scene);
@@ -254,6 +258,51 @@ static uint32_t compute_frame(pvacc_scene *scene)
     return UINT32_MAX;
 }
 
+/* The occluder bounds, from the meshes while their arrays are still here. */
+static pvacc_status build_bounds(pvacc_scene *scene)
+{
+    pv_bounds_mesh *meshes = calloc(scene->mesh_count ? scene->mesh_count : 1, sizeof *meshes);
+    pv_bounds_placement *placements =
+        calloc(scene->instance_count ? scene->instance_count : 1, sizeof *placements);
+    if (meshes && placements) {
+        for (uint32_t i = 0; i < scene->mesh_count; ++i) {
+            meshes[i].vertices = scene->meshes[i].vertices;
+            meshes[i].triangles = scene->meshes[i].triangles;
+            meshes[i].triangle_count = scene->meshes[i].triangle_count;
+        }
+        for (uint32_t i = 0; i < scene->instance_count; ++i) {
+            const pv_instance *instance = &scene->instances[i];
+            placements[i].mesh = instance->mesh;
+            placements[i].transform = instance->m;
+            placements[i].exact =
+                scene->meshes[instance->mesh].placements <= 1 || needs_flattening(instance->m);
+        }
+        scene->bounds = pv_occluder_bounds_build(meshes, placements, scene->instance_count, scene->center);
+    }
+    free(meshes);
+    free(placements);
+    if (!scene->bounds) return pv_fail(scene->context, PVACC_ERROR_OUT_OF_MEMORY, "out of memory bounding the occluders");
+    return PVACC_OK;
+}
+
+pvacc_status pvacc_scene_set_occluder_bounds(pvacc_scene *scene, int enabled)
+{
+    if (!scene) return PVACC_ERROR_INVALID_ARGUMENT;
+    if (scene->committed)
+        return pv_fail(scene->context, PVACC_ERROR_INVALID_STATE, "occluder bounds: the scene is already committed");
+    scene->bounds_off = !enabled;
+    return PVACC_OK;
+}
+
+pvacc_status pvacc_scene_get_occluder_bounds_bytes(const pvacc_scene *scene, uint64_t *out_bytes)
+{
+    if (!scene || !out_bytes) return PVACC_ERROR_INVALID_ARGUMENT;
+    if (!scene->committed)
+        return pv_fail(scene->context, PVACC_ERROR_INVALID_STATE, "occluder bounds: the scene is not committed");
+    *out_bytes = pv_occluder_bounds_bytes(scene->bounds);
+    return PVACC_OK;
+}
+
 pvacc_status pvacc_scene_commit(pvacc_scene *scene)
 {
     if (!scene) return PVACC_ERROR_INVALID_ARGUMENT;
@@ -318,8 +367,12 @@ pvacc_status pvacc_scene_commit(pvacc_scene *scene)
     }
     rtcCommitScene(scene->root);
     if (ctx->embree_error[0]) return embree_failure(scene, "building the scene");
-    /* Embree holds its own copies now. */
-    for (uint32_t i = 0; i < scene->mesh_count; ++i) {
+    if (!scene->bounds_off) {
+        pvacc_status status = build_bounds(scene);
+        if (status != PVACC_OK) return status;
+    }
+    /* Embree holds its own copies now; the bounds read the meshes' arrays. */
+    for (uint32_t i = 0; !scene->bounds && i < scene->mesh_count; ++i) {
         free(scene->meshes[i].vertices);
         free(scene->meshes[i].triangles);
         scene->meshes[i].vertices = NULL;

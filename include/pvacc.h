@@ -117,6 +117,22 @@ PVACC_API pvacc_status pvacc_scene_add_instance(pvacc_scene *scene, uint32_t mes
 /* Builds the ray tracing structures.  After this the scene is immutable. */
 PVACC_API pvacc_status pvacc_scene_commit(pvacc_scene *scene);
 
+/* Occluder bounds (on unless turned off before commit): at commit the scene
+ * also bounds its triangles in clusters of a few, and a job then knows, per
+ * point, the directions in which nothing can block a ray (a conservative
+ * bound: each cluster's box seen from the point; boxes below the point's
+ * tangent plane cannot block it).  Those directions need no ray.  Under a
+ * piecewise-uniform sky (the uniform dome, with or without a uniform ground)
+ * their light is integrated exactly and the samples go to the other
+ * directions only, so a point with nothing in view costs no ray and has zero
+ * error; in adaptive mode the pilot shrinks with the share still sampled.
+ * The plain cosine sampler ignores the bounds (it stays the textbook
+ * estimator).  Off, every direction is traced as before.  Same seed, same
+ * results for any thread count, on or off. */
+PVACC_API pvacc_status pvacc_scene_set_occluder_bounds(pvacc_scene *scene, int enabled);
+/* Memory the bounds take (0 when off); after commit. */
+PVACC_API pvacc_status pvacc_scene_get_occluder_bounds_bytes(const pvacc_scene *scene, uint64_t *out_bytes);
+
 typedef struct pvacc_scene_info {
     uint32_t mesh_count;
     uint32_t instance_count;
@@ -319,7 +335,8 @@ typedef struct pvacc_job_stats {
     uint64_t sky_rays;            /* rays traced towards the sky (z > 0) */
     uint64_t ground_rays;         /* rays traced towards a bright ground */
     uint64_t sun_rays;            /* rays traced towards the solar disc */
-    uint64_t skipped_samples;     /* directions of zero radiance: not traced */
+    uint64_t skipped_samples;     /* directions not traced: zero radiance, or open sky by the
+                                     occluder bounds (pvacc_scene_set_occluder_bounds) */
     double seconds;               /* wall time of the run */
     pvacc_sampler sampler;        /* the sampler actually used */
 } pvacc_job_stats;

@@ -1,0 +1,572 @@
+/* occluder_bounds.c - clusters of triangles in boxes, a tree over them, and
+ * the cells of a point's hemisphere that those boxes can reach.
+ *
+ * Everything here is conservative: a cell is left open only if no ray of it
+ * can hit a triangle, so an open cell's light is known exactly.  The boxes
+ * are padded for the rounding between these bounds and what Embree traces. */
+#include "occluder_bounds.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* Triangles per cluster: small enough that a cluster next to a point (a wall
+ * under the eaves) bounds little more than itself. */
+#define LEAF_TRIANGLES 16
+/* A subtree seen under a cone narrower than this is marked as one cone. */
+#define GROUP_SIN 0.2
+/* Float directions and origins: a margin on every cone (radians). */
+#define DIRECTION_MARGIN 1e-6
+
+typedef struct leaf {
+    uint32_t placement; /* whose transform places the triangles */
+    uint32_t first, count; /* the cluster: order[first .. first + count) of the placement's mesh */
+    double pad;         /* the traced triangles lie within pad of these (float rounding) */
+} leaf;
+
+typedef struct node {
+    double lo[3], hi[3];
+    uint32_t child[2]; /* internal: the two children; a leaf: child[0] is its cluster, child[1] UINT32_MAX */
+} node;
+
+typedef struct placed_mesh {
+    pv_bounds_mesh mesh;
+    uint32_t *order;          /* the mesh's triangles, cluster by cluster */
+    uint32_t *cluster_first;  /* cluster_count + 1 */
+    uint32_t cluster_count;
+} placed_mesh;
+
+struct pv_occluder_bounds {
+    placed_mesh *meshes;
+    uint32_t mesh_count;
+    double (*transforms)[12]; /* per placement, translation relative to the scene centre */
+    uint32_t *placement_mesh;
+    uint32_t placement_count;
+    leaf *leaves;
+    uint32_t leaf_count;
+    node *nodes;
+    uint32_t node_count;
+};
+
+static double dot(const double a[3], const double b[3]) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+
+static double norm(const double a[3]) { return sqrt(dot(a, a)); }
+
+static void vertex(const pv_bounds_mesh *m, uint32_t triangle, int k, double out[3])
+{
+    const float *p = m->vertices + 3 * (size_t)m->triangles[3 * (size_t)triangle + k];
+    out[0] = p[0], out[1] = p[1], out[2] = p[2];
+}
+
+static void place(const double m[12], const double p[3], double out[3])
+{
+    for (int r = 0; r < 3; ++r) out[r] = m[4 * r] * p[0] + m[4 * r + 1] * p[1] + m[4 * r + 2] * p[2] + m[4 * r + 3];
+}
+
+/* ---- clusters of one mesh, in object space ---- */
+
+/* Orders tris[lo, hi) so that the element at mid is where it would be if
+ * sorted by centroid coordinate axis (Hoare's selection). */
+static void select_by(uint32_t *tris, uint32_t lo, uint32_t hi, uint32_t mid, const double *centroids, int axis)
+{
+    while (hi - lo > 1) {
+        double pivot = centroids[3 * (size_t)tris[lo + (hi - lo) / 2] + axis];
+        uint32_t i = lo, j = hi - 1;
+        while (i <= j) {
+            while (centroids[3 * (size_t)tris[i] + axis] < pivot) i++;
+            while (centroids[3 * (size_t)tris[j] + axis] > pivot) j--;
+            if (i <= j) {
+                uint32_t s = tris[i];
+                tris[i] = tris[j], tris[j] = s;
+                i++;
+                if (j == 0) break;
+                j--;
+            }
+        }
+        if (mid <= j) hi = j + 1;
+        else if (mid >= i) lo = i;
+        else return;
+    }
+}
+
+static int split_clusters(uint32_t *tris, uint32_t lo, uint32_t hi, const double *centroids, placed_mesh *out,
+                          uint32_t *capacity)
+{
+    if (hi - lo <= LEAF_TRIANGLES) {
+        if (out->cluster_count + 1 >= *capacity) {
+            uint32_t grown = *capacity ? 2 * *capacity : 64;
+            uint32_t *first = realloc(out->cluster_first, grown * sizeof *first);
+            if (!first) return 0;
+            out->cluster_first = first, *capacity = grown;
+        }
+        out->cluster_first[out->cluster_count++] = lo;
+        out->cluster_first[out->cluster_count] = hi;
+        return 1;
+    }
+    double bl[3] = {INFINITY, INFINITY, INFINITY}, bh[3] = {-INFINITY, -INFINITY, -INFINITY};
+    for (uint32_t i = lo; i < hi; ++i)
+        for (int k = 0; k < 3; ++k) {
+            double x = centroids[3 * (size_t)tris[i] + k];
+            bl[k] = fmin(bl[k], x), bh[k] = fmax(bh[k], x);
+        }
+    int axis = 0;
+    for (int k = 1; k < 3; ++k)
+        if (bh[k] - bl[k] > bh[axis] - bl[axis]) axis = k;
+    uint32_t mid = lo + (hi - lo) / 2;
+    select_by(tris, lo, hi, mid, centroids, axis);
+    return split_clusters(tris, lo, mid, centroids, out, capacity) &&
+           split_clusters(tris, mid, hi, centroids, out, capacity);
+}
+
+/* Median splits of the triangles' centroids down to clusters of a few. */
+static int cluster_mesh(placed_mesh *out)
+{
+    const pv_bounds_mesh *m = &out->mesh;
+    if (!m->triangle_count) return 1;
+    out->order = malloc(sizeof *out->order * m->triangle_count);
+    double *centroids = malloc(sizeof *centroids * 3 * (size_t)m->triangle_count);
+    int ok = out->order && centroids;
+    if (ok) {
+        for (uint32_t i = 0; i < m->triangle_count; ++i) {
+            out->order[i] = i;
+            for (int k = 0; k < 3; ++k) centroids[3 * (size_t)i + k] = 0;
+            for (int v = 0; v < 3; ++v) {
+                double p[3];
+                vertex(m, i, v, p);
+                for (int k = 0; k < 3; ++k) centroids[3 * (size_t)i + k] += p[k] / 3;
+            }
+        }
+        uint32_t capacity = 0;
+        ok = split_clusters(out->order, 0, m->triangle_count, centroids, out, &capacity);
+    }
+    free(centroids);
+    return ok;
+}
+
+/* ---- the tree over all placed clusters ---- */
+
+/* The placed vertex k of triangle `triangle` of a leaf, relative to the scene centre. */
+static void leaf_vertex(const pv_occluder_bounds *b, const leaf *f, uint32_t i, int k, double out[3])
+{
+    const placed_mesh *pm = &b->meshes[b->placement_mesh[f->placement]];
+    double p[3];
+    vertex(&pm->mesh, pm->order[f->first + i], k, p);
+    place(b->transforms[f->placement], p, out);
+}
+
+static void leaf_bounds(const pv_occluder_bounds *b, const leaf *f, double lo[3], double hi[3])
+{
+    for (int k = 0; k < 3; ++k) lo[k] = INFINITY, hi[k] = -INFINITY;
+    for (uint32_t i = 0; i < f->count; ++i)
+        for (int v = 0; v < 3; ++v) {
+            double p[3];
+            leaf_vertex(b, f, i, v, p);
+            for (int k = 0; k < 3; ++k) lo[k] = fmin(lo[k], p[k] - f->pad), hi[k] = fmax(hi[k], p[k] + f->pad);
+        }
+}
+
+typedef struct build_item {
+    uint32_t leaf;
+    double centre[3];
+} build_item;
+
+/* Hoare's selection on the items' centres along axis (as select_by). */
+static void select_items(build_item *items, uint32_t lo, uint32_t hi, uint32_t mid, int axis)
+{
+    while (hi - lo > 1) {
+        double pivot = items[lo + (hi - lo) / 2].centre[axis];
+        uint32_t i = lo, j = hi - 1;
+        while (i <= j) {
+            while (items[i].centre[axis] < pivot) i++;
+            while (items[j].centre[axis] > pivot) j--;
+            if (i <= j) {
+                build_item s = items[i];
+                items[i] = items[j], items[j] = s;
+                i++;
+                if (j == 0) break;
+                j--;
+            }
+        }
+        if (mid <= j) hi = j + 1;
+        else if (mid >= i) lo = i;
+        else return;
+    }
+}
+
+/* Median split along the longest axis of the centres; returns the node.
+ * bounds->nodes holds the leaves' boxes in lo/hi of a scratch copy. */
+static uint32_t build_tree(pv_occluder_bounds *bounds, const node *boxes, build_item *items, uint32_t count)
+{
+    uint32_t index = bounds->node_count++;
+    node *nd = &bounds->nodes[index];
+    double cl[3] = {INFINITY, INFINITY, INFINITY}, ch[3] = {-INFINITY, -INFINITY, -INFINITY};
+    for (int k = 0; k < 3; ++k) nd->lo[k] = INFINITY, nd->hi[k] = -INFINITY;
+    for (uint32_t i = 0; i < count; ++i) {
+        const node *box = &boxes[items[i].leaf];
+        for (int k = 0; k < 3; ++k) {
+            nd->lo[k] = fmin(nd->lo[k], box->lo[k]), nd->hi[k] = fmax(nd->hi[k], box->hi[k]);
+            cl[k] = fmin(cl[k], items[i].centre[k]), ch[k] = fmax(ch[k], items[i].centre[k]);
+        }
+    }
+    if (count == 1) {
+        nd->child[0] = items[0].leaf, nd->child[1] = UINT32_MAX;
+        return index;
+    }
+    int axis = 0;
+    for (int k = 1; k < 3; ++k)
+        if (ch[k] - cl[k] > ch[axis] - cl[axis]) axis = k;
+    uint32_t half = count / 2;
+    select_items(items, 0, count, half, axis);
+    uint32_t left = build_tree(bounds, boxes, items, half);
+    uint32_t right = build_tree(bounds, boxes, items + half, count - half);
+    bounds->nodes[index].child[0] = left, bounds->nodes[index].child[1] = right; /* preallocated: nd did not move */
+    return index;
+}
+
+void pv_occluder_bounds_destroy(pv_occluder_bounds *bounds)
+{
+    if (!bounds) return;
+    for (uint32_t i = 0; bounds->meshes && i < bounds->mesh_count; ++i) {
+        free(bounds->meshes[i].order);
+        free(bounds->meshes[i].cluster_first);
+    }
+    free(bounds->meshes);
+    free(bounds->transforms);
+    free(bounds->placement_mesh);
+    free(bounds->leaves);
+    free(bounds->nodes);
+    free(bounds);
+}
+
+pv_occluder_bounds *pv_occluder_bounds_build(const pv_bounds_mesh *meshes, const pv_bounds_placement *placements,
+                                             uint32_t placement_count, const double center[3])
+{
+    pv_occluder_bounds *bounds = calloc(1, sizeof *bounds);
+    if (!bounds) return NULL;
+    uint32_t mesh_count = 0;
+    for (uint32_t i = 0; i < placement_count; ++i)
+        if (placements[i].mesh + 1 > mesh_count) mesh_count = placements[i].mesh + 1;
+    bounds->mesh_count = mesh_count;
+    bounds->meshes = calloc(mesh_count ? mesh_count : 1, sizeof *bounds->meshes);
+    bounds->transforms = malloc(sizeof *bounds->transforms * (placement_count ? placement_count : 1));
+    bounds->placement_mesh = malloc(sizeof *bounds->placement_mesh * (placement_count ? placement_count : 1));
+    bounds->placement_count = placement_count;
+    char *done = calloc(mesh_count ? mesh_count : 1, 1);
+    int ok = bounds->meshes && bounds->transforms && bounds->placement_mesh && done;
+    uint64_t total = 0;
+    for (uint32_t i = 0; ok && i < placement_count; ++i) {
+        uint32_t m = placements[i].mesh;
+        if (!done[m]) {
+            bounds->meshes[m].mesh = meshes[m];
+            ok = cluster_mesh(&bounds->meshes[m]);
+            done[m] = 1;
+        }
+        total += bounds->meshes[m].cluster_count;
+        bounds->placement_mesh[i] = m;
+        memcpy(bounds->transforms[i], placements[i].transform, sizeof bounds->transforms[i]);
+        for (int r = 0; r < 3; ++r) bounds->transforms[i][4 * r + 3] -= center[r];
+    }
+    free(done);
+    if (ok && total >= UINT32_MAX / 2) ok = 0;
+    node *boxes = NULL;
+    build_item *items = NULL;
+    if (ok && total) {
+        bounds->leaves = malloc(sizeof *bounds->leaves * total);
+        bounds->nodes = malloc(sizeof *bounds->nodes * (2 * total - 1));
+        boxes = malloc(sizeof *boxes * total);
+        items = malloc(sizeof *items * total);
+        ok = bounds->leaves && bounds->nodes && boxes && items;
+    }
+    for (uint32_t i = 0; ok && i < placement_count; ++i) {
+        const placed_mesh *pm = &bounds->meshes[placements[i].mesh];
+        for (uint32_t c = 0; c < pm->cluster_count; ++c) {
+            uint32_t index = bounds->leaf_count++;
+            leaf *f = &bounds->leaves[index];
+            f->placement = i;
+            f->first = pm->cluster_first[c];
+            f->count = pm->cluster_first[c + 1] - pm->cluster_first[c];
+            f->pad = 0;
+            leaf_bounds(bounds, f, boxes[index].lo, boxes[index].hi);
+            double magnitude = 0;
+            for (int k = 0; k < 3; ++k) magnitude = fmax(magnitude, fmax(fabs(boxes[index].lo[k]), fabs(boxes[index].hi[k])));
+            /* Embree holds flattened vertices in float (half an ulp, 2^-24
+             * of the coordinates, each) and intersects with a few ulps of
+             * slack; an instance is traced through its float transform as
+             * well.  2^-22 and 2^-16 of the coordinates cover both; the first
+             * stays a quarter of the clearance that ray origins keep above
+             * their own face (16 ulps, csrc/ray_origin.c), so a PV face's own
+             * cluster never counts as above it. */
+            f->pad = magnitude * (placements[i].exact ? 0x1p-22 : 0x1p-16);
+            for (int k = 0; k < 3; ++k) {
+                boxes[index].lo[k] -= f->pad, boxes[index].hi[k] += f->pad;
+                items[index].centre[k] = 0.5 * (boxes[index].lo[k] + boxes[index].hi[k]);
+            }
+            items[index].leaf = index;
+        }
+    }
+    if (ok && bounds->leaf_count) build_tree(bounds, boxes, items, bounds->leaf_count);
+    free(boxes);
+    free(items);
+    if (!ok) {
+        pv_occluder_bounds_destroy(bounds);
+        return NULL;
+    }
+    return bounds;
+}
+
+size_t pv_occluder_bounds_bytes(const pv_occluder_bounds *bounds)
+{
+    if (!bounds) return 0;
+    size_t bytes = sizeof *bounds + sizeof(leaf) * (size_t)bounds->leaf_count +
+                   sizeof(node) * (size_t)bounds->node_count +
+                   (sizeof(double) * 12 + sizeof(uint32_t)) * (size_t)bounds->placement_count;
+    for (uint32_t i = 0; i < bounds->mesh_count; ++i)
+        bytes += sizeof(uint32_t) * ((size_t)bounds->meshes[i].mesh.triangle_count + bounds->meshes[i].cluster_count + 1);
+    return bytes;
+}
+
+uint32_t pv_occluder_bounds_leaf_count(const pv_occluder_bounds *bounds) { return bounds ? bounds->leaf_count : 0; }
+
+/* ---- the grid and the query ---- */
+
+void pv_open_grid_init(pv_open_grid *grid)
+{
+    enum { R = PV_OPEN_RINGS, S = PV_OPEN_SECTORS };
+    for (int i = 0; i <= R; ++i) grid->ring_theta[i] = asin(sqrt((double)i / R));
+    for (int i = 0; i < R; ++i) {
+        double lo = grid->ring_theta[i], hi = grid->ring_theta[i + 1], mid = 0.5 * (lo + hi);
+        /* from the centre: along the meridian at most half the ring's height,
+         * then along the parallel at most sin(theta) times half a sector */
+        grid->ring_radius[i] = 0.5 * (hi - lo) + sin(hi) * M_PI / S + 1e-9;
+        grid->ring_cos[i] = cos(grid->ring_radius[i]);
+        grid->ring_sin[i] = sin(grid->ring_radius[i]);
+        for (int j = 0; j < S; ++j) {
+            double phi = 2 * M_PI * (j + 0.5) / S;
+            double *c = grid->centre[i * S + j];
+            c[0] = sin(mid) * cos(phi), c[1] = sin(mid) * sin(phi), c[2] = cos(mid);
+        }
+    }
+}
+
+/* Closes every cell that meets the cone of half angle alpha around the unit
+ * world direction axis. */
+static void mark_cone(const pv_open_grid *grid, const double axis[3], double alpha, const double t[3],
+                      const double b[3], const double n[3], uint64_t closed[PV_OPEN_RINGS])
+{
+    enum { R = PV_OPEN_RINGS, S = PV_OPEN_SECTORS };
+    alpha += DIRECTION_MARGIN;
+    const double a[3] = {dot(axis, t), dot(axis, b), dot(axis, n)};
+    const double theta = acos(fmax(-1.0, fmin(1.0, a[2])));
+    const double sin_theta = sin(theta), phi = atan2(a[1], a[0]), sector = 2 * M_PI / S;
+    const double cos_alpha = cos(alpha), sin_alpha = sin(alpha);
+    for (int i = 0; i < R; ++i) {
+        /* the angle between two directions is at least the difference of their polar angles */
+        if (grid->ring_theta[i] > theta + alpha || grid->ring_theta[i + 1] < theta - alpha) continue;
+        double reach = alpha + grid->ring_radius[i];
+        if (reach >= M_PI) {
+            closed[i] = ~0ull;
+            continue;
+        }
+        /* cos and sin of alpha + the ring's radius, by the sum formulas */
+        const double threshold = cos_alpha * grid->ring_cos[i] - sin_alpha * grid->ring_sin[i];
+        int first = 0, last = S - 1;
+        if (reach < theta - 1e-6 && reach < M_PI - theta - 1e-6) {
+            /* a cap that holds neither pole spans at most asin(sin r / sin theta) of azimuth */
+            double sin_reach = sin_alpha * grid->ring_cos[i] + cos_alpha * grid->ring_sin[i];
+            double half = asin(fmin(1.0, sin_reach / sin_theta));
+            first = (int)floor((phi - half) / sector) - 1;
+            last = (int)ceil((phi + half) / sector) + 1;
+            if (last - first >= S) first = 0, last = S - 1;
+        }
+        uint64_t bits = 0;
+        for (int jj = first; jj <= last; ++jj) {
+            int j = jj < 0 ? jj + S : jj >= S ? jj - S : jj;
+            const double *c = grid->centre[i * S + j];
+            bits |= (uint64_t)(a[0] * c[0] + a[1] * c[1] + a[2] * c[2] >= threshold) << j;
+        }
+        closed[i] |= bits;
+    }
+}
+
+/* The half space of directions towards the plane of triangle i of a leaf:
+ * a ray can only reach the triangle by moving towards its plane.  Returns 0
+ * if an origin can be that close to the plane. */
+static int triangle_side(const pv_occluder_bounds *bounds, const leaf *f, uint32_t i, const double point[3],
+                         double rho, double axis[3])
+{
+    double v[3][3], e1[3], e2[3], m[3];
+    for (int k = 0; k < 3; ++k) {
+        leaf_vertex(bounds, f, i, k, v[k]);
+        for (int c = 0; c < 3; ++c) v[k][c] -= point[c];
+    }
+    for (int c = 0; c < 3; ++c) e1[c] = v[1][c] - v[0][c], e2[c] = v[2][c] - v[0][c];
+    m[0] = e1[1] * e2[2] - e1[2] * e2[1], m[1] = e1[2] * e2[0] - e1[0] * e2[2], m[2] = e1[0] * e2[1] - e1[1] * e2[0];
+    double lm = norm(m);
+    if (!(lm > 0)) return 0;
+    double height = -dot(m, v[0]) / lm; /* of the point over the plane, along m */
+    if (!(fabs(height) > rho + f->pad)) return 0;
+    for (int c = 0; c < 3; ++c) axis[c] = (height > 0 ? -m[c] : m[c]) / lm;
+    return 1;
+}
+
+/* Distance from the origin to triangle abc (Ericson, Real-Time Collision
+ * Detection, 5.1.5, with the point at the origin). */
+static double distance_to_triangle(const double a[3], const double b[3], const double c[3])
+{
+    double ab[3], ac[3], ap[3], bp[3], cp[3], closest[3];
+    for (int k = 0; k < 3; ++k) ab[k] = b[k] - a[k], ac[k] = c[k] - a[k], ap[k] = -a[k], bp[k] = -b[k], cp[k] = -c[k];
+    double d1 = dot(ab, ap), d2 = dot(ac, ap);
+    if (d1 <= 0 && d2 <= 0) return norm(a);
+    double d3 = dot(ab, bp), d4 = dot(ac, bp);
+    if (d3 >= 0 && d4 <= d3) return norm(b);
+    double vc = d1 * d4 - d3 * d2;
+    if (vc <= 0 && d1 >= 0 && d3 <= 0) {
+        double v = d1 / (d1 - d3);
+        for (int k = 0; k < 3; ++k) closest[k] = a[k] + v * ab[k];
+        return norm(closest);
+    }
+    double d5 = dot(ab, cp), d6 = dot(ac, cp);
+    if (d6 >= 0 && d5 <= d6) return norm(c);
+    double vb = d5 * d2 - d1 * d6;
+    if (vb <= 0 && d2 >= 0 && d6 <= 0) {
+        double w = d2 / (d2 - d6);
+        for (int k = 0; k < 3; ++k) closest[k] = a[k] + w * ac[k];
+        return norm(closest);
+    }
+    double va = d3 * d6 - d5 * d4;
+    if (va <= 0 && d4 - d3 >= 0 && d5 - d6 >= 0) {
+        double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+        for (int k = 0; k < 3; ++k) closest[k] = b[k] + w * (c[k] - b[k]);
+        return norm(closest);
+    }
+    double denominator = 1 / (va + vb + vc), v = vb * denominator, w = vc * denominator;
+    for (int k = 0; k < 3; ++k) closest[k] = a[k] + ab[k] * v + ac[k] * w;
+    return norm(closest);
+}
+
+/* The cone of directions in which a ray from within rho of the point can hit
+ * the part of a leaf's triangles above height `level` over the point's plane:
+ * the clipped triangles' corners all lie in a cone narrower than a
+ * hemisphere around their mean direction, which then holds every direction
+ * to them (the cone is convex), widened by what an origin rho away and the
+ * padding can turn.  Returns -1 if nothing is above, 0 if no such cone, 1 with
+ * axis and alpha set. */
+static int leaf_cone(const pv_occluder_bounds *bounds, const leaf *f, uint32_t first, uint32_t end,
+                     const double point[3], const double n[3], double level, double rho, double axis[3],
+                     double *alpha)
+{
+    double sum[3] = {0, 0, 0}, gap = INFINITY;
+    enum { MAX_CORNERS = 4 * LEAF_TRIANGLES };
+    double corners[MAX_CORNERS][3];
+    int count = 0, above_any = 0;
+    level -= f->pad;
+    for (uint32_t i = first; i < end; ++i) {
+        double v[3][3], h[3];
+        int above = 0;
+        for (int k = 0; k < 3; ++k) {
+            leaf_vertex(bounds, f, i, k, v[k]);
+            for (int m = 0; m < 3; ++m) v[k][m] -= point[m];
+            h[k] = dot(n, v[k]);
+            above += h[k] > level;
+        }
+        if (!above) continue;
+        above_any = 1;
+        double distance = distance_to_triangle(v[0], v[1], v[2]);
+        gap = distance >= 0 ? fmin(gap, distance) : 0; /* NaN (a degenerate triangle): no cone */
+        /* the triangle clipped to the part above level: its corners above and
+         * the crossings of its edges */
+        for (int k = 0; k < 3; ++k) {
+            const double *p = v[k], *q = v[(k + 1) % 3];
+            double hp = h[k], hq = h[(k + 1) % 3];
+            if (hp > level) memcpy(corners[count++], p, sizeof corners[0]);
+            if ((hp > level) != (hq > level)) {
+                double s = (level - hp) / (hq - hp);
+                for (int m = 0; m < 3; ++m) corners[count][m] = p[m] + s * (q[m] - p[m]);
+                count++;
+            }
+        }
+    }
+    if (!above_any) return -1;
+    double spread = rho + f->pad;
+    if (!(gap > spread)) return 0;
+    double length[MAX_CORNERS];
+    for (int q = 0; q < count; ++q) {
+        length[q] = norm(corners[q]);
+        if (!(length[q] > 0)) return 0;
+        for (int m = 0; m < 3; ++m) sum[m] += corners[q][m] / length[q];
+    }
+    double ls = norm(sum);
+    if (!(ls > 0)) return 0;
+    double cos_min = 1;
+    for (int q = 0; q < count; ++q) cos_min = fmin(cos_min, dot(sum, corners[q]) / (ls * length[q]));
+    if (!(cos_min > 0)) return 0;
+    for (int m = 0; m < 3; ++m) axis[m] = sum[m] / ls;
+    *alpha = acos(fmin(1.0, cos_min)) + asin(spread / gap);
+    return 1;
+}
+
+uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_open_grid *grid, const double point[3],
+                                   const double t[3], const double b[3], const double n[3], double radius,
+                                   double clearance, uint64_t closed[PV_OPEN_RINGS])
+{
+    enum { R = PV_OPEN_RINGS };
+    memset(closed, 0, sizeof(uint64_t) * R);
+    if (bounds && bounds->node_count) {
+        const double level = dot(n, point) + clearance;
+        uint32_t stack[64], top = 0;
+        stack[top++] = 0;
+        while (top) {
+            const node *nd = &bounds->nodes[stack[--top]];
+            double support = 0, centre[3], r2 = 0;
+            for (int k = 0; k < 3; ++k) {
+                support += n[k] * (n[k] > 0 ? nd->hi[k] : nd->lo[k]);
+                centre[k] = 0.5 * (nd->lo[k] + nd->hi[k]) - point[k];
+                r2 += 0.25 * (nd->hi[k] - nd->lo[k]) * (nd->hi[k] - nd->lo[k]);
+            }
+            if (support <= level) continue; /* wholly below the tangent plane (and the clearance) */
+            double d = norm(centre), r = sqrt(r2) + radius;
+            if (d > r && r < GROUP_SIN * d) { /* far and small: one cone for all of it */
+                double axis[3] = {centre[0] / d, centre[1] / d, centre[2] / d};
+                mark_cone(grid, axis, asin(r / d), t, b, n, closed);
+                continue;
+            }
+            if (nd->child[1] == UINT32_MAX) {
+                const leaf *f = &bounds->leaves[nd->child[0]];
+                const double clearance_level = level - dot(n, point);
+                double axis[3], alpha;
+                int cone = leaf_cone(bounds, f, 0, f->count, point, n, clearance_level, radius, axis, &alpha);
+                if (cone < 0) continue; /* nothing of it above the plane */
+                if (cone) {
+                    mark_cone(grid, axis, alpha, t, b, n, closed);
+                    continue;
+                }
+                /* too wide as a whole (a ground plane seen from above it): triangle
+                 * by triangle, each its own cone or the half space towards its plane */
+                int failed = 0;
+                for (uint32_t i = 0; i < f->count && !failed; ++i) {
+                    cone = leaf_cone(bounds, f, i, i + 1, point, n, clearance_level, radius, axis, &alpha);
+                    if (cone > 0)
+                        mark_cone(grid, axis, alpha, t, b, n, closed);
+                    else if (!cone && triangle_side(bounds, f, i, point, radius, axis))
+                        mark_cone(grid, axis, M_PI / 2, t, b, n, closed);
+                    else if (!cone)
+                        failed = 1;
+                }
+                if (failed) {
+                    for (int i = 0; i < R; ++i) closed[i] = ~0ull;
+                    break;
+                }
+                continue;
+            }
+            if (top + 2 > 64) { /* deeper than any median-split tree of < 2^32 leaves: cannot happen */
+                for (int i = 0; i < R; ++i) closed[i] = ~0ull;
+                break;
+            }
+            stack[top++] = nd->child[0];
+            stack[top++] = nd->child[1];
+        }
+    }
+    uint32_t count = 0;
+    for (int i = 0; i < R; ++i) count += (uint32_t)__builtin_popcountll(closed[i]);
+    return count;
+}

@@ -1,0 +1,69 @@
+/* occluder_bounds.h - internal: where occluders can be, seen from a point.
+ *
+ * A conservative bound of the directions in which a ray from a point can hit
+ * anything: the scene's triangles in clusters of a few, each bounded by a
+ * (possibly sheared) box, under a tree of axis-aligned boxes.  Seen from a
+ * point, a box that lies wholly below the point's tangent plane cannot block
+ * any ray of its hemisphere; any other box blocks at most a cone of
+ * directions (around its bounding sphere, or around its corners when that is
+ * tighter).  The union of those cones, rasterised onto a fixed grid of cells
+ * of the cosine-warped square, is the set of directions that need a ray:
+ * every other cell is open sky, known without tracing (DESIGN.md section 1). */
+#ifndef PVACC_OCCLUDER_BOUNDS_H
+#define PVACC_OCCLUDER_BOUNDS_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+/* The grid of the cosine-warped unit square: ring i holds u in [i/R, (i+1)/R)
+ * (u = sin^2 of the angle from the normal), sector j holds v in [j/S, (j+1)/S). */
+#define PV_OPEN_RINGS 32
+#define PV_OPEN_SECTORS 64 /* one bit per sector: a ring's mask is a uint64_t */
+
+typedef struct pv_occluder_bounds pv_occluder_bounds;
+
+/* One cluster's triangles are taken from the mesh's float vertices
+ * (object space) and placed with a 3x4 row-major transform, minus `center`. */
+typedef struct pv_bounds_mesh {
+    const float *vertices;
+    const uint32_t *triangles;
+    uint32_t triangle_count;
+} pv_bounds_mesh;
+
+typedef struct pv_bounds_placement {
+    uint32_t mesh;
+    const double *transform; /* 12 doubles */
+    int exact;               /* 1: the placed vertices are what Embree traces (flattened in float);
+                                0: Embree instances them (rounding of its float transform) */
+} pv_bounds_placement;
+
+/* Builds the bounds; NULL when out of memory. */
+pv_occluder_bounds *pv_occluder_bounds_build(const pv_bounds_mesh *meshes, const pv_bounds_placement *placements,
+                                             uint32_t placement_count, const double center[3]);
+void pv_occluder_bounds_destroy(pv_occluder_bounds *bounds);
+size_t pv_occluder_bounds_bytes(const pv_occluder_bounds *bounds);
+uint32_t pv_occluder_bounds_leaf_count(const pv_occluder_bounds *bounds);
+
+/* The directions of the grid, per point frame: each cell's centre (local
+ * coordinates, z along the normal) and, per ring, an angular radius that
+ * bounds the angle from the centre to any direction of the cell. */
+typedef struct pv_open_grid {
+    double centre[PV_OPEN_RINGS * PV_OPEN_SECTORS][3];
+    double ring_radius[PV_OPEN_RINGS];
+    double ring_cos[PV_OPEN_RINGS], ring_sin[PV_OPEN_RINGS]; /* of ring_radius */
+    double ring_theta[PV_OPEN_RINGS + 1]; /* angle from the normal at each ring edge */
+} pv_open_grid;
+
+void pv_open_grid_init(pv_open_grid *grid);
+
+/* Marks, in closed[ring] (bit = sector), every cell in which a ray that starts
+ * within `radius` of `point` (relative to the scene centre; the ball holds
+ * every ray origin of the point, lift included) and leaves above the plane
+ * through `point` with normal n can hit a triangle lying anywhere above
+ * `clearance` over that plane.  (t, b, n) is the point's orthonormal frame.
+ * Returns the number of closed cells. */
+uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_open_grid *grid, const double point[3],
+                                   const double t[3], const double b[3], const double n[3], double radius,
+                                   double clearance, uint64_t closed[PV_OPEN_RINGS]);
+
+#endif
