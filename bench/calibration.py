@@ -129,8 +129,8 @@ def coverage(ctx, scene, sky, pos, nrm, exact, quality, sampler, seeds):
     """Runs one case over seeds 1..seeds and compares with the exact values:
     the share of points (and of cell means) within 2 reported sigma, the RMS
     error and the RMS reported sigma, and the mean samples per point."""
-    inside_p = inside_c = total_p = 0
-    err2 = sig2 = 0.0
+    inside_p = inside_c = total_p = noisy_p = noisy_c = exact_p = 0
+    err2 = sig2 = exact_error = 0.0
     samples = 0
     t0 = time.perf_counter()
     cell_err = []
@@ -142,18 +142,32 @@ def coverage(ctx, scene, sky, pos, nrm, exact, quality, sampler, seeds):
         c = job.cell_results()[0]
         job.close()
         e = r["acc"] - exact
-        inside_p += int(np.sum(np.abs(e) <= 2 * r["acc_stderr"]))
+        # Points the occluder bounds solve exactly (nothing in view: no sample,
+        # sigma 0) are counted apart: their error is rounding, shown as such.
+        noisy = r["acc_stderr"] > 0
+        inside_p += int(np.sum(np.abs(e[noisy]) <= 2 * r["acc_stderr"][noisy]))
+        noisy_p += int(np.sum(noisy))
+        exact_p += int(np.sum(~noisy))
+        if np.any(~noisy):
+            exact_error = max(exact_error, float(np.max(np.abs(e[~noisy]))))
         total_p += len(e)
         err2 += float(np.sum(e * e))
         sig2 += float(np.sum(r["acc_stderr"] ** 2))
         samples += int(np.sum(r["samples"]))
         ce = c["acc_mean"] - float(np.mean(exact))
         cell_err.append((ce, c["acc_mean_stderr"]))
-        inside_c += abs(ce) <= 2 * c["acc_mean_stderr"]
+        if c["acc_mean_stderr"] > 0:
+            inside_c += abs(ce) <= 2 * c["acc_mean_stderr"]
+            noisy_c += 1
+        else:
+            exact_error = max(exact_error, abs(ce))
     ce = np.array(cell_err)
     return dict(samples=samples / total_p, rms=math.sqrt(err2 / total_p), sigma=math.sqrt(sig2 / total_p),
-                cover_p=inside_p / total_p, cell_rms=float(np.sqrt(np.mean(ce[:, 0] ** 2))),
-                cell_sigma=float(np.sqrt(np.mean(ce[:, 1] ** 2))), cover_c=inside_c / seeds,
+                cover_p=inside_p / noisy_p if noisy_p else float("nan"),
+                cell_rms=float(np.sqrt(np.mean(ce[:, 0] ** 2))),
+                cell_sigma=float(np.sqrt(np.mean(ce[:, 1] ** 2))),
+                cover_c=inside_c / noisy_c if noisy_c else float("nan"),
+                exact_share=exact_p / total_p, exact_error=exact_error,
                 seconds=time.perf_counter() - t0)
 
 
@@ -191,15 +205,22 @@ def write_report(rows, args):
              "the CIE formula." % (args.seeds, args.seeds, GRID * GRID), "",
              "- *2s cover (points)*: share of per-point estimates within 2 reported sigma of the exact value "
              "(ideal 0.954).", "- *rms / sigma*: observed RMS error over the reported RMS sigma (ideal 1).",
-             "- *cell*: the same for the cell mean (area-weighted mean of the points).", "",
+             "- *cell*: the same for the cell mean (area-weighted mean of the points).",
+             "- *exact points*: share of points that the occluder bounds solve exactly (nothing can block any "
+             "of their rays: no sample, sigma 0; `pvacc_scene_set_occluder_bounds`), and the largest error of those "
+             "points (and of zero-sigma cell means) against the closed form: rounding only. The coverage columns "
+             "count the other points and cells (n/a when there are none).", "",
              "| case | sampler | preset | target sigma | samples/point | rms error | reported sigma | rms/sigma | "
-             "2s cover (points) | cell rms | cell sigma | 2s cover (cells) |",
-             "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "2s cover (points) | cell rms | cell sigma | 2s cover (cells) | exact points | their max error |",
+             "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+
+    def share(x):
+        return "n/a" if x != x else "%.3f" % x
     for r in rows:
-        lines.append("| %s | %s | %s | %.3g | %.0f | %.5f | %.5f | %.2f | %.3f | %.6f | %.6f | %.2f |" % (
+        lines.append("| %s | %s | %s | %.3g | %.0f | %.5f | %.5f | %s | %s | %.6f | %.6f | %s | %.3f | %.1e |" % (
             r["case"], r["sampler"], r["preset"], r["target"], r["samples"], r["rms"], r["sigma"],
-            r["rms"] / r["sigma"] if r["sigma"] > 0 else float("nan"), r["cover_p"], r["cell_rms"],
-            r["cell_sigma"], r["cover_c"]))
+            "%.2f" % (r["rms"] / r["sigma"]) if r["sigma"] > 0 else "n/a", share(r["cover_p"]), r["cell_rms"],
+            r["cell_sigma"], share(r["cover_c"]), r["exact_share"], r["exact_error"]))
     with open(os.path.join(args.out, "calibration.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
     try:

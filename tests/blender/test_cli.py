@@ -30,7 +30,9 @@ def cli_json(tmp_path, fixture, *args):
         assert c["acc_min_over_max"] == pytest.approx(c["acc_min"] / c["acc_max"])
         assert c["acc_mean_stderr"] > 0 or c["acc_min"] == c["acc_max"]
         assert c["area"] > 0 and c["faces"] >= 1
-    assert report["rays_traced"] > 0 and report["seconds"] > 0
+    # A scene where nothing can shade any PV texel (a convex surface alone)
+    # needs no ray at all: its open sky is known (the occluder bounds).
+    assert report["rays_traced"] >= 0 and report["seconds"] > 0
     assert report["modelled"]["texels_traced"] > 0
     # the per-cell table is printed
     for c in report["cells"]:
@@ -107,6 +109,8 @@ def test_cli_curved(tmp_path):
         assert abs(c["acc_min_over_max"] - steep) < 0.05
         assert c["faces"] == 24
     assert report["texel_size"] == 0.004
+    # the half cylinder alone: every texel sees only sky above its tangent plane
+    assert report["rays_traced"] == 0
 
 
 def test_cli_dwelling_cie_sky(tmp_path):

@@ -52,7 +52,9 @@ def test_ground_plane_is_kept_when_the_ground_reflects():
     assert m["objects_unable_to_shade"] == []
     assert "Ground" in m["objects_included"]
     assert scene_info(kept)["world_triangle_count"] == scene_info(without)["world_triangle_count"] + 2
-    assert kept["rays"]["ground_rays"] > 0 and without["rays"]["ground_rays"] > 0
+    # rays go down only where something can block them: the plane (without
+    # it, the half cylinder alone, the ground's light is known: no ray)
+    assert kept["rays"]["ground_rays"] > 0 and without["rays"]["ground_rays"] == 0
     for a, b, c in zip(without["cells"], kept["cells"], black["cells"]):
         # the reflecting ground adds light to the tilted facets ...
         assert a["acc_mean"] > c["acc_mean"] + K * combined(a, c)
@@ -183,7 +185,18 @@ def test_rays_are_spent_only_where_light_comes_from():
                      "albedo 0.3": dict(albedo=0.3),
                      "sun beam": dict(albedo=0.0, sun_beam=True, sun_beam_ratio=4.0,
                                       sun_altitude=40.0)}.items():
-        rep, _, pts = run_points(BakeOptions(samples=64, texel_size=0.004, seed=1, **kw))
+        # The half cylinder alone cannot shade itself: with the occluder
+        # bounds no direction needs a ray, and every texel is its open value.
+        bounded, _, bounded_pts = run_points(BakeOptions(samples=64, texel_size=0.004, seed=1, **kw))
+        assert bounded["rays_traced"] == 0, name
+        # (only the few cells that cross the horizon are sampled, without rays;
+        # 16 batches: t with 15 degrees of freedom, 0.12 % beyond 4 sigma)
+        z = np.abs(bounded_pts["sf"] - 1) / np.maximum(bounded_pts["sf_stderr"], 1e-300)
+        print("%s: share within 2 sigma %.4f, within 4 sigma %.5f, largest %.2f, of %d texels"
+              % (name, np.mean(z <= 2), np.mean(z <= 4), z.max(), len(z)))
+        assert 0.9 <= np.mean(z <= 2) and np.mean(z <= 4) >= 0.995, name
+        # Which sky terms cost rays: traced as without the bounds.
+        rep, _, pts = run_points(BakeOptions(samples=64, texel_size=0.004, seed=1, occluder_bounds=False, **kw))
         assert_finite(rep, pts)
         r = rep["rays"]
         assert rep["rays_traced"] == r["sky_rays"] + r["ground_rays"] + r["sun_rays"]

@@ -508,7 +508,7 @@ class BakeRun:
         self.t0 = time.perf_counter()
         try:
             self.ctx = engine.Context()
-            self.scene = engine.Scene(self.ctx)
+            self.scene = engine.Scene(self.ctx, occluder_bounds=opts.occluder_bounds)
             ids = {}
             for key, m in prepared.meshes.items():
                 ids[key] = self.scene.add_mesh(m["name"], m["co"], m["tris"])

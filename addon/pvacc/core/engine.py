@@ -161,6 +161,8 @@ _PROTOTYPES = {
     "pvacc_scene_add_mesh": (_int, [_vp, ctypes.c_char_p, _vp, _u32, _vp, _u32, _P(_u32)]),
     "pvacc_scene_add_instance": (_int, [_vp, _u32, _vp, _P(_u32)]),
     "pvacc_scene_commit": (_int, [_vp]),
+    "pvacc_scene_set_occluder_bounds": (_int, [_vp, _int]),
+    "pvacc_scene_get_occluder_bounds_bytes": (_int, [_vp, _P(ctypes.c_uint64)]),
     "pvacc_scene_get_info": (_int, [_vp, _P(SceneInfoStruct)]),
     "pvacc_sky_create_uniform": (_int, [_vp, _P(_vp)]),
     "pvacc_sky_create_cie": (_int, [_vp, _int, _dbl, _dbl, _P(_vp)]),
@@ -399,11 +401,15 @@ class Weather(_Handle):
 
 
 class Scene(_Handle):
-    def __init__(self, ctx):
+    def __init__(self, ctx, occluder_bounds=True):
+        """occluder_bounds: bound where occluders can be, so that open sky
+        needs no ray (pvacc_scene_set_occluder_bounds); False traces every ray."""
         self.ctx = ctx
         h = ctypes.c_void_p()
         ctx.check(ctx.lib.pvacc_scene_create(ctx.handle, ctypes.byref(h)), "creating the scene")
         self.handle = h
+        if not occluder_bounds:
+            ctx.check(ctx.lib.pvacc_scene_set_occluder_bounds(h, 0), "turning the occluder bounds off")
 
     def add_mesh(self, name, vertices, triangles):
         v = np.ascontiguousarray(vertices, dtype=np.float32).reshape(-1, 3)
@@ -433,6 +439,10 @@ class Scene(_Handle):
                        "scene info")
         d = {f[0]: getattr(s, f[0]) for f in SceneInfoStruct._fields_}
         d["center"] = list(s.center)
+        b = ctypes.c_uint64()
+        self.ctx.check(self.ctx.lib.pvacc_scene_get_occluder_bounds_bytes(self.handle, ctypes.byref(b)),
+                       "occluder bounds")
+        d["occluder_bounds_bytes"] = b.value
         return d
 
     def _release(self, handle):

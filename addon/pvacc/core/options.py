@@ -42,6 +42,7 @@ class BakeOptions:
     weather: str = ""               # EPW file: irradiation over a period instead of one sky
     period: str = "annual"          # annual | month:N
     series_rays: int = 32           # rays per cell and daylight hour for the hourly series
+    occluder_bounds: bool = True    # open sky needs no ray (False: trace every ray, as before)
 
     def validate(self):
         """Checks every value before any work starts; raises ValueError naming it.
