@@ -1,0 +1,350 @@
+"""Issue 12: a building-scale job - a district of 2 M occluder triangles and
+1 M PV texels - at `--quality final`, with the occluder bounds (open sky
+integrated exactly, rays only where something can be in the way) against
+tracing every ray, in one run.  No Blender: the scene is generated here with
+numpy and handed to the library as the add-on would (flat mesh arrays,
+instanced trees), the points are the PV texel centres of the south roof
+slopes, and the per-point targets are the add-on's (quality.point_targets).
+
+    PVACC_LIBRARY=build/libpvacc.so python3 bench/district.py --out docs
+
+Writes docs/performance.md (and prints it).  The baseline (every ray
+traced) runs on the texels of every 10th PV roof (--baseline-every) and so
+does the bounded run, so the speed-up is a ratio of two runs over the same
+texels, each with the target it has in the whole job; the full job runs with
+the bounds only, unless --full-baseline.  Memory is the process's peak RSS
+over the run, next to the Embree scene's and the bounds' own figures.
+"""
+import argparse
+import datetime
+import os
+import resource
+import sys
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(ROOT, "addon"))
+from pvacc.core import engine  # noqa: E402
+from pvacc.core.quality import QUALITY_PRESETS, point_targets  # noqa: E402
+
+
+def grid_quads(origin, du, dv, nu, nv):
+    """A planar grid of nu x nv quads (two triangles each): vertices, triangles."""
+    i, j = np.meshgrid(np.arange(nu + 1), np.arange(nv + 1), indexing="ij")
+    v = (np.asarray(origin)[None, :] + (i.reshape(-1, 1) / nu) * np.asarray(du)[None, :]
+         + (j.reshape(-1, 1) / nv) * np.asarray(dv)[None, :])
+    a = (i[:-1, :-1] * (nv + 1) + j[:-1, :-1]).ravel()
+    b, c, d = a + (nv + 1), a + (nv + 2), a + 1
+    t = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+    return v, t
+
+
+def box(lo, hi):
+    x0, y0, z0 = lo
+    x1, y1, z1 = hi
+    v = np.array([[x, y, z] for z in (z0, z1) for y in (y0, y1) for x in (x0, x1)], dtype=float)
+    t = np.array([[0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4],
+                  [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5]])
+    return v, t
+
+
+class MeshBuilder:
+    def __init__(self):
+        self.v, self.t, self.n = [], [], 0
+
+    def add(self, v, t):
+        self.v.append(np.asarray(v, dtype=float))
+        self.t.append(np.asarray(t) + self.n)
+        self.n += len(v)
+
+    def arrays(self):
+        return np.concatenate(self.v), np.concatenate(self.t)
+
+
+def building(rng, x, y, width, depth, eave, pitch_deg, step):
+    """Walls (a 1 m grid), a gable roof whose two slopes are step-sized grids
+    (the ridge along x), two chimneys and a dormer.  Returns the mesh and the
+    south slope (origin, along-x, up-slope vectors)."""
+    m = MeshBuilder()
+    rise = depth / 2 * np.tan(np.radians(pitch_deg))
+    for (o, du) in (((x, y, 0), (width, 0, 0)), ((x + width, y, 0), (0, depth, 0)),
+                    ((x + width, y + depth, 0), (-width, 0, 0)), ((x, y + depth, 0), (0, -depth, 0))):
+        m.add(*grid_quads(o, du, (0, 0, eave), int(np.ceil(np.linalg.norm(du))), int(np.ceil(eave))))
+    # gable ends: triangles
+    for gx in (x, x + width):
+        m.add([[gx, y, eave], [gx, y + depth, eave], [gx, y + depth / 2, eave + rise]], [[0, 1, 2]])
+    slope = np.hypot(depth / 2, rise)
+    south = ((x, y, eave), (width, 0, 0), (0, depth / 2, rise))
+    north = ((x, y + depth, eave), (width, 0, 0), (0, -depth / 2, rise))
+    for o, du, dv in (south, north):
+        m.add(*grid_quads(o, du, dv, int(np.ceil(width / step)), int(np.ceil(slope / step))))
+    for k in range(2):
+        cx = x + width * rng.uniform(0.15, 0.85)
+        cy = y + depth * (0.5 + 0.35 * (k - 0.5))
+        m.add(*box((cx, cy, eave), (cx + 0.6, cy + 0.6, eave + rise + 1.2)))
+    dx = x + width * rng.uniform(0.2, 0.6)
+    m.add(*box((dx, y + depth * 0.18, eave), (dx + 1.8, y + depth * 0.4, eave + rise * 0.75)))
+    return m.arrays(), south
+
+
+def tree_mesh(subdivisions):
+    """A trunk (a box) and a crown: an icosphere of 20 * 4^subdivisions triangles."""
+    p = (1 + 5 ** 0.5) / 2
+    v = np.array([[-1, p, 0], [1, p, 0], [-1, -p, 0], [1, -p, 0], [0, -1, p], [0, 1, p], [0, -1, -p], [0, 1, -p],
+                  [p, 0, -1], [p, 0, 1], [-p, 0, -1], [-p, 0, 1]], dtype=float)
+    t = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2],
+                  [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5],
+                  [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]])
+    for _ in range(subdivisions):
+        verts, cache, tris = list(v), {}, []
+
+        def mid(a, b):
+            key = (min(a, b), max(a, b))
+            if key not in cache:
+                cache[key] = len(verts)
+                verts.append((verts[a] + verts[b]) / 2)
+            return cache[key]
+        for a, b, c in t:
+            ab, bc, ca = mid(a, b), mid(b, c), mid(c, a)
+            tris += [[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]
+        v, t = np.array(verts), np.array(tris)
+    v = v / np.linalg.norm(v, axis=1, keepdims=True) * 2.5 + [0, 0, 5]
+    m = MeshBuilder()
+    m.add(v, t)
+    m.add(*box((-0.2, -0.2, 0), (0.2, 0.2, 3)))
+    return m.arrays()
+
+
+def make_district(seed=12, blocks=10, trees=1400, texel=0.05, pv_buildings=40, step=0.5):
+    rng = np.random.default_rng(seed)
+    meshes, placements, slopes = [], [], []
+    spacing = 26.0
+    for i in range(blocks):
+        for j in range(blocks):
+            w, d = rng.uniform(9, 14), rng.uniform(8, 12)
+            x, y = i * spacing + rng.uniform(0, 4), j * spacing + rng.uniform(0, 4)
+            (v, t), south = building(rng, x, y, w, d, rng.uniform(5, 16), rng.uniform(25, 40), step)
+            meshes.append(("building_%d_%d" % (i, j), v, t))
+            placements.append((len(meshes) - 1, None))
+            slopes.append(south)
+    tv, tt = tree_mesh(3)
+    meshes.append(("tree", tv, tt))
+    tree_id = len(meshes) - 1
+    placed = 0
+    extent = blocks * spacing
+    while placed < trees:
+        x, y = rng.uniform(-10, extent + 10, 2)
+        # keep trees out of the building plots (each plot's corner at multiples of spacing)
+        if (x % spacing) < 18.5 and (y % spacing) < 16.5 and 0 <= x < extent and 0 <= y < extent:
+            continue
+        s, a = rng.uniform(0.7, 1.5), rng.uniform(0, 2 * np.pi)
+        m = np.array([[s * np.cos(a), -s * np.sin(a), 0, x], [s * np.sin(a), s * np.cos(a), 0, y],
+                      [0, 0, s * rng.uniform(0.8, 1.3), 0]])
+        placements.append((tree_id, m))
+        placed += 1
+    gv, gt = grid_quads((-60, -60, 0), (extent + 120, 0, 0), (0, extent + 120, 0), 8, 8)
+    meshes.append(("ground", gv, gt))
+    placements.append((len(meshes) - 1, None))
+    # PV texels: the south slopes of the first pv_buildings buildings, modules of 1 x 1.7 m as cells
+    chosen = rng.choice(len(slopes), size=pv_buildings, replace=False)
+    positions, normals, weights, cells, sizes, roofs = [], [], [], [], [], []
+    cell = 0
+    for roof, k in enumerate(chosen):
+        o, du, dv = (np.asarray(a, dtype=float) for a in slopes[k])
+        lu, lv = np.linalg.norm(du), np.linalg.norm(dv)
+        nu, nv = int(lu // texel), int(lv // texel)
+        n = np.cross(du, dv)
+        n /= np.linalg.norm(n)
+        i, j = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
+        s, t = (i.ravel() + 0.5) * texel / lu, (j.ravel() + 0.5) * texel / lv
+        positions.append(o + s[:, None] * du + t[:, None] * dv)
+        normals.append(np.tile(n, (len(s), 1)))
+        weights.append(np.full(len(s), texel * texel))
+        mu, mv = int(np.ceil(lu / 1.0)), int(np.ceil(lv / 1.7))
+        cells.append(cell + np.minimum((s * lu // 1.0).astype(int), mu - 1) * mv
+                     + np.minimum((t * lv // 1.7).astype(int), mv - 1))
+        cell += mu * mv
+        sizes.append(np.full(len(s), max(lu, lv)))
+        roofs.append(np.full(len(s), roof))
+    points = dict(positions=np.concatenate(positions), normals=np.concatenate(normals),
+                  weights=np.concatenate(weights), cells=np.concatenate(cells).astype(np.uint32),
+                  sizes=np.concatenate(sizes), cell_count=cell, roof=np.concatenate(roofs))
+    return meshes, placements, points
+
+
+def build_scene(ctx, meshes, placements, bounds):
+    scene = engine.Scene(ctx, occluder_bounds=bounds)
+    ids = [scene.add_mesh(name, v, t) for name, v, t in meshes]
+    for mesh, m in placements:
+        scene.add_instance(ids[mesh], m)
+    start = time.perf_counter()
+    scene.commit()
+    return scene, time.perf_counter() - start
+
+
+def run(ctx, scene, sky, points, index, quality, threads):
+    """The job over points[index], each point with the target it has in the
+    whole job (so that a sample of the points costs what it costs there)."""
+    preset = QUALITY_PRESETS[quality]
+    targets = point_targets(points["weights"], points["cells"], points["cell_count"], preset["target_stderr"],
+                            preset["cell_target_stderr"])[index]
+    settings = engine.Settings(quality=quality, threads=threads, seed=1)
+    p = {k: (v[index] if isinstance(v, np.ndarray) else v) for k, v in points.items()}
+    job = engine.Job(ctx, scene, sky, p["positions"], p["normals"], p["weights"], p["cells"], p["cell_count"],
+                     p["sizes"], settings)
+    job.set_point_targets(targets)
+    start = time.perf_counter()
+    job.run()
+    seconds = time.perf_counter() - start
+    r = job.point_results()
+    stats = job.stats()
+    job.close()
+    return dict(seconds=seconds, acc=r["acc"], se=r["acc_stderr"], samples=r["samples"], stats=stats)
+
+
+def cell_means(r, points, index):
+    w, c = points["weights"][index], points["cells"][index]
+    total = np.bincount(c, weights=w, minlength=points["cell_count"])
+    mean = np.bincount(c, weights=w * r["acc"], minlength=points["cell_count"])
+    var = np.bincount(c, weights=(w * r["se"]) ** 2, minlength=points["cell_count"])
+    used = total > 0
+    return mean[used] / total[used], np.sqrt(var[used]) / total[used]
+
+
+def rays(stats):
+    return stats["sky_rays"] + stats["ground_rays"] + stats["sun_rays"]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--out", default=os.path.join(ROOT, "docs"))
+    ap.add_argument("--quality", default="final")
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--baseline-every", type=int, default=10,
+                    help="the baseline runs on the texels of every K-th PV roof (whole roofs: neighbours stay "
+                         "neighbours)")
+    ap.add_argument("--full-baseline", action="store_true", help="also trace every ray for all texels")
+    ap.add_argument("--sample-only", action="store_true",
+                    help="only the comparison on the sampled roofs (the whole job's time is extrapolated)")
+    ap.add_argument("--texel", type=float, default=0.05)
+    args = ap.parse_args()
+    started = time.perf_counter()
+    meshes, placements, points = make_district(texel=args.texel)
+    n = len(points["positions"])
+    ctx = engine.Context()
+    sky = engine.Sky(ctx, "uniform")
+    with_bounds, build_on = build_scene(ctx, meshes, placements, True)
+    without, build_off = build_scene(ctx, meshes, placements, False)
+    info_on = with_bounds.info()
+    print("scene: %d world triangles (%d stored), %d PV texels, %d cells; commit %.2f s with bounds, %.2f s "
+          "without" % (info_on["world_triangle_count"], info_on["stored_triangle_count"], n, points["cell_count"],
+                       build_on, build_off), flush=True)
+    sample = np.flatnonzero(points["roof"] % args.baseline_every == 0)
+    sub_off = run(ctx, without, sky, points, sample, args.quality, args.threads)
+    sub_on = run(ctx, with_bounds, sky, points, sample, args.quality, args.threads)
+    print("%d texels of every %d-th roof: %.2f s with bounds, %.2f s tracing every ray" % (
+        len(sample), args.baseline_every, sub_on["seconds"], sub_off["seconds"]), flush=True)
+    full_on = None
+    if not args.sample_only:
+        full_on = run(ctx, with_bounds, sky, points, np.arange(n), args.quality, args.threads)
+        print("all %d texels with bounds: %.2f s" % (n, full_on["seconds"]), flush=True)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    full_off = None
+    if args.full_baseline:
+        full_off = run(ctx, without, sky, points, np.arange(n), args.quality, args.threads)
+        print("all %d texels tracing every ray: %.2f s" % (n, full_off["seconds"]), flush=True)
+    # agreement on the sample: cell means and texels, against each other's error bars
+    m_on, s_on = cell_means(sub_on, points, sample)
+    m_off, s_off = cell_means(sub_off, points, sample)
+    spread = np.sqrt(s_on ** 2 + s_off ** 2)
+    z_cells = (m_on - m_off)[spread > 0] / spread[spread > 0]
+    d = sub_on["acc"] - sub_off["acc"]
+    both = np.sqrt(sub_on["se"] ** 2 + sub_off["se"] ** 2)
+    z_texels = d[both > 0] / both[both > 0]
+    write_report(args, info_on, n, points, sample, build_on, build_off, sub_on, sub_off, full_on, full_off, peak,
+                 z_cells, z_texels, time.perf_counter() - started)
+
+
+def write_report(args, info, n, points, sample, build_on, build_off, sub_on, sub_off, full_on, full_off, peak,
+                 z_cells, z_texels, seconds):
+    ratio = sub_off["seconds"] / sub_on["seconds"]
+    lines = [
+        "# Performance on a district: 2 M occluder triangles, 1 M PV texels", "",
+        "Generated by `PVACC_LIBRARY=build/libpvacc.so python3 bench/district.py %s` (issue 12) on %s, "
+        "%d threads, pvacc %s; every figure below was measured in the run that wrote this file (%.0f s in all)."
+        % (" ".join(sys.argv[1:]), datetime.datetime.now().strftime("%Y-%m-%d %H:%M"), args.threads,
+           engine.version(), seconds), "",
+        "## The scene (generated by the script, seed 12)", "",
+        "- 100 buildings on a 10 x 10 grid, 26 m apart: walls on a 1 m grid, gable roofs (25-40 deg) on a 0.5 m "
+        "grid, two chimneys and a dormer each; 1400 trees (an icosphere crown and a trunk, 1292 triangles, "
+        "Embree instances, rotated and scaled); a ground plane.",
+        "- %d world triangles (%d stored); Embree scene %.0f MB; occluder bounds %.1f MB; commit %.2f s with "
+        "the bounds, %.2f s without." % (info["world_triangle_count"], info["stored_triangle_count"],
+                                          info["embree_bytes"] / 1e6, info["occluder_bounds_bytes"] / 1e6,
+                                          build_on, build_off),
+        "- PV: the south slopes of 40 buildings, texels of %.2f m: **%d texels**, in %d cells (1 x 1.7 m "
+        "modules); uniform sky, black ground; `--quality %s` (per-texel target %.4g, per-cell %.4g, the add-on's "
+        "point targets), extremes refined as the add-on does." % (
+            args.texel, n, points["cell_count"], args.quality, QUALITY_PRESETS[args.quality]["target_stderr"],
+            QUALITY_PRESETS[args.quality]["cell_target_stderr"]), "",
+        "## Time", "",
+        "| run | texels | wall s | rays | hemisphere samples | samples per texel | rays per texel |",
+        "|---|---:|---:|---:|---:|---:|---:|"]
+
+    def row(name, r, count):
+        st = r["stats"]
+        lines.append("| %s | %d | %.2f | %.3g | %.3g | %.0f | %.0f |" % (
+            name, count, r["seconds"], rays(st), st["hemisphere_samples"], st["hemisphere_samples"] / count,
+            rays(st) / count))
+    row("every %d-th roof, every ray traced (before)" % args.baseline_every, sub_off, len(sample))
+    row("every %d-th roof, occluder bounds (now)" % args.baseline_every, sub_on, len(sample))
+    if full_on is not None:
+        row("all roofs, occluder bounds (now)", full_on, n)
+    if full_off is not None:
+        row("all roofs, every ray traced (before)", full_off, n)
+    lines += [
+        "",
+        "- **Speed-up on the same texels, same run: %.2fx** (wall time); %.2fx fewer rays, %.2fx fewer samples."
+        % (ratio, rays(sub_off["stats"]) / max(1, rays(sub_on["stats"])),
+           sub_off["stats"]["hemisphere_samples"] / max(1, sub_on["stats"]["hemisphere_samples"])),
+        ("- All %d texels with the bounds: **%.1f s**%s." % (
+            n, full_on["seconds"],
+            "; every ray traced: %.1f s (%.2fx)" % (full_off["seconds"], full_off["seconds"] / full_on["seconds"])
+            if full_off is not None else
+            "; every ray traced, extrapolated from the roofs above: %.0f s" % (
+                sub_off["seconds"] * n / len(sample)))) if full_on is not None else
+        ("- All %d texels were not run (`--sample-only`); extrapolated from the roofs above: %.0f s with the "
+         "bounds, %.0f s tracing every ray." % (n, sub_on["seconds"] * n / len(sample),
+                                                 sub_off["seconds"] * n / len(sample))),
+        "- Texels with nothing above their plane cost no sample: %d of %d (%.1f %%)." % (
+            int(np.sum(sub_on["samples"] == 0)), len(sample), 100.0 * np.mean(sub_on["samples"] == 0)),
+        "- Peak resident memory of the whole run (both scenes, numpy arrays of the generator and of the "
+        "results included): %.0f MB." % peak, "",
+        "## The answers agree", "",
+        "On the roofs of the comparison, the two runs are independent estimates of the same values (different "
+        "estimators, seed 1 each):", "",
+        "- cell means: %d cells, RMS of (with - without) / combined sigma = %.2f (ideal 1), largest |z| %.2f, "
+        "share within 2 sigma %.3f;" % (len(z_cells), float(np.sqrt(np.mean(z_cells ** 2))),
+                                          float(np.max(np.abs(z_cells))), float(np.mean(np.abs(z_cells) <= 2))),
+        "- texels: RMS z %.2f, share within 2 sigma %.3f; RMS reported sigma %.5f with the bounds, %.5f without."
+        % (float(np.sqrt(np.mean(z_texels ** 2))), float(np.mean(np.abs(z_texels) <= 2)),
+           float(np.sqrt(np.mean(sub_on["se"] ** 2))), float(np.sqrt(np.mean(sub_off["se"] ** 2)))), "",
+        "## What the bounds do (csrc/occluder_bounds.c, csrc/estimator.c)", "",
+        "At commit the scene's triangles are split into clusters of at most 16 (median splits), under a tree of "
+        "boxes. For each texel (reused by its neighbours on the same plane within a few texel spacings, in a "
+        "Morton order), the tree is walked: a box wholly below the texel's plane cannot block it; a far, small "
+        "subtree closes one cone; a near cluster closes the cone around its triangles' parts above the plane "
+        "(or, triangle by triangle, the half space towards each plane). The cones are rasterised onto 32 x 64 "
+        "cells of the cosine-warped square. Cells left open need no ray; under this piecewise-uniform sky an "
+        "open cell's light is exact (pi L / 2048 / E_ref), and the samples, pilot included, go to the other "
+        "cells only. `pvacc_scene_set_occluder_bounds(scene, 0)` traces every ray as before.", ""]
+    os.makedirs(args.out, exist_ok=True)
+    with open(os.path.join(args.out, "performance.md"), "w") as f:
+        f.write("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
