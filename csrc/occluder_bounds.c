@@ -15,6 +15,8 @@
 #define LEAF_TRIANGLES 16
 /* A subtree seen under a cone narrower than this is marked as one cone. */
 #define GROUP_SIN 0.2
+/* A cluster seen under a wider cone is marked triangle by triangle. */
+#define NEAR_ALPHA (20 * M_PI / 180)
 /* Float directions and origins: a margin on every cone (radians). */
 #define DIRECTION_MARGIN 1e-6
 
@@ -350,12 +352,27 @@ void pv_open_grid_init(pv_open_grid *grid)
 
 /* Closes every cell that meets the cone of half angle alpha around the unit
  * world direction axis. */
+/* Optional: the cone's directions are also confined to a spherical triangle
+ * (within delta of it): its three edge planes' unit inward normals, world
+ * space; a cell is then closed only if it meets all three half spaces too. */
+typedef struct pv_spherical_triangle {
+    double edge[3][3];
+    double delta;
+} pv_spherical_triangle;
+
 static void mark_cone(const pv_open_grid *grid, const double axis[3], double alpha, const double t[3],
-                      const double b[3], const double n[3], uint64_t closed[PV_OPEN_RINGS])
+                      const double b[3], const double n[3], const pv_spherical_triangle *triangle,
+                      uint64_t closed[PV_OPEN_RINGS])
 {
     enum { R = PV_OPEN_RINGS, S = PV_OPEN_SECTORS };
     alpha += DIRECTION_MARGIN;
     const double a[3] = {dot(axis, t), dot(axis, b), dot(axis, n)};
+    double edge[3][3] = {{0}};
+    if (triangle)
+        for (int k = 0; k < 3; ++k) {
+            edge[k][0] = dot(triangle->edge[k], t), edge[k][1] = dot(triangle->edge[k], b);
+            edge[k][2] = dot(triangle->edge[k], n);
+        }
     const double theta = acos(fmax(-1.0, fmin(1.0, a[2])));
     const double sin_theta = sin(theta), phi = atan2(a[1], a[0]), sector = 2 * M_PI / S;
     const double cos_alpha = cos(alpha), sin_alpha = sin(alpha);
@@ -378,11 +395,18 @@ static void mark_cone(const pv_open_grid *grid, const double axis[3], double alp
             last = (int)ceil((phi + half) / sector) + 1;
             if (last - first >= S) first = 0, last = S - 1;
         }
+        /* outside an edge's half space by more than the cell's radius (and delta): misses the triangle */
+        const double side = triangle && grid->ring_radius[i] + triangle->delta + DIRECTION_MARGIN < M_PI / 2
+                                ? -sin(grid->ring_radius[i] + triangle->delta + DIRECTION_MARGIN)
+                                : -2;
         uint64_t bits = 0;
         for (int jj = first; jj <= last; ++jj) {
             int j = jj < 0 ? jj + S : jj >= S ? jj - S : jj;
             const double *c = grid->centre[i * S + j];
-            bits |= (uint64_t)(a[0] * c[0] + a[1] * c[1] + a[2] * c[2] >= threshold) << j;
+            int in = a[0] * c[0] + a[1] * c[1] + a[2] * c[2] >= threshold;
+            for (int k = 0; k < 3 && in && side > -2; ++k)
+                in = edge[k][0] * c[0] + edge[k][1] * c[1] + edge[k][2] * c[2] >= side;
+            bits |= (uint64_t)in << j;
         }
         closed[i] |= bits;
     }
@@ -406,6 +430,36 @@ static int triangle_side(const pv_occluder_bounds *bounds, const leaf *f, uint32
     double height = -dot(m, v[0]) / lm; /* of the point over the plane, along m */
     if (!(fabs(height) > rho + f->pad)) return 0;
     for (int c = 0; c < 3; ++c) axis[c] = (height > 0 ? -m[c] : m[c]) / lm;
+    return 1;
+}
+
+static double distance_to_triangle(const double a[3], const double b[3], const double c[3]);
+
+/* The spherical triangle of directions from the point to triangle i of a
+ * leaf: its edge planes through the point, normals pointing inwards, and
+ * delta, how far an origin within spread of the point turns a direction to
+ * it.  Returns 0 when the point is (nearly) in the triangle's plane or too
+ * close to it for delta. */
+static int spherical_triangle(const pv_occluder_bounds *bounds, const leaf *f, uint32_t i, const double point[3],
+                              double spread, pv_spherical_triangle *out)
+{
+    double v[3][3];
+    for (int k = 0; k < 3; ++k) {
+        leaf_vertex(bounds, f, i, k, v[k]);
+        for (int c = 0; c < 3; ++c) v[k][c] -= point[c];
+    }
+    double gap = distance_to_triangle(v[0], v[1], v[2]);
+    if (!(gap > spread)) return 0;
+    out->delta = asin(spread / gap);
+    for (int k = 0; k < 3; ++k) {
+        const double *p = v[k], *q = v[(k + 1) % 3], *other = v[(k + 2) % 3];
+        double *m = out->edge[k];
+        m[0] = p[1] * q[2] - p[2] * q[1], m[1] = p[2] * q[0] - p[0] * q[2], m[2] = p[0] * q[1] - p[1] * q[0];
+        double lm = norm(m), side = dot(m, other);
+        /* the third corner must lie clearly on one side (not edge-on) */
+        if (!(lm > 0) || !(fabs(side) > 1e-9 * lm * norm(other))) return 0;
+        for (int c = 0; c < 3; ++c) m[c] = (side > 0 ? m[c] : -m[c]) / lm;
+    }
     return 1;
 }
 
@@ -453,7 +507,7 @@ static double distance_to_triangle(const double a[3], const double b[3], const d
  * axis and alpha set. */
 static int leaf_cone(const pv_occluder_bounds *bounds, const leaf *f, uint32_t first, uint32_t end,
                      const double point[3], const double n[3], double level, double rho, double axis[3],
-                     double *alpha)
+                     double *alpha, double *out_gap)
 {
     double sum[3] = {0, 0, 0}, gap = INFINITY;
     enum { MAX_CORNERS = 4 * LEAF_TRIANGLES };
@@ -488,6 +542,7 @@ static int leaf_cone(const pv_occluder_bounds *bounds, const leaf *f, uint32_t f
     }
     if (!above_any) return -1;
     double spread = rho + f->pad;
+    *out_gap = gap;
     if (!(gap > spread)) return 0;
     double length[MAX_CORNERS];
     for (int q = 0; q < count; ++q) {
@@ -527,30 +582,38 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
             double d = norm(centre), r = sqrt(r2) + radius;
             if (d > r && r < GROUP_SIN * d) { /* far and small: one cone for all of it */
                 double axis[3] = {centre[0] / d, centre[1] / d, centre[2] / d};
-                mark_cone(grid, axis, asin(r / d), t, b, n, closed);
+                mark_cone(grid, axis, asin(r / d), t, b, n, NULL, closed);
                 continue;
             }
             if (nd->child[1] == UINT32_MAX) {
                 const leaf *f = &bounds->leaves[nd->child[0]];
                 const double clearance_level = level - dot(n, point);
-                double axis[3], alpha;
-                int cone = leaf_cone(bounds, f, 0, f->count, point, n, clearance_level, radius, axis, &alpha);
+                double axis[3], alpha, gap;
+                int cone = leaf_cone(bounds, f, 0, f->count, point, n, clearance_level, radius, axis, &alpha, &gap);
                 if (cone < 0) continue; /* nothing of it above the plane */
-                if (cone) {
-                    mark_cone(grid, axis, alpha, t, b, n, closed);
+                if (cone && alpha < NEAR_ALPHA) {
+                    mark_cone(grid, axis, alpha, t, b, n, NULL, closed);
                     continue;
                 }
-                /* too wide as a whole (a ground plane seen from above it): triangle
-                 * by triangle, each its own cone or the half space towards its plane */
+                /* wide (near, or a ground plane seen from above it): triangle by
+                 * triangle, each within its own cone (or the half space towards
+                 * its plane) and within its spherical triangle */
                 int failed = 0;
                 for (uint32_t i = 0; i < f->count && !failed; ++i) {
-                    cone = leaf_cone(bounds, f, i, i + 1, point, n, clearance_level, radius, axis, &alpha);
-                    if (cone > 0)
-                        mark_cone(grid, axis, alpha, t, b, n, closed);
-                    else if (!cone && triangle_side(bounds, f, i, point, radius, axis))
-                        mark_cone(grid, axis, M_PI / 2, t, b, n, closed);
-                    else if (!cone)
-                        failed = 1;
+                    cone = leaf_cone(bounds, f, i, i + 1, point, n, clearance_level, radius, axis, &alpha, &gap);
+                    if (cone < 0) continue;
+                    if (!cone) {
+                        if (!triangle_side(bounds, f, i, point, radius, axis)) {
+                            failed = 1;
+                            break;
+                        }
+                        alpha = M_PI / 2;
+                    }
+                    pv_spherical_triangle st;
+                    if (spherical_triangle(bounds, f, i, point, radius + f->pad, &st))
+                        mark_cone(grid, axis, alpha, t, b, n, &st, closed);
+                    else
+                        mark_cone(grid, axis, alpha, t, b, n, NULL, closed);
                 }
                 if (failed) {
                     for (int i = 0; i < R; ++i) closed[i] = ~0ull;

@@ -1,9 +1,9 @@
 /* test_open_sky.c - the occluder bounds (pvacc_scene_set_occluder_bounds).
  *
  * A street: a house with a PV roof at 30 degrees, a chimney, a tall
- * neighbour, a ground plane and instanced trees (rotated, scaled, one
- * sheared).  Points on the roof, the ground, a wall, the chimney and the
- * neighbour's roof.
+ * neighbour, a ground plane, a 1 m well and instanced trees (rotated,
+ * scaled, one sheared).  Points on the roof, the ground, a wall, the chimney,
+ * the well's floor and the neighbour's roof.
  *   - Under a sky that is not piecewise uniform (CIE with a sun beam, a bright
  *     ground), the bounds only decide which rays need not be traced: the
  *     results must be bitwise those of tracing every ray.  Any direction the
@@ -66,6 +66,12 @@ static pvacc_scene *street(int bounds)
     const float v[18] = {1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1, 0, 0, 0, 1, 0, 0, -1};
     const uint32_t t[24] = {0, 2, 4, 2, 1, 4, 1, 3, 4, 3, 0, 4, 2, 0, 5, 1, 2, 5, 3, 1, 5, 0, 3, 5};
     uint32_t tree;
+    /* a 1 x 1 x 1 well at x = 40 (walls all around its floor's points) */
+    const float wv[24] = {40, 0, 0, 41, 0, 0, 41, 1, 0, 40, 1, 0, 40, 0, 1, 41, 0, 1, 41, 1, 1, 40, 1, 1};
+    const uint32_t wt[30] = {0, 1, 2, 0, 2, 3, 0, 1, 5, 0, 5, 4, 1, 2, 6, 1, 6, 5, 2, 3, 7, 2, 7, 6, 3, 0, 4, 3, 4, 7};
+    uint32_t well;
+    ASSERT_OK(context, pvacc_scene_add_mesh(scene, "well", wv, 8, wt, 10, &well));
+    ASSERT_OK(context, pvacc_scene_add_instance(scene, well, NULL, NULL));
     ASSERT_OK(context, pvacc_scene_add_mesh(scene, "tree", v, 6, t, 8, &tree));
     for (int k = 0; k < 12; ++k) {
         double a = 0.5 * k, s = 1.5 + 0.25 * k, x = -12 + 3 * k, y = -6 - (k % 3) * 4;
@@ -77,7 +83,8 @@ static pvacc_scene *street(int bounds)
     return scene;
 }
 
-enum { ROOF = 48, GROUND = 24, WALL = 12, CHIMNEY = 4, TOP = 4, N = ROOF + GROUND + WALL + CHIMNEY + TOP };
+enum { ROOF = 48, GROUND = 24, WALL = 12, CHIMNEY = 4, WELL = 16, TOP = 4,
+       N = ROOF + GROUND + WALL + CHIMNEY + WELL + TOP };
 
 static void street_points(double *positions, double *normals, double *sizes)
 {
@@ -108,6 +115,12 @@ static void street_points(double *positions, double *normals, double *sizes)
         memcpy(positions + 3 * i, p, sizeof p);
         memcpy(normals + 3 * i, south, sizeof south);
         sizes[i] = 7;
+    }
+    for (int a = 0; a < WELL; ++a, ++i) { /* the well's floor */
+        double p[3] = {40.125 + 0.25 * (a % 4), 0.125 + 0.25 * (a / 4), 0}, up[3] = {0, 0, 1};
+        memcpy(positions + 3 * i, p, sizeof p);
+        memcpy(normals + 3 * i, up, sizeof up);
+        sizes[i] = 1;
     }
     for (int a = 0; a < TOP; ++a, ++i) { /* the neighbour's flat roof: the highest thing around */
         double p[3] = {21 + a, -3 + 0.5 * a, 20}, up[3] = {0, 0, 1};
@@ -210,6 +223,7 @@ static void exact_open_sky(int adaptive, double albedo)
     run(without, sky, &settings, &off);
     int within2 = 0, compared = 0;
     double worst = 0, se_on = 0, se_off = 0;
+    int worst_point = -1;
     for (int i = 0; i < N; ++i) {
         double s = sqrt(on.se[i] * on.se[i] + reference.se[i] * reference.se[i]);
         double z = s > 0 ? fabs(on.acc[i] - reference.acc[i]) / s : 0;
@@ -220,14 +234,14 @@ static void exact_open_sky(int adaptive, double albedo)
             compared++;
             within2 += z <= 2;
         }
-        worst = fmax(worst, z);
+        if (z > worst) worst = z, worst_point = i;
         se_on += on.se[i] * on.se[i] / N, se_off += off.se[i] * off.se[i] / N;
     }
     printf("  %s, albedo %.1f: RMS sigma %.5f with bounds, %.5f without; rays %llu vs %llu (%.2fx fewer); "
-           "%d of %d noisy points within 2 sigma; worst %.2f sigma\n",
+           "%d of %d noisy points within 2 sigma; worst %.2f sigma (point %d)\n",
            adaptive ? "adaptive (0.003)" : "512 samples", albedo, sqrt(se_on), sqrt(se_off),
            (unsigned long long)rays(&on.stats), (unsigned long long)rays(&off.stats),
-           (double)rays(&off.stats) / (double)rays(&on.stats), within2, compared, worst);
+           (double)rays(&off.stats) / (double)rays(&on.stats), within2, compared, worst, worst_point);
     assert_true(compared >= N / 2);
     assert_true(within2 >= 0.85 * compared); /* 2-sigma coverage, allowing for the few points */
     assert_true(rays(&on.stats) < rays(&off.stats));
