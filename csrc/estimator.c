@@ -415,7 +415,7 @@ static void classify_horizon(const pv_estimator *e, pv_worker_state *s, const do
  * samples the others (uniform over them, or the sky-importance table's
  * density restricted to them). */
 static void classify_point(const pv_estimator *e, pv_worker_state *s, const double relative[3], const double t[3],
-                           const double b[3], const double n[3], double size, const pv_origins *origins)
+                           const double b[3], const double n[3], const pv_origins *origins)
 {
     enum { R = PV_OPEN_RINGS, S = PV_OPEN_SECTORS };
     if (!e->bounds) {
@@ -437,9 +437,8 @@ static void classify_point(const pv_estimator *e, pv_worker_state *s, const doub
     s->exact_value = 0;
     s->share = 1;
     /* For this point and its next neighbours: a ball a few point spacings
-     * wide, at most a sixteenth of the face (cones a few degrees wider, for
-     * far fewer queries). */
-    const double radius = origins->reach + fmin(size / 16, e->neighbourhood);
+     * wide (cones a few degrees wider, for far fewer queries). */
+    const double radius = origins->reach + e->neighbourhood;
     s->open_valid = 1;
     memcpy(s->open_anchor, relative, sizeof s->open_anchor);
     s->open_radius = radius;
@@ -717,7 +716,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     for (int k = 0; k < 3; ++k) relative[k] = position[k] - e->center[k];
     pv_origins origins;
     origins_init(&origins, relative, n, size > 0 ? size : e->half_extent, footprint);
-    classify_point(e, s, relative, t, b, n, size > 0 ? size : e->half_extent, &origins);
+    classify_point(e, s, relative, t, b, n, &origins);
     pv_packet packet;
     packet_reset(&packet, origins.fixed);
 

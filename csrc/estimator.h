@@ -56,8 +56,8 @@ typedef struct pv_estimator {
      * exactly and only the other cells are sampled. */
     const pv_occluder_bounds *bounds;
     const pv_open_grid *grid;
-    double neighbourhood;      /* a few times the typical distance between neighbouring points:
-                                  how far a point's open-sky classification is reused */
+    double neighbourhood;      /* how far a point's open-sky classification is reused: a few
+                                  times the typical distance between neighbouring points */
 } pv_estimator;
 
 typedef struct pv_worker_state {

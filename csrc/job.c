@@ -334,7 +334,10 @@ static pvacc_status copy_points(pvacc_job *job, const pvacc_points *p)
     }
     for (size_t i = 0; i < n; ++i) job->order[i] = i;
     sort_by_normal(job->order, n, job->normals, job->positions, job->estimator.center, job->estimator.half_extent);
-    job->estimator.neighbourhood = 4 * typical_spacing(job->order, n, job->normals, job->positions);
+    /* how far a point's open-sky classification is reused: a few point
+     * spacings, but not more than a small part of the scene (sparse points) */
+    job->estimator.neighbourhood =
+        fmin(4 * typical_spacing(job->order, n, job->normals, job->positions), job->estimator.half_extent / 32);
     for (size_t i = 0; i < n; ++i) {
         job->weights[i] = p->weights ? p->weights[i] : 1.0;
         job->sizes[i] = p->sizes ? p->sizes[i] : 0.0;
@@ -412,6 +415,9 @@ static void main_pass(pvacc_job *job, pv_worker_state *state)
         uint64_t first = atomic_fetch_add(&job->next_point, PV_CHUNK);
         if (first >= job->count || atomic_load(&job->cancel)) return;
         uint64_t last = first + PV_CHUNK < job->count ? first + PV_CHUNK : job->count;
+        /* a chunk's points share open-sky classifications among themselves
+         * only: which thread took which chunk before must change nothing */
+        state->open_valid = 0;
         for (uint64_t slot = first; slot < last; ++slot) {
             size_t i = job->order[slot];
             pv_point_plan plan = {i, 0, job->targets ? job->targets[i] : job->estimator.target_stderr, 0};
@@ -463,6 +469,7 @@ static void refine_pass(pvacc_job *job, pv_worker_state *state, uint64_t stream)
         uint64_t k = atomic_fetch_add(next, 1);
         if (k >= count || atomic_load(&job->cancel)) return;
         size_t i = list[k];
+        state->open_valid = 0; /* its own classification, whichever thread estimated what before */
         uint64_t samples = (uint64_t)job->samples[i] * job->settings.extreme_refinement;
         if (samples > (1ull << 20)) samples = 1ull << 20;
         pv_point_plan plan = {i, stream, 0, samples};

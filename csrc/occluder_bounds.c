@@ -279,6 +279,22 @@ pv_occluder_bounds *pv_occluder_bounds_build(const pv_bounds_mesh *meshes, const
         items = malloc(sizeof *items * total);
         ok = bounds->leaves && bounds->nodes && boxes && items;
     }
+    double *condition = ok ? malloc(sizeof *condition * (placement_count ? placement_count : 1)) : NULL;
+    if (!condition) ok = 0;
+    for (uint32_t i = 0; ok && i < placement_count; ++i) {
+        /* ||M||_F ||M^-1||_F / 3: 1 for a rotation with uniform scale */
+        const double *m = placements[i].transform;
+        double cof[3][3], det = 0, f2 = 0, c2 = 0;
+        for (int r = 0; r < 3; ++r) {
+            const double *a = m + 4 * ((r + 1) % 3), *b = m + 4 * ((r + 2) % 3);
+            cof[r][0] = a[1] * b[2] - a[2] * b[1], cof[r][1] = a[2] * b[0] - a[0] * b[2];
+            cof[r][2] = a[0] * b[1] - a[1] * b[0];
+            for (int k = 0; k < 3; ++k) f2 += m[4 * r + k] * m[4 * r + k], c2 += cof[r][k] * cof[r][k];
+        }
+        for (int k = 0; k < 3; ++k) det += m[k] * cof[0][k];
+        double kappa = fabs(det) > 0 ? sqrt(f2) * sqrt(c2) / fabs(det) / 3 : INFINITY;
+        condition[i] = isfinite(kappa) && kappa > 1 ? kappa : (isfinite(kappa) ? 1.0 : 1e30);
+    }
     for (uint32_t i = 0; ok && i < placement_count; ++i) {
         const placed_mesh *pm = &bounds->meshes[placements[i].mesh];
         for (uint32_t c = 0; c < pm->cluster_count; ++c) {
@@ -293,12 +309,15 @@ pv_occluder_bounds *pv_occluder_bounds_build(const pv_bounds_mesh *meshes, const
             for (int k = 0; k < 3; ++k) magnitude = fmax(magnitude, fmax(fabs(boxes[index].lo[k]), fabs(boxes[index].hi[k])));
             /* Embree holds flattened vertices in float (half an ulp, 2^-24
              * of the coordinates, each) and intersects with a few ulps of
-             * slack; an instance is traced through its float transform as
-             * well.  2^-22 and 2^-16 of the coordinates cover both; the first
-             * stays a quarter of the clearance that ray origins keep above
-             * their own face (16 ulps, csrc/ray_origin.c), so a PV face's own
-             * cluster never counts as above it. */
-            f->pad = magnitude * (placements[i].exact ? 0x1p-22 : 0x1p-16);
+             * slack; an instance is traced through its float transform,
+             * whose rounding grows with the transform's condition number.
+             * 2^-21 (4 ulps) of the coordinates, times that number for an
+             * instance, covers both, and stays below the clearance that ray
+             * origins keep above their own face (16 ulps less rounding,
+             * csrc/ray_origin.c): a PV face's own cluster, flattened or
+             * instanced without shear, never counts as above it, and the two
+             * give the same bounds. */
+            f->pad = magnitude * 0x1p-21 * (placements[i].exact ? 1.0 : condition[i]);
             for (int k = 0; k < 3; ++k) {
                 boxes[index].lo[k] -= f->pad, boxes[index].hi[k] += f->pad;
                 items[index].centre[k] = 0.5 * (boxes[index].lo[k] + boxes[index].hi[k]);
@@ -307,6 +326,7 @@ pv_occluder_bounds *pv_occluder_bounds_build(const pv_bounds_mesh *meshes, const
         }
     }
     if (ok && bounds->leaf_count) build_tree(bounds, boxes, items, bounds->leaf_count);
+    free(condition);
     free(boxes);
     free(items);
     if (!ok) {

@@ -30,10 +30,11 @@ typedef struct well_result {
 
 /* The 1 x 1 x 1 well under the uniform sky, placed by scale and offset; with
  * copies > 1 the mesh is instanced (further copies 3 m apart along x). */
-static void run_well(double scale, const double offset[3], int copies, int pass_sizes, well_result *out)
+static void run_well(double scale, const double offset[3], int copies, int pass_sizes, int bounds, well_result *out)
 {
     pvacc_scene *scene;
     ASSERT_OK(context, pvacc_scene_create(context, &scene));
+    ASSERT_OK(context, pvacc_scene_set_occluder_bounds(scene, bounds));
     const float v[] = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0, 0, 0, 1, 1, 0, 1, 1, 1, 1, 0, 1, 1};
     const uint32_t tris[] = {0, 1, 2, 0, 2, 3, 0, 1, 5, 0, 5, 4, 1, 2, 6, 1, 6, 5, 2, 3, 7, 2, 7, 6, 3, 0, 4, 3, 4, 7};
     uint32_t mesh;
@@ -71,9 +72,10 @@ static void run_well(double scale, const double offset[3], int copies, int pass_
 static void scale_and_distance_do_not_change_acc(void **state)
 {
     (void)state;
-    static well_result unit, other;
+    static well_result unit, other, unit_traced, other_traced;
     const double origin[3] = {0, 0, 0};
-    run_well(1, origin, 1, 1, &unit);
+    run_well(1, origin, 1, 1, 1, &unit);
+    run_well(1, origin, 1, 1, 0, &unit_traced);
     double exact = 0;
     for (int i = 0; i < N; ++i) exact += ref_point_view_factor(1, 1, 1, (i % G + 0.5) / G, (i / G + 0.5) / G) / N;
     ASSERT_MC("unit well, cell mean", unit.mean, unit.stderr_mean, exact, 0.002);
@@ -90,16 +92,26 @@ static void scale_and_distance_do_not_change_acc(void **state)
         {"scale 1e-3, 1e6 m away", 1e-3, {1e6, 2e5, 3e2}, 1, 1},
     };
     for (size_t c = 0; c < sizeof cases / sizeof cases[0]; ++c) {
-        run_well(cases[c].scale, cases[c].offset, cases[c].copies, cases[c].sizes, &other);
+        run_well(cases[c].scale, cases[c].offset, cases[c].copies, cases[c].sizes, 1, &other);
+        run_well(cases[c].scale, cases[c].offset, cases[c].copies, cases[c].sizes, 0, &other_traced);
         double sigma = sqrt(unit.stderr_mean * unit.stderr_mean + other.stderr_mean * other.stderr_mean);
         char label[96];
         snprintf(label, sizeof label, "%s vs unit well", cases[c].name);
         ASSERT_MC(label, other.mean, sigma, unit.mean, 0.003);
-        double worst = 0;
-        for (int i = 0; i < N; ++i) worst = fmax(worst, fabs(other.acc[i] - unit.acc[i]));
-        printf("    largest per-point difference (same seed, same directions): %.2e\n", worst);
-        /* The same directions see the same scene: at most a few grazing rays differ. */
+        /* Tracing every ray, the same directions see the same scene: at most
+         * a few grazing rays differ.  (With the occluder bounds, which cells
+         * are known depends on the ray offsets, and so on the placement and
+         * the sizes given: the same value, sampled differently.  A pure change
+         * of scale or position keeps them.) */
+        double worst = 0, worst_bounded = 0;
+        for (int i = 0; i < N; ++i) {
+            worst = fmax(worst, fabs(other_traced.acc[i] - unit_traced.acc[i]));
+            worst_bounded = fmax(worst_bounded, fabs(other.acc[i] - unit.acc[i]));
+        }
+        printf("    largest per-point difference (same seed, same directions): %.2e traced, %.2e with the "
+               "bounds\n", worst, worst_bounded);
         assert_true(worst <= 8.0 / 512);
+        if (cases[c].copies == 1 && cases[c].sizes) assert_true(worst_bounded <= 8.0 / 512);
     }
 }
 
