@@ -569,8 +569,10 @@ static uint32_t pick_sun(const pv_worker_state *s, uint32_t count, double *u, do
 }
 
 /* Queues one batch: size hemisphere directions plus sun_samples disc rays, each
- * ray carrying its share of the batch's estimate into sums[slot]. */
-static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *packet, double *sums, uint32_t slot,
+ * ray carrying its share of the batch's estimate into sums[slot].  Returns the
+ * batch's estimate had no ray been blocked: the size of what a missed event
+ * could change (see pv_estimate_point). */
+static double queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *packet, double *sums, uint32_t slot,
                         uint64_t point_seed, uint32_t batch, uint32_t size, const double t[3], const double b[3],
                         const double n[3], const pv_origins *origins)
 {
@@ -578,6 +580,7 @@ static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
     const uint64_t position_seed = pv_hash3(point_seed, batch, 0x9051710aull);
     float origin_buffer[3];
     const double scale = M_PI * e->inverse_reference / size;
+    double unblocked = 0;
     for (uint32_t k = 0; k < size; ++k) {
         double u, v, density = 1.0;
         if (e->sampler == PVACC_SAMPLER_COSINE) {
@@ -612,15 +615,16 @@ static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
         double ps = 0, pt = 0;
         if (origins->footprint) position_sample(k, size, position_seed, &ps, &pt);
         uint32_t bin = patch >= 0 ? (uint32_t)patch : e->patch_count; /* a patch, or the ground */
+        unblocked += scale * radiance / density;
         packet_add(packet, origin_at(origins, ps, pt, origin_buffer), d, scale * radiance / density, slot, bin,
                    open);
         if (packet->count == PV_PACKET) packet_flush(e, s, packet, sums);
     }
-    if (!e->sun_samples) return;
+    if (!e->sun_samples) return unblocked;
     const pv_sun_set *suns = pv_sky_suns(e->sky);
     if (!(s->sun_weight_total > 0)) { /* no sun can light this face */
         s->skipped += e->sun_samples;
-        return;
+        return unblocked;
     }
     const double cos_max = cos(PV_SUN_HALF_ANGLE), sun_scale = e->inverse_reference / e->sun_samples;
     const uint64_t sun_seed = pv_hash3(point_seed, batch, 0x5011ull);
@@ -652,17 +656,31 @@ static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
             s->sun_rays++;
         double ps = 0, pt = 0;
         if (origins->footprint) position_sample(k, e->sun_samples, sun_position_seed, &ps, &pt);
+        unblocked += sun_scale * suns->irradiance[which] * inverse_probability * c;
         packet_add(packet, origin_at(origins, ps, pt, origin_buffer), d,
                    sun_scale * suns->irradiance[which] * inverse_probability * c, slot,
                    e->patch_count + 1 + which, open);
         if (packet->count == PV_PACKET) packet_flush(e, s, packet, sums);
     }
+    return unblocked;
 }
 
 typedef struct batch_stats {
     double mean, m2; /* Welford, in double: no drift at a million samples */
+    double unblocked; /* mean batch estimate had no ray been blocked */
     uint32_t count, size;
 } batch_stats;
+
+/* The estimate's change, times N, if one of N samples had gone the other way,
+ * as a rare event: the seen light when most of it was seen (a missed
+ * occluder), the blocked light when most was blocked (a missed opening).
+ * With nothing seen, the estimate's own size (the former rule) would be zero:
+ * a well floor whose samples all hit the walls would report sigma 0. */
+static double event_size(const batch_stats *stats)
+{
+    double seen = fabs(stats->mean);
+    return fmax(seen, stats->unblocked - seen);
+}
 
 /* Runs batches first .. first + count - 1 of size directions each into fresh
  * statistics (the batch index keys the random numbers). */
@@ -670,16 +688,18 @@ static int run_batches(const pv_estimator *e, pv_worker_state *s, pv_packet *pac
                        uint32_t first, uint32_t count, uint32_t size, const double t[3], const double b[3],
                        const double n[3], const pv_origins *origins, const atomic_int *cancel, batch_stats *out)
 {
-    out->mean = out->m2 = 0;
+    out->mean = out->m2 = out->unblocked = 0;
     out->count = 0;
     out->size = size;
     for (uint32_t group = 0; group < count; group += PV_GROUP) {
         if (atomic_load_explicit(cancel, memory_order_relaxed)) return 0;
         uint32_t in_group = count - group < PV_GROUP ? count - group : PV_GROUP;
         double sums[PV_GROUP] = {0};
+        double unblocked = 0;
         for (uint32_t k = 0; k < in_group; ++k)
-            queue_batch(e, s, packet, sums, k, point_seed, first + group + k, size, t, b, n, origins);
+            unblocked += queue_batch(e, s, packet, sums, k, point_seed, first + group + k, size, t, b, n, origins);
         packet_flush(e, s, packet, sums);
+        out->unblocked += (unblocked - in_group * out->unblocked) / (out->count + in_group);
         for (uint32_t k = 0; k < in_group; ++k) {
             double x = sums[k];
             out->count++;
@@ -763,8 +783,8 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
          * absent).  The estimate and its error then come from N fresh samples
          * alone, in 16 or more batches as large as stratification rewards. */
         double v = stats.count > 1 ? stats.m2 / (stats.count - 1) * stats.size : 0;
-        double t2 = target_stderr * target_stderr;
-        double needed = (v + sqrt(v * v + 4 * t2 * stats.mean * stats.mean)) / (2 * t2);
+        double t2 = target_stderr * target_stderr, x = event_size(&stats);
+        double needed = (v + sqrt(v * v + 4 * t2 * x * x)) / (2 * t2);
         double room = (double)e->max_samples - (double)traced;
         if (needed > room) needed = room;
         uint32_t fresh_size = e->batch_size;
@@ -788,10 +808,16 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
      * decide the estimate (a thin sliver of horizon, a small occluder), the
      * count of such rays is Poisson with a small mean and its plain variance
      * collapses exactly when the estimate is off.  As in the Agresti-Coull
-     * interval, add two pseudo-events of the estimate's size, (mean/N)^2 each,
-     * negligible once many rays carry the variance. */
-    double resolution = fabs(mean) / ((double)batches * stats.size);
-    stderr_acc = sqrt(stderr_acc * stderr_acc + 2 * resolution * resolution);
+     * interval, add two pseudo-events of the seen light's size, (seen/N)^2
+     * each, negligible once many rays carry the variance (a missed occluder).
+     * When nearly every sample was blocked, the seen light is no measure: the
+     * error bar is then at least two pseudo-events of the blocked light's size
+     * (a missed opening: all the samples of a well floor's point can hit the
+     * walls while the cells along the rim still see some sky). */
+    const double n_samples = (double)batches * stats.size;
+    const double seen = fabs(mean) / n_samples, blocked = (stats.unblocked - fabs(mean)) / n_samples;
+    stderr_acc = sqrt(stderr_acc * stderr_acc + 2 * seen * seen);
+    stderr_acc = fmax(stderr_acc, sqrt(2.0) * blocked);
     s->samples += traced;
     mean += s->exact_value; /* the sampled cells' estimate plus the known ones */
     out->acc = mean;

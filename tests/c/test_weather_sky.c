@@ -144,7 +144,10 @@ static double perez_radiance(const void *sky, const double d[3])
 }
 
 /* Sum over the hours of the model's irradiance through the weight: the
- * hour's Perez sky by the adaptive rule, its sun at its centre, the ground. */
+ * hour's Perez sky by the adaptive rule, its sun at its centre, the ground.
+ * The rule's tolerance, 2e-4 of each hour's DHI, sums to at most 2e-4 of the
+ * period's reference: 15 times below the 0.003 the tests allow for the sky's
+ * discretisation (a tenth of it made the tests 3 times slower, no truer). */
 static double hourly_quadrature(uint32_t first, uint32_t count, const floor_weight *w, double albedo)
 {
     double total = 0;
@@ -157,7 +160,7 @@ static double hourly_quadrature(uint32_t first, uint32_t count, const floor_weig
             continue; /* no light */
         if (dhi[i] > 0) {
             double mu = altitude[i] > 0 ? sin(altitude[i] * M_PI / 180) : 0.5;
-            total += ref_sky_integral(perez_radiance, sky, weight_of, w, mu, azimuth[i] * M_PI / 180, 2e-5 * dhi[i]);
+            total += ref_sky_integral(perez_radiance, sky, weight_of, w, mu, azimuth[i] * M_PI / 180, 2e-4 * dhi[i]);
         }
         if (altitude[i] > 0 && dni[i] > 0) {
             double a = altitude[i] * M_PI / 180, z = azimuth[i] * M_PI / 180;
@@ -299,7 +302,7 @@ static void map_holds_horizon_bands(void **state)
                                                         first_day[month[i]] + day[i], &sky) != PVACC_OK)
                 continue;
             double mu = s_alt[i] > 0 ? sin(s_alt[i] * M_PI / 180) : 0.5;
-            exact += ref_sky_integral(perez_radiance, sky, weight_of, &w, mu, s_az[i] * M_PI / 180, 2e-5 * dhi[i]);
+            exact += ref_sky_integral(perez_radiance, sky, weight_of, &w, mu, s_az[i] * M_PI / 180, 2e-4 * dhi[i]);
             pvacc_sky_destroy(sky);
         }
         printf("  Sydney December, %-12s diffuse on the map %.2f, hour by hour %.2f Wh/m2 (%+.3f %%)\n", names[k],

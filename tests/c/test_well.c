@@ -166,12 +166,52 @@ static void footprints_give_the_area_mean(void **state)
     pvacc_scene_destroy(scene);
 }
 
+/* The occluder bounds integrate the well's opening exactly and sample only
+ * the rest, mostly walls.  At draft effort every sample of a point can hit a
+ * wall while the cells along the rim still see some sky: such a point must not
+ * report sigma 0 (certainty) with an error of 0.06; its error bar must be at
+ * least that of a rare event missed.  Before this was mended, 30 of the 3200
+ * points here reported sigma 0 (bench/calibration.py's draft well). */
+static void no_false_certainty_when_every_sample_is_blocked(void **state)
+{
+    (void)state;
+    pvacc_scene *scene = ref_well_scene(context, 1, 1, 1, 1, NULL);
+    enum { S = 8, M = S * S, SEEDS = 50 };
+    double positions[3 * M], normals[3 * M], acc[M], se[M], exact[M];
+    for (int i = 0; i < M; ++i) {
+        positions[3 * i] = (i % S + 0.5) / S, positions[3 * i + 1] = (i / S + 0.5) / S, positions[3 * i + 2] = 0;
+        normals[3 * i] = 0, normals[3 * i + 1] = 0, normals[3 * i + 2] = 1;
+        exact[i] = ref_point_view_factor(1, 1, 1, positions[3 * i], positions[3 * i + 1]);
+    }
+    pvacc_points points = {M, positions, normals, NULL, NULL, NULL, 1};
+    int certain = 0, far = 0, total = 0;
+    double worst = 0;
+    for (int seed = 1; seed <= SEEDS; ++seed) {
+        pvacc_settings settings; /* the draft preset */
+        pvacc_settings_init(&settings);
+        settings.sampler = PVACC_SAMPLER_COSINE_STRATIFIED;
+        settings.target_stderr = 0.02, settings.min_samples = 32, settings.max_samples = 512;
+        settings.seed = (uint64_t)seed;
+        ASSERT_OK(context, ref_run(context, scene, sky, &points, &settings, acc, se, NULL));
+        for (int i = 0; i < M; ++i, ++total) {
+            certain += !(se[i] > 0);
+            double z = se[i] > 0 ? fabs(acc[i] - exact[i]) / se[i] : INFINITY;
+            far += z > 4;
+            if (z > worst) worst = z;
+        }
+    }
+    printf("  draft, %d points: %d with sigma 0, %d beyond 4 sigma (worst %.1f sigma)\n", total, certain, far, worst);
+    assert_int_equal(certain, 0);
+    assert_true(far <= total / 200); /* a Gaussian would put about 0.2 of them there */
+    pvacc_scene_destroy(scene);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(hottel_closed_form), cmocka_unit_test(well_depth_1),          cmocka_unit_test(well_depth_half),
         cmocka_unit_test(well_depth_quarter), cmocka_unit_test(centre_and_corner_points),
-        cmocka_unit_test(footprints_give_the_area_mean),
+        cmocka_unit_test(footprints_give_the_area_mean), cmocka_unit_test(no_false_certainty_when_every_sample_is_blocked),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
