@@ -16,6 +16,20 @@ for _p in (os.path.join(ROOT, "addon"), os.path.join(ROOT, "bench")):
 import pvacc  # noqa: E402
 
 
+def pytest_configure(config):
+    config.addinivalue_line(
+        "markers", "once: the same code path under every Blender (argument parsing, the library's numerics "
+        "through the add-on): run under Debian's Blender (tests/blender/run.sh), left out of the bpy wheels' runs "
+        "(tools/run_bpy_tests.sh) unless PVACC_BPY_ALL=1")
+
+
+def once_except(cases, keep):
+    """Parametrised cases, each marked `once` except those at the indices in
+    keep: those few run under every Blender, the process and its exit status
+    being what differs between them."""
+    return [c if i in keep else pytest.param(*c, marks=pytest.mark.once) for i, c in enumerate(cases)]
+
+
 @pytest.fixture(scope="session", autouse=True)
 def weather_sky_cache(tmp_path_factory):
     """The weather skies the tests build are kept in a cache of this session

@@ -18,7 +18,7 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import FIXTURES, open_fixture, run_cli
+from conftest import FIXTURES, once_except, open_fixture, run_cli
 from test_extremes import add_plate, run_points
 from pvacc.core.options import BakeOptions
 
@@ -109,7 +109,12 @@ OPTION_CASES = [
 ]
 
 
-@pytest.mark.parametrize("args, message", OPTION_CASES, ids=[" ".join(a) for a, _ in OPTION_CASES])
+# under every Blender: a 64-bit integer, a real, a choice, a name looked up in the scene
+OPTION_KEEP = {8, 19, 28, 30}
+
+
+@pytest.mark.parametrize("args, message", once_except(OPTION_CASES, OPTION_KEEP),
+                         ids=[" ".join(a) for a, _ in OPTION_CASES])
 def test_options_out_of_range_are_refused_before_any_work(tmp_path, args, message):
     refused(tmp_path, WELL, args + ["--samples", "8"] if "--samples" not in args and
             "--quality" not in args else args, message)

@@ -7,7 +7,7 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import FIXTURES, run_cli
+from conftest import FIXTURES, once_except, run_cli
 from test_bake import hottel_opposed_rectangles, point_factor
 
 CELL_KEYS = {"object", "cell", "faces", "area", "acc_mean", "acc_mean_stderr", "acc_min",
@@ -129,7 +129,7 @@ def test_cli_dwelling_cie_sky(tmp_path):
     assert "TreeCrown" in report["modelled"]["objects_included"]
 
 
-@pytest.mark.parametrize("args, message", [
+@pytest.mark.parametrize("args, message", once_except([
     (["--sky", "cie:16"], "the CIE type must be an integer 1..15"),
     (["--sky", "perez"], "expected uniform, moon-spencer, cie:N (N = 1..15) or map:FILE"),
     (["--sky", "perez"], "or world:NAME (a World of the file)"),
@@ -146,7 +146,7 @@ def test_cli_dwelling_cie_sky(tmp_path):
     (["--sun-beam", "-1"], "--sun-beam -1.0: must be a finite ratio > 0"),
     (["--sun-beam", "nan"], "--sun-beam nan: must be a finite ratio > 0"),
     (["--max-image-side", "0"], "max image side 0: must be an integer in 8..65536"),
-])
+], keep={4, 5, 7}))  # under every Blender: a texel size checked against the object, a name, argparse
 def test_cli_errors_are_one_line(tmp_path, args, message):
     out = tmp_path / "x.json"
     r = run_cli(os.path.join(FIXTURES, "well.blend"), "--json", out, *args)

@@ -168,6 +168,7 @@ def test_scale_and_distance_from_origin(fixture, case):
 ALTITUDES = (0.0, 1.0, 45.0, 89.0, 90.0)
 
 
+@pytest.mark.once
 def test_cie_skies_every_type_and_sun_altitude():
     """75 skies on one small scene: the well (a shaded cell) and an open
     horizontal plate above everything; 16 samples against 1024."""

@@ -8,7 +8,7 @@ import bpy
 import numpy as np
 import pytest
 
-from conftest import FIXTURES, run_cli
+from conftest import FIXTURES, once_except, run_cli
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 EPW = os.path.join(os.path.dirname(HERE), "data", "chicago.epw")
@@ -152,14 +152,14 @@ def test_annual_dwelling_shading_and_months(tmp_path):
     assert report["sky"]["albedo"] == 0.2
 
 
-@pytest.mark.parametrize("args, message", [
+@pytest.mark.parametrize("args, message", once_except([
     (["--weather", EPW, "--sky", "cie:12"], "leave out --sky"),
     (["--weather", EPW, "--sun-altitude", "30"], "leave out --sun-altitude"),
     (["--period", "month:3"], "--period needs --weather"),
     (["--hourly", "x.csv"], "--hourly needs --weather"),
     (["--weather", EPW, "--period", "month:13"], "month:13"),
     (["--weather", "/nonexistent.epw"], "/nonexistent.epw"),
-])
+], keep={0, 5}))
 def test_refusals_name_the_value(tmp_path, args, message):
     r = run_cli(os.path.join(FIXTURES, "well.blend"), "--samples", "16", *args)
     assert r.returncode != 0
