@@ -443,20 +443,24 @@ static void classify_point(const pv_estimator *e, pv_worker_state *s, const doub
     memcpy(s->open_anchor, relative, sizeof s->open_anchor);
     s->open_radius = radius;
     s->open_clearance = 0.4 * origins->height;
+    /* Cells where every ray is blocked carry no light under any sky; they are
+     * solved (exact 0) only under the piecewise-uniform skies, whose open
+     * cells are solved too: other skies keep their sampling as without bounds. */
     uint32_t closed = pv_occluder_bounds_closed(e->bounds, e->grid, relative, t, b, n, radius, s->open_clearance,
-                                                s->closed);
+                                                s->closed, e->piecewise_uniform ? s->blocked : NULL);
     s->any_open = closed < R * S;
     if (!e->piecewise_uniform) return;
     uint32_t exact = 0, sampled = 0;
     double value = 0, total = 0;
     for (int i = 0; i < R; ++i) {
         uint64_t above = s->above[i], below = s->below[i];
-        uint64_t known = (~s->closed[i] & (above | below)) | (e->lower_radiance <= 0 ? below : 0) |
-                         (e->upper_radiance <= 0 ? above : 0);
-        s->exact[i] = known;
-        exact += (uint32_t)__builtin_popcountll(known);
-        value += __builtin_popcountll(known & above) * e->upper_radiance +
-                 __builtin_popcountll(known & below) * e->lower_radiance;
+        uint64_t lit = (~s->closed[i] & (above | below)) | (e->lower_radiance <= 0 ? below : 0) |
+                       (e->upper_radiance <= 0 ? above : 0);
+        s->exact[i] = lit | s->blocked[i];
+        exact += (uint32_t)__builtin_popcountll(s->exact[i]);
+        lit &= ~s->blocked[i]; /* a blocked cell of the dark half adds nothing either way */
+        value += __builtin_popcountll(lit & above) * e->upper_radiance +
+                 __builtin_popcountll(lit & below) * e->lower_radiance;
     }
     if (!exact) return; /* nothing known: sampled as without bounds (rays skipped where open) */
     s->use_fine = 1;

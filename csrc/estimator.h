@@ -81,6 +81,7 @@ typedef struct pv_worker_state {
     int out_of_memory;         /* a buffer above could not grow: the job fails */
     /* The open sky of the point being estimated (estimator->bounds). */
     uint64_t closed[PV_OPEN_RINGS];  /* cells a ray may be blocked in */
+    uint64_t blocked[PV_OPEN_RINGS]; /* cells every ray is blocked in (a subset of closed) */
     uint64_t exact[PV_OPEN_RINGS];   /* cells not sampled: their light is known */
     uint64_t above[PV_OPEN_RINGS], below[PV_OPEN_RINGS]; /* wholly above / below the horizon (cached normal) */
     int any_open;        /* some sampled direction may need no ray */

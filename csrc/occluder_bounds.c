@@ -380,9 +380,14 @@ typedef struct pv_spherical_triangle {
     double delta;
 } pv_spherical_triangle;
 
+/* With a triangle and blocked not NULL, also marks in blocked the cells that
+ * lie wholly inside the spherical triangle shrunk by delta: from any origin
+ * within the spread of the point, every direction of such a cell meets the
+ * triangle (the boundary of its spherical triangle moves by at most delta as
+ * the origin moves, so it cannot cross a cell that far inside). */
 static void mark_cone(const pv_open_grid *grid, const double axis[3], double alpha, const double t[3],
                       const double b[3], const double n[3], const pv_spherical_triangle *triangle,
-                      uint64_t closed[PV_OPEN_RINGS])
+                      uint64_t closed[PV_OPEN_RINGS], uint64_t blocked[PV_OPEN_RINGS])
 {
     enum { R = PV_OPEN_RINGS, S = PV_OPEN_SECTORS };
     alpha += DIRECTION_MARGIN;
@@ -419,16 +424,24 @@ static void mark_cone(const pv_open_grid *grid, const double axis[3], double alp
         const double side = triangle && grid->ring_radius[i] + triangle->delta + DIRECTION_MARGIN < M_PI / 2
                                 ? -sin(grid->ring_radius[i] + triangle->delta + DIRECTION_MARGIN)
                                 : -2;
-        uint64_t bits = 0;
+        /* inside every edge's half space by more than the cell's radius and delta */
+        const int inner_test = blocked && side > -2;
+        const double inner = -side;
+        uint64_t bits = 0, inside = 0;
         for (int jj = first; jj <= last; ++jj) {
             int j = jj < 0 ? jj + S : jj >= S ? jj - S : jj;
             const double *c = grid->centre[i * S + j];
-            int in = a[0] * c[0] + a[1] * c[1] + a[2] * c[2] >= threshold;
-            for (int k = 0; k < 3 && in && side > -2; ++k)
-                in = edge[k][0] * c[0] + edge[k][1] * c[1] + edge[k][2] * c[2] >= side;
+            int in = a[0] * c[0] + a[1] * c[1] + a[2] * c[2] >= threshold, deep = inner_test && in;
+            for (int k = 0; k < 3 && in && side > -2; ++k) {
+                double d = edge[k][0] * c[0] + edge[k][1] * c[1] + edge[k][2] * c[2];
+                in = d >= side;
+                deep = deep && d >= inner;
+            }
             bits |= (uint64_t)in << j;
+            inside |= (uint64_t)(deep && in) << j;
         }
         closed[i] |= bits;
+        if (blocked) blocked[i] |= inside;
     }
 }
 
@@ -582,10 +595,11 @@ static int leaf_cone(const pv_occluder_bounds *bounds, const leaf *f, uint32_t f
 
 uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_open_grid *grid, const double point[3],
                                    const double t[3], const double b[3], const double n[3], double radius,
-                                   double clearance, uint64_t closed[PV_OPEN_RINGS])
+                                   double clearance, uint64_t closed[PV_OPEN_RINGS], uint64_t blocked[PV_OPEN_RINGS])
 {
     enum { R = PV_OPEN_RINGS };
     memset(closed, 0, sizeof(uint64_t) * R);
+    if (blocked) memset(blocked, 0, sizeof(uint64_t) * R);
     if (bounds && bounds->node_count) {
         const double level = dot(n, point) + clearance;
         uint32_t stack[64], top = 0;
@@ -602,7 +616,7 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
             double d = norm(centre), r = sqrt(r2) + radius;
             if (d > r && r < GROUP_SIN * d) { /* far and small: one cone for all of it */
                 double axis[3] = {centre[0] / d, centre[1] / d, centre[2] / d};
-                mark_cone(grid, axis, asin(r / d), t, b, n, NULL, closed);
+                mark_cone(grid, axis, asin(r / d), t, b, n, NULL, closed, NULL);
                 continue;
             }
             if (nd->child[1] == UINT32_MAX) {
@@ -612,7 +626,7 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
                 int cone = leaf_cone(bounds, f, 0, f->count, point, n, clearance_level, radius, axis, &alpha, &gap);
                 if (cone < 0) continue; /* nothing of it above the plane */
                 if (cone && alpha < NEAR_ALPHA) {
-                    mark_cone(grid, axis, alpha, t, b, n, NULL, closed);
+                    mark_cone(grid, axis, alpha, t, b, n, NULL, closed, NULL);
                     continue;
                 }
                 /* wide (near, or a ground plane seen from above it): triangle by
@@ -631,18 +645,20 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
                     }
                     pv_spherical_triangle st;
                     if (spherical_triangle(bounds, f, i, point, radius + f->pad, &st))
-                        mark_cone(grid, axis, alpha, t, b, n, &st, closed);
+                        mark_cone(grid, axis, alpha, t, b, n, &st, closed, blocked);
                     else
-                        mark_cone(grid, axis, alpha, t, b, n, NULL, closed);
+                        mark_cone(grid, axis, alpha, t, b, n, NULL, closed, NULL);
                 }
                 if (failed) {
                     for (int i = 0; i < R; ++i) closed[i] = ~0ull;
+                    if (blocked) memset(blocked, 0, sizeof(uint64_t) * R);
                     break;
                 }
                 continue;
             }
             if (top + 2 > 64) { /* deeper than any median-split tree of < 2^32 leaves: cannot happen */
                 for (int i = 0; i < R; ++i) closed[i] = ~0ull;
+                if (blocked) memset(blocked, 0, sizeof(uint64_t) * R);
                 break;
             }
             stack[top++] = nd->child[0];

@@ -61,9 +61,12 @@ void pv_open_grid_init(pv_open_grid *grid);
  * every ray origin of the point, lift included) and leaves above the plane
  * through `point` with normal n can hit a triangle lying anywhere above
  * `clearance` over that plane.  (t, b, n) is the point's orthonormal frame.
+ * If blocked is not NULL, also marks there cells in which every such ray, from
+ * every origin of the ball, hits one near triangle (a subset of closed: rays
+ * there are certain to be blocked; only near, wide clusters are looked at).
  * Returns the number of closed cells. */
 uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_open_grid *grid, const double point[3],
                                    const double t[3], const double b[3], const double n[3], double radius,
-                                   double clearance, uint64_t closed[PV_OPEN_RINGS]);
+                                   double clearance, uint64_t closed[PV_OPEN_RINGS], uint64_t blocked[PV_OPEN_RINGS]);
 
 #endif

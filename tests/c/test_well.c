@@ -206,12 +206,72 @@ static void no_false_certainty_when_every_sample_is_blocked(void **state)
     pvacc_scene_destroy(scene);
 }
 
+/* The well's walls, seen from the floor, hold cells in which every ray from
+ * every origin of a point hits one wall triangle: the occluder bounds solve
+ * them (exact 0) under the uniform sky, as they solve the open opening, and
+ * sample only the band between.  Over 4096 floor points at the preview target
+ * the estimates stay unbiased against the closed form (a cell wrongly taken as
+ * blocked along the rim would pull them low by many sigma) and their 2-sigma
+ * coverage holds, for fewer samples than tracing every ray. */
+static void walls_solved_as_blocked_stay_unbiased(void **state)
+{
+    (void)state;
+    enum { S = 64, M = S * S };
+    static double positions[3 * M], normals[3 * M], acc[M], se[M], exact[M];
+    for (int i = 0; i < M; ++i) {
+        positions[3 * i] = (i % S + 0.5) / S, positions[3 * i + 1] = (i / S + 0.5) / S, positions[3 * i + 2] = 0;
+        normals[3 * i] = 0, normals[3 * i + 1] = 0, normals[3 * i + 2] = 1;
+        exact[i] = ref_point_view_factor(1, 1, 1, positions[3 * i], positions[3 * i + 1]);
+    }
+    pvacc_points points = {M, positions, normals, NULL, NULL, NULL, 1};
+    const float v[] = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0, 0, 0, 1, 1, 0, 1, 1, 1, 1, 0, 1, 1};
+    const uint32_t tris[] = {0, 1, 2, 0, 2, 3, 0, 1, 5, 0, 5, 4, 1, 2, 6, 1, 6, 5, 2, 3, 7, 2, 7, 6, 3, 0, 4, 3, 4, 7};
+    uint64_t samples[2];
+    for (int bounds = 1; bounds >= 0; --bounds) {
+        pvacc_scene *scene;
+        uint32_t mesh;
+        ASSERT_OK(context, pvacc_scene_create(context, &scene));
+        ASSERT_OK(context, pvacc_scene_set_occluder_bounds(scene, bounds));
+        ASSERT_OK(context, pvacc_scene_add_mesh(scene, "well", v, 8, tris, 10, &mesh));
+        ASSERT_OK(context, pvacc_scene_add_instance(scene, mesh, NULL, NULL));
+        ASSERT_OK(context, pvacc_scene_commit(scene));
+        pvacc_settings settings; /* the preview preset */
+        pvacc_settings_init(&settings);
+        settings.sampler = PVACC_SAMPLER_COSINE_STRATIFIED;
+        settings.target_stderr = 0.01, settings.min_samples = 64, settings.max_samples = 2048;
+        settings.extreme_refinement = 0;
+        settings.seed = 21;
+        pvacc_job *job;
+        ASSERT_OK(context, pvacc_job_create(context, scene, sky, &points, &settings, &job));
+        ASSERT_OK(context, pvacc_job_run(job));
+        ASSERT_OK(context, pvacc_job_get_point_results(job, acc, se, NULL, NULL, NULL));
+        pvacc_job_stats stats;
+        ASSERT_OK(context, pvacc_job_get_stats(job, &stats));
+        pvacc_job_destroy(job);
+        samples[bounds] = stats.hemisphere_samples;
+        double error = 0, variance = 0;
+        int covered = 0;
+        for (int i = 0; i < M; ++i) {
+            error += acc[i] - exact[i], variance += se[i] * se[i];
+            covered += fabs(acc[i] - exact[i]) <= 2 * se[i];
+        }
+        double z = error / sqrt(variance);
+        printf("  bounds %s: %.0f samples per point, summed error %.2f sigma, 2-sigma coverage %.3f\n",
+               bounds ? "on " : "off", (double)stats.hemisphere_samples / M, z, (double)covered / M);
+        assert_true(fabs(z) < 4);
+        assert_true(covered >= 0.93 * M && covered <= 0.975 * M);
+        pvacc_scene_destroy(scene);
+    }
+    assert_true(samples[1] < samples[0]);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(hottel_closed_form), cmocka_unit_test(well_depth_1),          cmocka_unit_test(well_depth_half),
         cmocka_unit_test(well_depth_quarter), cmocka_unit_test(centre_and_corner_points),
         cmocka_unit_test(footprints_give_the_area_mean), cmocka_unit_test(no_false_certainty_when_every_sample_is_blocked),
+        cmocka_unit_test(walls_solved_as_blocked_stay_unbiased),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
