@@ -338,7 +338,8 @@ def write_report(args, info, n, points, sample, build_on, build_off, sub_on, sub
         "subtree closes one cone; a near cluster closes the cone around its triangles' parts above the plane "
         "(or, triangle by triangle, the half space towards each plane). The cones are rasterised onto 32 x 64 "
         "cells of the cosine-warped square. Cells left open need no ray; under this piecewise-uniform sky an "
-        "open cell's light is exact (pi L / 2048 / E_ref), and the samples, pilot included, go to the other "
+        "open cell's light is exact (pi L / 2048 / E_ref), so is that of a cell in which every ray from every "
+        "origin of the texel hits one near triangle (zero), and the samples, pilot included, go to the other "
         "cells only. `pvacc_scene_set_occluder_bounds(scene, 0)` traces every ray as before.", ""]
     os.makedirs(args.out, exist_ok=True)
     with open(os.path.join(args.out, "performance.md"), "w") as f:
