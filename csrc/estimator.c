@@ -619,9 +619,9 @@ static double queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *
         double ps = 0, pt = 0;
         if (origins->footprint) position_sample(k, size, position_seed, &ps, &pt);
         uint32_t bin = patch >= 0 ? (uint32_t)patch : e->patch_count; /* a patch, or the ground */
-        unblocked += scale * radiance / density;
-        packet_add(packet, origin_at(origins, ps, pt, origin_buffer), d, scale * radiance / density, slot, bin,
-                   open);
+        const double weight = scale * radiance / density;
+        unblocked += weight;
+        packet_add(packet, origin_at(origins, ps, pt, origin_buffer), d, weight, slot, bin, open);
         if (packet->count == PV_PACKET) packet_flush(e, s, packet, sums);
     }
     if (!e->sun_samples) return unblocked;
@@ -660,10 +660,10 @@ static double queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *
             s->sun_rays++;
         double ps = 0, pt = 0;
         if (origins->footprint) position_sample(k, e->sun_samples, sun_position_seed, &ps, &pt);
-        unblocked += sun_scale * suns->irradiance[which] * inverse_probability * c;
-        packet_add(packet, origin_at(origins, ps, pt, origin_buffer), d,
-                   sun_scale * suns->irradiance[which] * inverse_probability * c, slot,
-                   e->patch_count + 1 + which, open);
+        const double weight = sun_scale * suns->irradiance[which] * inverse_probability * c;
+        unblocked += weight;
+        packet_add(packet, origin_at(origins, ps, pt, origin_buffer), d, weight, slot, e->patch_count + 1 + which,
+                   open);
         if (packet->count == PV_PACKET) packet_flush(e, s, packet, sums);
     }
     return unblocked;
@@ -675,15 +675,14 @@ typedef struct batch_stats {
     uint32_t count, size;
 } batch_stats;
 
-/* The estimate's change, times N, if one of N samples had gone the other way,
- * as a rare event: the seen light when most of it was seen (a missed
- * occluder), the blocked light when most was blocked (a missed opening).
- * With nothing seen, the estimate's own size (the former rule) would be zero:
- * a well floor whose samples all hit the walls would report sigma 0. */
-static double event_size(const batch_stats *stats)
+/* What one of N samples going the other way could change, times N: the seen
+ * light (a missed occluder) and the blocked light (a missed opening: all the
+ * samples of a well floor's point can hit the walls while the cells along the
+ * rim still see some sky).  Both size the run; both bound its error bar. */
+static void rare_events(const batch_stats *stats, double *seen, double *blocked)
 {
-    double seen = fabs(stats->mean);
-    return fmax(seen, stats->unblocked - seen);
+    *seen = fabs(stats->mean);
+    *blocked = stats->unblocked - *seen;
 }
 
 /* Runs batches first .. first + count - 1 of size directions each into fresh
@@ -787,7 +786,9 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
          * absent).  The estimate and its error then come from N fresh samples
          * alone, in 16 or more batches as large as stratification rewards. */
         double v = stats.count > 1 ? stats.m2 / (stats.count - 1) * stats.size : 0;
-        double t2 = target_stderr * target_stderr, x = event_size(&stats);
+        double seen, blocked;
+        rare_events(&stats, &seen, &blocked);
+        double t2 = target_stderr * target_stderr, x = fmax(seen, blocked);
         double needed = (v + sqrt(v * v + 4 * t2 * x * x)) / (2 * t2);
         double room = (double)e->max_samples - (double)traced;
         if (needed > room) needed = room;
@@ -815,11 +816,12 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
      * interval, add two pseudo-events of the seen light's size, (seen/N)^2
      * each, negligible once many rays carry the variance (a missed occluder).
      * When nearly every sample was blocked, the seen light is no measure: the
-     * error bar is then at least two pseudo-events of the blocked light's size
-     * (a missed opening: all the samples of a well floor's point can hit the
-     * walls while the cells along the rim still see some sky). */
+     * error bar is then at least two pseudo-events of the blocked light's
+     * size (a missed opening). */
     const double n_samples = (double)batches * stats.size;
-    const double seen = fabs(mean) / n_samples, blocked = (stats.unblocked - fabs(mean)) / n_samples;
+    double seen, blocked;
+    rare_events(&stats, &seen, &blocked);
+    seen /= n_samples, blocked /= n_samples;
     stderr_acc = sqrt(stderr_acc * stderr_acc + 2 * seen * seen);
     stderr_acc = fmax(stderr_acc, sqrt(2.0) * blocked);
     s->samples += traced;

@@ -435,10 +435,10 @@ static void mark_cone(const pv_open_grid *grid, const double axis[3], double alp
             for (int k = 0; k < 3 && in && side > -2; ++k) {
                 double d = edge[k][0] * c[0] + edge[k][1] * c[1] + edge[k][2] * c[2];
                 in = d >= side;
-                deep = deep && d >= inner;
+                deep = deep && d >= inner; /* inner > side: deep only while in */
             }
             bits |= (uint64_t)in << j;
-            inside |= (uint64_t)(deep && in) << j;
+            inside |= (uint64_t)deep << j;
         }
         closed[i] |= bits;
         if (blocked) blocked[i] |= inside;
