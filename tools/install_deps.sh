@@ -3,7 +3,7 @@
 # Skips apt-get entirely when everything is already installed.
 set -euo pipefail
 packages=(build-essential cmake pkg-config libembree-dev libcmocka-dev
-          blender python3-numpy python3-pytest python3-matplotlib xvfb xauth
+          blender python3-numpy python3-pytest python3-matplotlib python3-venv xvfb xauth
           clang libclang-rt-dev)  # clang: the libFuzzer targets (tools/run_fuzz.sh)
 missing=()
 for p in "${packages[@]}"; do

@@ -74,6 +74,12 @@ def test_a_global_embree4_is_refused_without_deepbind_and_avoided_with_it(tmp_pa
         answers[mode] = r.stdout.split()
     print("with %s in the global scope: plain dlopen -> status %s, RTLD_DEEPBIND -> status %s, Embree %s"
           % (os.path.basename(embree4), answers["plain"][0], answers["deepbind"][0], answers["deepbind"][1]))
-    assert answers["plain"][0] == str(engine.ERROR_EMBREE)
+    ours = re.search(r"Embree (\d+)", engine.version()).group(1)
+    if ours == "4":
+        # Built against Embree 4 itself (Debian 13): the global one has the same
+        # ABI, so either binding gives a working device of the same major version.
+        assert answers["plain"][0] == "0" and answers["plain"][1].split(".")[0] == "4"
+    else:
+        assert answers["plain"][0] == str(engine.ERROR_EMBREE)
     assert answers["deepbind"][0] == "0"
-    assert answers["deepbind"][1].split(".")[0] == re.search(r"Embree (\d+)", engine.version()).group(1)
+    assert answers["deepbind"][1].split(".")[0] == ours

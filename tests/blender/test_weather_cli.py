@@ -164,7 +164,9 @@ def test_refusals_name_the_value(tmp_path, args, message):
     r = run_cli(os.path.join(FIXTURES, "well.blend"), "--samples", "16", *args)
     assert r.returncode != 0
     assert message in r.stderr, r.stderr[-1000:]
-    assert len(r.stderr.strip().splitlines()) == 1
+    # one line of ours, no traceback (Blender may print its own start-up notes)
+    assert len([line for line in r.stderr.splitlines() if line.startswith("pvacc:")]) == 1, r.stderr
+    assert "Traceback" not in r.stderr, r.stderr
 
 
 def test_a_broken_weather_file_names_its_line(tmp_path):
