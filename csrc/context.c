@@ -69,6 +69,11 @@ pvacc_status pvacc_context_create(pvacc_context **out_context)
 void pvacc_context_destroy(pvacc_context *context)
 {
     if (!context) return;
+    /* Embree keeps the device while scenes hold it: a scene released after its
+     * context (a garbage collector's order at exit) must not call back into
+     * freed memory. */
+    rtcSetDeviceErrorFunction(context->device, NULL, NULL);
+    rtcSetDeviceMemoryMonitorFunction(context->device, NULL, NULL);
     rtcReleaseDevice(context->device);
     pthread_mutex_destroy(&context->error_lock);
     free(context);

@@ -71,7 +71,9 @@ PVACC_API const char *pvacc_version_string(void);
 /* ------------------------------------------------------------------ context */
 
 /* A context owns the Embree device and the last error message.  All other
- * objects are created from a context and must be destroyed before it. */
+ * objects are created from a context and must be destroyed before it (one
+ * destroyed after it, as a garbage collector may order things at exit, is
+ * still released safely; nothing else may be called on it). */
 typedef struct pvacc_context pvacc_context;
 
 /* Fails with PVACC_ERROR_EMBREE if Embree cannot create a device, or if the

@@ -45,6 +45,31 @@ static double now(void)
     return t.tv_sec + 1e-9 * t.tv_nsec;
 }
 
+/* A scene, sky and job released after their context (what Python's garbage
+ * collector may do at exit): Embree releases the scene's memory then, and
+ * must not report it to the freed context (under ASan, a use after free). */
+static void objects_released_after_their_context(void **state)
+{
+    (void)state;
+    pvacc_context *own;
+    assert_int_equal(pvacc_context_create(&own), PVACC_OK);
+    pvacc_scene *scene = ref_well_scene(own, 1, 1, 0.5, 1, NULL);
+    pvacc_sky *dome;
+    ASSERT_OK(own, pvacc_sky_create_uniform(own, &dome));
+    double position[3] = {0.5, 0.5, 0}, normal[3] = {0, 0, 1};
+    pvacc_points points = {1, position, normal, NULL, NULL, NULL, 1};
+    pvacc_settings settings;
+    pvacc_settings_init(&settings);
+    settings.samples = 64;
+    pvacc_job *job;
+    ASSERT_OK(own, pvacc_job_create(own, scene, dome, &points, &settings, &job));
+    ASSERT_OK(own, pvacc_job_run(job));
+    pvacc_context_destroy(own);
+    pvacc_job_destroy(job);
+    pvacc_scene_destroy(scene);
+    pvacc_sky_destroy(dome);
+}
+
 static void bitwise_identical_for_any_thread_count(void **state)
 {
     (void)state;
@@ -469,6 +494,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(bitwise_identical_for_any_thread_count),
+        cmocka_unit_test(objects_released_after_their_context),
         cmocka_unit_test(cancel_is_prompt_and_leaves_buffers_untouched),
         cmocka_unit_test(adaptive_sampling_spends_rays_where_needed),
         cmocka_unit_test(per_point_targets),
