@@ -96,6 +96,31 @@ def plane_case(ctx, tilt_deg):
 
 
 CIE_12 = (-1.0, -0.32, 10, -3.0, 0.45)
+SUN_BEAM = 4.0                          # DNI / DHI
+SUN_HALF_ANGLE = math.radians(0.2665)   # the 0.533 degree disc
+
+
+def sun_disc(sun, n=48):
+    """Directions over the solar disc, equal solid angle each (midpoints in
+    cos theta and phi around the sun)."""
+    helper = np.array([1.0, 0, 0]) if abs(sun[0]) < 0.9 else np.array([0, 1.0, 0])
+    e1 = np.cross(sun, helper)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(sun, e1)
+    ct = 1 - (np.arange(n) + 0.5) / n * (1 - math.cos(SUN_HALF_ANGLE))
+    ph = 2 * math.pi * (np.arange(2 * n) + 0.5) / (2 * n)
+    C, P = np.meshgrid(ct, ph, indexing="ij")
+    S = np.sqrt(1 - C * C)
+    return (C[..., None] * sun + S[..., None] * (np.cos(P)[..., None] * e1 + np.sin(P)[..., None] * e2)).reshape(-1, 3)
+
+
+def well_floor_sun(x, y, depth, disc):
+    """Mean over the disc of V cos for floor point (x, y): a direction is clear
+    if it leaves through the 1 x 1 opening at height depth."""
+    t = depth / disc[:, 2]
+    ox, oy = x + disc[:, 0] * t, y + disc[:, 1] * t
+    clear = (ox >= 0) & (ox <= 1) & (oy >= 0) & (oy <= 1)
+    return float(np.mean(clear * disc[:, 2]))
 
 
 def cases(ctx):
@@ -119,6 +144,13 @@ def cases(ctx):
     exact2 = np.array([well_floor_under_sky(x, y, 0.5, cie) for x, y, _ in pos2]) / e_ref
     out.append(("well 1x1x0.5, CIE 12 sun 30 deg S", scene2, pos2, nrm2,
                 engine.Sky(ctx, "cie:12", sun_altitude=30, sun_azimuth=180), exact2))
+    # the same well with a sun beam: exact = (E_sky + DNI <V cos>_disc) / (DHI + DNI <cos Z>_disc)
+    disc = sun_disc(sun)
+    open_sun = float(np.mean(disc[:, 2]))
+    sun_part = np.array([well_floor_sun(x, y, 0.5, disc) for x, y, _ in pos2])
+    exact_sun = (exact2 + SUN_BEAM * sun_part) / (1 + SUN_BEAM * open_sun)
+    out.append(("well 1x1x0.5, CIE 12 + sun beam (DNI = 4 DHI) 30 deg S", scene2, pos2, nrm2,
+                engine.Sky(ctx, "cie:12", sun_altitude=30, sun_azimuth=180, sun_beam_ratio=SUN_BEAM), exact_sun))
     scene3, pos3, nrm3 = plane_case(ctx, 60)
     exact3 = np.full(len(pos3), (1 + math.cos(math.radians(60))) / 2)
     out.append(("open plane tilted 60 deg, uniform", scene3, pos3, nrm3, engine.Sky(ctx, "uniform"), exact3))
@@ -176,12 +208,15 @@ def main():
     ap.add_argument("--seeds", type=int, default=50)
     ap.add_argument("--out", default=os.path.join(ROOT, "docs"))
     ap.add_argument("--presets", default=",".join(engine.QUALITY_PRESETS))
+    ap.add_argument("--cases", default="", help="only the cases whose name contains this text")
     args = ap.parse_args()
     ctx = engine.Context()
     samplers = ["cosine", "cosine-stratified", "sky-importance"]
     presets = args.presets.split(",")
     rows = []
     for name, scene, pos, nrm, sky, exact in cases(ctx):
+        if args.cases not in name:
+            continue
         for sampler in samplers:
             for preset in presets:
                 row = coverage(ctx, scene, sky, pos, nrm, exact, preset, sampler, args.seeds)
@@ -203,7 +238,9 @@ def write_report(rows, args):
              "values from closed "
              "forms (well: differential-element view factor; open plane: (1 + cos b)/2) or, for the CIE sky in the "
              "well, a 96x96 Gauss-Legendre quadrature over the well's opening of an independent implementation of "
-             "the CIE formula." % (args.seeds, args.presets, args.seeds, GRID * GRID), "",
+             "the CIE formula; with the sun beam, plus DNI times the disc's clear share of cos Z (a 48 x 96 grid "
+             "over the 0.533 degree disc, each direction clear if it leaves through the opening), over "
+             "DHI + DNI times the disc's mean cos Z." % (args.seeds, args.presets, args.seeds, GRID * GRID), "",
              "- *2s cover (points)*: share of per-point estimates within 2 reported sigma of the exact value "
              "(ideal 0.954).", "- *rms / sigma*: observed RMS error over the reported RMS sigma (ideal 1).",
              "- *cell*: the same for the cell mean (area-weighted mean of the points). With %d seeds a cell "

@@ -26,6 +26,7 @@ typedef struct pv_packet {
     _Alignas(32) int valid[PV_PACKET]; /* Embree loads the mask with aligned vector loads */
     double value[PV_PACKET];
     uint32_t slot[PV_PACKET];
+    uint32_t uncertain_slot[PV_PACKET]; /* where an uncertain ray's light is also summed, or NO_SLOT */
     uint32_t bin[PV_PACKET];   /* tally bin of the ray */
     int count;
 } pv_packet;
@@ -48,13 +49,25 @@ static void packet_reset(pv_packet *packet, const float origin[3])
     packet->count = 0;
 }
 
+#define NO_SLOT UINT32_MAX
+
+/* A batch's sums: its estimate, then the light of its uncertain rays that were
+ * not blocked, hemisphere and sun apart: what sampling could have got wrong.
+ * A ray is certain when the bounds prove it open and the light around it is
+ * smooth (its cell wholly above or below the horizon; a sun disc clear of the
+ * horizon and of the face's plane): no rare event can hide there. */
+enum { SUM_ALL = 0, SUM_UNCERTAIN_SKY = PV_GROUP, SUM_UNCERTAIN_SUN = 2 * PV_GROUP, SUM_SLOTS = 3 * PV_GROUP };
+
 /* open: the bounds prove the ray unoccluded; it keeps its lane (so that values
- * are summed in the same order as if it were traced) but is not traced. */
+ * are summed in the same order as if it were traced) but is not traced.
+ * uncertain_base: SUM_UNCERTAIN_SKY or SUM_UNCERTAIN_SUN, or NO_SLOT for a
+ * certain ray. */
 static void packet_add(pv_packet *packet, const float origin[3], const double d[3], double value, uint32_t slot,
-                       uint32_t bin, int open)
+                       uint32_t uncertain_base, uint32_t bin, int open)
 {
     int k = packet->count++;
     packet->bin[k] = bin;
+    packet->uncertain_slot[k] = uncertain_base == NO_SLOT ? NO_SLOT : uncertain_base + slot;
     packet->rays.org_x[k] = origin[0];
     packet->rays.org_y[k] = origin[1];
     packet->rays.org_z[k] = origin[2];
@@ -107,6 +120,7 @@ static void packet_flush(const pv_estimator *e, pv_worker_state *s, pv_packet *p
     for (int k = 0; k < packet->count; ++k) {
         if (packet->rays.tfar[k] >= 0) {
             sums[packet->slot[k]] += packet->value[k];
+            if (packet->uncertain_slot[k] != NO_SLOT) sums[packet->uncertain_slot[k]] += packet->value[k];
             if (s->tally_on) tally_push(s, packet->bin[k], packet->value[k]);
         }
         packet->valid[k] = 0;
@@ -296,6 +310,24 @@ static int open_at(const pv_worker_state *s, double u, double v)
     i = i < 0 ? 0 : i >= PV_OPEN_RINGS ? PV_OPEN_RINGS - 1 : i;
     j = j < 0 ? 0 : j >= PV_OPEN_SECTORS ? PV_OPEN_SECTORS - 1 : j;
     return !((s->closed[i] >> j) & 1);
+}
+
+/* Whether the fine cell at (u, v) lies wholly above or wholly below the
+ * horizon: the sky's own step there cannot fall inside it. */
+static int smooth_at(const pv_worker_state *s, double u, double v)
+{
+    int i = (int)(u * PV_OPEN_RINGS), j = (int)(v * PV_OPEN_SECTORS);
+    i = i < 0 ? 0 : i >= PV_OPEN_RINGS ? PV_OPEN_RINGS - 1 : i;
+    j = j < 0 ? 0 : j >= PV_OPEN_SECTORS ? PV_OPEN_SECTORS - 1 : j;
+    return (int)(((s->above[i] | s->below[i]) >> j) & 1);
+}
+
+/* Whether a sun's whole disc lies above the horizon and in front of the face:
+ * neither cuts it. */
+static int disc_clear(const double sun[3], const double n[3])
+{
+    const double edge = sin(PV_SUN_HALF_ANGLE) + 1e-9;
+    return sun[2] > edge && sun[0] * n[0] + sun[1] * n[1] + sun[2] * n[2] > edge;
 }
 
 /* The same for a world direction d, in the point's frame. */
@@ -572,19 +604,34 @@ static uint32_t pick_sun(const pv_worker_state *s, uint32_t count, double *u, do
     return lo;
 }
 
-/* Queues one batch: size hemisphere directions plus sun_samples disc rays, each
- * ray carrying its share of the batch's estimate into sums[slot].  Returns the
- * batch's estimate had no ray been blocked: the size of what a missed event
- * could change (see pv_estimate_point). */
-static double queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *packet, double *sums, uint32_t slot,
+/* Sun rays in a batch of size hemisphere directions: the setting's count, and
+ * one per PV_SUN_SHARE directions in larger batches, so that the sun's own
+ * resolution (one ray's share of its light: the rare-event floor of a sun
+ * whose disc every ray found clear) keeps up with the hemisphere's as runs
+ * grow.  Measured on the dwelling (bench/tails.py): one per 2 gives texel
+ * error bars that match the seed-to-seed spread at final; one per 8 left them
+ * 1.25x too large and sized runs up to meet them. */
+#define PV_SUN_SHARE 2
+
+static uint32_t sun_rays_per_batch(const pv_estimator *e, uint32_t size)
+{
+    if (!e->sun_samples) return 0;
+    return size / PV_SUN_SHARE > e->sun_samples ? size / PV_SUN_SHARE : e->sun_samples;
+}
+
+/* Queues one batch: size hemisphere directions plus sun_rays_per_batch disc rays, each
+ * ray carrying its share of the batch's estimate into sums[slot] (and, if it is
+ * uncertain, into the uncertain sums of its part).  Adds to unblocked[0]
+ * (hemisphere) and [1] (sun) the light of the uncertain rays had none been
+ * blocked: the size of what a missed event could change (pv_estimate_point). */
+static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *packet, double *sums, uint32_t slot,
                         uint64_t point_seed, uint32_t batch, uint32_t size, const double t[3], const double b[3],
-                        const double n[3], const pv_origins *origins)
+                        const double n[3], const pv_origins *origins, double unblocked[2])
 {
     const uint64_t batch_seed = pv_hash3(point_seed, batch, 0x5ca1ab1eull);
     const uint64_t position_seed = pv_hash3(point_seed, batch, 0x9051710aull);
     float origin_buffer[3];
     const double scale = M_PI * e->inverse_reference / size;
-    double unblocked = 0;
     for (uint32_t k = 0; k < size; ++k) {
         double u, v, density = 1.0;
         if (e->sampler == PVACC_SAMPLER_COSINE) {
@@ -620,22 +667,25 @@ static double queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *
         if (origins->footprint) position_sample(k, size, position_seed, &ps, &pt);
         uint32_t bin = patch >= 0 ? (uint32_t)patch : e->patch_count; /* a patch, or the ground */
         const double weight = scale * radiance / density;
-        unblocked += weight;
-        packet_add(packet, origin_at(origins, ps, pt, origin_buffer), d, weight, slot, bin, open);
+        const int certain = open && smooth_at(s, u, v);
+        if (!certain) unblocked[0] += weight;
+        packet_add(packet, origin_at(origins, ps, pt, origin_buffer), d, weight, slot,
+                   certain ? NO_SLOT : SUM_UNCERTAIN_SKY, bin, open);
         if (packet->count == PV_PACKET) packet_flush(e, s, packet, sums);
     }
-    if (!e->sun_samples) return unblocked;
+    const uint32_t sun_rays = sun_rays_per_batch(e, size);
+    if (!sun_rays) return;
     const pv_sun_set *suns = pv_sky_suns(e->sky);
     if (!(s->sun_weight_total > 0)) { /* no sun can light this face */
-        s->skipped += e->sun_samples;
-        return unblocked;
+        s->skipped += sun_rays;
+        return;
     }
-    const double cos_max = cos(PV_SUN_HALF_ANGLE), sun_scale = e->inverse_reference / e->sun_samples;
+    const double cos_max = cos(PV_SUN_HALF_ANGLE), sun_scale = e->inverse_reference / sun_rays;
     const uint64_t sun_seed = pv_hash3(point_seed, batch, 0x5011ull);
     const uint64_t sun_position_seed = pv_hash3(point_seed, batch, 0x5011a7ull);
     double st[3] = {0}, sb[3] = {0};
     uint32_t basis_of = UINT32_MAX; /* the sun whose basis st, sb hold: one sun needs it once */
-    for (uint32_t k = 0; k < e->sun_samples; ++k) {
+    for (uint32_t k = 0; k < sun_rays; ++k) {
         double u, v, inverse_probability;
         pv_owen_sobol2(k, sun_seed, &u, &v);
         /* u picks the sun and, rescaled, the ring within its disc */
@@ -659,30 +709,54 @@ static double queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *
         else
             s->sun_rays++;
         double ps = 0, pt = 0;
-        if (origins->footprint) position_sample(k, e->sun_samples, sun_position_seed, &ps, &pt);
+        if (origins->footprint) position_sample(k, sun_rays, sun_position_seed, &ps, &pt);
         const double weight = sun_scale * suns->irradiance[which] * inverse_probability * c;
-        unblocked += weight;
-        packet_add(packet, origin_at(origins, ps, pt, origin_buffer), d, weight, slot, e->patch_count + 1 + which,
-                   open);
+        const int certain = open && disc_clear(sun, n);
+        if (!certain) unblocked[1] += weight;
+        packet_add(packet, origin_at(origins, ps, pt, origin_buffer), d, weight, slot,
+                   certain ? NO_SLOT : SUM_UNCERTAIN_SUN,
+                   e->patch_count + 1 + which, open);
         if (packet->count == PV_PACKET) packet_flush(e, s, packet, sums);
     }
-    return unblocked;
 }
 
 typedef struct batch_stats {
-    double mean, m2; /* Welford, in double: no drift at a million samples */
-    double unblocked; /* mean batch estimate had no ray been blocked */
-    uint32_t count, size;
+    double mean, m2;      /* Welford, in double: no drift at a million samples */
+    double seen[2];       /* mean batch light of the uncertain rays not blocked: hemisphere, sun */
+    double unblocked[2];  /* the same had no uncertain ray been blocked */
+    uint32_t count, size; /* batches, hemisphere directions per batch */
 } batch_stats;
 
-/* What one of N samples going the other way could change, times N: the seen
+/* What one ray going the other way could change, for the hemisphere and the
+ * sun rays apart (each resolves its own light in its own rays): the seen
  * light (a missed occluder) and the blocked light (a missed opening: all the
  * samples of a well floor's point can hit the walls while the cells along the
- * rim still see some sky).  Both size the run; both bound its error bar. */
-static void rare_events(const batch_stats *stats, double *seen, double *blocked)
+ * rim still see some sky).  Only uncertain rays count (SUM_UNCERTAIN_SKY):
+ * where the bounds prove a direction open and the sky is smooth around it,
+ * no occluder and no step of the sky can have been missed.  rays_per_direction: sun
+ * rays per hemisphere direction.  Returns the squares summed over both parts,
+ * for N hemisphere directions in all: seen2 / N^2 and blocked2 / N^2 are the
+ * variances of one pseudo-event of each kind.  Both size the run; both bound
+ * its error bar. */
+static void rare_events(const batch_stats *stats, double rays_per_direction, double *seen2, double *blocked2)
 {
-    *seen = fabs(stats->mean);
-    *blocked = stats->unblocked - *seen;
+    double seen_sky = fabs(stats->seen[0]), seen_sun = fabs(stats->seen[1]);
+    double blocked_sky = fmax(0.0, stats->unblocked[0] - seen_sky);
+    double blocked_sun = fmax(0.0, stats->unblocked[1] - seen_sun);
+    double per_sun = rays_per_direction > 0 ? 1 / rays_per_direction : 0;
+    *seen2 = seen_sky * seen_sky + seen_sun * seen_sun * per_sun * per_sun;
+    *blocked2 = blocked_sky * blocked_sky + blocked_sun * blocked_sun * per_sun * per_sun;
+}
+
+/* The fewest hemisphere directions N with v/N + x^2/N^2 <= t2: v the
+ * per-direction variance seen by the pilot, x/N one rare event's size at
+ * rays_per_direction sun rays per direction (rare_events). */
+static double samples_needed(const batch_stats *stats, double v, double t2, double rays_per_direction)
+{
+    double seen2, blocked2;
+    rare_events(stats, rays_per_direction, &seen2, &blocked2);
+    double x2 = fmax(seen2, blocked2);
+    return (v + sqrt(v * v + 4 * t2 * x2)) / (2 * t2);
 }
 
 /* Runs batches first .. first + count - 1 of size directions each into fresh
@@ -691,24 +765,29 @@ static int run_batches(const pv_estimator *e, pv_worker_state *s, pv_packet *pac
                        uint32_t first, uint32_t count, uint32_t size, const double t[3], const double b[3],
                        const double n[3], const pv_origins *origins, const atomic_int *cancel, batch_stats *out)
 {
-    out->mean = out->m2 = out->unblocked = 0;
+    out->mean = out->m2 = out->seen[0] = out->seen[1] = out->unblocked[0] = out->unblocked[1] = 0;
     out->count = 0;
     out->size = size;
     for (uint32_t group = 0; group < count; group += PV_GROUP) {
         if (atomic_load_explicit(cancel, memory_order_relaxed)) return 0;
         uint32_t in_group = count - group < PV_GROUP ? count - group : PV_GROUP;
-        double sums[PV_GROUP] = {0};
-        double unblocked = 0;
+        double sums[SUM_SLOTS] = {0};
+        double unblocked[2] = {0, 0};
         for (uint32_t k = 0; k < in_group; ++k)
-            unblocked += queue_batch(e, s, packet, sums, k, point_seed, first + group + k, size, t, b, n, origins);
+            queue_batch(e, s, packet, sums, k, point_seed, first + group + k, size, t, b, n, origins, unblocked);
         packet_flush(e, s, packet, sums);
-        out->unblocked += (unblocked - in_group * out->unblocked) / (out->count + in_group);
+        for (int part = 0; part < 2; ++part)
+            out->unblocked[part] += (unblocked[part] - in_group * out->unblocked[part]) / (out->count + in_group);
         for (uint32_t k = 0; k < in_group; ++k) {
-            double x = sums[k];
+            double x = sums[SUM_ALL + k];
             out->count++;
             double delta = x - out->mean;
             out->mean += delta / out->count;
             out->m2 += delta * (x - out->mean);
+            for (int part = 0; part < 2; ++part) {
+                double uncertain = sums[(part ? SUM_UNCERTAIN_SUN : SUM_UNCERTAIN_SKY) + k];
+                out->seen[part] += (uncertain - out->seen[part]) / out->count;
+            }
         }
     }
     return 1;
@@ -786,14 +865,14 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
          * absent).  The estimate and its error then come from N fresh samples
          * alone, in 16 or more batches as large as stratification rewards. */
         double v = stats.count > 1 ? stats.m2 / (stats.count - 1) * stats.size : 0;
-        double seen, blocked;
-        rare_events(&stats, &seen, &blocked);
-        double t2 = target_stderr * target_stderr, x = fmax(seen, blocked);
-        double needed = (v + sqrt(v * v + 4 * t2 * x * x)) / (2 * t2);
-        double room = (double)e->max_samples - (double)traced;
+        double t2 = target_stderr * target_stderr, room = (double)e->max_samples - (double)traced;
+        double needed = samples_needed(&stats, v, t2, (double)sun_rays_per_batch(e, stats.size) / stats.size);
         if (needed > room) needed = room;
         uint32_t fresh_size = e->batch_size;
         while (fresh_size * 2 <= e->batch_cap && fresh_size * 2.0 * PV_MIN_BATCHES <= needed) fresh_size *= 2;
+        if (fresh_size != stats.size && e->sun_samples) /* fewer sun rays per direction in larger batches */
+            needed = fmin(room, fmax(needed, samples_needed(&stats, v, t2,
+                                                            (double)sun_rays_per_batch(e, fresh_size) / fresh_size)));
         uint32_t fresh = (uint32_t)fmin(ceil(needed / fresh_size), 4e9);
         if (fresh < PV_MIN_BATCHES) fresh = PV_MIN_BATCHES;
         if ((double)fresh * fresh_size > room) fresh = (uint32_t)(room / fresh_size);
@@ -819,11 +898,10 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
      * error bar is then at least two pseudo-events of the blocked light's
      * size (a missed opening). */
     const double n_samples = (double)batches * stats.size;
-    double seen, blocked;
-    rare_events(&stats, &seen, &blocked);
-    seen /= n_samples, blocked /= n_samples;
-    stderr_acc = sqrt(stderr_acc * stderr_acc + 2 * seen * seen);
-    stderr_acc = fmax(stderr_acc, sqrt(2.0) * blocked);
+    double seen2, blocked2;
+    rare_events(&stats, (double)sun_rays_per_batch(e, stats.size) / stats.size, &seen2, &blocked2);
+    stderr_acc = sqrt(stderr_acc * stderr_acc + 2 * seen2 / (n_samples * n_samples));
+    stderr_acc = fmax(stderr_acc, sqrt(2 * blocked2) / n_samples);
     s->samples += traced;
     mean += s->exact_value; /* the sampled cells' estimate plus the known ones */
     out->acc = mean;

@@ -221,7 +221,8 @@ typedef struct pvacc_settings {
     double target_stderr;
     uint32_t min_samples;
     uint32_t max_samples;
-    /* Rays towards the solar disc per batch of hemisphere samples (beam only). */
+    /* Rays towards the solar disc per batch of hemisphere samples (beam only);
+     * batches of more than twice as many directions take one per 2 of them. */
     uint32_t sun_samples_per_batch;
     uint64_t seed;     /* results are bitwise identical for one seed, any thread count */
     uint32_t threads;  /* 0 = all cores */

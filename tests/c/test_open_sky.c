@@ -6,8 +6,10 @@
  * the well's floor and the neighbour's roof.
  *   - Under a sky that is not piecewise uniform (CIE with a sun beam, a bright
  *     ground), the bounds only decide which rays need not be traced: the
- *     results must be bitwise those of tracing every ray.  Any direction the
- *     bounds wrongly left open would have been blocked, and would show.
+ *     estimates must be bitwise those of tracing every ray (their error bars
+ *     no larger: proven-open rays cannot hide a missed occluder).  Any
+ *     direction the bounds wrongly left open would have been blocked, and
+ *     would show.
  *   - Under the uniform sky, open cells are integrated exactly: the estimate
  *     must agree with a traced reference within its error bar, with smaller
  *     error bars and fewer rays, at fixed samples and in adaptive mode.
@@ -168,14 +170,20 @@ static void skipped_rays_change_nothing(pvacc_sampler sampler)
     settings.sampler = sampler;
     settings.samples = 512;
     settings.seed = 5;
+    settings.extreme_refinement = 0; /* its candidates depend on the error bars, which may differ */
     static run_result a, b;
     run(with, sky, &settings, &a);
     run(without, sky, &settings, &b);
+    /* The error bar may only shrink: directions proven open cannot hide a
+     * missed occluder, so they add nothing to its rare-event floor. */
+    int tighter = 0;
     for (int i = 0; i < N; ++i) {
-        if (memcmp(&a.acc[i], &b.acc[i], sizeof(double)) || memcmp(&a.se[i], &b.se[i], sizeof(double)))
+        if (memcmp(&a.acc[i], &b.acc[i], sizeof(double)) || !(a.se[i] <= b.se[i]))
             fail_msg("point %d: with bounds %.17g +- %.3g, tracing every ray %.17g +- %.3g", i, a.acc[i], a.se[i],
                      b.acc[i], b.se[i]);
+        tighter += a.se[i] < b.se[i];
     }
+    printf("  sampler %d: the same Acc at all %d points; a smaller error bar at %d\n", (int)sampler, N, tighter);
     printf("  sampler %d: rays %llu with bounds, %llu without (%.2fx fewer); bounds %.1f kB\n", (int)sampler,
            (unsigned long long)rays(&a.stats), (unsigned long long)rays(&b.stats),
            (double)rays(&b.stats) / (double)rays(&a.stats), bytes / 1e3);

@@ -1,0 +1,192 @@
+"""Texel error bars in the tails, on a building (issue 7, item 4).
+
+Two bakes of the same preset with different seeds are independent estimates
+of the same texel values, so z = (a - b) / sqrt(sa^2 + sb^2) is standard
+normal at every texel if the reported sigmas are honest.  This counts the
+texels beyond 3, 4 and 6 and compares them with the normal rate (2 P(Z > k)
+per texel), for every adaptive preset and, as a baseline in the same run, a
+fixed sample count.  Texels that the occluder bounds solve exactly in both
+bakes (sigma 0, equal values) are counted apart.  Run in Blender:
+
+    blender -b blend_fixtures/dwelling.blend --factory-startup --python-exit-code 1 \\
+        -P bench/tails.py -- [--presets draft,preview,final] [--fixed 512] [--out docs]
+
+Writes docs/tails.md and docs/tails.png.
+"""
+import argparse
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ADDON = os.path.join(ROOT, "addon")
+if ADDON not in sys.path:
+    sys.path.insert(0, ADDON)
+
+LEVELS = (3.0, 4.0, 6.0)
+SEEDS = (11, 12)
+BATCH_TAIL = {}
+
+
+def normal_tail(k):
+    """P(|Z| > k) for a standard normal Z."""
+    return math.erfc(k / math.sqrt(2))
+
+
+def batch_tail(k, batches=16, draws=4_000_000):
+    """P(|z| > k) when each of the two error bars is itself estimated from the
+    spread of `batches` Gaussian batch means (what the engine does, 16 batches
+    or more): the heavier tail that honest 16-batch error bars must show."""
+    rng = np.random.default_rng(12345)
+    s2 = (rng.chisquare(batches - 1, draws) + rng.chisquare(batches - 1, draws)) / (batches - 1) / batches
+    z = rng.normal(0.0, math.sqrt(2.0 / batches), draws) / np.sqrt(s2)
+    return float(np.mean(np.abs(z) > k))
+
+
+def texel_values(points, weights, groups):
+    """A texel's value is the area mean of its points (fragments), its sigma
+    that of the mean of independent estimates."""
+    _, g = np.unique(groups, return_inverse=True)
+    w = np.bincount(g, weights=weights)
+    acc = np.bincount(g, weights=weights * points["acc"]) / w
+    var = np.bincount(g, weights=(weights * points["acc_stderr"]) ** 2) / (w * w)
+    return acc, np.sqrt(var), np.bincount(g, weights=points["samples"].astype(np.float64))
+
+
+def compare(a, b):
+    """Counts of |z| beyond each level, over the texels with a nonzero sigma."""
+    (xa, sa, na), (xb, sb, nb) = a, b
+    s = np.sqrt(sa * sa + sb * sb)
+    noisy = s > 0
+    z = (xa[noisy] - xb[noisy]) / s[noisy]
+    out = dict(texels=len(xa), noisy=int(noisy.sum()), exact=int((~noisy).sum()),
+               exact_disagree=int(np.sum(xa[~noisy] != xb[~noisy])),
+               rms_z=float(np.sqrt(np.mean(z * z))) if len(z) else float("nan"),
+               rms_diff=float(np.sqrt(np.mean((xa - xb) ** 2))),
+               rms_sigma=float(np.sqrt(np.mean((sa * sa + sb * sb) / 2))),
+               samples=float((na.sum() + nb.sum()) / (2 * len(xa))), worst=float(np.max(np.abs(z))) if len(z) else 0.0)
+    for k in LEVELS:
+        out["beyond_%g" % k] = int(np.sum(np.abs(z) > k))
+        out["expected_%g" % k] = normal_tail(k) * len(z)
+        out["batch_%g" % k] = BATCH_TAIL[k] * len(z)
+    out["z"] = z
+    return out
+
+
+def bake_once(bpy_context, opts):
+    from pvacc.blender import bake
+    opts.validate()
+    prepared = bake.gather(bpy_context, opts)
+    run = bake.BakeRun(prepared, opts)
+    try:
+        t0 = time.perf_counter()
+        run.start()
+        run.wait()
+        seconds = time.perf_counter() - t0
+        pts = run.job.point_results()
+        stats = run.job.stats()
+        vals = texel_values(pts, run.arrays["weights"], run.arrays["texel_groups"])
+        return vals, seconds, stats["sky_rays"] + stats["sun_rays"] + stats["ground_rays"]
+    finally:
+        run.close()
+
+
+def main():
+    import bpy
+    from pvacc.core.options import BakeOptions
+    argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--presets", default="draft,preview,final")
+    ap.add_argument("--fixed", default="512", help="fixed sample counts, comma-separated")
+    ap.add_argument("--texel-size", type=float, default=0.02)
+    ap.add_argument("--sky", default="cie:12")
+    ap.add_argument("--sun-beam", type=float, default=4.0, metavar="RATIO",
+                    help="DNI / DHI of the sun beam under a CIE sky (0: none)")
+    ap.add_argument("--out", default=os.path.join(ROOT, "docs"))
+    args = ap.parse_args(argv)
+    t_start = time.perf_counter()
+    BATCH_TAIL.update({k: batch_tail(k) for k in LEVELS})
+    runs = [("preset", p) for p in args.presets.split(",") if p] + \
+           [("fixed", int(n)) for n in args.fixed.split(",") if n]
+    rows = []
+    for kind, value in runs:
+        baked = []
+        for seed in SEEDS:
+            opts = BakeOptions(texel_size=args.texel_size, seed=seed, threads=2, sky=args.sky,
+                               sun_beam=args.sky.startswith("cie") and args.sun_beam > 0,
+                               sun_beam_ratio=args.sun_beam or 4.0, albedo=0.2, write_images=False,
+                               **({"quality": value} if kind == "preset" else {"samples": value}))
+            baked.append(bake_once(bpy.context, opts))
+        r = compare(baked[0][0], baked[1][0])
+        r.update(setting="%s %s" % ("--quality" if kind == "preset" else "--samples", value),
+                 seconds=float(np.mean([b[1] for b in baked])), rays=float(np.mean([b[2] for b in baked])))
+        rows.append(r)
+        print("%-18s texels %d (exact %d, disagreeing %d)  samples/texel %.0f  rms z %.3f  "
+              "beyond 3/4/6: %d/%d/%d (normal %.1f/%.2f/%.1e)  worst %.1f  %.1f s"
+              % (r["setting"], r["texels"], r["exact"], r["exact_disagree"], r["samples"], r["rms_z"],
+                 r["beyond_3"], r["beyond_4"], r["beyond_6"], r["expected_3"], r["expected_4"], r["expected_6"],
+                 r["worst"], r["seconds"]), flush=True)
+    write(rows, args, time.perf_counter() - t_start)
+
+
+def write(rows, args, seconds):
+    import bpy
+    from pvacc.core import engine
+    os.makedirs(args.out, exist_ok=True)
+    blend = os.path.relpath(bpy.data.filepath, ROOT) if bpy.data.filepath else "(unsaved)"
+    L = ["# Texel error bars in the tails", "",
+         "Generated by `blender -b %s --factory-startup --python-exit-code 1 -P bench/tails.py -- --presets %s "
+         "--fixed %s --texel-size %g --sky %s` (%s, library %s (Embree %s), 2 threads, %.0f s in all); every "
+         "figure was measured in the run that wrote this file." % (
+             blend, args.presets, args.fixed, args.texel_size, args.sky, bpy.app.version_string,
+             engine.version(), engine.Context().embree_version(), seconds), "",
+         "Each setting is baked twice, seeds %d and %d, on the fixture's PV texels (footprint means, %s sky%s, "
+         "albedo 0.2). At every texel z = (a - b) / sqrt(sa^2 + sb^2) is standard normal if the reported sigmas "
+         "are honest; the table counts |z| beyond 3, 4 and 6 against the normal expectation 2 P(Z > k) times the "
+         "texels compared. Texels with sigma 0 in both bakes (solved exactly by the occluder bounds) are not "
+         "compared by z; *disagreeing* counts those whose two values differ (0 expected)." % (
+             SEEDS[0], SEEDS[1], args.sky, " with a sun beam" if args.sky.startswith("cie") else ""), "",
+         "The two expectations in brackets: *normal*, for exactly known sigmas, and *16 batches*, for sigmas "
+         "that are themselves estimated from the spread of 16 Gaussian batch means as the engine's are (16 or "
+         "more per texel; simulated with %d draws): with such error bars a 4-sigma excess of about %.1fx the "
+         "normal rate is the price of the estimate, not a missed occluder." % (
+             4_000_000, BATCH_TAIL[4.0] / normal_tail(4.0)), "",
+         "| setting | texels | exact (disagreeing) | samples/texel | rays | s per bake | RMS z | RMS difference | "
+         "RMS sigma | beyond 3 (normal; 16 batches) | beyond 4 (normal; 16 batches) | beyond 6 (normal; 16 batches) "
+         "| worst z |",
+         "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        L.append("| %s | %d | %d (%d) | %.0f | %.3g | %.1f | %.3f | %.5f | %.5f | %d (%.0f; %.0f) | %d (%.1f; %.1f) "
+                 "| %d (%.1e; %.2f) | %.1f |" % (
+                     r["setting"], r["texels"], r["exact"], r["exact_disagree"], r["samples"], r["rays"],
+                     r["seconds"], r["rms_z"], r["rms_diff"], r["rms_sigma"], r["beyond_3"], r["expected_3"],
+                     r["batch_3"], r["beyond_4"], r["expected_4"], r["batch_4"], r["beyond_6"], r["expected_6"],
+                     r["batch_6"], r["worst"]))
+    with open(os.path.join(args.out, "tails.md"), "w") as f:
+        f.write("\n".join(L) + "\n")
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    k = np.linspace(0, 7, 141)
+    for r in rows:
+        z = np.sort(np.abs(r["z"]))
+        share = 1 - np.searchsorted(z, k, side="right") / max(len(z), 1)
+        ax.semilogy(k, np.maximum(share, 0.5 / max(len(z), 1)), label=r["setting"])
+    ax.semilogy(k, [normal_tail(x) for x in k], "k--", lw=1, label="normal (sigma known)")
+    ax.semilogy(k[::4], [batch_tail(x, draws=1_000_000) for x in k[::4]], "k:", lw=1,
+                label="sigma from 16 batches")
+    ax.set_ylim(0.3 / max(r["noisy"] for r in rows), 1.2)
+    ax.set_xlabel("|z| = |a - b| / sqrt(sa^2 + sb^2)")
+    ax.set_ylabel("share of texels beyond |z|")
+    ax.set_title("Two seeds, texel by texel (%s)" % blend)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(os.path.join(args.out, "tails.png"), dpi=110)
+
+
+if __name__ == "__main__":
+    main()
