@@ -12,7 +12,7 @@ import time
 import bpy
 import numpy as np
 
-from ..core import charts, engine, falsecolor, geometry, irradiation, memory, quality, skymap
+from ..core import charts, engine, falsecolor, geometry, irradiation, memory, mismatch, quality, skymap
 from . import compat, render_visibility
 from ..core.geometry import BakeInputError
 
@@ -615,6 +615,9 @@ class BakeRun:
         stats = self.job.stats()
         faces, area = geometry.cell_geometry(prep.plans, self.keys)
         centres = geometry.cell_centres(prep.plans, self.keys)
+        mad_corrected = mismatch.mad_g_noise_corrected(
+            [c["mad_g"] for c in cells], pts["acc_stderr"], self.arrays["weights"], self.arrays["cells"],
+            len(self.keys), [c["acc_mean"] for c in cells])
         rows = []
         for i, (obj, cell) in enumerate(self.keys):
             c = cells[i]
@@ -623,7 +626,8 @@ class BakeRun:
                          "acc_mean_stderr": c["acc_mean_stderr"], "acc_min": c["acc_min"],
                          "acc_max": c["acc_max"], "acc_min_over_max": c["acc_min_over_max"],
                          "acc_min_stderr": c["acc_min_stderr"], "acc_max_stderr": c["acc_max_stderr"],
-                         "mad_g": c["mad_g"], "sf_mean": c["sf_mean"],
+                         "mad_g": c["mad_g"], "mad_g_noise_corrected": float(mad_corrected[i]),
+                         "sf_mean": c["sf_mean"],
                          "sf_mean_stderr": c["sf_mean_stderr"], "points": c["point_count"],
                          "centre": [float(x) for x in centres[i]]})
         images = []
