@@ -84,6 +84,28 @@ def curved_exact(pos, nrm):
 
 EXACT = {"well": well_exact, "curved": curved_exact, "calculator": calculator_exact}
 
+# Degree-2 rule on a triangle (barycentric, equal weights), applied to its 4
+# midpoint children: 12 nodes per footprint triangle.
+_RULE = np.array([[2 / 3, 1 / 6, 1 / 6], [1 / 6, 2 / 3, 1 / 6], [1 / 6, 1 / 6, 2 / 3]])
+_CHILDREN = np.array([[[1, 0, 0], [.5, .5, 0], [.5, 0, .5]], [[0, 1, 0], [.5, .5, 0], [0, .5, .5]],
+                      [[0, 0, 1], [.5, 0, .5], [0, .5, .5]], [[.5, .5, 0], [0, .5, .5], [.5, 0, .5]]])
+_NODES = np.einsum("qk,ckj->cqj", _RULE, _CHILDREN).reshape(-1, 3)  # 12 barycentric nodes, weight 1/12
+
+
+def footprint_means(exact, arrays):
+    """The exact value of each point as the engine estimates it: the mean of
+    the closed form over the point's footprint (its part of the surface, the
+    texel square clipped to the triangles), area-weighted over its triangles."""
+    tris = np.asarray(arrays["footprint_triangles"], dtype=np.float64).reshape(-1, 3, 3)
+    first = np.asarray(arrays["footprint_first"], dtype=np.int64)
+    owner = np.repeat(np.arange(len(first) - 1), np.diff(first))
+    area = 0.5 * np.linalg.norm(np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]), axis=1)
+    nodes = np.einsum("qk,tkc->tqc", _NODES, tris).reshape(-1, 3)
+    nrm = np.repeat(np.asarray(arrays["normals"], dtype=np.float64)[owner], len(_NODES), axis=0)
+    values = exact(nodes, nrm).reshape(len(tris), len(_NODES)).mean(axis=1)
+    n = len(first) - 1
+    return np.bincount(owner, weights=area * values, minlength=n) / np.bincount(owner, weights=area, minlength=n)
+
 
 def open_fixture(name):
     bpy.ops.wm.open_mainfile(filepath=os.path.join(ROOT, "blend_fixtures", name + ".blend"))
@@ -125,11 +147,14 @@ def study(name, texel_scale, sweep, repeats, reference_samples):
     ncell = len(keys)
     W = np.bincount(cell_of, weights=w, minlength=ncell)
     if name in EXACT:
-        truth = EXACT[name](pos, nrm)
+        truth = footprint_means(EXACT[name], arrays)
         truth_var = np.zeros(len(pos))
         truth_cells = np.bincount(cell_of, weights=w * truth, minlength=ncell) / W
         truth_cells_var = np.zeros(ncell)
-        ref_note = "closed form at every texel"
+        centre = EXACT[name](pos, nrm)
+        ref_note = ("closed form averaged over every texel's footprint (12 nodes per footprint triangle; "
+                    "it differs from the closed form at the texel's point by %.2g RMS)"
+                    % math.sqrt(float(np.mean((truth - centre) ** 2))))
     else:
         opts = BakeOptions(samples=reference_samples, sampler="cosine-stratified", seed=987654321,
                            **base).validate()

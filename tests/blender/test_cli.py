@@ -11,7 +11,7 @@ from conftest import FIXTURES, once_except, run_cli
 from test_bake import hottel_opposed_rectangles, point_factor
 
 CELL_KEYS = {"object", "cell", "faces", "area", "acc_mean", "acc_mean_stderr", "acc_min",
-             "acc_max", "acc_min_over_max", "mad_g", "sf_mean"}
+             "acc_max", "acc_min_over_max", "mad_g", "mad_g_noise_corrected", "sf_mean"}
 TOP_KEYS = {"sky", "samples", "rays_traced", "seconds", "modelled", "cells"}
 MODELLED_KEYS = {"objects_included", "instances_included", "objects_excluded", "texels_traced"}
 
@@ -28,6 +28,7 @@ def cli_json(tmp_path, fixture, *args):
         assert CELL_KEYS <= set(c)
         assert 0 <= c["acc_min"] <= c["acc_mean"] <= c["acc_max"]
         assert c["acc_min_over_max"] == pytest.approx(c["acc_min"] / c["acc_max"])
+        assert 0 <= c["mad_g_noise_corrected"] <= c["mad_g"]
         assert c["acc_mean_stderr"] > 0 or c["acc_min"] == c["acc_max"]
         assert c["area"] > 0 and c["faces"] >= 1
     # A scene where nothing can shade any PV texel (a convex surface alone)
