@@ -9,7 +9,14 @@ req="$root/tools/reference_requirements.txt"
 if ! cmp -s "$req" "$venv/requirements.txt" 2>/dev/null; then
   rm -rf "$venv"
   /usr/bin/python3 -m venv "$venv"
-  "$venv/bin/python" -m pip install -q --disable-pip-version-check -r "$req" 2>&1 | grep -v "^WARNING: Location" || true
+  # a failed install must not leave a venv that looks complete
+  if ! "$venv/bin/python" -m pip install -q --disable-pip-version-check -r "$req" >"$venv/pip.log" 2>&1; then
+    cat "$venv/pip.log" >&2
+    rm -rf "$venv"
+    echo "pvacc: installing the reference tools failed (pip, above)" >&2
+    exit 1
+  fi
+  grep -v "^WARNING: Location" "$venv/pip.log" >&2 || true
   cp "$req" "$venv/requirements.txt"
 fi
 export PVACC_LIBRARY=${PVACC_LIBRARY:-$root/build/libpvacc.so}
