@@ -73,6 +73,10 @@ def compare(a, b):
         out["expected_%g" % k] = normal_tail(k) * len(z)
         out["batch_%g" % k] = BATCH_TAIL[k] * len(z)
     out["z"] = z
+    if len(z):  # the worst texel, to look at
+        k = np.flatnonzero(noisy)[int(np.argmax(np.abs(z)))]
+        out["worst_texel"] = dict(index=int(k), a=float(xa[k]), b=float(xb[k]), sa=float(sa[k]), sb=float(sb[k]),
+                                  na=float(na[k]), nb=float(nb[k]))
     return out
 
 
@@ -165,6 +169,12 @@ def write(rows, args, seconds):
                      r["seconds"], r["rms_z"], r["rms_diff"], r["rms_sigma"], r["beyond_3"], r["expected_3"],
                      r["batch_3"], r["beyond_4"], r["expected_4"], r["batch_4"], r["beyond_6"], r["expected_6"],
                      r["batch_6"], r["worst"]))
+    L += ["", "The worst texel of each setting (its two estimates, error bars and samples):", ""]
+    for r in rows:
+        w = r.get("worst_texel")
+        if w:
+            L.append("- %s: texel %d, %.4f +- %.4f (%d samples) against %.4f +- %.4f (%d samples), |z| %.1f."
+                     % (r["setting"], w["index"], w["a"], w["sa"], w["na"], w["b"], w["sb"], w["nb"], r["worst"]))
     with open(os.path.join(args.out, "tails.md"), "w") as f:
         f.write("\n".join(L) + "\n")
     import matplotlib
