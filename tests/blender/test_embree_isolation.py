@@ -1,8 +1,9 @@
 """Blender links its own Embree (Embree 4 in 4.x: the same rtc* names as our
 Embree 3, other signatures).  Inside this Blender process: the library binds
 its rtc* calls to its own Embree (the runtime device reports the version it
-was compiled against), exports nothing but pvacc_*, and a bake next to
-Blender's Embree gives the closed-form answer."""
+was compiled against, or, where both are Embree 4 under one soname, the one
+shared copy of the same major version), exports nothing but pvacc_*, and a
+bake next to Blender's Embree gives the closed-form answer."""
 import os
 import re
 import subprocess
@@ -26,7 +27,16 @@ def test_the_library_answers_with_its_own_embree():
         runtime = ctx.embree_version()
     print("Blender %s, loaded: %s; pvacc built against Embree %s, its device answers %s"
           % (bpy.app.version_string, ", ".join(loaded_embrees()), compiled, runtime))
-    assert runtime.split(".")[:2] == compiled.split(".")[:2]
+    ours, answer = [int(x) for x in compiled.split(".")[:2]], [int(x) for x in runtime.split(".")[:2]]
+    assert answer[0] == ours[0]  # never another major version: another ABI
+    if answer != ours:
+        # Built against the system's Embree 4 inside a Blender that bundles its own
+        # libembree4.so.4 (Debian 13 and a bpy 5.x wheel): the same soname, so the
+        # dynamic loader shares the one copy already loaded (RTLD_DEEPBIND orders
+        # symbol lookup, not which file a soname loads).  Embree keeps its ABI
+        # within a major version; a newer minor version runs what an older one
+        # was compiled for.
+        assert answer[1] > ours[1] and len(loaded_embrees()) == 1, (runtime, compiled, loaded_embrees())
 
 
 def test_the_library_exports_only_its_api():
