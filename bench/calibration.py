@@ -16,8 +16,9 @@ import time
 import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.path.join(ROOT, "addon"))
+sys.path[:0] = [os.path.join(ROOT, "addon"), os.path.join(ROOT, "tests", "python")]
 from pvacc.core import engine  # noqa: E402
+from test_footprints import disc_directions  # noqa: E402  (equal-solid-angle directions over the sun)
 
 GRID = 8  # points per side on each PV surface
 
@@ -97,21 +98,6 @@ def plane_case(ctx, tilt_deg):
 
 CIE_12 = (-1.0, -0.32, 10, -3.0, 0.45)
 SUN_BEAM = 4.0                          # DNI / DHI
-SUN_HALF_ANGLE = math.radians(0.2665)   # the 0.533 degree disc
-
-
-def sun_disc(sun, n=48):
-    """Directions over the solar disc, equal solid angle each (midpoints in
-    cos theta and phi around the sun)."""
-    helper = np.array([1.0, 0, 0]) if abs(sun[0]) < 0.9 else np.array([0, 1.0, 0])
-    e1 = np.cross(sun, helper)
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(sun, e1)
-    ct = 1 - (np.arange(n) + 0.5) / n * (1 - math.cos(SUN_HALF_ANGLE))
-    ph = 2 * math.pi * (np.arange(2 * n) + 0.5) / (2 * n)
-    C, P = np.meshgrid(ct, ph, indexing="ij")
-    S = np.sqrt(1 - C * C)
-    return (C[..., None] * sun + S[..., None] * (np.cos(P)[..., None] * e1 + np.sin(P)[..., None] * e2)).reshape(-1, 3)
 
 
 def well_floor_sun(x, y, depth, disc):
@@ -145,7 +131,7 @@ def cases(ctx):
     out.append(("well 1x1x0.5, CIE 12 sun 30 deg S", scene2, pos2, nrm2,
                 engine.Sky(ctx, "cie:12", sun_altitude=30, sun_azimuth=180), exact2))
     # the same well with a sun beam: exact = (E_sky + DNI <V cos>_disc) / (DHI + DNI <cos Z>_disc)
-    disc = sun_disc(sun)
+    disc = disc_directions(math.radians(30), math.radians(180), n=48)  # the sun above
     open_sun = float(np.mean(disc[:, 2]))
     sun_part = np.array([well_floor_sun(x, y, 0.5, disc) for x, y, _ in pos2])
     exact_sun = (exact2 + SUN_BEAM * sun_part) / (1 + SUN_BEAM * open_sun)
