@@ -64,8 +64,11 @@ def tick():
         for a in views:
             a.spaces.active.show_region_ui = True
             ui = next(r for r in a.regions if r.type == 'UI')
-            if hasattr(ui, "active_panel_category"):   # 4.1+
+            try:   # writable in newer Blenders; 4.3 has it read-only, 3.4 not at all
                 ui.active_panel_category = "PV Acc"
+                st["tab_set"] = True
+            except (AttributeError, TypeError):
+                st["tab_set"] = False
         _, props = areas('PROPERTIES')
         for a in props:
             a.spaces.active.context = 'RENDER'
@@ -76,7 +79,7 @@ def tick():
         # 3.4 has no API for the sidebar's tab: click it (needs --enable-event-simulate)
         win, views = areas('VIEW_3D')
         ui = next(r for r in views[0].regions if r.type == 'UI')
-        if not getattr(ui, "active_panel_category", None) and bpy.app.use_event_simulate:
+        if not st.get("tab_set") and bpy.app.use_event_simulate:
             x = ui.x + ui.width - 10            # the tabs' column at the region's right edge
             y = ui.y + ui.height - 118          # "PV Acc", below "Tool" and "View"
             win.event_simulate(type='MOUSEMOVE', value='NOTHING', x=x, y=y)
