@@ -4,6 +4,7 @@ its rtc* calls to its own Embree (the runtime device reports the version it
 was compiled against, or, where both are Embree 4 under one soname, the one
 shared copy of the same major version), exports nothing but pvacc_*, and a
 bake next to Blender's Embree gives the closed-form answer."""
+import ctypes
 import os
 import re
 import subprocess
@@ -13,6 +14,11 @@ import bpy
 import pytest
 
 from pvacc.core import engine
+
+from conftest import ROOT
+
+sys.path.insert(0, os.path.join(ROOT, "tools"))
+import package_addon  # noqa: E402
 
 
 def loaded_embrees():
@@ -93,3 +99,29 @@ def test_a_global_embree4_is_refused_without_deepbind_and_avoided_with_it(tmp_pa
         assert answers["plain"][0] == str(engine.ERROR_EMBREE)
     assert answers["deepbind"][0] == "0"
     assert answers["deepbind"][1].split(".")[0] == ours
+
+
+def test_the_packaged_library_keeps_its_own_embree_and_tbb(tmp_path):
+    """The library as both zips carry it (tools/package_addon.py), loaded the
+    add-on's way into this Blender, whose own Embree and TBB (if it bundles
+    them, under the sonames ours were linked with) are already in the process:
+    the private copies next to it are the ones it runs on, and its device
+    answers the exact Embree version it was compiled against."""
+    package_addon.native_files(engine.library_path(), str(tmp_path))
+    lib = ctypes.CDLL(str(tmp_path / "libpvacc.so"), mode=ctypes.RTLD_LOCAL | getattr(os, "RTLD_DEEPBIND", 0))
+    lib.pvacc_context_embree_version.restype = ctypes.c_char_p
+    lib.pvacc_context_create.argtypes = [ctypes.POINTER(ctypes.c_void_p)]
+    lib.pvacc_context_destroy.argtypes = [ctypes.c_void_p]
+    h = ctypes.c_void_p()
+    assert lib.pvacc_context_create(ctypes.byref(h)) == 0
+    runtime = lib.pvacc_context_embree_version(h).decode()
+    lib.pvacc_context_destroy(h)
+    with open("/proc/self/maps") as f:
+        mapped = {line.split()[-1] for line in f if re.search(r"lib(pvacc_)?(embree|tbb)", line)}
+    ours = sorted(os.path.basename(m) for m in mapped if m.startswith(str(tmp_path)))
+    print("Blender %s: %s; the packaged library's: %s, Embree %s"
+          % (bpy.app.version_string, ", ".join(sorted(m for m in mapped if not m.startswith(str(tmp_path)))),
+             ", ".join(ours), runtime))
+    compiled = re.search(r"Embree (\d+\.\d+\.\d+)", engine.version()).group(1)
+    assert runtime == compiled
+    assert [o.split(".so")[0] for o in ours] == ["libpvacc_embree" + compiled[0], "libpvacc_tbb"], ours

@@ -27,8 +27,12 @@ def done(code=0):
     os._exit(code)   # also where bpy 4.5's exit handlers would deadlock
 
 def bake(module):
-    import importlib
+    import importlib, re
     engine = importlib.import_module(module + ".core.engine")
+    with engine.Context() as ctx:
+        print("EMBREE", re.search(r"Embree (\d+\.\d+\.\d+)", engine.version()).group(1), ctx.embree_version())
+    with open("/proc/self/maps") as f:
+        print("MAPS", " ".join(sorted({l.split()[-1] for l in f if re.search(r"lib(pvacc_)?(embree|tbb)", l)})))
     s = bpy.context.scene
     s.pvacc.quality = 'samples'
     s.pvacc.samples = 16
@@ -89,6 +93,17 @@ def library():
 def check_bake(out, tmp_path):
     lib = [l.split(None, 1)[1] for l in out.splitlines() if l.startswith("LIBRARY")][0]
     assert lib.startswith(str(tmp_path)), lib           # the copy inside the installed package
+    # Its own Embree and TBB, the private copies next to it, whatever Blender bundles:
+    # the device answers the exact version the library was compiled against.
+    compiled, runtime = [l.split()[1:] for l in out.splitlines() if l.startswith("EMBREE")][0]
+    maps = [l.split()[1:] for l in out.splitlines() if l.startswith("MAPS")][0]
+    print("Blender's and ours:", " ".join(os.path.relpath(m, str(tmp_path)) if m.startswith(str(tmp_path))
+                                          else m for m in maps))
+    assert runtime == compiled, (runtime, compiled, maps)
+    ours = [m for m in maps if m.startswith(str(tmp_path))]
+    assert {os.path.dirname(m) for m in ours} == {os.path.dirname(lib)}, (ours, lib)
+    assert {os.path.basename(m).split(".so")[0] for m in ours} >= {
+        "libpvacc_embree" + compiled[0], "libpvacc_tbb"}, ours
     n, acc = [l for l in out.splitlines() if l.startswith("RESULT")][0].split()[1:]
     assert int(n) == 1 and abs(float(acc) - 0.1998) < 0.01
 

@@ -44,7 +44,8 @@ def test_both_zips_carry_the_electrical_package(tmp_path):
     lib.write_bytes(b"\x7fELF stand-in")
     wanted = {"electrical/__init__.py", "electrical/__main__.py", "electrical/native.py"}
     assert wanted <= set(package_addon._files())
-    legacy = zipfile.ZipFile(package_addon.legacy_zip(str(lib), str(tmp_path / "pvacc-addon.zip"))).namelist()
-    ext = zipfile.ZipFile(package_addon.extension_zip(str(lib), str(tmp_path / package_addon.extension_name()))).namelist()
+    legacy = zipfile.ZipFile(package_addon.legacy_zip(str(lib), str(tmp_path / "pvacc-addon.zip"), bundle=False)).namelist()
+    ext = zipfile.ZipFile(package_addon.extension_zip(str(lib), str(tmp_path / package_addon.extension_name()),
+                                                bundle=False)).namelist()
     assert {"pvacc/" + n for n in wanted} <= set(legacy)
     assert wanted <= set(ext)
