@@ -4,6 +4,7 @@
 set -euo pipefail
 packages=(build-essential cmake pkg-config libembree-dev libcmocka-dev
           blender python3-numpy python3-pytest python3-matplotlib python3-venv xvfb xauth
+          x11-apps netpbm  # GUI screenshots from the X server where Blender reads back black
           patchelf  # the packages' private Embree and TBB (tools/package_addon.py)
           clang libclang-rt-dev)  # clang: the libFuzzer targets (tools/run_fuzz.sh)
 missing=()

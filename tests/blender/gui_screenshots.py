@@ -13,9 +13,12 @@ xvfb-run at 1600x1000; run.sh does it when xvfb-run is installed):
    Weather section, the table, labels and legend in kWh/m2.
 Exits 0 on success, 1 with a message otherwise."""
 import os
+import shutil
+import subprocess
 import sys
 
 import bpy
+import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, os.path.join(ROOT, "addon"))
@@ -45,12 +48,41 @@ def override(area):
                 region=next(r for r in area.regions if r.type == 'WINDOW'))
 
 
+def pixels(path):
+    image = bpy.data.images.load(path)
+    rgb = np.array(image.pixels[:], dtype=np.float32).reshape(-1, 4)[:, :3]
+    bpy.data.images.remove(image)
+    return rgb
+
+
+def capture_x_server(path):
+    """The X server's own picture of the screen (xwd), when Blender's read-back
+    of its framebuffer gives black (Blender 4.3 on Mesa's llvmpipe)."""
+    if not (shutil.which("xwd") and shutil.which("xwdtopnm") and shutil.which("pnmtopng")):
+        fail("Blender's screenshot %s is black and xwd/netpbm are missing to take it from the "
+             "X server (apt-get install x11-apps netpbm)" % path)
+    subprocess.run("xwd -root -silent | xwdtopnm 2>/dev/null | pnmtopng > '%s'" % path,
+                   shell=True, check=True)
+
+
 def shot(name):
+    """Writes the screenshot and returns the share of its pixels in strong
+    colour (the false colour of the baked faces; the UI is mostly grey)."""
     win, views = areas('VIEW_3D')
     path = os.path.join(OUT, name)
     with bpy.context.temp_override(**override(views[0])):
         bpy.ops.screen.screenshot(filepath=path)
-    print("gui_screenshots: wrote %s" % path, flush=True)
+    rgb = pixels(path)
+    if rgb.max() == 0.0:
+        print("gui_screenshots: Blender's screenshot is black here (%s): taken from the X server"
+              % bpy.app.version_string, flush=True)
+        capture_x_server(path)
+        rgb = pixels(path)
+    if rgb.std() < 0.02:
+        fail("%s is a blank picture" % path)
+    colourful = float(((rgb.max(axis=1) - rgb.min(axis=1)) > 0.1).mean())   # linear values
+    print("gui_screenshots: wrote %s (%.1f %% of it in strong colour)" % (path, 100 * colourful), flush=True)
+    return colourful
 
 
 def tick():
@@ -73,6 +105,10 @@ def tick():
         for a in props:
             a.spaces.active.context = 'RENDER'
         s.pvacc.quality = 'draft'
+        if bpy.app.use_event_simulate:   # close the splash (4.x's Quick Setup) that a first start shows
+            win = bpy.context.window_manager.windows[0]
+            win.event_simulate(type='ESC', value='PRESS')
+            win.event_simulate(type='ESC', value='RELEASE')
         st["phase"] = "tab"
         return 0.5
     if st["phase"] == "tab":
@@ -88,7 +124,7 @@ def tick():
         st["phase"] = "before"
         return 1.0
     if st["phase"] == "before":
-        shot("gui_before.png")
+        st["colour_before"] = shot("gui_before.png")
         _, views = areas('VIEW_3D')
         with bpy.context.temp_override(**override(views[0])):
             if bpy.ops.pvacc.bake('INVOKE_DEFAULT') != {'RUNNING_MODAL'}:
@@ -109,7 +145,9 @@ def tick():
         st["phase"] = "after"
         return 1.0
     if st["phase"] == "after":
-        shot("gui_after.png")
+        # the baked faces show in false colour at once: a large part of the view more in colour
+        if shot("gui_after.png") < st["colour_before"] + 0.01:
+            fail("the baked model shows no false colour in gui_after.png")
         # the same house under a weather file's June: the panel, table and model in kWh/m2
         s.pvacc.sky = 'weather'
         s.pvacc.weather_file = os.path.join(ROOT, "tests", "data", "chicago.epw")
@@ -131,7 +169,8 @@ def tick():
         st["phase"] = "weather"
         return 1.0
     if st["phase"] == "weather":
-        shot("gui_weather.png")
+        if shot("gui_weather.png") < st["colour_before"] + 0.01:
+            fail("the weather bake shows no false colour in gui_weather.png")
         st["phase"] = "done"
         print("gui_screenshots: OK (%d cells)" % len(s.pvacc.results), flush=True)
         os._exit(0)

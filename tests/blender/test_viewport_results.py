@@ -90,3 +90,19 @@ def test_cell_labels_sit_at_the_cells_area_centroids():
     centre = np.array(scene.pvacc.results[0].centre[:])
     print("WellCell spans", lo, hi, "label at", centre)
     assert np.allclose(centre, (lo + hi) / 2, atol=1e-5)   # a rectangle: its middle
+
+
+def test_the_legend_stays_left_of_the_sidebar_and_labels_never_overlap():
+    from types import SimpleNamespace as NS
+    from pvacc.blender import overlay
+    window = NS(type='WINDOW', x=0, width=1300)
+    # region overlap (the default): the sidebar is drawn over the view's right part
+    overlapped = NS(regions=[window, NS(type='UI', x=1000, width=300)])
+    assert overlay.visible_right_edge(overlapped, window) == 1000
+    # sidebar closed (width 1) or without overlap (the view ends where it starts)
+    assert overlay.visible_right_edge(NS(regions=[window, NS(type='UI', x=1299, width=1)]), window) == 1300
+    narrow = NS(type='WINDOW', x=0, width=1000)
+    assert overlay.visible_right_edge(NS(regions=[narrow, NS(type='UI', x=1000, width=300)]), narrow) == 1000
+    placed = [(0, 0, 50, 20)]
+    assert not overlay.label_fits((40, 10, 90, 30), placed)
+    assert overlay.label_fits((50, 0, 100, 20), placed) and overlay.label_fits((0, 20, 50, 40), placed)

@@ -32,8 +32,24 @@ def _text(x, y, text, size=13, colour=(1, 1, 1, 1)):
     blf.draw(FONT, text)
 
 
-def draw_legend(shader, region, steps=32, top=1.0, unit="Acc"):
-    x0, y0, w, h = region.width - 90, 40, 18, min(240, region.height - 120)
+def visible_right_edge(area, region):
+    """x (in the region) where the sidebar starts: with region overlap (the
+    default) the 3D view's WINDOW region runs on under the sidebar, which
+    would hide a legend drawn at the region's own right edge."""
+    right = region.width
+    for r in (area.regions if area else ()):
+        if r.type == 'UI' and r.width > 1 and r.x > region.x:
+            right = min(right, r.x - region.x)
+    return right
+
+
+def label_fits(box, placed):
+    """True when the box (x0, y0, x1, y1) overlaps none of those placed."""
+    return all(box[2] <= b[0] or b[2] <= box[0] or box[3] <= b[1] or b[3] <= box[1] for b in placed)
+
+
+def draw_legend(shader, region, right, steps=32, top=1.0, unit="Acc"):
+    x0, y0, w, h = right - 90, 40, 18, min(240, region.height - 120)
     if h < 60:
         return
     _rect(shader, x0 - 8, y0 - 22, x0 + 78, y0 + h + 26, (0.1, 0.1, 0.1, 0.75))
@@ -58,7 +74,9 @@ def draw(context=None):
         return
     shader = compat.builtin_shader("UNIFORM_COLOR")
     gpu.state.blend_set('ALPHA')
-    draw_legend(shader, region, top=props.legend_max, unit=props.legend_unit)
+    draw_legend(shader, region, visible_right_edge(context.area, region), top=props.legend_max,
+                unit=props.legend_unit)
+    placed = []
     for row in props.results:
         p = location_3d_to_region_2d(region, rv3d, row.centre)
         if p is None:
@@ -66,7 +84,11 @@ def draw(context=None):
         label = "%.0f kWh/m²" % row.irradiation_kwh_m2 if row.irradiation_kwh_m2 >= 0 else "%.3f" % row.acc_mean
         compat.blf_size(FONT, 14)
         w, h = blf.dimensions(FONT, label)
-        _rect(shader, p.x - w / 2 - 4, p.y - 5, p.x + w / 2 + 4, p.y + h + 3, (0.05, 0.05, 0.05, 0.6))
+        box = (p.x - w / 2 - 4, p.y - 5, p.x + w / 2 + 4, p.y + h + 3)
+        if not label_fits(box, placed):
+            continue       # over another cell's label: unreadable both; zoom in or pick it in the list
+        placed.append(box)
+        _rect(shader, *box, (0.05, 0.05, 0.05, 0.6))
         _text(p.x - w / 2, p.y, label, size=14)
     gpu.state.blend_set('NONE')
 
