@@ -303,12 +303,19 @@ static double warp_fine(const pv_worker_state *s, double *u, double *v)
     return ring * cell * (R * S);
 }
 
+/* The fine cell holding (u, v) of the square: its ring and sector. */
+static void cell_at(double u, double v, int *ring, int *sector)
+{
+    int i = (int)(u * PV_OPEN_RINGS), j = (int)(v * PV_OPEN_SECTORS);
+    *ring = i < 0 ? 0 : i >= PV_OPEN_RINGS ? PV_OPEN_RINGS - 1 : i;
+    *sector = j < 0 ? 0 : j >= PV_OPEN_SECTORS ? PV_OPEN_SECTORS - 1 : j;
+}
+
 /* Whether the fine cell holding (u, v) of the square is open sky. */
 static int open_at(const pv_worker_state *s, double u, double v)
 {
-    int i = (int)(u * PV_OPEN_RINGS), j = (int)(v * PV_OPEN_SECTORS);
-    i = i < 0 ? 0 : i >= PV_OPEN_RINGS ? PV_OPEN_RINGS - 1 : i;
-    j = j < 0 ? 0 : j >= PV_OPEN_SECTORS ? PV_OPEN_SECTORS - 1 : j;
+    int i, j;
+    cell_at(u, v, &i, &j);
     return !((s->closed[i] >> j) & 1);
 }
 
@@ -316,9 +323,8 @@ static int open_at(const pv_worker_state *s, double u, double v)
  * horizon: the sky's own step there cannot fall inside it. */
 static int smooth_at(const pv_worker_state *s, double u, double v)
 {
-    int i = (int)(u * PV_OPEN_RINGS), j = (int)(v * PV_OPEN_SECTORS);
-    i = i < 0 ? 0 : i >= PV_OPEN_RINGS ? PV_OPEN_RINGS - 1 : i;
-    j = j < 0 ? 0 : j >= PV_OPEN_SECTORS ? PV_OPEN_SECTORS - 1 : j;
+    int i, j;
+    cell_at(u, v, &i, &j);
     return (int)(((s->above[i] | s->below[i]) >> j) & 1);
 }
 
@@ -684,7 +690,8 @@ static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
     const uint64_t sun_seed = pv_hash3(point_seed, batch, 0x5011ull);
     const uint64_t sun_position_seed = pv_hash3(point_seed, batch, 0x5011a7ull);
     double st[3] = {0}, sb[3] = {0};
-    uint32_t basis_of = UINT32_MAX; /* the sun whose basis st, sb hold: one sun needs it once */
+    uint32_t basis_of = UINT32_MAX; /* the sun whose basis st, sb (and clear) hold: one sun needs them once */
+    int clear = 0;
     for (uint32_t k = 0; k < sun_rays; ++k) {
         double u, v, inverse_probability;
         pv_owen_sobol2(k, sun_seed, &u, &v);
@@ -693,6 +700,7 @@ static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
         const double *sun = suns->directions + 3 * which;
         if (which != basis_of) {
             pv_basis(sun, st, sb);
+            clear = disc_clear(sun, n);
             basis_of = which;
         }
         double cos_theta = 1 - u * (1 - cos_max), sin_theta = sqrt(fmax(0.0, 1 - cos_theta * cos_theta));
@@ -711,7 +719,7 @@ static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
         double ps = 0, pt = 0;
         if (origins->footprint) position_sample(k, sun_rays, sun_position_seed, &ps, &pt);
         const double weight = sun_scale * suns->irradiance[which] * inverse_probability * c;
-        const int certain = open && disc_clear(sun, n);
+        const int certain = open && clear;
         if (!certain) unblocked[1] += weight;
         packet_add(packet, origin_at(origins, ps, pt, origin_buffer), d, weight, slot,
                    certain ? NO_SLOT : SUM_UNCERTAIN_SUN,
