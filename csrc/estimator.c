@@ -27,6 +27,7 @@ typedef struct pv_packet {
     double value[PV_PACKET];
     uint32_t slot[PV_PACKET];
     uint32_t uncertain_slot[PV_PACKET]; /* where an uncertain ray's light is also summed, or NO_SLOT */
+    uint32_t sun_slot[PV_PACKET];       /* where a sun ray's light is also summed, or NO_SLOT */
     uint32_t bin[PV_PACKET];   /* tally bin of the ray */
     int count;
 } pv_packet;
@@ -56,18 +57,25 @@ static void packet_reset(pv_packet *packet, const float origin[3])
  * A ray is certain when the bounds prove it open and the light around it is
  * smooth (its cell wholly above or below the horizon; a sun disc clear of the
  * horizon and of the face's plane): no rare event can hide there. */
-enum { SUM_ALL = 0, SUM_UNCERTAIN_SKY = PV_GROUP, SUM_UNCERTAIN_SUN = 2 * PV_GROUP, SUM_SLOTS = 3 * PV_GROUP };
+enum {
+    SUM_ALL = 0,
+    SUM_UNCERTAIN_SKY = PV_GROUP,
+    SUM_UNCERTAIN_SUN = 2 * PV_GROUP,
+    SUM_SUN = 3 * PV_GROUP, /* the sun's part of the estimate: sizes the sun's share of the rays */
+    SUM_SLOTS = 4 * PV_GROUP
+};
 
 /* open: the bounds prove the ray unoccluded; it keeps its lane (so that values
  * are summed in the same order as if it were traced) but is not traced.
  * uncertain_base: SUM_UNCERTAIN_SKY or SUM_UNCERTAIN_SUN, or NO_SLOT for a
  * certain ray. */
 static void packet_add(pv_packet *packet, const float origin[3], const double d[3], double value, uint32_t slot,
-                       uint32_t uncertain_base, uint32_t bin, int open)
+                       uint32_t uncertain_base, int sun, uint32_t bin, int open)
 {
     int k = packet->count++;
     packet->bin[k] = bin;
     packet->uncertain_slot[k] = uncertain_base == NO_SLOT ? NO_SLOT : uncertain_base + slot;
+    packet->sun_slot[k] = sun ? SUM_SUN + slot : NO_SLOT;
     packet->rays.org_x[k] = origin[0];
     packet->rays.org_y[k] = origin[1];
     packet->rays.org_z[k] = origin[2];
@@ -121,6 +129,7 @@ static void packet_flush(const pv_estimator *e, pv_worker_state *s, pv_packet *p
         if (packet->rays.tfar[k] >= 0) {
             sums[packet->slot[k]] += packet->value[k];
             if (packet->uncertain_slot[k] != NO_SLOT) sums[packet->uncertain_slot[k]] += packet->value[k];
+            if (packet->sun_slot[k] != NO_SLOT) sums[packet->sun_slot[k]] += packet->value[k];
             if (s->tally_on) tally_push(s, packet->bin[k], packet->value[k]);
         }
         packet->valid[k] = 0;
@@ -625,14 +634,14 @@ static uint32_t sun_rays_per_batch(const pv_estimator *e, uint32_t size)
     return size / PV_SUN_SHARE > e->sun_samples ? size / PV_SUN_SHARE : e->sun_samples;
 }
 
-/* Queues one batch: size hemisphere directions plus sun_rays_per_batch disc rays, each
+/* Queues one batch: size hemisphere directions plus sun_rays disc rays, each
  * ray carrying its share of the batch's estimate into sums[slot] (and, if it is
  * uncertain, into the uncertain sums of its part).  Adds to unblocked[0]
  * (hemisphere) and [1] (sun) the light of the uncertain rays had none been
  * blocked: the size of what a missed event could change (pv_estimate_point). */
 static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *packet, double *sums, uint32_t slot,
-                        uint64_t point_seed, uint32_t batch, uint32_t size, const double t[3], const double b[3],
-                        const double n[3], const pv_origins *origins, double unblocked[2])
+                        uint64_t point_seed, uint32_t batch, uint32_t size, uint32_t sun_rays, const double t[3],
+                        const double b[3], const double n[3], const pv_origins *origins, double unblocked[2])
 {
     const uint64_t batch_seed = pv_hash3(point_seed, batch, 0x5ca1ab1eull);
     const uint64_t position_seed = pv_hash3(point_seed, batch, 0x9051710aull);
@@ -676,10 +685,9 @@ static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
         const int certain = open && smooth_at(s, u, v);
         if (!certain) unblocked[0] += weight;
         packet_add(packet, origin_at(origins, ps, pt, origin_buffer), d, weight, slot,
-                   certain ? NO_SLOT : SUM_UNCERTAIN_SKY, bin, open);
+                   certain ? NO_SLOT : SUM_UNCERTAIN_SKY, 0, bin, open);
         if (packet->count == PV_PACKET) packet_flush(e, s, packet, sums);
     }
-    const uint32_t sun_rays = sun_rays_per_batch(e, size);
     if (!sun_rays) return;
     const pv_sun_set *suns = pv_sky_suns(e->sky);
     if (!(s->sun_weight_total > 0)) { /* no sun can light this face */
@@ -722,7 +730,7 @@ static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
         const int certain = open && clear;
         if (!certain) unblocked[1] += weight;
         packet_add(packet, origin_at(origins, ps, pt, origin_buffer), d, weight, slot,
-                   certain ? NO_SLOT : SUM_UNCERTAIN_SUN,
+                   certain ? NO_SLOT : SUM_UNCERTAIN_SUN, 1,
                    e->patch_count + 1 + which, open);
         if (packet->count == PV_PACKET) packet_flush(e, s, packet, sums);
     }
@@ -730,9 +738,12 @@ static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
 
 typedef struct batch_stats {
     double mean, m2;      /* Welford, in double: no drift at a million samples */
+    double part_mean[2], part_m2[2]; /* the same for the hemisphere's and the sun's parts apart */
     double seen[2];       /* mean batch light of the uncertain rays not blocked: hemisphere, sun */
     double unblocked[2];  /* the same had no uncertain ray been blocked */
+    uint64_t traced[2];   /* rays the hemisphere's and the sun's samples traced (the rest were proven open) */
     uint32_t count, size; /* batches, hemisphere directions per batch */
+    uint32_t sun_rays;    /* sun rays per batch */
 } batch_stats;
 
 /* What one ray going the other way could change, for the hemisphere and the
@@ -767,22 +778,25 @@ static double samples_needed(const batch_stats *stats, double v, double t2, doub
     return (v + sqrt(v * v + 4 * t2 * x2)) / (2 * t2);
 }
 
-/* Runs batches first .. first + count - 1 of size directions each into fresh
- * statistics (the batch index keys the random numbers). */
+/* Runs batches first .. first + count - 1 of size directions and sun_rays sun
+ * rays each into fresh statistics (the batch index keys the random numbers). */
 static int run_batches(const pv_estimator *e, pv_worker_state *s, pv_packet *packet, uint64_t point_seed,
-                       uint32_t first, uint32_t count, uint32_t size, const double t[3], const double b[3],
-                       const double n[3], const pv_origins *origins, const atomic_int *cancel, batch_stats *out)
+                       uint32_t first, uint32_t count, uint32_t size, uint32_t sun_rays, const double t[3],
+                       const double b[3], const double n[3], const pv_origins *origins, const atomic_int *cancel,
+                       batch_stats *out)
 {
-    out->mean = out->m2 = out->seen[0] = out->seen[1] = out->unblocked[0] = out->unblocked[1] = 0;
-    out->count = 0;
+    memset(out, 0, sizeof *out);
     out->size = size;
+    out->sun_rays = sun_rays;
+    const uint64_t hemisphere_before = s->sky_rays + s->ground_rays, sun_before = s->sun_rays;
     for (uint32_t group = 0; group < count; group += PV_GROUP) {
         if (atomic_load_explicit(cancel, memory_order_relaxed)) return 0;
         uint32_t in_group = count - group < PV_GROUP ? count - group : PV_GROUP;
         double sums[SUM_SLOTS] = {0};
         double unblocked[2] = {0, 0};
         for (uint32_t k = 0; k < in_group; ++k)
-            queue_batch(e, s, packet, sums, k, point_seed, first + group + k, size, t, b, n, origins, unblocked);
+            queue_batch(e, s, packet, sums, k, point_seed, first + group + k, size, sun_rays, t, b, n, origins,
+                        unblocked);
         packet_flush(e, s, packet, sums);
         for (int part = 0; part < 2; ++part)
             out->unblocked[part] += (unblocked[part] - in_group * out->unblocked[part]) / (out->count + in_group);
@@ -795,10 +809,56 @@ static int run_batches(const pv_estimator *e, pv_worker_state *s, pv_packet *pac
             for (int part = 0; part < 2; ++part) {
                 double uncertain = sums[(part ? SUM_UNCERTAIN_SUN : SUM_UNCERTAIN_SKY) + k];
                 out->seen[part] += (uncertain - out->seen[part]) / out->count;
+                double y = part ? sums[SUM_SUN + k] : x - sums[SUM_SUN + k];
+                double d = y - out->part_mean[part];
+                out->part_mean[part] += d / out->count;
+                out->part_m2[part] += d * (y - out->part_mean[part]);
             }
         }
     }
+    out->traced[0] = s->sky_rays + s->ground_rays - hemisphere_before;
+    out->traced[1] = s->sun_rays - sun_before;
     return 1;
+}
+
+/* Sun rays per batch of size directions for the run after the pilot: the
+ * cheapest split between the hemisphere and the sun that meets the target.
+ * With per-direction variance v_h and per-sun-ray variance v_s seen by the
+ * pilot, r sun rays per direction need N = samples_needed(v_h + v_s / r, r)
+ * directions (the rare-event floors included: few sun rays resolve the sun
+ * coarsely) at the cost N (c_h + r c_s), each part's cost the share of its
+ * samples that the pilot had to trace plus what an untraced sample costs.
+ * Tried: 1 per batch up to 4x the fixed rule's count (sun_rays_per_batch);
+ * where none meets the target within max_samples, the one that needs fewest. */
+#define PV_UNTRACED_COST 0.05
+
+static uint32_t allocate_sun_rays(const pv_estimator *e, const batch_stats *pilot, uint32_t size, double v_h,
+                                  double v_s, double t2, double room)
+{
+    const uint32_t rule = sun_rays_per_batch(e, size);
+    if (!rule || pilot->count < 2 || !pilot->sun_rays) return rule;
+    const double c_h = (double)pilot->traced[0] / ((double)pilot->count * pilot->size) + PV_UNTRACED_COST;
+    const double c_s = (double)pilot->traced[1] / ((double)pilot->count * pilot->sun_rays) + PV_UNTRACED_COST;
+    const double seen = fabs(pilot->seen[1]), sun_floor = fmax(seen, fmax(0.0, pilot->unblocked[1] - seen));
+    uint32_t best = rule;
+    double best_cost = INFINITY, fewest = INFINITY;
+    for (uint32_t k = 1; k <= 4 * rule; k += k < 4 ? 1 : k / 4) { /* 1 2 3 4 5 6 7 8 10 12 14 16 20 ... */
+        double r = (double)k / size;
+        double directions = samples_needed(pilot, v_h + v_s / r, t2, r);
+        if (directions > room) { /* out of reach within max_samples: then the split that comes closest */
+            if (best_cost == INFINITY && directions < fewest) fewest = directions, best = k;
+            continue;
+        }
+        /* The floor bounds what few rays could miss; it is not the spread.
+         * Kept under half the target's variance, so that the error bar stays
+         * what the samples show (tests/python/test_calibration.py: a split
+         * that leans on the floor reports sigmas 1.3x the spread). */
+        double unseen = directions * r;
+        if (2 * sun_floor * sun_floor > t2 / 2 * unseen * unseen) continue;
+        double cost = directions * (c_h + r * c_s);
+        if (cost < best_cost) best_cost = cost, best = k;
+    }
+    return best;
 }
 
 int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_plan *plan,
@@ -860,7 +920,9 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
         first_count = (uint32_t)ceil(pilot / first_size);
     }
     batch_stats stats;
-    if (!run_batches(e, s, &packet, point_seed, 0, first_count, first_size, t, b, n, &origins, cancel, &stats)) return 0;
+    if (!run_batches(e, s, &packet, point_seed, 0, first_count, first_size, sun_rays_per_batch(e, first_size), t, b, n,
+                     &origins, cancel, &stats))
+        return 0;
     uint64_t traced = (uint64_t)stats.count * stats.size; /* samples drawn, pilot included */
     if (adaptive) {
         /* Two-stage adaptive sampling.  Stopping as soon as the running error
@@ -871,23 +933,33 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
          * per-sample variance seen by the pilot and mean/N the resolution of N
          * samples (all-equal batches do not prove that a small occluder is
          * absent).  The estimate and its error then come from N fresh samples
-         * alone, in 16 or more batches as large as stratification rewards. */
+         * alone, in 16 or more batches as large as stratification rewards.
+         * Under a sun the pilot also splits the rays between the hemisphere
+         * and the sun (allocate_sun_rays): the fresh run's variance per
+         * direction is then v_h + v_s / r, its parts seen apart. */
         double v = stats.count > 1 ? stats.m2 / (stats.count - 1) * stats.size : 0;
         double t2 = target_stderr * target_stderr, room = (double)e->max_samples - (double)traced;
-        double needed = samples_needed(&stats, v, t2, (double)sun_rays_per_batch(e, stats.size) / stats.size);
-        if (needed > room) needed = room;
-        uint32_t fresh_size = e->batch_size;
-        while (fresh_size * 2 <= e->batch_cap && fresh_size * 2.0 * PV_MIN_BATCHES <= needed) fresh_size *= 2;
-        if (fresh_size != stats.size && e->sun_samples) /* fewer sun rays per direction in larger batches */
-            needed = fmin(room, fmax(needed, samples_needed(&stats, v, t2,
-                                                            (double)sun_rays_per_batch(e, fresh_size) / fresh_size)));
+        const int sun = e->sun_samples && stats.sun_rays && stats.count > 1;
+        const double v_h = sun ? stats.part_m2[0] / (stats.count - 1) * stats.size : 0;
+        const double v_s = sun ? stats.part_m2[1] / (stats.count - 1) * stats.sun_rays : 0;
+        uint32_t fresh_size = stats.size, sun_rays = stats.sun_rays;
+        double needed = 0;
+        for (int pass = 0;; ++pass) { /* the split and the batch size depend on each other: settle twice */
+            double r = (double)sun_rays / fresh_size;
+            needed = fmin(room, samples_needed(&stats, pass && sun ? v_h + v_s / r : v, t2, r));
+            if (pass == 2) break;
+            fresh_size = e->batch_size;
+            while (fresh_size * 2 <= e->batch_cap && fresh_size * 2.0 * PV_MIN_BATCHES <= needed) fresh_size *= 2;
+            sun_rays = sun ? allocate_sun_rays(e, &stats, fresh_size, v_h, v_s, t2, room)
+                           : sun_rays_per_batch(e, fresh_size);
+        }
         uint32_t fresh = (uint32_t)fmin(ceil(needed / fresh_size), 4e9);
         if (fresh < PV_MIN_BATCHES) fresh = PV_MIN_BATCHES;
         if ((double)fresh * fresh_size > room) fresh = (uint32_t)(room / fresh_size);
         if (fresh >= 2) {
             s->tally_count = 0; /* the pilot only sized the run */
-            if (!run_batches(e, s, &packet, point_seed, stats.count, fresh, fresh_size, t, b, n, &origins, cancel,
-                             &stats))
+            if (!run_batches(e, s, &packet, point_seed, stats.count, fresh, fresh_size, sun_rays, t, b, n, &origins,
+                             cancel, &stats))
                 return 0;
             traced += (uint64_t)fresh * fresh_size;
         }
@@ -907,7 +979,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
      * size (a missed opening). */
     const double n_samples = (double)batches * stats.size;
     double seen2, blocked2;
-    rare_events(&stats, (double)sun_rays_per_batch(e, stats.size) / stats.size, &seen2, &blocked2);
+    rare_events(&stats, (double)stats.sun_rays / stats.size, &seen2, &blocked2);
     stderr_acc = sqrt(stderr_acc * stderr_acc + 2 * seen2 / (n_samples * n_samples));
     stderr_acc = fmax(stderr_acc, sqrt(2 * blocked2) / n_samples);
     s->samples += traced;
