@@ -831,6 +831,7 @@ static int run_batches(const pv_estimator *e, pv_worker_state *s, pv_packet *pac
  * Tried: 1 per batch up to 4x the fixed rule's count (sun_rays_per_batch);
  * where none meets the target within max_samples, the one that needs fewest. */
 #define PV_UNTRACED_COST 0.05
+#define PV_PILOT_SUN_RAYS 2
 
 static uint32_t allocate_sun_rays(const pv_estimator *e, const batch_stats *pilot, uint32_t size, double v_h,
                                   double v_s, double t2, double room)
@@ -920,8 +921,12 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
         first_count = (uint32_t)ceil(pilot / first_size);
     }
     batch_stats stats;
-    if (!run_batches(e, s, &packet, point_seed, 0, first_count, first_size, sun_rays_per_batch(e, first_size), t, b, n,
-                     &origins, cancel, &stats))
+    /* An adaptive pilot needs the sun's part only to see its spread and its
+     * floors: a few rays per batch (the run after it picks its own count). */
+    uint32_t first_sun = sun_rays_per_batch(e, first_size);
+    if (adaptive && first_sun > PV_PILOT_SUN_RAYS) first_sun = PV_PILOT_SUN_RAYS;
+    if (!run_batches(e, s, &packet, point_seed, 0, first_count, first_size, first_sun, t, b, n, &origins, cancel,
+                     &stats))
         return 0;
     uint64_t traced = (uint64_t)stats.count * stats.size; /* samples drawn, pilot included */
     if (adaptive) {
