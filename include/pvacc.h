@@ -223,10 +223,11 @@ typedef struct pvacc_settings {
     uint32_t max_samples;
     /* Rays towards the solar disc per batch of hemisphere samples (beam only);
      * batches of more than twice as many directions take one per 2 of them.
-     * This is the count of fixed-sample runs and of an adaptive run's pilot;
-     * the adaptive run after the pilot picks its own (1 up to 4x that), the
-     * split between hemisphere and sun rays that meets target_stderr at the
-     * least cost given what the pilot saw of each part. */
+     * This is the count of fixed-sample runs.  An adaptive run's pilot takes
+     * at most 2 per batch (it only sizes the sun's part), and the run after
+     * it picks its own count (1 up to 4x this rule's): the split between
+     * hemisphere and sun rays that meets target_stderr at the least cost given
+     * what the pilot saw of each part. */
     uint32_t sun_samples_per_batch;
     uint64_t seed;     /* results are bitwise identical for one seed, any thread count */
     uint32_t threads;  /* 0 = all cores */
