@@ -16,11 +16,25 @@ import time
 import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path[:0] = [os.path.join(ROOT, "addon"), os.path.join(ROOT, "tests", "python")]
+sys.path.insert(0, os.path.join(ROOT, "addon"))
 from pvacc.core import engine  # noqa: E402
-from test_footprints import disc_directions  # noqa: E402  (equal-solid-angle directions over the sun)
 
 GRID = 8  # points per side on each PV surface
+
+
+def disc_directions(alt, az, n=64):
+    """Equal-solid-angle directions over the 0.533 deg solar disc."""
+    half = math.radians(0.533 / 2)
+    s = np.array([math.cos(alt) * math.sin(az), math.cos(alt) * math.cos(az), math.sin(alt)])
+    t = np.cross(s, [0, 0, 1.0])
+    t /= np.linalg.norm(t)
+    b = np.cross(s, t)
+    ci = 1 - (np.arange(n) + 0.5) / n * (1 - math.cos(half))
+    phi = 2 * math.pi * (np.arange(2 * n) + 0.5) / (2 * n)
+    C, P = np.meshgrid(ci, phi, indexing="ij")
+    S = np.sqrt(1 - C * C)
+    d = C[..., None] * s + S[..., None] * (np.cos(P)[..., None] * t + np.sin(P)[..., None] * b)
+    return d.reshape(-1, 3)
 
 
 def corner_view_factor(a, b, c):

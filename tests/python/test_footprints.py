@@ -241,21 +241,6 @@ def test_well_floor_cells_unbiased_at_every_texel_size(ctx, well, texel, side):
     assert res[1]["weight"] == pytest.approx(1 - (2 * e) ** 2, rel=1e-9)
 
 
-def disc_directions(alt, az, n=64):
-    """Equal-solid-angle directions over the 0.533 deg solar disc."""
-    half = math.radians(0.533 / 2)
-    s = np.array([math.cos(alt) * math.sin(az), math.cos(alt) * math.cos(az), math.sin(alt)])
-    t = np.cross(s, [0, 0, 1.0])
-    t /= np.linalg.norm(t)
-    b = np.cross(s, t)
-    ci = 1 - (np.arange(n) + 0.5) / n * (1 - math.cos(half))
-    phi = 2 * math.pi * (np.arange(2 * n) + 0.5) / (2 * n)
-    C, P = np.meshgrid(ci, phi, indexing="ij")
-    S = np.sqrt(1 - C * C)
-    d = C[..., None] * s + S[..., None] * (np.cos(P)[..., None] * t + np.sin(P)[..., None] * b)
-    return d.reshape(-1, 3)
-
-
 def wall_scene(ctx):
     """A long wall (height 1 m along y = 0), sun 30 deg high in the south with
     DNI = 3 DHI, and a 1 x 1 m horizontal strip y in [1.2, 2.2] north of it,
@@ -272,7 +257,7 @@ def wall_scene(ctx):
     sky = engine.Sky(ctx, "uniform", sun_altitude=30.0, sun_azimuth=180.0, sun_beam_ratio=ratio)
     verts, tris, loops, poly, nq = quad_mesh(np.linspace(-0.5, 0.5, 3), np.linspace(y0, y1, 3))
     uv = uv_of(verts, tris, lambda p: np.stack([p[:, 0] + 0.5, p[:, 1] - y0], 1))
-    d = disc_directions(alt, math.radians(180.0))
+    d = calibration.disc_directions(alt, math.radians(180.0))
     dni = ratio * math.pi       # uniform dome L = 1: DHI = pi
     reference = math.pi + dni * np.mean(d[:, 2])
 
