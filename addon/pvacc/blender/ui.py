@@ -80,17 +80,18 @@ def draw_sky(layout, props):
         layout.prop(props, "sky_world")
         return
     if props.sky == "weather":   # the file gives every hour's sky and sun
-        layout.prop(props, "weather_file")
+        # short labels: the sidebar gives a split property's label ~40 % of its width
+        layout.prop(props, "weather_file", text="File")
         layout.prop(props, "weather_period")
-        layout.prop(props, "weather_albedo")
+        layout.prop(props, "weather_albedo", text="Albedo")
         return
     if props.sky == "cie":
         layout.prop(props, "cie_type")
     sub = layout.column(align=True)
     sub.active = props.sky == "cie" or props.sun_beam
-    sub.prop(props, "sun_altitude")
-    sub.prop(props, "sun_azimuth")
-    layout.prop(props, "albedo")
+    sub.prop(props, "sun_altitude", text="Altitude")   # the sun's (the tooltip says so)
+    sub.prop(props, "sun_azimuth", text="Azimuth")
+    layout.prop(props, "albedo", text="Albedo")
     layout.prop(props, "sun_beam")
     if props.sun_beam:
         layout.prop(props, "sun_beam_ratio")
