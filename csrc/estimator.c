@@ -757,11 +757,18 @@ typedef struct batch_stats {
  * for N hemisphere directions in all: seen2 / N^2 and blocked2 / N^2 are the
  * variances of one pseudo-event of each kind.  Both size the run; both bound
  * its error bar. */
+/* One part's (0 hemisphere, 1 sun) seen and blocked uncertain light per batch. */
+static void part_events(const batch_stats *stats, int part, double *seen, double *blocked)
+{
+    *seen = fabs(stats->seen[part]);
+    *blocked = fmax(0.0, stats->unblocked[part] - *seen);
+}
+
 static void rare_events(const batch_stats *stats, double rays_per_direction, double *seen2, double *blocked2)
 {
-    double seen_sky = fabs(stats->seen[0]), seen_sun = fabs(stats->seen[1]);
-    double blocked_sky = fmax(0.0, stats->unblocked[0] - seen_sky);
-    double blocked_sun = fmax(0.0, stats->unblocked[1] - seen_sun);
+    double seen_sky, blocked_sky, seen_sun, blocked_sun;
+    part_events(stats, 0, &seen_sky, &blocked_sky);
+    part_events(stats, 1, &seen_sun, &blocked_sun);
     double per_sun = rays_per_direction > 0 ? 1 / rays_per_direction : 0;
     *seen2 = seen_sky * seen_sky + seen_sun * seen_sun * per_sun * per_sun;
     *blocked2 = blocked_sky * blocked_sky + blocked_sun * blocked_sun * per_sun * per_sun;
@@ -836,11 +843,12 @@ static int run_batches(const pv_estimator *e, pv_worker_state *s, pv_packet *pac
 static uint32_t allocate_sun_rays(const pv_estimator *e, const batch_stats *pilot, uint32_t size, double v_h,
                                   double v_s, double t2, double room)
 {
-    const uint32_t rule = sun_rays_per_batch(e, size);
-    if (!rule || pilot->count < 2 || !pilot->sun_rays) return rule;
+    const uint32_t rule = sun_rays_per_batch(e, size); /* the caller's pilot saw a sun: rule >= 1 */
     const double c_h = (double)pilot->traced[0] / ((double)pilot->count * pilot->size) + PV_UNTRACED_COST;
     const double c_s = (double)pilot->traced[1] / ((double)pilot->count * pilot->sun_rays) + PV_UNTRACED_COST;
-    const double seen = fabs(pilot->seen[1]), sun_floor = fmax(seen, fmax(0.0, pilot->unblocked[1] - seen));
+    double seen, blocked;
+    part_events(pilot, 1, &seen, &blocked);
+    const double sun_floor = fmax(seen, blocked);
     uint32_t best = rule;
     double best_cost = INFINITY, fewest = INFINITY;
     for (uint32_t k = 1; k <= 4 * rule; k += k < 4 ? 1 : k / 4) { /* 1 2 3 4 5 6 7 8 10 12 14 16 20 ... */

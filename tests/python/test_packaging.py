@@ -33,7 +33,7 @@ def test_the_packaged_library_needs_only_the_base_runtime_and_its_own_copies(tmp
     embree = [n for n in names if n.startswith("libpvacc_embree")]
     assert len(embree) == 1 and "libpvacc_tbb.so.12" in names and "libpvacc.so" in names, names
     for path, name in files:
-        if not name.endswith(tuple(".so" + x for x in ("", ".3", ".4", ".12"))):
+        if name.startswith("third_party/"):
             continue   # the copyright files
         dynamic = readelf_dynamic(path)
         needed = re.findall(r"\(NEEDED\)\s+Shared library: \[(.+?)\]", dynamic)
