@@ -67,6 +67,7 @@ def compare(a, b):
                rms_z=float(np.sqrt(np.mean(z * z))) if len(z) else float("nan"),
                rms_diff=float(np.sqrt(np.mean((xa - xb) ** 2))),
                rms_sigma=float(np.sqrt(np.mean((sa * sa + sb * sb) / 2))),
+               p95_sigma=float(np.mean([np.percentile(sa, 95), np.percentile(sb, 95)])),
                samples=float((na.sum() + nb.sum()) / (2 * len(xa))), worst=float(np.max(np.abs(z))) if len(z) else 0.0)
     for k in LEVELS:
         out["beyond_%g" % k] = int(np.sum(np.abs(z) > k))
@@ -78,6 +79,22 @@ def compare(a, b):
         out["worst_texel"] = dict(index=int(k), a=float(xa[k]), b=float(xb[k]), sa=float(sa[k]), sb=float(sb[k]),
                                   na=float(na[k]), nb=float(nb[k]))
     return out
+
+
+def equal_rays(value, fixed, key="rms_diff"):
+    """The rays a fixed sample count would trace for fixed[key] == value (an
+    RMS difference, a percentile of sigma): log-log interpolation between the
+    fixed runs of the same run, extrapolated from the nearest two outside
+    them (then the second value is False)."""
+    pts = sorted((r[key], r["rays"]) for r in fixed if r[key] > 0)
+    if len(pts) < 2:
+        return float("nan"), False
+    x = np.log([p[0] for p in pts])
+    y = np.log([p[1] for p in pts])
+    j = int(np.clip(np.searchsorted(x, math.log(value)), 1, len(x) - 1))
+    inside = x[0] <= math.log(value) <= x[-1]
+    slope = (y[j] - y[j - 1]) / (x[j] - x[j - 1])
+    return float(math.exp(y[j - 1] + slope * (math.log(value) - x[j - 1]))), inside
 
 
 def bake_once(bpy_context, opts):
@@ -169,6 +186,22 @@ def write(rows, args, seconds):
                      r["seconds"], r["rms_z"], r["rms_diff"], r["rms_sigma"], r["beyond_3"], r["expected_3"],
                      r["batch_3"], r["beyond_4"], r["expected_4"], r["batch_4"], r["beyond_6"], r["expected_6"],
                      r["batch_6"], r["worst"]))
+    fixed = [r for r in rows if r["setting"].startswith("--samples")]
+    presets = [r for r in rows if r["setting"].startswith("--quality")]
+    if len(fixed) >= 2 and presets:
+        L += ["", "Rays against a fixed sample count (log-log interpolation between the fixed counts of this run; "
+              "*extrapolated* where the preset lies outside them) of the same RMS difference, and of the same "
+              "95th percentile of the texel sigmas (what a fixed count must spend so that as few texels miss "
+              "the sigma the preset keeps):", "",
+              "| setting | RMS difference | 95th percentile sigma | rays | fixed-count rays, same RMS difference "
+              "| ratio | fixed-count rays, same 95th percentile sigma | ratio |",
+              "|---|---:|---:|---:|---:|---:|---:|---:|"]
+        for r in presets:
+            equal, inside = equal_rays(r["rms_diff"], fixed)
+            p95, p95_inside = equal_rays(r["p95_sigma"], fixed, "p95_sigma")
+            L.append("| %s | %.5f | %.5f | %.3g | %.3g%s | %.2f | %.3g%s | %.2f |" % (
+                r["setting"], r["rms_diff"], r["p95_sigma"], r["rays"], equal, "" if inside else " (extrapolated)",
+                r["rays"] / equal, p95, "" if p95_inside else " (extrapolated)", r["rays"] / p95))
     L += ["", "The worst texel of each setting (its two estimates, error bars and samples):", ""]
     for r in rows:
         w = r.get("worst_texel")

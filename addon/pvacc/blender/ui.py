@@ -71,8 +71,12 @@ def draw_cells(layout, context):
 
 
 def draw_sky(layout, props):
+    # the panel's title names it: the choice gets the whole width, so that
+    # "Uniform Dome" or "CIE General Sky" is not cut to "Uniform D..."
+    row = layout.row()
+    row.use_property_split = False
+    row.prop(props, "sky", text="")
     layout.use_property_split = True
-    layout.prop(props, "sky")
     if props.sky == "map":   # the image carries its own ground
         layout.prop(props, "sky_image")
         return
