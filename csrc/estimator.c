@@ -736,15 +736,7 @@ static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
     }
 }
 
-typedef struct batch_stats {
-    double mean, m2;      /* Welford, in double: no drift at a million samples */
-    double part_mean[2], part_m2[2]; /* the same for the hemisphere's and the sun's parts apart */
-    double seen[2];       /* mean batch light of the uncertain rays not blocked: hemisphere, sun */
-    double unblocked[2];  /* the same had no uncertain ray been blocked */
-    uint64_t traced[2];   /* rays the hemisphere's and the sun's samples traced (the rest were proven open) */
-    uint32_t count, size; /* batches, hemisphere directions per batch */
-    uint32_t sun_rays;    /* sun rays per batch */
-} batch_stats;
+
 
 /* What one ray going the other way could change, for the hemisphere and the
  * sun rays apart (each resolves its own light in its own rays): the seen
@@ -883,6 +875,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
         if (e->sampler == PVACC_SAMPLER_SKY_IMPORTANCE) build_table(e, s, t, b, n);
         if (e->bounds) classify_horizon(e, s, t, b, n);
         s->open_valid = 0; /* a classification holds for one normal */
+        s->neighbour_valid = 0; /* and a neighbour's run sizes only runs of its orientation */
         if (!build_sun_weights(e, s, n)) {
             s->out_of_memory = 1;
             return 0;
@@ -929,21 +922,36 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
         first_count = (uint32_t)ceil(pilot / first_size);
     }
     batch_stats stats;
-    /* An adaptive pilot needs the sun's part only to see its spread and its
-     * floors: a few rays per batch (the run after it picks its own count). */
-    uint32_t first_sun = sun_rays_per_batch(e, first_size);
-    if (adaptive && first_sun > PV_PILOT_SUN_RAYS) first_sun = PV_PILOT_SUN_RAYS;
-    if (!run_batches(e, s, &packet, point_seed, 0, first_count, first_size, first_sun, t, b, n, &origins, cancel,
-                     &stats))
-        return 0;
-    uint64_t traced = (uint64_t)stats.count * stats.size; /* samples drawn, pilot included */
+    /* A point next to the last one, of the same orientation and open sky,
+     * is sized by that point's whole run instead of a pilot of its own: the
+     * size then owes nothing to this point's samples (so the estimate from
+     * them is unbiased and its error bar honest), it rests on many more
+     * samples than a pilot, and the pilot's rays are saved. */
+    double gap2 = 0;
+    for (int k = 0; k < 3; ++k) gap2 += (relative[k] - s->neighbour_position[k]) * (relative[k] - s->neighbour_position[k]);
+    const int by_neighbour = adaptive && plan->stream == 0 && s->neighbour_valid && s->neighbour_share == s->share &&
+                             gap2 <= e->neighbourhood * e->neighbourhood;
+    uint64_t traced = 0; /* samples drawn, pilot included */
+    if (by_neighbour) {
+        stats = s->neighbour;
+    } else {
+        /* An adaptive pilot needs the sun's part only to see its spread and
+         * its floors: a few rays per batch (the run after it picks its own count). */
+        uint32_t first_sun = sun_rays_per_batch(e, first_size);
+        if (adaptive && first_sun > PV_PILOT_SUN_RAYS) first_sun = PV_PILOT_SUN_RAYS;
+        if (!run_batches(e, s, &packet, point_seed, 0, first_count, first_size, first_sun, t, b, n, &origins, cancel,
+                         &stats))
+            return 0;
+        traced = (uint64_t)stats.count * stats.size;
+    }
     if (adaptive) {
         /* Two-stage adaptive sampling.  Stopping as soon as the running error
          * looks small biases the estimate (points that happen to miss their
          * occluders early stop early, high) and the error bar (it is smallest
-         * exactly when it is underestimated).  So the pilot only sizes the run:
+         * exactly when it is underestimated).  So the pilot (or the
+         * neighbour's run, stats either way) only sizes the run:
          * the fewest samples N with v/N + (mean/N)^2 <= target^2, v the
-         * per-sample variance seen by the pilot and mean/N the resolution of N
+         * per-sample variance it saw and mean/N the resolution of N
          * samples (all-equal batches do not prove that a small occluder is
          * absent).  The estimate and its error then come from N fresh samples
          * alone, in 16 or more batches as large as stratification rewards.
@@ -969,12 +977,19 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
         uint32_t fresh = (uint32_t)fmin(ceil(needed / fresh_size), 4e9);
         if (fresh < PV_MIN_BATCHES) fresh = PV_MIN_BATCHES;
         if ((double)fresh * fresh_size > room) fresh = (uint32_t)(room / fresh_size);
+        if (by_neighbour && fresh < 2) fresh = 2; /* the neighbour's batches are not this point's */
         if (fresh >= 2) {
             s->tally_count = 0; /* the pilot only sized the run */
-            if (!run_batches(e, s, &packet, point_seed, stats.count, fresh, fresh_size, sun_rays, t, b, n, &origins,
+            if (!run_batches(e, s, &packet, point_seed, first_count, fresh, fresh_size, sun_rays, t, b, n, &origins,
                              cancel, &stats))
                 return 0;
             traced += (uint64_t)fresh * fresh_size;
+            if (plan->stream == 0) { /* it sizes the next point's run */
+                s->neighbour = stats;
+                s->neighbour_valid = 1;
+                s->neighbour_share = s->share;
+                memcpy(s->neighbour_position, relative, sizeof relative);
+            }
         }
     }
     double mean = stats.mean, m2 = stats.m2;

@@ -60,6 +60,17 @@ typedef struct pv_estimator {
                                   times the typical distance between neighbouring points */
 } pv_estimator;
 
+/* One run's batches (pv_estimate_point). */
+typedef struct batch_stats {
+    double mean, m2;      /* Welford, in double: no drift at a million samples */
+    double part_mean[2], part_m2[2]; /* the same for the hemisphere's and the sun's parts apart */
+    double seen[2];       /* mean batch light of the uncertain rays not blocked: hemisphere, sun */
+    double unblocked[2];  /* the same had no uncertain ray been blocked */
+    uint64_t traced[2];   /* rays the hemisphere's and the sun's samples traced (the rest were proven open) */
+    uint32_t count, size; /* batches, hemisphere directions per batch */
+    uint32_t sun_rays;    /* sun rays per batch */
+} batch_stats;
+
 typedef struct pv_worker_state {
     int have_cache;
     double cached_normal[3];
@@ -100,6 +111,12 @@ typedef struct pv_worker_state {
      * origins at least open_clearance above that plane: neighbours reuse it. */
     int open_valid;
     double open_anchor[3], open_radius, open_clearance;
+    /* The last adaptive point's run, which sizes the next one's if it is
+     * near, of the same orientation and open sky (the caller clears
+     * neighbour_valid where the order of points restarts: chunks). */
+    int neighbour_valid;
+    batch_stats neighbour;
+    double neighbour_position[3], neighbour_share;
 } pv_worker_state;
 
 /* Frees the buffers of a worker state. */

@@ -418,6 +418,7 @@ static void main_pass(pvacc_job *job, pv_worker_state *state)
         /* a chunk's points share open-sky classifications among themselves
          * only: which thread took which chunk before must change nothing */
         state->open_valid = 0;
+        state->neighbour_valid = 0; /* nor do they size each other's runs across chunks */
         for (uint64_t slot = first; slot < last; ++slot) {
             size_t i = job->order[slot];
             pv_point_plan plan = {i, 0, job->targets ? job->targets[i] : job->estimator.target_stderr, 0};

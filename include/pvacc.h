@@ -212,11 +212,16 @@ typedef struct pvacc_settings {
     pvacc_sampler sampler;
     /* Fixed mode (target_stderr == 0): every point takes `samples` hemisphere
      * directions (rounded up to whole batches).  Adaptive mode (target_stderr
-     * > 0): a pilot of min_samples sizes the run so that the standard error of
-     * the point's Acc is expected to equal target_stderr (the reported error
+     * > 0): each point's run is sized so that the standard error of the
+     * point's Acc is expected to equal target_stderr (the reported error
      * scatters around it by about 20 %), then that many fresh samples give the
-     * estimate and its error; the pilot is not reused, which keeps both
-     * unbiased.  max_samples caps the total, pilot included. */
+     * estimate and its error.  The size comes from samples that are not in the
+     * estimate, which keeps both unbiased: a pilot of min_samples for the
+     * first point of a run of neighbours (the job orders points by normal and
+     * along a space-filling curve), and for each next one, of the same
+     * orientation and open sky and within a few point spacings, the whole run
+     * of the point before it.  Results stay bitwise identical for any thread
+     * count.  max_samples caps the total, pilot included. */
     uint32_t samples;
     double target_stderr;
     uint32_t min_samples;
