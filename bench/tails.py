@@ -202,6 +202,11 @@ def write(rows, args, seconds):
             L.append("| %s | %.5f | %.5f | %.3g | %.3g%s | %.2f | %.3g%s | %.2f |" % (
                 r["setting"], r["rms_diff"], r["p95_sigma"], r["rays"], equal, "" if inside else " (extrapolated)",
                 r["rays"] / equal, p95, "" if p95_inside else " (extrapolated)", r["rays"] / p95))
+        L += ["", "A fixed count spends the same on every texel, a preset what each texel needs for its sigma: at "
+              "the same RMS difference a fixed count leaves its hardest texels noisier than the preset does "
+              "(compare the two ratios), so the second compares like with like. Adaptive runs are sized by a "
+              "pilot for the first point of each chunk of 16 in the job's order and by the run of the point "
+              "before for the others (estimator.c)."]
     L += ["", "The worst texel of each setting (its two estimates, error bars and samples):", ""]
     for r in rows:
         w = r.get("worst_texel")

@@ -862,6 +862,18 @@ static uint32_t allocate_sun_rays(const pv_estimator *e, const batch_stats *pilo
     return best;
 }
 
+/* How much more variance per direction a run of batches of size directions
+ * has than the neighbour's run of batches of sized ones that sizes it: a
+ * stratified batch's variance falls with its size, as size^-0.5 at a sharp
+ * edge of visibility (a batch mean's error as size^-0.75) and more slowly
+ * elsewhere (docs/accuracy.md: error slopes -0.61 to -0.71), so the growth
+ * sqrt(sized / size) errs on the side of more samples.  A pilot's batches are
+ * never larger than the run's: 1. */
+static double variance_growth(int by_neighbour, uint32_t sized, uint32_t size)
+{
+    return by_neighbour && size < sized ? sqrt((double)sized / size) : 1.0;
+}
+
 int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_plan *plan,
                       const double position[3], const double normal[3], double size, const pv_footprint *footprint,
                       const atomic_int *cancel, pv_point_estimate *out)
@@ -966,12 +978,13 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
         uint32_t fresh_size = stats.size, sun_rays = stats.sun_rays;
         double needed = 0;
         for (int pass = 0;; ++pass) { /* the split and the batch size depend on each other: settle twice */
-            double r = (double)sun_rays / fresh_size;
-            needed = fmin(room, samples_needed(&stats, pass && sun ? v_h + v_s / r : v, t2, r));
+            double r = (double)sun_rays / fresh_size, grow = variance_growth(by_neighbour, stats.size, fresh_size);
+            needed = fmin(room, samples_needed(&stats, grow * (pass && sun ? v_h + v_s / r : v), t2, r));
             if (pass == 2) break;
             fresh_size = e->batch_size;
             while (fresh_size * 2 <= e->batch_cap && fresh_size * 2.0 * PV_MIN_BATCHES <= needed) fresh_size *= 2;
-            sun_rays = sun ? allocate_sun_rays(e, &stats, fresh_size, v_h, v_s, t2, room)
+            grow = variance_growth(by_neighbour, stats.size, fresh_size);
+            sun_rays = sun ? allocate_sun_rays(e, &stats, fresh_size, grow * v_h, grow * v_s, t2, room)
                            : sun_rays_per_batch(e, fresh_size);
         }
         uint32_t fresh = (uint32_t)fmin(ceil(needed / fresh_size), 4e9);
