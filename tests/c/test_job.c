@@ -81,12 +81,16 @@ static void bitwise_identical_for_any_thread_count(void **state)
     const uint32_t threads[3] = {1, 2, 8};
     const pvacc_sampler samplers[] = {PVACC_SAMPLER_COSINE, PVACC_SAMPLER_COSINE_STRATIFIED,
                                       PVACC_SAMPLER_SKY_IMPORTANCE};
-    for (int s = 0; s < 3; ++s) {
+    /* an adaptive run first (a point's run is sized by its neighbour's within
+     * a chunk of the job's order), then each sampler at a fixed count */
+    for (int s = -1; s < 3; ++s) {
         for (int t = 0; t < 3; ++t) {
             pvacc_settings settings;
             pvacc_settings_init(&settings);
-            settings.sampler = samplers[s];
-            settings.samples = 128;
+            if (s < 0)
+                settings.target_stderr = 0.01, settings.min_samples = 64, settings.max_samples = 2048;
+            else
+                settings.sampler = samplers[s], settings.samples = 128;
             settings.seed = 42;
             settings.threads = threads[t];
             ASSERT_OK(context, ref_run(context, well, sky, &points, &settings, acc[t], se[t], NULL));
@@ -94,23 +98,11 @@ static void bitwise_identical_for_any_thread_count(void **state)
         assert_memory_equal(acc[0], acc[1], sizeof acc[0]);
         assert_memory_equal(acc[0], acc[2], sizeof acc[0]);
         assert_memory_equal(se[0], se[2], sizeof se[0]);
-        printf("  sampler %d: 1, 2 and 8 threads give bitwise identical Acc and stderr\n", s + 1);
+        if (s < 0)
+            printf("  adaptive: 1, 2 and 8 threads give bitwise identical Acc and stderr\n");
+        else
+            printf("  sampler %d: 1, 2 and 8 threads give bitwise identical Acc and stderr\n", s + 1);
     }
-    /* adaptive runs too: a point's run is sized by its neighbour's within a chunk of the job's order */
-    for (int t = 0; t < 3; ++t) {
-        pvacc_settings settings;
-        pvacc_settings_init(&settings);
-        settings.target_stderr = 0.01;
-        settings.min_samples = 64;
-        settings.max_samples = 2048;
-        settings.seed = 42;
-        settings.threads = threads[t];
-        ASSERT_OK(context, ref_run(context, well, sky, &points, &settings, acc[t], se[t], NULL));
-    }
-    assert_memory_equal(acc[0], acc[1], sizeof acc[0]);
-    assert_memory_equal(acc[0], acc[2], sizeof acc[0]);
-    assert_memory_equal(se[0], se[2], sizeof se[0]);
-    printf("  adaptive: 1, 2 and 8 threads give bitwise identical Acc and stderr\n");
     /* ... and another seed gives other numbers */
     pvacc_settings settings;
     pvacc_settings_init(&settings);
