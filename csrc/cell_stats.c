@@ -117,6 +117,13 @@ int pv_cell_statistics(size_t count, const double *acc, const double *acc_stderr
             }
             if (r->acc_mean > 0)
                 r->mad_g = weighted_abs_difference_sum(scratch, n) / (w_sum * w_sum * r->acc_mean) * 100;
+            /* The true extremes bracket the true mean.  In a nearly uniform
+             * cell the chosen point's independent estimate, noisier than the
+             * mean of all points, lands past the mean about half the time:
+             * then the mean is the better estimate of that extreme too. */
+            if (r->acc_min > r->acc_mean) r->acc_min = r->acc_mean;
+            if (r->acc_max < r->acc_mean) r->acc_max = r->acc_mean;
+            r->acc_min_over_max = r->acc_max > 0 ? r->acc_min / r->acc_max : 0;
         }
     }
     free(start), free(order), free(scratch);

@@ -243,8 +243,11 @@ typedef struct pvacc_settings {
      * then estimated a third time, independently, and that estimate - an
      * unbiased estimate of the chosen point, not the minimum of noisy values -
      * is the cell's acc_min (acc_max), clamped to [0, E_open(n)/E_ref] (no
-     * point can beat its orientation's unobstructed value).  Per-point results
-     * and cell means keep the main pass.  0 = off. */
+     * point can beat its orientation's unobstructed value) and to the cell's
+     * acc_mean at the far end (the true extremes bracket the true mean; in a
+     * nearly uniform cell the chosen point's estimate, noisier than the mean,
+     * lands past it about half the time).  Per-point results and cell means
+     * keep the main pass.  0 = off. */
     uint32_t extreme_refinement;
 } pvacc_settings;
 

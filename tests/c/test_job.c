@@ -311,6 +311,35 @@ static void cell_extremes_are_refined(void **state)
     pvacc_sky_destroy(dome);
 }
 
+/* In a cell whose points all have the same value, the chosen extreme's
+ * independent estimate lands above the cell mean about half the time: the
+ * reported extremes must still bracket the mean (the true ones do). */
+static void extremes_bracket_the_mean(void **state)
+{
+    (void)state;
+    enum { N = 64 };
+    static double positions[3 * N], normals[3 * N], acc[N];
+    for (int i = 0; i < N; ++i) { /* 1 mm around the floor's centre: one value */
+        positions[3 * i] = 0.4995 + 0.001 * (i % 8) / 8, positions[3 * i + 1] = 0.4995 + 0.001 * (i / 8) / 8;
+        positions[3 * i + 2] = 0;
+        normals[3 * i] = 0, normals[3 * i + 1] = 0, normals[3 * i + 2] = 1;
+    }
+    pvacc_points points = {N, positions, normals, NULL, NULL, NULL, 1};
+    pvacc_sky *dome;
+    ASSERT_OK(context, pvacc_sky_create_uniform(context, &dome));
+    for (int seed = 1; seed <= 40; ++seed) {
+        pvacc_settings settings;
+        pvacc_settings_init(&settings);
+        settings.samples = 32;
+        settings.seed = (uint64_t)seed;
+        pvacc_cell_result cell;
+        ASSERT_OK(context, ref_run(context, well, dome, &points, &settings, acc, NULL, &cell));
+        assert_true(cell.acc_min <= cell.acc_mean && cell.acc_mean <= cell.acc_max);
+        assert_true(cell.acc_min_over_max == cell.acc_min / cell.acc_max);
+    }
+    pvacc_sky_destroy(dome);
+}
+
 static void bad_input_gives_clear_errors(void **state)
 {
     (void)state;
@@ -501,6 +530,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(bitwise_identical_for_any_thread_count),
+        cmocka_unit_test(extremes_bracket_the_mean),
         cmocka_unit_test(objects_released_after_their_context),
         cmocka_unit_test(cancel_is_prompt_and_leaves_buffers_untouched),
         cmocka_unit_test(adaptive_sampling_spends_rays_where_needed),
