@@ -841,13 +841,19 @@ static uint32_t allocate_sun_rays(const pv_estimator *e, const batch_stats *pilo
     double seen, blocked;
     part_events(pilot, 1, &seen, &blocked);
     const double sun_floor = fmax(seen, blocked);
-    uint32_t best = rule;
-    double best_cost = INFINITY, fewest = INFINITY;
+    /* In order of preference: the cheapest split that meets the target with
+     * the floor in check; else, within max_samples, the one that leans least
+     * on the floor (the most sun rays in all); else the one that needs the
+     * fewest directions.  (Preferring the last to the second once sent runs
+     * next to a sun the bounds cannot prove clear to max_samples with one sun
+     * ray per batch: tests/c/test_job.c.) */
+    uint32_t best = 0, closest = 0, nearest = rule;
+    double best_cost = INFINITY, most_unseen = 0, fewest = INFINITY;
     for (uint32_t k = 1; k <= 4 * rule; k += k < 4 ? 1 : k / 4) { /* 1 2 3 4 5 6 7 8 10 12 14 16 20 ... */
         double r = (double)k / size;
         double directions = samples_needed(pilot, v_h + v_s / r, t2, r);
-        if (directions > room) { /* out of reach within max_samples: then the split that comes closest */
-            if (best_cost == INFINITY && directions < fewest) fewest = directions, best = k;
+        if (directions > room) { /* out of reach within max_samples */
+            if (directions < fewest) fewest = directions, nearest = k;
             continue;
         }
         /* The floor bounds what few rays could miss; it is not the spread.
@@ -855,11 +861,14 @@ static uint32_t allocate_sun_rays(const pv_estimator *e, const batch_stats *pilo
          * what the samples show (tests/python/test_calibration.py: a split
          * that leans on the floor reports sigmas 1.3x the spread). */
         double unseen = directions * r;
-        if (2 * sun_floor * sun_floor > t2 / 2 * unseen * unseen) continue;
+        if (2 * sun_floor * sun_floor > t2 / 2 * unseen * unseen) {
+            if (unseen > most_unseen) most_unseen = unseen, closest = k;
+            continue;
+        }
         double cost = directions * (c_h + r * c_s);
         if (cost < best_cost) best_cost = cost, best = k;
     }
-    return best;
+    return best ? best : closest ? closest : nearest;
 }
 
 /* How much more variance per direction a run of batches of size directions

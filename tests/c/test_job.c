@@ -340,6 +340,70 @@ static void extremes_bracket_the_mean(void **state)
     pvacc_sky_destroy(dome);
 }
 
+/* A sunlit patch under a bar that passes just above the sun, so that the
+ * occluder bounds cannot prove the sun clear: every sun ray is traced and the
+ * rare-event floor of the sun's light is large.  Each run is sized by its
+ * neighbour's; the split between hemisphere and sun rays must then keep the
+ * run within max_samples.  (A split that needed more directions than
+ * max_samples was once preferred to feasible ones that lean on the floor:
+ * such runs took max_samples.) */
+static void sun_behind_uncertain_bounds_stays_within_budget(void **state)
+{
+    (void)state;
+    const double altitude = 40 * M_PI / 180, azimuth = 150 * M_PI / 180, distance = 3;
+    const double sun[3] = {cos(altitude) * sin(azimuth), cos(altitude) * cos(azimuth), sin(altitude)};
+    const double across[3] = {cos(azimuth), -sin(azimuth), 0}; /* horizontal, normal to the sun */
+    const double up[3] = {-sin(altitude) * sin(azimuth), -sin(altitude) * cos(azimuth), cos(altitude)};
+    double bar[4][3];
+    for (int k = 0; k < 3; ++k) { /* 1.5 to 4 degrees above the sun, 2 m wide */
+        double low = distance * tan(1.5 * M_PI / 180), high = distance * tan(4 * M_PI / 180);
+        bar[0][k] = distance * sun[k] + low * up[k] - across[k];
+        bar[1][k] = distance * sun[k] + low * up[k] + across[k];
+        bar[2][k] = distance * sun[k] + high * up[k] + across[k];
+        bar[3][k] = distance * sun[k] + high * up[k] - across[k];
+    }
+    pvacc_scene *scene;
+    ASSERT_OK(context, pvacc_scene_create(context, &scene));
+    ref_add_quad(scene, "bar", (const double(*)[3])bar);
+    ASSERT_OK(context, pvacc_scene_commit(scene));
+    pvacc_sky *beam;
+    ASSERT_OK(context, pvacc_sky_create_cie(context, 12, 40, 150, &beam));
+    ASSERT_OK(context, pvacc_sky_set_sun_beam(beam, 40, 150, 4.0));
+    enum { SIDE = 16 };
+    double positions[3 * SIDE * SIDE], normals[3 * SIDE * SIDE];
+    for (int i = 0; i < SIDE * SIDE; ++i) { /* 3 cm square: the bar stays 1 degree clear of the sun */
+        positions[3 * i] = 0.03 * (i % SIDE + 0.5) / SIDE;
+        positions[3 * i + 1] = 0.03 * (i / SIDE + 0.5) / SIDE;
+        positions[3 * i + 2] = 0;
+        normals[3 * i] = normals[3 * i + 1] = 0, normals[3 * i + 2] = 1;
+    }
+    pvacc_points points = {SIDE * SIDE, positions, normals, NULL, NULL, NULL, 1};
+    pvacc_settings settings;
+    pvacc_settings_init(&settings);
+    settings.target_stderr = 0.003; /* the final preset's */
+    settings.min_samples = 128;
+    settings.max_samples = 8192;
+    settings.extreme_refinement = 0;
+    pvacc_job *job;
+    ASSERT_OK(context, pvacc_job_create(context, scene, beam, &points, &settings, &job));
+    ASSERT_OK(context, pvacc_job_run(job));
+    static double acc[SIDE * SIDE], se[SIDE * SIDE];
+    static uint32_t used[SIDE * SIDE];
+    ASSERT_OK(context, pvacc_job_get_point_results(job, acc, se, NULL, NULL, used));
+    pvacc_job_stats stats;
+    ASSERT_OK(context, pvacc_job_get_stats(job, &stats));
+    pvacc_job_destroy(job);
+    int capped = 0;
+    double total = 0;
+    for (int i = 0; i < SIDE * SIDE; ++i) capped += used[i] >= settings.max_samples, total += used[i];
+    printf("  %d points: %.0f samples per point, %d at max_samples, %.0f sun rays per point\n", SIDE * SIDE,
+           total / (SIDE * SIDE), capped, (double)stats.sun_rays / (SIDE * SIDE));
+    assert_true(stats.sun_rays > 0);
+    assert_true(capped == 0);
+    pvacc_sky_destroy(beam);
+    pvacc_scene_destroy(scene);
+}
+
 static void bad_input_gives_clear_errors(void **state)
 {
     (void)state;
@@ -537,6 +601,7 @@ int main(void)
         cmocka_unit_test(per_point_targets),
         cmocka_unit_test(rays_are_counted_per_term),
         cmocka_unit_test(cell_extremes_are_refined),
+        cmocka_unit_test(sun_behind_uncertain_bounds_stays_within_budget),
         cmocka_unit_test(bad_input_gives_clear_errors),
         cmocka_unit_test(singular_instances_are_flattened),
         cmocka_unit_test(empty_scene_and_empty_job),
