@@ -9,7 +9,7 @@ fixed sample count.  Texels that the occluder bounds solve exactly in both
 bakes (sigma 0, equal values) are counted apart.  Run in Blender:
 
     blender -b blend_fixtures/dwelling.blend --factory-startup --python-exit-code 1 \\
-        -P bench/tails.py -- [--presets draft,preview,final] [--fixed 512] [--out docs]
+        -P bench/tails.py -- [--presets draft,preview,final] [--fixed 512] [--seeds 11,12] [--out docs]
 
 Writes docs/tails.md and docs/tails.png.
 """
@@ -126,8 +126,12 @@ def main():
     ap.add_argument("--sky", default="cie:12")
     ap.add_argument("--sun-beam", type=float, default=4.0, metavar="RATIO",
                     help="DNI / DHI of the sun beam under a CIE sky (0: none)")
+    ap.add_argument("--seeds", default="%d,%d" % SEEDS, help="the two seeds of each pair, comma-separated")
     ap.add_argument("--out", default=os.path.join(ROOT, "docs"))
     args = ap.parse_args(argv)
+    seeds = tuple(int(x) for x in args.seeds.split(","))
+    if len(seeds) != 2 or seeds[0] == seeds[1]:
+        ap.error("--seeds: two different seeds, e.g. 11,12")
     t_start = time.perf_counter()
     BATCH_TAIL.update({k: batch_tail(k) for k in LEVELS})
     runs = [("preset", p) for p in args.presets.split(",") if p] + \
@@ -135,7 +139,7 @@ def main():
     rows = []
     for kind, value in runs:
         baked = []
-        for seed in SEEDS:
+        for seed in seeds:
             opts = BakeOptions(texel_size=args.texel_size, seed=seed, threads=2, sky=args.sky,
                                sun_beam=args.sky.startswith("cie") and args.sun_beam > 0,
                                sun_beam_ratio=args.sun_beam or 4.0, albedo=0.2, write_images=False,
@@ -169,7 +173,7 @@ def write(rows, args, seconds):
          "are honest; the table counts |z| beyond 3, 4 and 6 against the normal expectation 2 P(Z > k) times the "
          "texels compared. Texels with sigma 0 in both bakes (solved exactly by the occluder bounds) are not "
          "compared by z; *disagreeing* counts those whose two values differ (0 expected)." % (
-             SEEDS[0], SEEDS[1], args.sky, " with a sun beam" if args.sky.startswith("cie") else ""), "",
+             seeds[0], seeds[1], args.sky, " with a sun beam" if args.sky.startswith("cie") else ""), "",
          "The two expectations in brackets: *normal*, for exactly known sigmas, and *16 batches*, for sigmas "
          "that are themselves estimated from the spread of 16 Gaussian batch means as the engine's are (16 or "
          "more per texel; simulated with %d draws): with such error bars a 4-sigma excess of about %.1fx the "
