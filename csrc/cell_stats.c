@@ -97,7 +97,6 @@ int pv_cell_statistics(size_t count, const double *acc, const double *acc_stderr
         r->acc_max = hi;
         r->acc_min_stderr = lo_se;
         r->acc_max_stderr = hi_se;
-        r->acc_min_over_max = hi > 0 ? lo / hi : 0;
         if (w_sum > 0) {
             r->acc_mean = acc_sum / w_sum;
             r->acc_mean_stderr = sqrt(acc_var) / w_sum;
@@ -123,8 +122,8 @@ int pv_cell_statistics(size_t count, const double *acc, const double *acc_stderr
              * then the mean is the better estimate of that extreme too. */
             if (r->acc_min > r->acc_mean) r->acc_min = r->acc_mean;
             if (r->acc_max < r->acc_mean) r->acc_max = r->acc_mean;
-            r->acc_min_over_max = r->acc_max > 0 ? r->acc_min / r->acc_max : 0;
         }
+        r->acc_min_over_max = r->acc_max > 0 ? r->acc_min / r->acc_max : 0;
     }
     free(start), free(order), free(scratch);
     return 1;
