@@ -253,34 +253,51 @@ static void build_table(const pv_estimator *e, pv_worker_state *s, const double 
         }
         s->ring_probability[i] = ring;
     }
+    double rings = 0;
+    for (int i = 0; i < R; ++i) {
+        double *runs = &s->cell_cumulative[i * (S + 1)], cumulative = 0;
+        for (int j = 0; j < S; ++j) runs[j] = cumulative, cumulative += s->cell_probability[i * S + j];
+        runs[S] = cumulative;
+        s->ring_cumulative[i] = rings;
+        rings += s->ring_probability[i];
+    }
+    s->ring_cumulative[R] = rings;
 }
 
-/* Maps (u, v) through a table of R x S cells (ring_probability: the rings'
- * sums of cell_probability); returns the density p(u, v) on the square. */
-static double warp_by_grid(const double *ring_probability, const double *cell_probability, int R, int S, double *u,
-                           double *v)
+/* The last run of a table of n (a power of two) running sums c[0 .. n]
+ * that x has reached: the largest j < n with c[j] <= x, by halving (no
+ * dependent branch per run).  As c does not decrease, this is where a scan
+ * that steps on while x >= c[j + 1] stops. */
+static int run_reached(const double *c, int n, double x)
 {
-    double x = *u, cumulative = 0;
-    int i = 0;
-    while (i < R - 1 && x >= cumulative + ring_probability[i]) cumulative += ring_probability[i++];
-    while (ring_probability[i] == 0) cumulative -= ring_probability[--i]; /* rounding at the end */
-    double ring = ring_probability[i];
-    double within = fmin(fmax((x - cumulative) / ring, 0.0), 1.0);
-    double y = *v * ring;
-    cumulative = 0;
     int j = 0;
-    const double *cells = &cell_probability[i * S];
-    while (j < S - 1 && y >= cumulative + cells[j]) cumulative += cells[j++];
+    for (int half = n / 2; half >= 1; half /= 2) j += x >= c[j + half] ? half : 0;
+    return j;
+}
+
+static double clamp_unit(double x) { return x < 0 ? 0 : x > 1 ? 1 : x; }
+
+/* Maps (u, v) through the table of R x S cells (the rings' running sums,
+ * then each ring's running sums of its cells, both summed in order from
+ * zero); returns the density p(u, v) on the square. */
+static double warp_by_table(const pv_worker_state *s, double *u, double *v)
+{
+    enum { R = PV_TABLE_RINGS, S = PV_TABLE_SECTORS };
+    const double *rings = s->ring_cumulative, x = *u;
+    int i = run_reached(rings, R, x);
+    double cumulative = rings[i];
+    while (s->ring_probability[i] == 0) cumulative -= s->ring_probability[--i]; /* rounding at the end */
+    double ring = s->ring_probability[i];
+    double within = clamp_unit((x - cumulative) / ring);
+    double y = *v * ring;
+    const double *cells = &s->cell_probability[i * S], *runs = &s->cell_cumulative[i * (S + 1)];
+    int j = run_reached(runs, S, y);
+    cumulative = runs[j];
     while (cells[j] == 0) cumulative -= cells[--j];
-    double across = fmin(fmax((y - cumulative) / cells[j], 0.0), 1.0);
+    double across = clamp_unit((y - cumulative) / cells[j]);
     *u = fmin((i + within) / R, 1.0);
     *v = (j + across) / S;
     return cells[j] * (R * S);
-}
-
-static double warp_by_table(const pv_worker_state *s, double *u, double *v)
-{
-    return warp_by_grid(s->ring_probability, s->cell_probability, PV_TABLE_RINGS, PV_TABLE_SECTORS, u, v);
 }
 
 /* The fine table's warp: rings by binary search on their running sums, then

@@ -77,6 +77,9 @@ typedef struct pv_worker_state {
     double cached_open;        /* E_open / E_ref for cached_normal */
     double cell_probability[PV_TABLE_RINGS * PV_TABLE_SECTORS];
     double ring_probability[PV_TABLE_RINGS];
+    /* their running sums, summed from zero in order (warp_by_table) */
+    double cell_cumulative[PV_TABLE_RINGS * (PV_TABLE_SECTORS + 1)];
+    double ring_cumulative[PV_TABLE_RINGS + 1];
     uint64_t sky_rays, ground_rays, sun_rays, skipped, samples;
     /* Suns: per cached normal, the running sum of each sun's sampling weight
      * (its irradiance times a bound of its cosine over the disc). */

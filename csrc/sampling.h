@@ -26,44 +26,62 @@ static inline double pv_unit(uint64_t bits) { return (double)(bits >> 11) * 0x1.
 
 static inline uint32_t pv_reverse_bits(uint32_t x)
 {
+    x = __builtin_bswap32(x); /* the bytes, then the bits within each byte */
     x = ((x >> 1) & 0x55555555u) | ((x & 0x55555555u) << 1);
     x = ((x >> 2) & 0x33333333u) | ((x & 0x33333333u) << 2);
-    x = ((x >> 4) & 0x0F0F0F0Fu) | ((x & 0x0F0F0F0Fu) << 4);
-    x = ((x >> 8) & 0x00FF00FFu) | ((x & 0x00FF00FFu) << 8);
-    return (x >> 16) | (x << 16);
+    return ((x >> 4) & 0x0F0F0F0Fu) | ((x & 0x0F0F0F0Fu) << 4);
 }
 
 /* First two Sobol dimensions as 32-bit fractions: van der Corput, and the
- * second dimension from its direction numbers (v_{k+1} = v_k ^ v_k >> 1). */
+ * second dimension from its direction numbers (v_{k+1} = v_k ^ v_k >> 1, the
+ * Pascal matrix mod 2). */
 static inline uint32_t pv_sobol0(uint32_t i) { return pv_reverse_bits(i); }
-static inline uint32_t pv_sobol1(uint32_t i)
+
+/* The second dimension with its digits reversed (bit j is the j-th binary
+ * digit after the point): digit j is the parity of the set bits k of i with
+ * j a submask of k (C(k, j) odd, Lucas), a superset transform over GF(2) of
+ * the 5-bit bit positions: five shift-and-xor steps instead of a loop over
+ * the bits of i.  tests/c/test_sampling.c checks it against the loop. */
+static inline uint32_t pv_sobol1_reversed(uint32_t i)
 {
-    uint32_t r = 0;
-    for (uint32_t v = 1u << 31; i; i >>= 1, v ^= v >> 1)
-        if (i & 1) r ^= v;
-    return r;
+    i ^= (i >> 1) & 0x55555555u;
+    i ^= (i >> 2) & 0x33333333u;
+    i ^= (i >> 4) & 0x0F0F0F0Fu;
+    i ^= (i >> 8) & 0x00FF00FFu;
+    i ^= (i >> 16) & 0x0000FFFFu;
+    return i;
 }
 
+static inline uint32_t pv_sobol1(uint32_t i) { return pv_reverse_bits(pv_sobol1_reversed(i)); }
+
 /* Owen scrambling by a hash-based nested uniform permutation
- * (Laine-Karras construction with the constants of Burley, JCGT 2020). */
-static inline uint32_t pv_owen_scramble(uint32_t x, uint32_t seed)
+ * (Laine-Karras construction with the constants of Burley, JCGT 2020), on
+ * digit-reversed values (the hash mixes low bits into high ones only, which
+ * is how a nested permutation lets coarse digits pick the fine ones). */
+static inline uint32_t pv_laine_karras(uint32_t x, uint32_t seed)
 {
-    x = pv_reverse_bits(x);
     x += seed;
     x ^= x * 0x6c50b47cu;
     x ^= x * 0xb82f1e52u;
     x ^= x * 0xc7afe638u;
     x ^= x * 0x8d22f6e6u;
-    return pv_reverse_bits(x);
+    return x;
 }
 
-/* Point i of an Owen-scrambled 2-D Sobol net, in [0, 1)^2. */
+static inline uint32_t pv_owen_scramble(uint32_t x, uint32_t seed)
+{
+    return pv_reverse_bits(pv_laine_karras(pv_reverse_bits(x), seed));
+}
+
+/* Point i of an Owen-scrambled 2-D Sobol net, in [0, 1)^2: the same as
+ * scrambling pv_sobol0(i) and pv_sobol1(i), without reversing their digits
+ * twice. */
 static inline void pv_owen_sobol2(uint32_t i, uint64_t seed, double *u, double *v)
 {
     uint32_t s0 = (uint32_t)seed, s1 = (uint32_t)(seed >> 32);
     /* Each seed is an independent random scramble: replicates are iid nets. */
-    *u = pv_owen_scramble(pv_sobol0(i), s0) * 0x1.0p-32;
-    *v = pv_owen_scramble(pv_sobol1(i), s1) * 0x1.0p-32;
+    *u = pv_reverse_bits(pv_laine_karras(i, s0)) * 0x1.0p-32;
+    *v = pv_reverse_bits(pv_laine_karras(pv_sobol1_reversed(i), s1)) * 0x1.0p-32;
 }
 
 /* Orthonormal basis (t, b) around unit n (Duff et al., JCGT 2017). */

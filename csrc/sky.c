@@ -40,6 +40,7 @@ struct pvacc_sky {
     double a, b, c, d, e;
     double sun[3];           /* CIE sun direction (unit) */
     double cie_norm;         /* 1 / (f(Zs) phi(0)) */
+    double cie_exp_horizon;  /* exp(d pi / 2), the indicatrix's constant term */
     double albedo;
     double level;            /* uniform sky: its radiance */
     pvacc_perez_parameters perez;
@@ -176,7 +177,7 @@ static double sky_part(const pvacc_sky *sky, const double d[3])
         double cz = d[0] * sky->sun[1] - d[1] * sky->sun[0];
         double cos_chi = d[0] * sky->sun[0] + d[1] * sky->sun[1] + d[2] * sky->sun[2];
         double chi = atan2(sqrt(cx * cx + cy * cy + cz * cz), cos_chi);
-        double f = 1 + sky->c * (exp(sky->d * chi) - exp(sky->d * M_PI / 2)) + sky->e * cos_chi * cos_chi;
+        double f = 1 + sky->c * (exp(sky->d * chi) - sky->cie_exp_horizon) + sky->e * cos_chi * cos_chi;
         return f * phi * sky->cie_norm;
     }
     }
@@ -468,7 +469,8 @@ pvacc_status pvacc_sky_create_cie(pvacc_context *context, int cie_type, double s
     sky->a = p[0], sky->b = p[1], sky->c = p[2], sky->d = p[3], sky->e = p[4];
     direction_from_angles(sun_altitude_deg, sun_azimuth_deg, sky->sun);
     double zs = (90 - sun_altitude_deg) * M_PI / 180;
-    double f_zs = 1 + sky->c * (exp(sky->d * zs) - exp(sky->d * M_PI / 2)) + sky->e * cos(zs) * cos(zs);
+    sky->cie_exp_horizon = exp(sky->d * M_PI / 2);
+    double f_zs = 1 + sky->c * (exp(sky->d * zs) - sky->cie_exp_horizon) + sky->e * cos(zs) * cos(zs);
     double phi0 = 1 + sky->a * exp(sky->b);
     sky->cie_norm = 1 / (f_zs * phi0);
     return finish(sky, out_sky);
