@@ -295,36 +295,35 @@ static double warp_by_table(const pv_worker_state *s, double *u, double *v)
     cumulative = runs[j];
     while (cells[j] == 0) cumulative -= cells[--j];
     double across = clamp_unit((y - cumulative) / cells[j]);
-    *u = fmin((i + within) / R, 1.0);
+    *u = (i + within) / R < 1 ? (i + within) / R : 1.0;
     *v = (j + across) / S;
     return cells[j] * (R * S);
 }
 
-/* The fine table's warp: rings by binary search on their running sums, then
- * the sector within the ring on its running sums (the same mapping as
- * warp_by_grid, in log time: the fine table has 32 x 64 cells). */
+/* The fine table's warp: the ring on the rings' running sums, then the
+ * sector within the ring on its running sums (the same mapping as
+ * warp_by_table, on the fine table's 32 x 64 cells). */
 static double warp_fine(const pv_worker_state *s, double *u, double *v)
 {
     enum { R = PV_OPEN_RINGS, S = PV_OPEN_SECTORS };
     const double *rings = s->fine_ring_cumulative; /* R + 1, rings[0] = 0, rings[R] = 1 */
     double x = *u;
-    /* a guide table gives the ring (sector) where a run of x starts: one or
-     * two steps from there, not a search with a dependent load per step */
+    /* a guide table gives the ring where a run of x starts: one or two steps
+     * from there */
     int i = s->fine_ring_guide[(int)(x * (2 * R)) & (2 * R - 1)];
     while (i < R - 1 && x >= rings[i + 1]) i++;
     while (rings[i + 1] - rings[i] <= 0 && i > 0) i--; /* rounding at the end */
     while (rings[i + 1] - rings[i] <= 0 && i < R - 1) i++;
     double ring = rings[i + 1] - rings[i];
-    double within = fmin(fmax((x - rings[i]) / ring, 0.0), 1.0);
+    double within = clamp_unit((x - rings[i]) / ring);
     const double *cells = s->fine_cumulative + i * (S + 1); /* S + 1 per ring, normalised to the ring */
     double y = *v;
-    int j = s->fine_sector_guide[i * S + ((int)(y * S) & (S - 1))];
-    while (j < S - 1 && y >= cells[j + 1]) j++;
+    int j = run_reached(cells, S, y);
     while (cells[j + 1] - cells[j] <= 0 && j > 0) j--;
     while (cells[j + 1] - cells[j] <= 0 && j < S - 1) j++;
     double cell = cells[j + 1] - cells[j];
-    double across = fmin(fmax((y - cells[j]) / cell, 0.0), 1.0);
-    *u = fmin((i + within) / R, 1.0);
+    double across = clamp_unit((y - cells[j]) / cell);
+    *u = (i + within) / R < 1 ? (i + within) / R : 1.0;
     *v = (j + across) / S;
     return ring * cell * (R * S);
 }
@@ -563,17 +562,12 @@ static void classify_point(const pv_estimator *e, pv_worker_state *s, const doub
         s->fine_ring_cumulative[i + 1] = running;
     }
     s->fine_ring_cumulative[R] = 1;
-    /* guides: for x = g / G, the last entry whose running sum is <= x */
+    /* a guide to the rings: for x = g / G, the last ring whose running sum is
+     * <= x (the sectors are found by halving: a guide per ring would cost
+     * more to build than a point's few hundred samples save) */
     for (int g = 0, i = 0; g < 2 * R; ++g) {
         while (i < R - 1 && s->fine_ring_cumulative[i + 1] <= (double)g / (2 * R)) i++;
         s->fine_ring_guide[g] = (uint8_t)i;
-    }
-    for (int i = 0; i < R; ++i) {
-        const double *c = s->fine_cumulative + i * (S + 1);
-        for (int g = 0, j = 0; g < S; ++g) {
-            while (j < S - 1 && c[j + 1] <= (double)g / S) j++;
-            s->fine_sector_guide[i * S + g] = (uint8_t)j;
-        }
     }
     s->share = (double)sampled / (R * S);
 }

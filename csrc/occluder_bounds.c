@@ -362,12 +362,56 @@ void pv_open_grid_init(pv_open_grid *grid)
         grid->ring_radius[i] = 0.5 * (hi - lo) + sin(hi) * M_PI / S + 1e-9;
         grid->ring_cos[i] = cos(grid->ring_radius[i]);
         grid->ring_sin[i] = sin(grid->ring_radius[i]);
+        grid->ring_mid_cos[i] = cos(mid), grid->ring_mid_sin[i] = sin(mid);
         for (int j = 0; j < S; ++j) {
             double phi = 2 * M_PI * (j + 0.5) / S;
             double *c = grid->centre[i * S + j];
             c[0] = sin(mid) * cos(phi), c[1] = sin(mid) * sin(phi), c[2] = cos(mid);
         }
     }
+}
+
+/* One half space of directions {d : w . d >= level} (w in the point's frame)
+ * seen by a ring: the centre of sector j, at polar angle m and azimuth
+ * phi_j, gives w . c = A + B cos(phi_j - psi), A = w_z cos m,
+ * B = sin m |w_xy|, so the sectors in it form one run of azimuths around
+ * psi: one acos per ring instead of a dot product per cell. */
+typedef struct ring_plane {
+    double z, xy, psi; /* w_z, |w_xy| and the azimuth of w */
+} ring_plane;
+
+static ring_plane ring_plane_of(const double w[3])
+{
+    ring_plane p = {w[2], sqrt(w[0] * w[0] + w[1] * w[1]), atan2(w[1], w[0])};
+    return p;
+}
+
+/* Far beyond the rounding of a dot product of unit vectors (1e-16) and far
+ * below the margins the levels carry (DIRECTION_MARGIN, the ring radius'
+ * 1e-9): a sector whose centre is this close to the level counts as in
+ * (wide, closing cells) or out (narrow, proving cells blocked). */
+#define LEVEL_SLACK 1e-12
+
+/* The sectors of ring i whose centres satisfy w . c >= level, widened
+ * (wide = 1: every such sector and perhaps a few within LEVEL_SLACK) or
+ * narrowed (wide = 0: only such sectors). */
+static uint64_t ring_sectors(const pv_open_grid *grid, int i, const ring_plane *p, double level, int wide)
+{
+    enum { S = PV_OPEN_SECTORS };
+    const double a = p->z * grid->ring_mid_cos[i], bxy = grid->ring_mid_sin[i] * p->xy;
+    level += wide ? -LEVEL_SLACK : LEVEL_SLACK;
+    if (a - bxy >= level) return ~0ull; /* the whole ring */
+    if (a + bxy < level) return 0;
+    /* here bxy > LEVEL_SLACK / 2 > 0: cos(phi - psi) >= q on |phi - psi| <= half */
+    const double half = acos(fmax(-1.0, fmin(1.0, (level - a) / bxy)));
+    const double sector = 2 * M_PI / S;
+    /* sectors j with (j + 0.5) sector in [psi - half, psi + half] */
+    double lo = ceil((p->psi - half) / sector - 0.5), hi = floor((p->psi + half) / sector - 0.5);
+    if (hi < lo) return 0;
+    if (hi - lo + 1 >= S) return ~0ull;
+    int count = (int)(hi - lo) + 1, first = (int)(lo - S * floor(lo / S)); /* lo mod S, in [0, S) */
+    uint64_t run = (1ull << count) - 1;
+    return first ? (run << first) | (run >> (S - first)) : run;
 }
 
 /* Closes every cell that meets the cone of half angle alpha around the unit
@@ -384,64 +428,50 @@ typedef struct pv_spherical_triangle {
  * lie wholly inside the spherical triangle shrunk by delta: from any origin
  * within the spread of the point, every direction of such a cell meets the
  * triangle (the boundary of its spherical triangle moves by at most delta as
- * the origin moves, so it cannot cross a cell that far inside). */
+ * the origin moves, so it cannot cross a cell that far inside).
+ * A cell meets the cone if its centre is within alpha + its ring's radius of
+ * the axis, and an edge's half space if its centre is within the ring's
+ * radius (and delta) of it; it is wholly inside an edge's half space if its
+ * centre is that far inside. */
 static void mark_cone(const pv_open_grid *grid, const double axis[3], double alpha, const double t[3],
                       const double b[3], const double n[3], const pv_spherical_triangle *triangle,
                       uint64_t closed[PV_OPEN_RINGS], uint64_t blocked[PV_OPEN_RINGS])
 {
-    enum { R = PV_OPEN_RINGS, S = PV_OPEN_SECTORS };
+    enum { R = PV_OPEN_RINGS };
     alpha += DIRECTION_MARGIN;
     const double a[3] = {dot(axis, t), dot(axis, b), dot(axis, n)};
-    double edge[3][3] = {{0}};
+    const ring_plane cone = ring_plane_of(a);
+    ring_plane edge[3];
     if (triangle)
         for (int k = 0; k < 3; ++k) {
-            edge[k][0] = dot(triangle->edge[k], t), edge[k][1] = dot(triangle->edge[k], b);
-            edge[k][2] = dot(triangle->edge[k], n);
+            const double e[3] = {dot(triangle->edge[k], t), dot(triangle->edge[k], b), dot(triangle->edge[k], n)};
+            edge[k] = ring_plane_of(e);
         }
     const double theta = acos(fmax(-1.0, fmin(1.0, a[2])));
-    const double sin_theta = sin(theta), phi = atan2(a[1], a[0]), sector = 2 * M_PI / S;
     const double cos_alpha = cos(alpha), sin_alpha = sin(alpha);
     for (int i = 0; i < R; ++i) {
         /* the angle between two directions is at least the difference of their polar angles */
         if (grid->ring_theta[i] > theta + alpha || grid->ring_theta[i + 1] < theta - alpha) continue;
-        double reach = alpha + grid->ring_radius[i];
-        if (reach >= M_PI) {
+        if (alpha + grid->ring_radius[i] >= M_PI) {
             closed[i] = ~0ull;
             continue;
         }
-        /* cos and sin of alpha + the ring's radius, by the sum formulas */
+        /* cos of alpha + the ring's radius, by the sum formula */
         const double threshold = cos_alpha * grid->ring_cos[i] - sin_alpha * grid->ring_sin[i];
-        int first = 0, last = S - 1;
-        if (reach < theta - 1e-6 && reach < M_PI - theta - 1e-6) {
-            /* a cap that holds neither pole spans at most asin(sin r / sin theta) of azimuth */
-            double sin_reach = sin_alpha * grid->ring_cos[i] + cos_alpha * grid->ring_sin[i];
-            double half = asin(fmin(1.0, sin_reach / sin_theta));
-            first = (int)floor((phi - half) / sector) - 1;
-            last = (int)ceil((phi + half) / sector) + 1;
-            if (last - first >= S) first = 0, last = S - 1;
-        }
+        const uint64_t near = ring_sectors(grid, i, &cone, threshold, 1);
+        uint64_t bits = near;
         /* outside an edge's half space by more than the cell's radius (and delta): misses the triangle */
-        const double side = triangle && grid->ring_radius[i] + triangle->delta + DIRECTION_MARGIN < M_PI / 2
-                                ? -sin(grid->ring_radius[i] + triangle->delta + DIRECTION_MARGIN)
-                                : -2;
-        /* inside every edge's half space by more than the cell's radius and delta */
-        const int inner_test = blocked && side > -2;
-        const double inner = -side;
-        uint64_t bits = 0, inside = 0;
-        for (int jj = first; jj <= last; ++jj) {
-            int j = jj < 0 ? jj + S : jj >= S ? jj - S : jj;
-            const double *c = grid->centre[i * S + j];
-            int in = a[0] * c[0] + a[1] * c[1] + a[2] * c[2] >= threshold, deep = inner_test && in;
-            for (int k = 0; k < 3 && in && side > -2; ++k) {
-                double d = edge[k][0] * c[0] + edge[k][1] * c[1] + edge[k][2] * c[2];
-                in = d >= side;
-                deep = deep && d >= inner; /* inner > side: deep only while in */
+        const int edges = triangle && grid->ring_radius[i] + triangle->delta + DIRECTION_MARGIN < M_PI / 2;
+        if (edges) {
+            const double side = -sin(grid->ring_radius[i] + triangle->delta + DIRECTION_MARGIN);
+            for (int k = 0; k < 3 && bits; ++k) bits &= ring_sectors(grid, i, &edge[k], side, 1);
+            if (blocked) { /* inside every edge's half space by more than the cell's radius and delta */
+                uint64_t inside = bits ? near : 0;
+                for (int k = 0; k < 3 && inside; ++k) inside &= ring_sectors(grid, i, &edge[k], -side, 0);
+                blocked[i] |= inside;
             }
-            bits |= (uint64_t)in << j;
-            inside |= (uint64_t)deep << j;
         }
         closed[i] |= bits;
-        if (blocked) blocked[i] |= inside;
     }
 }
 

@@ -105,7 +105,7 @@ static inline void pv_cosine_local(double u, double v, double out[3])
     double r = sqrt(u);
     out[0] = r * cosf(phi);
     out[1] = r * sinf(phi);
-    out[2] = sqrt(fmax(0.0, 1 - u));
+    out[2] = sqrt(1 - u > 0 ? 1 - u : 0.0); /* not fmax: a call on the per-ray path */
 }
 
 static inline void pv_to_world(const double local[3], const double t[3], const double b[3], const double n[3],
