@@ -355,6 +355,8 @@ void pv_open_grid_init(pv_open_grid *grid)
 {
     enum { R = PV_OPEN_RINGS, S = PV_OPEN_SECTORS };
     for (int i = 0; i <= R; ++i) grid->ring_theta[i] = asin(sqrt((double)i / R));
+    grid->sector_tangent[0] = 0;
+    for (int k = 1; k < S / 4; ++k) grid->sector_tangent[k] = tan(2 * M_PI * k / S);
     for (int i = 0; i < R; ++i) {
         double lo = grid->ring_theta[i], hi = grid->ring_theta[i + 1], mid = 0.5 * (lo + hi);
         /* from the centre: along the meridian at most half the ring's height,

@@ -53,6 +53,7 @@ typedef struct pv_open_grid {
     double ring_cos[PV_OPEN_RINGS], ring_sin[PV_OPEN_RINGS]; /* of ring_radius */
     double ring_theta[PV_OPEN_RINGS + 1]; /* angle from the normal at each ring edge */
     double ring_mid_cos[PV_OPEN_RINGS], ring_mid_sin[PV_OPEN_RINGS]; /* of the polar angle of the ring's centres */
+    double sector_tangent[PV_OPEN_SECTORS / 4]; /* [k]: tan of the k-th sector edge in a quadrant, k = 1 .. S/4 - 1 */
 } pv_open_grid;
 
 void pv_open_grid_init(pv_open_grid *grid);
