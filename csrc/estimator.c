@@ -741,7 +741,10 @@ static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
             basis_of = which;
         }
         double cos_theta = 1 - u * (1 - cos_max), sin_theta = sqrt(fmax(0.0, 1 - cos_theta * cos_theta));
-        double local[3] = {sin_theta * cos(2 * M_PI * v), sin_theta * sin(2 * M_PI * v), cos_theta}, d[3];
+        /* the azimuth around the sun in single precision: 1e-7 rad at most
+         * 0.27 deg from the sun's centre moves a ray by 5e-10 rad */
+        float around = (float)(2 * M_PI * v);
+        double local[3] = {sin_theta * cosf(around), sin_theta * sinf(around), cos_theta}, d[3];
         pv_to_world(local, st, sb, sun, d);
         double c = n[0] * d[0] + n[1] * d[1] + n[2] * d[2];
         if (c <= 0 || d[2] <= 0) { /* behind the face or below the horizon */
@@ -1107,7 +1110,10 @@ void pv_estimate_cell_sun(const pv_estimator *e, const pv_point_source *source, 
         /* the direction: uniform on the disc */
         double u = pv_unit(bits), v = pv_unit(pv_mix64(bits));
         double cos_theta = 1 - u * (1 - cos_max), sin_theta = sqrt(fmax(0.0, 1 - cos_theta * cos_theta));
-        double local[3] = {sin_theta * cos(2 * M_PI * v), sin_theta * sin(2 * M_PI * v), cos_theta}, d[3];
+        /* the azimuth around the sun in single precision: 1e-7 rad at most
+         * 0.27 deg from the sun's centre moves a ray by 5e-10 rad */
+        float around = (float)(2 * M_PI * v);
+        double local[3] = {sin_theta * cosf(around), sin_theta * sinf(around), cos_theta}, d[3];
         pv_to_world(local, st, sb, sun, d);
         double c = n[0] * d[0] + n[1] * d[1] + n[2] * d[2];
         if (c <= 0 || d[2] <= 0) continue;

@@ -171,12 +171,15 @@ static double sky_part(const pvacc_sky *sky, const double d[3])
         double cos_z = fmin(fmax(d[2], 0.0), 1.0);
         /* phi -> 1 at the horizon; b < 0 so exp(b / cos Z) -> 0 smoothly. */
         double phi = cos_z > 0 ? 1 + sky->a * exp(sky->b / cos_z) : 1;
-        /* chi by atan2 keeps full precision near the sun. */
-        double cx = d[1] * sky->sun[2] - d[2] * sky->sun[1];
-        double cy = d[2] * sky->sun[0] - d[0] * sky->sun[2];
-        double cz = d[0] * sky->sun[1] - d[1] * sky->sun[0];
-        double cos_chi = d[0] * sky->sun[0] + d[1] * sky->sun[1] + d[2] * sky->sun[2];
-        double chi = atan2(sqrt(cx * cx + cy * cy + cz * cz), cos_chi);
+        double cos_chi = d[0] * sky->sun[0] + d[1] * sky->sun[1] + d[2] * sky->sun[2], chi;
+        if (fabs(cos_chi) < 0.99) {
+            chi = acos(cos_chi); /* half the cost of atan2 (a per-ray call) */
+        } else { /* near the sun or opposite it acos loses precision: atan2 keeps it */
+            double cx = d[1] * sky->sun[2] - d[2] * sky->sun[1];
+            double cy = d[2] * sky->sun[0] - d[0] * sky->sun[2];
+            double cz = d[0] * sky->sun[1] - d[1] * sky->sun[0];
+            chi = atan2(sqrt(cx * cx + cy * cy + cz * cz), cos_chi);
+        }
         double f = 1 + sky->c * (exp(sky->d * chi) - sky->cie_exp_horizon) + sky->e * cos_chi * cos_chi;
         return f * phi * sky->cie_norm;
     }
