@@ -9,7 +9,7 @@ native job: scene, sky and points are built before the clock starts), the
 median process CPU time, their ratios, and whether the two builds gave
 bitwise identical texel values, error bars and sample counts.
 
-    python3 bench/compare_builds.py --baseline REV [--repeats 5] [--out docs]
+    /usr/bin/python3 bench/compare_builds.py --baseline REV [--repeats 5] [--out docs]
 
 The current library is $PVACC_LIBRARY (default build/libpvacc.so).  Writes
 docs/build_comparison.md.  Timings on a shared 2-core machine are noisy:
@@ -86,7 +86,11 @@ def build_baseline(rev, folder):
 
 def bake_once(case, library):
     fixture = CASES[case][0]
-    env = dict(os.environ, PVACC_LIBRARY=library)
+    # Blender's own Python, not the one this script runs under (a pyenv
+    # interpreter's variables would hide Debian's numpy from Blender)
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PYENV") and k not in ("PYTHONHOME", "PYTHONPATH")}
+    env["PATH"] = os.pathsep.join(p for p in env.get("PATH", "").split(os.pathsep) if ".pyenv" not in p)
+    env["PVACC_LIBRARY"] = library
     out = subprocess.run(["blender", "-b", os.path.join(ROOT, "blend_fixtures", fixture + ".blend"),
                           "--factory-startup", "--python-exit-code", "1", "-P", os.path.abspath(__file__),
                           "--", "--child", case], env=env, capture_output=True, text=True)

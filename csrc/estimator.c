@@ -179,6 +179,17 @@ static double lowest_z(double u0, double u1, double p0, double p1, const double 
     return z;
 }
 
+/* The last run of a table of n (a power of two) running sums c[0 .. n]
+ * that x has reached: the largest j < n with c[j] <= x, by halving (no
+ * dependent branch per run).  As c does not decrease, this is where a scan
+ * that steps on while x >= c[j + 1] stops. */
+static int run_reached(const double *c, int n, double x)
+{
+    int j = 0;
+    for (int half = n / 2; half >= 1; half /= 2) j += x >= c[j + half] ? half : 0;
+    return j;
+}
+
 /* Builds the per-point density over (ring, sector) cells of the cosine-warped
  * square from the sky's radiance table: the brightest of each cell's centre,
  * corners and highest direction, and, under a sky brighter towards the
@@ -262,17 +273,13 @@ static void build_table(const pv_estimator *e, pv_worker_state *s, const double 
         rings += s->ring_probability[i];
     }
     s->ring_cumulative[R] = rings;
-}
-
-/* The last run of a table of n (a power of two) running sums c[0 .. n]
- * that x has reached: the largest j < n with c[j] <= x, by halving (no
- * dependent branch per run).  As c does not decrease, this is where a scan
- * that steps on while x >= c[j + 1] stops. */
-static int run_reached(const double *c, int n, double x)
-{
-    int j = 0;
-    for (int half = n / 2; half >= 1; half /= 2) j += x >= c[j + half] ? half : 0;
-    return j;
+    /* for x >= g / G, the search cannot end before the run that g / G reaches
+     * (y = v ring with v >= g / S is at least (g / S) ring: rounding is monotone) */
+    for (int g = 0; g < 2 * R; ++g) s->ring_guide[g] = (uint8_t)run_reached(s->ring_cumulative, R, (double)g / (2 * R));
+    for (int i = 0; i < R; ++i)
+        for (int g = 0; g < S; ++g)
+            s->sector_guide[i * S + g] = (uint8_t)run_reached(&s->cell_cumulative[i * (S + 1)], S,
+                                                              (double)g / S * s->ring_probability[i]);
 }
 
 static double clamp_unit(double x) { return x < 0 ? 0 : x > 1 ? 1 : x; }
@@ -284,14 +291,18 @@ static double warp_by_table(const pv_worker_state *s, double *u, double *v)
 {
     enum { R = PV_TABLE_RINGS, S = PV_TABLE_SECTORS };
     const double *rings = s->ring_cumulative, x = *u;
-    int i = run_reached(rings, R, x);
+    /* guides (per normal, build_table) start each search a step or two from
+     * its end: where run_reached would stop, without its chain of loads */
+    int i = s->ring_guide[(int)(x * (2 * R)) & (2 * R - 1)];
+    while (i < R - 1 && x >= rings[i + 1]) i++;
     double cumulative = rings[i];
     while (s->ring_probability[i] == 0) cumulative -= s->ring_probability[--i]; /* rounding at the end */
     double ring = s->ring_probability[i];
     double within = clamp_unit((x - cumulative) / ring);
     double y = *v * ring;
     const double *cells = &s->cell_probability[i * S], *runs = &s->cell_cumulative[i * (S + 1)];
-    int j = run_reached(runs, S, y);
+    int j = s->sector_guide[i * S + ((int)(*v * S) & (S - 1))];
+    while (j < S - 1 && y >= runs[j + 1]) j++;
     cumulative = runs[j];
     while (cells[j] == 0) cumulative -= cells[--j];
     double across = clamp_unit((y - cumulative) / cells[j]);

@@ -80,6 +80,7 @@ typedef struct pv_worker_state {
     /* their running sums, summed from zero in order (warp_by_table) */
     double cell_cumulative[PV_TABLE_RINGS * (PV_TABLE_SECTORS + 1)];
     double ring_cumulative[PV_TABLE_RINGS + 1];
+    uint8_t ring_guide[2 * PV_TABLE_RINGS], sector_guide[PV_TABLE_RINGS * PV_TABLE_SECTORS]; /* where its searches start */
     uint64_t sky_rays, ground_rays, sun_rays, skipped, samples;
     /* Suns: per cached normal, the running sum of each sun's sampling weight
      * (its irradiance times a bound of its cosine over the disc). */
