@@ -761,7 +761,7 @@ def run_sync(context, opts, progress=None, poll_seconds=0.25):
     run = BakeRun(prepared, opts)
     try:
         run.start()
-        pause = 0.002  # short bakes should not wait a whole poll interval
+        started = time.perf_counter()
         while True:
             done, total = run.progress()
             if progress is not None and progress(done, total) is False:
@@ -769,8 +769,10 @@ def run_sync(context, opts, progress=None, poll_seconds=0.25):
                 break
             if done >= total:
                 break
-            time.sleep(pause)
-            pause = min(2 * pause, poll_seconds)
+            # a tenth of the time so far: a short bake is not kept waiting
+            # for a poll (doubling pauses once added up to 100 % to the wall
+            # time of a 0.13 s job), a long one is not polled needlessly
+            time.sleep(min(poll_seconds, max(0.002, 0.1 * (time.perf_counter() - started))))
         run.wait()
         if run.cancelled:
             raise engine.CancelledError("bake cancelled")
