@@ -35,7 +35,8 @@ static inline uint32_t pv_reverse_bits(uint32_t x)
 /* First two Sobol dimensions as 32-bit fractions: van der Corput, and the
  * second dimension from its direction numbers (v_{k+1} = v_k ^ v_k >> 1, the
  * Pascal matrix mod 2). */
-static inline uint32_t pv_sobol0(uint32_t i) { return pv_reverse_bits(i); }
+/* (The first is i with its bits reversed, which pv_owen_sobol2 folds into
+ * its scramble.) */
 
 /* The second dimension with its digits reversed (bit j is the j-th binary
  * digit after the point): digit j is the parity of the set bits k of i with
