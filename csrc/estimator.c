@@ -137,14 +137,26 @@ static void packet_flush(const pv_estimator *e, pv_worker_state *s, pv_packet *p
     packet->count = 0;
 }
 
-/* The highest world z reached inside the cell u in [u0, u1], phi in [p0, p1]
- * of the cosine-warped square, and the direction where it is reached.  z =
- * r A cos(phi - phi*) + sqrt(1 - r^2) n_z with r = sqrt(u): maximise over phi
- * on the arc, then over r (concave in r when n_z >= 0, else an endpoint). */
-static double highest_z(double u0, double u1, double p0, double p1, const double t[3], const double b[3],
-                        const double n[3], double out[3])
+/* World z in a point's frame: z = r A cos(phi - phi*) + sqrt(1 - r^2) n_z,
+ * with r = sqrt(u); A and phi* once per frame. */
+typedef struct z_frame {
+    double amplitude, peak, n_z;
+} z_frame;
+
+static z_frame z_frame_of(const double t[3], const double b[3], const double n[3])
 {
-    double amplitude = hypot(t[2], b[2]), peak = atan2(b[2], t[2]);
+    z_frame f = {hypot(t[2], b[2]), atan2(b[2], t[2]), n[2]};
+    return f;
+}
+
+/* The highest world z reached inside the cell u in [u0, u1], phi in [p0, p1]
+ * of the cosine-warped square, and the (r, phi) where it is reached:
+ * maximise over phi on the arc, then over r (concave in r when n_z >= 0,
+ * else an endpoint). */
+static double frame_highest_z(const z_frame *f, double u0, double u1, double p0, double p1, double *out_r,
+                              double *out_phi)
+{
+    const double amplitude = f->amplitude, peak = f->peak;
     double best_phi = p0, best_cos = cos(p0 - peak);
     double shifted = peak - floor((peak - p0) / (2 * M_PI)) * 2 * M_PI; /* peak mapped into [p0, p0 + 2 pi) */
     if (shifted <= p1) {
@@ -154,15 +166,25 @@ static double highest_z(double u0, double u1, double p0, double p1, const double
     }
     double c = amplitude * best_cos, r0 = sqrt(u0), r1 = sqrt(u1);
     double candidates[3] = {r0, r1, r0};
-    if (n[2] >= 0 && c > 0) {
-        double r_star = c / hypot(c, n[2]);
+    if (f->n_z >= 0 && c > 0) {
+        double r_star = c / hypot(c, f->n_z);
         if (r_star > r0 && r_star < r1) candidates[2] = r_star;
     }
     double best = -2, best_r = r0;
     for (int k = 0; k < 3; ++k) {
-        double r = candidates[k], z = r * c + sqrt(fmax(0.0, 1 - r * r)) * n[2];
+        double r = candidates[k], z = r * c + sqrt(fmax(0.0, 1 - r * r)) * f->n_z;
         if (z > best) best = z, best_r = r;
     }
+    *out_r = best_r, *out_phi = best_phi;
+    return best;
+}
+
+/* The same, with the direction where it is reached (world space). */
+static double highest_z(double u0, double u1, double p0, double p1, const double t[3], const double b[3],
+                        const double n[3], double out[3])
+{
+    const z_frame f = z_frame_of(t, b, n);
+    double best_r, best_phi, best = frame_highest_z(&f, u0, u1, p0, p1, &best_r, &best_phi);
     double local[3] = {best_r * cos(best_phi), best_r * sin(best_phi), sqrt(fmax(0.0, 1 - best_r * best_r))};
     pv_to_world(local, t, b, n, out);
     return best;
@@ -482,18 +504,30 @@ static void classify_horizon(const pv_estimator *e, pv_worker_state *s, const do
                              const double n[3])
 {
     const pv_open_grid *g = e->grid;
+    /* Most cells are found a ring at a time: centres at an elevation beyond
+     * the ring's radius (and 1e-9), by a half space of directions; only the
+     * band along the horizon is looked at cell by cell. */
+    const double zenith[3] = {t[2], b[2], n[2]}, nadir[3] = {-t[2], -b[2], -n[2]};
+    double level[PV_OPEN_RINGS];
+    uint64_t sure_above[PV_OPEN_RINGS], sure_below[PV_OPEN_RINGS];
+    for (int i = 0; i < PV_OPEN_RINGS; ++i) level[i] = g->ring_radius[i] + 1e-9 < M_PI / 2 ? sin(g->ring_radius[i] + 1e-9) : 2;
+    pv_open_grid_half_space(g, zenith, level, 0, sure_above);
+    pv_open_grid_half_space(g, nadir, level, 0, sure_below);
+    const double t_[3] = {-t[0], -t[1], -t[2]}, b_[3] = {-b[0], -b[1], -b[2]}, n_[3] = {-n[0], -n[1], -n[2]};
+    const z_frame upright = z_frame_of(t, b, n), upside_down = z_frame_of(t_, b_, n_);
     for (int i = 0; i < PV_OPEN_RINGS; ++i) {
-        uint64_t above = 0, below = 0;
+        uint64_t above = sure_above[i], below = sure_below[i];
         for (int j = 0; j < PV_OPEN_SECTORS; ++j) {
+            if (((above | below) >> j) & 1) continue;
             const double *c = g->centre[i * PV_OPEN_SECTORS + j];
             double z = c[0] * t[2] + c[1] * b[2] + c[2] * n[2];
             double elevation = asin(fmax(-1.0, fmin(1.0, z)));
             int up = elevation - g->ring_radius[i] > 1e-9, down = elevation + g->ring_radius[i] < -1e-9;
             if (!up && !down) { /* near the horizon: the cell's exact extremes of z */
                 double u0 = (double)i / PV_OPEN_RINGS, u1 = (double)(i + 1) / PV_OPEN_RINGS;
-                double p0 = 2 * M_PI * j / PV_OPEN_SECTORS, p1 = 2 * M_PI * (j + 1) / PV_OPEN_SECTORS, d[3];
-                up = lowest_z(u0, u1, p0, p1, t, b, n, d) >= 0;
-                down = highest_z(u0, u1, p0, p1, t, b, n, d) <= 0;
+                double p0 = 2 * M_PI * j / PV_OPEN_SECTORS, p1 = 2 * M_PI * (j + 1) / PV_OPEN_SECTORS, r, phi;
+                up = -frame_highest_z(&upside_down, u0, u1, p0, p1, &r, &phi) >= 0; /* the lowest z */
+                down = frame_highest_z(&upright, u0, u1, p0, p1, &r, &phi) <= 0;
             }
             above |= (uint64_t)up << j;
             below |= (uint64_t)down << j;
@@ -502,12 +536,31 @@ static void classify_horizon(const pv_estimator *e, pv_worker_state *s, const do
     }
 }
 
+/* The classification of a point may cost at most what the rays it could save
+ * cost: a ray here costs 3 to 7 of its work units (100-250 ns: the terrain
+ * of bench/bench_engine.c, the fixtures), so 8 units per ray it may trace;
+ * one that its next neighbours reuse may cost what theirs would (about 4 of
+ * them: the ball reaches a few point spacings). */
+#define PV_CLASSIFY_WORK_PER_RAY 8
+#define PV_CLASSIFY_REUSE 4
+
+/* The most rays the estimate of a point may trace. */
+static uint64_t rays_at_stake(const pv_estimator *e, const pv_point_plan *plan)
+{
+    const int adaptive = !plan->fixed_samples && e->target_stderr > 0 && e->max_batches > e->min_batches;
+    uint64_t directions = plan->fixed_samples ? plan->fixed_samples
+                          : adaptive          ? e->max_samples
+                                              : (uint64_t)e->max_batches * e->batch_size;
+    return directions + (directions / e->batch_size + 1) * e->sun_samples;
+}
+
 /* Per point: which cells the occluders can reach; under a piecewise-uniform
  * sky, the value of the cells known without sampling and the table that
  * samples the others (uniform over them, or the sky-importance table's
  * density restricted to them). */
 static void classify_point(const pv_estimator *e, pv_worker_state *s, const double relative[3], const double t[3],
-                           const double b[3], const double n[3], const pv_origins *origins)
+                           const double b[3], const double n[3], const pv_origins *origins, int for_neighbours,
+                           uint64_t rays)
 {
     enum { R = PV_OPEN_RINGS, S = PV_OPEN_SECTORS };
     if (!e->bounds) {
@@ -528,9 +581,12 @@ static void classify_point(const pv_estimator *e, pv_worker_state *s, const doub
     s->any_open = s->use_fine = 0;
     s->exact_value = 0;
     s->share = 1;
-    /* For this point and its next neighbours: a ball a few point spacings
-     * wide (cones a few degrees wider, for far fewer queries). */
-    const double radius = origins->reach + e->neighbourhood;
+    /* For this point and, if the next one shares its normal, its next
+     * neighbours: a ball a few point spacings wide (cones a few degrees wider,
+     * for far fewer queries).  On a curved surface, where no two points share
+     * a normal, the ball holds only the point's own origins: a wider ball
+     * would only close cells (near a rough surface, all of them) for nothing. */
+    const double radius = origins->reach + (for_neighbours ? e->neighbourhood : 0);
     s->open_valid = 1;
     memcpy(s->open_anchor, relative, sizeof s->open_anchor);
     s->open_radius = radius;
@@ -538,8 +594,9 @@ static void classify_point(const pv_estimator *e, pv_worker_state *s, const doub
     /* Cells where every ray is blocked carry no light under any sky; they are
      * solved (exact 0) only under the piecewise-uniform skies, whose open
      * cells are solved too: other skies keep their sampling as without bounds. */
+    uint64_t work = PV_CLASSIFY_WORK_PER_RAY * rays * (for_neighbours ? PV_CLASSIFY_REUSE : 1);
     uint32_t closed = pv_occluder_bounds_closed(e->bounds, e->grid, relative, t, b, n, radius, s->open_clearance,
-                                                s->closed, e->piecewise_uniform ? s->blocked : NULL);
+                                                s->closed, e->piecewise_uniform ? s->blocked : NULL, &work);
     s->any_open = closed < R * S;
     if (!e->piecewise_uniform) return;
     uint32_t exact = 0, sampled = 0;
@@ -952,7 +1009,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     for (int k = 0; k < 3; ++k) relative[k] = position[k] - e->center[k];
     pv_origins origins;
     origins_init(&origins, relative, n, size > 0 ? size : e->half_extent, footprint);
-    classify_point(e, s, relative, t, b, n, &origins);
+    classify_point(e, s, relative, t, b, n, &origins, plan->next_shares_normal, rays_at_stake(e, plan));
     pv_packet packet;
     packet_reset(&packet, origins.fixed);
 

@@ -147,6 +147,8 @@ typedef struct pv_point_plan {
     uint64_t stream;       /* 0 = the main pass; others give independent estimates */
     double target_stderr;  /* adaptive mode (estimator->target_stderr > 0) */
     uint64_t fixed_samples; /* > 0: exactly this many samples, whatever the mode */
+    int next_shares_normal; /* 1: the next point estimated on this state has the same normal, and may reuse
+                               this one's open-sky classification (classified for a ball around both) */
 } pv_point_plan;
 
 /* Estimates one point.  Returns 0 if cancel became non-zero before the point

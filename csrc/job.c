@@ -421,7 +421,10 @@ static void main_pass(pvacc_job *job, pv_worker_state *state)
         state->neighbour_valid = 0; /* nor do they size each other's runs across chunks */
         for (uint64_t slot = first; slot < last; ++slot) {
             size_t i = job->order[slot];
-            pv_point_plan plan = {i, 0, job->targets ? job->targets[i] : job->estimator.target_stderr, 0};
+            pv_point_plan plan = {i, 0, job->targets ? job->targets[i] : job->estimator.target_stderr, 0, 0};
+            plan.next_shares_normal = slot + 1 < last && !memcmp(job->normals + 3 * i,
+                                                                 job->normals + 3 * job->order[slot + 1],
+                                                                 3 * sizeof job->normals[0]);
             pv_point_estimate r;
             pv_footprint fp;
             if (!pv_estimate_point(&job->estimator, state, &plan, job->positions + 3 * i, job->normals + 3 * i,
@@ -473,7 +476,7 @@ static void refine_pass(pvacc_job *job, pv_worker_state *state, uint64_t stream)
         state->open_valid = 0; /* its own classification, whichever thread estimated what before */
         uint64_t samples = (uint64_t)job->samples[i] * job->settings.extreme_refinement;
         if (samples > (1ull << 20)) samples = 1ull << 20;
-        pv_point_plan plan = {i, stream, 0, samples};
+        pv_point_plan plan = {i, stream, 0, samples, 0}; /* estimated alone */
         pv_point_estimate r;
         pv_footprint fp;
         if (!pv_estimate_point(&job->estimator, state, &plan, job->positions + 3 * i, job->normals + 3 * i,

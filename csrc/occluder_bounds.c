@@ -416,6 +416,13 @@ static uint64_t ring_sectors(const pv_open_grid *grid, int i, const ring_plane *
     return first ? (run << first) | (run >> (S - first)) : run;
 }
 
+void pv_open_grid_half_space(const pv_open_grid *grid, const double w[3], const double level[PV_OPEN_RINGS], int wide,
+                             uint64_t out[PV_OPEN_RINGS])
+{
+    const ring_plane p = ring_plane_of(w);
+    for (int i = 0; i < PV_OPEN_RINGS; ++i) out[i] = ring_sectors(grid, i, &p, level[i], wide);
+}
+
 /* Closes every cell that meets the cone of half angle alpha around the unit
  * world direction axis. */
 /* Optional: the cone's directions are also confined to a spherical triangle
@@ -435,11 +442,13 @@ typedef struct pv_spherical_triangle {
  * the axis, and an edge's half space if its centre is within the ring's
  * radius (and delta) of it; it is wholly inside an edge's half space if its
  * centre is that far inside. */
-static void mark_cone(const pv_open_grid *grid, const double axis[3], double alpha, const double t[3],
-                      const double b[3], const double n[3], const pv_spherical_triangle *triangle,
-                      uint64_t closed[PV_OPEN_RINGS], uint64_t blocked[PV_OPEN_RINGS])
+/* Returns the ring queries it made (its work, WORK_* below). */
+static uint32_t mark_cone(const pv_open_grid *grid, const double axis[3], double alpha, const double t[3],
+                          const double b[3], const double n[3], const pv_spherical_triangle *triangle,
+                          uint64_t closed[PV_OPEN_RINGS], uint64_t blocked[PV_OPEN_RINGS])
 {
     enum { R = PV_OPEN_RINGS };
+    uint32_t queries = 0;
     alpha += DIRECTION_MARGIN;
     const double a[3] = {dot(axis, t), dot(axis, b), dot(axis, n)};
     const ring_plane cone = ring_plane_of(a);
@@ -462,19 +471,21 @@ static void mark_cone(const pv_open_grid *grid, const double axis[3], double alp
         const double threshold = cos_alpha * grid->ring_cos[i] - sin_alpha * grid->ring_sin[i];
         const uint64_t near = ring_sectors(grid, i, &cone, threshold, 1);
         uint64_t bits = near;
+        queries++;
         /* outside an edge's half space by more than the cell's radius (and delta): misses the triangle */
         const int edges = triangle && grid->ring_radius[i] + triangle->delta + DIRECTION_MARGIN < M_PI / 2;
         if (edges) {
             const double side = -sin(grid->ring_radius[i] + triangle->delta + DIRECTION_MARGIN);
-            for (int k = 0; k < 3 && bits; ++k) bits &= ring_sectors(grid, i, &edge[k], side, 1);
+            for (int k = 0; k < 3 && bits; ++k, ++queries) bits &= ring_sectors(grid, i, &edge[k], side, 1);
             if (blocked) { /* inside every edge's half space by more than the cell's radius and delta */
                 uint64_t inside = bits ? near : 0;
-                for (int k = 0; k < 3 && inside; ++k) inside &= ring_sectors(grid, i, &edge[k], -side, 0);
+                for (int k = 0; k < 3 && inside; ++k, ++queries) inside &= ring_sectors(grid, i, &edge[k], -side, 0);
                 blocked[i] |= inside;
             }
         }
         closed[i] |= bits;
     }
+    return queries;
 }
 
 /* The half space of directions towards the plane of triangle i of a leaf:
@@ -625,19 +636,41 @@ static int leaf_cone(const pv_occluder_bounds *bounds, const leaf *f, uint32_t f
     return 1;
 }
 
+/* The work of a classification, in units of one ring query (mark_cone's
+ * ring_sectors, with its acos: about 35 ns here); measured on the terrain of
+ * bench/bench_engine.c, a node visited costs about two, a triangle examined
+ * about four. */
+#define WORK_NODE 2
+#define WORK_TRIANGLE 4
+
+/* Every cell closed and none blocked: nothing proven. */
+static void close_all(uint64_t closed[PV_OPEN_RINGS], uint64_t blocked[PV_OPEN_RINGS])
+{
+    for (int i = 0; i < PV_OPEN_RINGS; ++i) closed[i] = ~0ull;
+    if (blocked) memset(blocked, 0, sizeof(uint64_t) * PV_OPEN_RINGS);
+}
+
 uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_open_grid *grid, const double point[3],
                                    const double t[3], const double b[3], const double n[3], double radius,
-                                   double clearance, uint64_t closed[PV_OPEN_RINGS], uint64_t blocked[PV_OPEN_RINGS])
+                                   double clearance, uint64_t closed[PV_OPEN_RINGS], uint64_t blocked[PV_OPEN_RINGS],
+                                   uint64_t *work)
 {
     enum { R = PV_OPEN_RINGS };
     memset(closed, 0, sizeof(uint64_t) * R);
     if (blocked) memset(blocked, 0, sizeof(uint64_t) * R);
+    const uint64_t budget = *work;
+    uint64_t spent = 0;
     if (bounds && bounds->node_count) {
         const double level = dot(n, point) + clearance;
         uint32_t stack[64], top = 0;
         stack[top++] = 0;
         while (top) {
+            if (spent > budget) { /* costs more than it could save: nothing proven */
+                close_all(closed, blocked);
+                break;
+            }
             const node *nd = &bounds->nodes[stack[--top]];
+            spent += WORK_NODE;
             double support = 0, centre[3], r2 = 0;
             for (int k = 0; k < 3; ++k) {
                 support += n[k] * (n[k] > 0 ? nd->hi[k] : nd->lo[k]);
@@ -648,7 +681,7 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
             double d = norm(centre), r = sqrt(r2) + radius;
             if (d > r && r < GROUP_SIN * d) { /* far and small: one cone for all of it */
                 double axis[3] = {centre[0] / d, centre[1] / d, centre[2] / d};
-                mark_cone(grid, axis, asin(r / d), t, b, n, NULL, closed, NULL);
+                spent += mark_cone(grid, axis, asin(r / d), t, b, n, NULL, closed, NULL);
                 continue;
             }
             if (nd->child[1] == UINT32_MAX) {
@@ -656,11 +689,13 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
                 const double clearance_level = level - dot(n, point);
                 double axis[3], alpha, gap;
                 int cone = leaf_cone(bounds, f, 0, f->count, point, n, clearance_level, radius, axis, &alpha, &gap);
+                spent += WORK_TRIANGLE * f->count;
                 if (cone < 0) continue; /* nothing of it above the plane */
                 if (cone && alpha < NEAR_ALPHA) {
-                    mark_cone(grid, axis, alpha, t, b, n, NULL, closed, NULL);
+                    spent += mark_cone(grid, axis, alpha, t, b, n, NULL, closed, NULL);
                     continue;
                 }
+                spent += 2 * WORK_TRIANGLE * f->count; /* each triangle again, and its own triangle or side */
                 /* wide (near, or a ground plane seen from above it): triangle by
                  * triangle, each within its own cone (or the half space towards
                  * its plane) and within its spherical triangle */
@@ -677,26 +712,25 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
                     }
                     pv_spherical_triangle st;
                     if (spherical_triangle(bounds, f, i, point, radius + f->pad, &st))
-                        mark_cone(grid, axis, alpha, t, b, n, &st, closed, blocked);
+                        spent += mark_cone(grid, axis, alpha, t, b, n, &st, closed, blocked);
                     else
-                        mark_cone(grid, axis, alpha, t, b, n, NULL, closed, NULL);
+                        spent += mark_cone(grid, axis, alpha, t, b, n, NULL, closed, NULL);
                 }
                 if (failed) {
-                    for (int i = 0; i < R; ++i) closed[i] = ~0ull;
-                    if (blocked) memset(blocked, 0, sizeof(uint64_t) * R);
+                    close_all(closed, blocked);
                     break;
                 }
                 continue;
             }
             if (top + 2 > 64) { /* deeper than any median-split tree of < 2^32 leaves: cannot happen */
-                for (int i = 0; i < R; ++i) closed[i] = ~0ull;
-                if (blocked) memset(blocked, 0, sizeof(uint64_t) * R);
+                close_all(closed, blocked);
                 break;
             }
             stack[top++] = nd->child[0];
             stack[top++] = nd->child[1];
         }
     }
+    *work = spent;
     uint32_t count = 0;
     for (int i = 0; i < R; ++i) count += (uint32_t)__builtin_popcountll(closed[i]);
     return count;

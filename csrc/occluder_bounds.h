@@ -58,6 +58,13 @@ typedef struct pv_open_grid {
 
 void pv_open_grid_init(pv_open_grid *grid);
 
+/* Per ring i, the sectors whose centres c satisfy w . c >= level[i] (w a unit
+ * vector in local coordinates): widened (wide = 1: every such sector, and
+ * perhaps a few within 1e-12 of the level) or narrowed (wide = 0: only such
+ * sectors).  One acos per ring, not a dot product per cell. */
+void pv_open_grid_half_space(const pv_open_grid *grid, const double w[3], const double level[PV_OPEN_RINGS], int wide,
+                             uint64_t out[PV_OPEN_RINGS]);
+
 /* Marks, in closed[ring] (bit = sector), every cell in which a ray that starts
  * within `radius` of `point` (relative to the scene centre; the ball holds
  * every ray origin of the point, lift included) and leaves above the plane
@@ -66,9 +73,15 @@ void pv_open_grid_init(pv_open_grid *grid);
  * If blocked is not NULL, also marks there cells in which every such ray, from
  * every origin of the ball, hits one near triangle (a subset of closed: rays
  * there are certain to be blocked; only near, wide clusters are looked at).
+ * work: on entry, the most work to spend (in ring queries, occluder_bounds.c;
+ * UINT64_MAX: no limit); on return, the work spent.  A classification that
+ * would cost more stops and closes every cell (nothing proven; the point is
+ * then sampled as without bounds): it must not cost more than the rays it
+ * could save.
  * Returns the number of closed cells. */
 uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_open_grid *grid, const double point[3],
                                    const double t[3], const double b[3], const double n[3], double radius,
-                                   double clearance, uint64_t closed[PV_OPEN_RINGS], uint64_t blocked[PV_OPEN_RINGS]);
+                                   double clearance, uint64_t closed[PV_OPEN_RINGS], uint64_t blocked[PV_OPEN_RINGS],
+                                   uint64_t *work);
 
 #endif

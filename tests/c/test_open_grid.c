@@ -76,11 +76,82 @@ static void sector_tangents_are_the_edges_of_a_quadrant(void **state)
         assert_true(fabs(atan(g.sector_tangent[k]) - 2 * M_PI * k / PV_OPEN_SECTORS) < 1e-15);
 }
 
+/* A rough height field around the point: every cluster near it reaches above
+ * its tangent plane, so a classification costs many ring queries. */
+static pv_occluder_bounds *rough_patch(float *vertices, uint32_t *triangles, int side)
+{
+    for (int j = 0; j < side; ++j)
+        for (int i = 0; i < side; ++i) {
+            float *v = vertices + 3 * (j * side + i);
+            v[0] = (float)(i - side / 2) * 0.2f, v[1] = (float)(j - side / 2) * 0.2f;
+            v[2] = (float)(0.3 * sin(3.1 * v[0]) * cos(2.3 * v[1]) + 0.1 * sin(7.0 * v[0] + 5.0 * v[1]));
+        }
+    uint32_t k = 0;
+    for (int j = 0; j + 1 < side; ++j)
+        for (int i = 0; i + 1 < side; ++i) {
+            uint32_t a = (uint32_t)(j * side + i), b = a + 1, c = a + (uint32_t)side, d = c + 1;
+            uint32_t *t = triangles + 3 * k;
+            t[0] = a, t[1] = b, t[2] = d, t[3] = a, t[4] = d, t[5] = c;
+            k += 2;
+        }
+    static const double identity[12] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0};
+    const pv_bounds_mesh mesh = {vertices, triangles, k};
+    const pv_bounds_placement placement = {0, identity, 1};
+    const double centre[3] = {0, 0, 0};
+    return pv_occluder_bounds_build(&mesh, &placement, 1, centre);
+}
+
+/* A classification within its work budget is the unlimited one; one that
+ * runs out closes every cell and proves none blocked (nothing known), and
+ * reports what it spent, no more than a cluster's work over the budget. */
+static void a_classification_over_its_budget_proves_nothing(void **state)
+{
+    (void)state;
+    enum { SIDE = 40 };
+    static float vertices[3 * SIDE * SIDE];
+    static uint32_t triangles[6 * (SIDE - 1) * (SIDE - 1)];
+    pv_occluder_bounds *bounds = rough_patch(vertices, triangles, SIDE);
+    assert_non_null(bounds);
+    pv_open_grid g;
+    pv_open_grid_init(&g);
+    int aborted = 0;
+    for (int p = 0; p < 40; ++p) {
+        /* points a little above the patch, tilted every way */
+        const double tilt = 0.1 + 0.02 * p, turn = 0.7 * p;
+        const double n[3] = {sin(tilt) * cos(turn), sin(tilt) * sin(turn), cos(tilt)};
+        const double point[3] = {0.37 * sin(1.3 * p), 0.41 * cos(0.9 * p), 0.45};
+        double t[3] = {1, 0, 0}, b[3], dn = n[0];
+        for (int k = 0; k < 3; ++k) t[k] -= dn * n[k];
+        const double lt = sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]);
+        for (int k = 0; k < 3; ++k) t[k] /= lt;
+        b[0] = n[1] * t[2] - n[2] * t[1], b[1] = n[2] * t[0] - n[0] * t[2], b[2] = n[0] * t[1] - n[1] * t[0];
+        uint64_t closed[PV_OPEN_RINGS], blocked[PV_OPEN_RINGS], c2[PV_OPEN_RINGS], b2[PV_OPEN_RINGS];
+        uint64_t unlimited = UINT64_MAX;
+        uint32_t count = pv_occluder_bounds_closed(bounds, &g, point, t, b, n, 1e-3, 1e-5, closed, blocked, &unlimited);
+        assert_true(unlimited > 100); /* the patch is in view: real work */
+        assert_true(count < PV_OPEN_RINGS * PV_OPEN_SECTORS);
+        uint64_t enough = unlimited;
+        assert_int_equal(pv_occluder_bounds_closed(bounds, &g, point, t, b, n, 1e-3, 1e-5, c2, b2, &enough), count);
+        assert_memory_equal(closed, c2, sizeof closed);
+        assert_memory_equal(blocked, b2, sizeof blocked);
+        assert_true(enough == unlimited);
+        uint64_t short_of = unlimited / 2;
+        uint32_t all = pv_occluder_bounds_closed(bounds, &g, point, t, b, n, 1e-3, 1e-5, c2, b2, &short_of);
+        assert_int_equal(all, PV_OPEN_RINGS * PV_OPEN_SECTORS);
+        for (int i = 0; i < PV_OPEN_RINGS; ++i) assert_true(c2[i] == ~0ull && b2[i] == 0);
+        assert_true(short_of > unlimited / 2 && short_of <= unlimited);
+        aborted++;
+    }
+    assert_int_equal(aborted, 40);
+    pv_occluder_bounds_destroy(bounds);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(ring_runs_match_cell_by_cell_tests),
         cmocka_unit_test(sector_tangents_are_the_edges_of_a_quadrant),
+        cmocka_unit_test(a_classification_over_its_budget_proves_nothing),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
