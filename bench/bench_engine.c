@@ -1,11 +1,14 @@
 /* bench_engine - raw Embree occlusion queries against the full pvacc engine on
  * the same rays, on a ~1M triangle terrain with 10^5 PV points.
  *
- * The raw side regenerates exactly the rays the engine traces (same seeds,
- * same warps, same origins, same 8-ray packets per batch) into memory and
- * times only rtcOccluded8 (and rtcOccluded1) on them; the engine side times a
- * whole pvacc job.  Both use the same thread count.  The count of unoccluded
- * rays must agree exactly, which proves the rays are the same.
+ * The raw side regenerates exactly the rays the engine traces without its
+ * occluder bounds (same seeds, same warps, same origins, same 8-ray packets
+ * per batch) into memory and times only rtcOccluded8 (and rtcOccluded1) on
+ * them; the engine side times a whole pvacc job.  Both use the same thread
+ * count.  The count of unoccluded rays must agree exactly, which proves the
+ * rays are the same.  The engine with its bounds (the default) is timed too:
+ * it traces other rays (none where the bounds prove the sky open, whose light
+ * it integrates exactly), so its figure of merit is time and error together.
  *
  * usage: pvacc_bench [--points N] [--samples S] [--threads T] [--repeats R] [--out FILE.md] */
 #include <math.h>
@@ -121,6 +124,38 @@ static double run_raw(RTCScene scene, const ray_set *rays, int threads, int sing
     return now() - start;
 }
 
+typedef struct engine_run {
+    double seconds, create_seconds, mean_stderr, unoccluded;
+    uint64_t rays;
+} engine_run;
+
+/* One whole job: created (checking, copying, ordering the points) and run. */
+static engine_run run_engine(pvacc_context *context, const pvacc_scene *scene, const pvacc_sky *sky,
+                             const pvacc_points *points, const pvacc_settings *settings, uint32_t directions)
+{
+    engine_run out = {0, 0, 0, 0, 0};
+    pvacc_job *job;
+    double t0 = now();
+    pvacc_job_create(context, scene, sky, points, settings, &job);
+    out.create_seconds = now() - t0;
+    pvacc_job_run(job);
+    out.seconds = now() - t0;
+    pvacc_job_stats stats;
+    pvacc_job_get_stats(job, &stats);
+    out.rays = stats.sky_rays;
+    size_t n = points->count;
+    double *acc = malloc(sizeof(double) * n), *stderr_ = malloc(sizeof(double) * n);
+    pvacc_job_get_point_results(job, acc, stderr_, NULL, NULL, NULL);
+    for (size_t i = 0; i < n; ++i) {
+        out.unoccluded += acc[i] * directions; /* without bounds: the count of unoccluded rays */
+        out.mean_stderr += stderr_[i] / n;
+    }
+    free(acc);
+    free(stderr_);
+    pvacc_job_destroy(job);
+    return out;
+}
+
 static int compare(const void *a, const void *b)
 {
     double x = *(const double *)a, y = *(const double *)b;
@@ -170,22 +205,29 @@ int main(int argc, char **argv)
         sizes[i] = sqrt(e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2]);
     }
 
-    /* the engine */
+    /* the engine: the same scene without and with its occluder bounds */
     pvacc_context *context;
-    pvacc_scene *scene;
+    pvacc_scene *plain, *scene;
     pvacc_sky *sky;
     uint32_t mesh;
     if (pvacc_context_create(&context) != PVACC_OK) return 1;
-    double build_start = now();
-    pvacc_scene_create(context, &scene);
-    pvacc_scene_add_mesh(context ? scene : NULL, "terrain", t.vertices, t.vertex_count, t.triangles, t.triangle_count,
-                         &mesh);
-    pvacc_scene_add_instance(scene, mesh, NULL, NULL);
-    if (pvacc_scene_commit(scene) != PVACC_OK) {
-        fprintf(stderr, "%s\n", pvacc_context_last_error(context));
-        return 1;
+    double build_seconds = 0;
+    for (int bounded = 0; bounded < 2; ++bounded) {
+        pvacc_scene *built;
+        double build_start = now();
+        pvacc_scene_create(context, &built);
+        pvacc_scene_add_mesh(built, "terrain", t.vertices, t.vertex_count, t.triangles, t.triangle_count, &mesh);
+        pvacc_scene_add_instance(built, mesh, NULL, NULL);
+        pvacc_scene_set_occluder_bounds(built, bounded);
+        if (pvacc_scene_commit(built) != PVACC_OK) {
+            fprintf(stderr, "%s\n", pvacc_context_last_error(context));
+            return 1;
+        }
+        if (bounded) build_seconds = now() - build_start, scene = built;
+        else plain = built;
     }
-    double build_seconds = now() - build_start;
+    uint64_t bounds_bytes = 0;
+    pvacc_scene_get_occluder_bounds_bytes(scene, &bounds_bytes);
     pvacc_scene_info info;
     pvacc_scene_get_info(scene, &info);
     pvacc_sky_create_uniform(context, &sky);
@@ -266,41 +308,37 @@ int main(int argc, char **argv)
 
     double *raw8 = malloc(sizeof(double) * repeats), *raw1 = malloc(sizeof(double) * repeats);
     double *engine = malloc(sizeof(double) * repeats), *ratio = malloc(sizeof(double) * repeats);
+    double *bounded = malloc(sizeof(double) * repeats), *bounded_ratio = malloc(sizeof(double) * repeats);
     double *create = malloc(sizeof(double) * repeats);
-    uint64_t open8 = 0, open1 = 0, engine_rays = 0;
-    double engine_open = 0;
-    for (int r = 0; r < repeats; ++r) { /* interleaved, so drifts hit both sides alike */
+    uint64_t open8 = 0, open1 = 0;
+    engine_run plain_run = {0, 0, 0, 0, 0}, bounded_run = plain_run;
+    for (int r = 0; r < repeats; ++r) { /* interleaved, so drifts hit every side alike */
         raw8[r] = run_raw(raw, &rays, threads, 0, &open8);
         raw1[r] = run_raw(raw, &rays, threads, 1, &open1);
-        pvacc_job *job;
-        double t0 = now(); /* the whole job: validating and copying the points too */
-        pvacc_job_create(context, scene, sky, &points, &settings, &job);
-        create[r] = now() - t0;
-        pvacc_job_run(job);
-        engine[r] = now() - t0;
-        pvacc_job_stats stats;
-        pvacc_job_get_stats(job, &stats);
-        engine_rays = stats.sky_rays;
-        double *acc = malloc(sizeof(double) * point_count);
-        pvacc_job_get_point_results(job, acc, NULL, NULL, NULL, NULL);
-        engine_open = 0;
-        for (size_t i = 0; i < point_count; ++i) engine_open += acc[i] * batches * batch;
-        free(acc);
-        pvacc_job_destroy(job);
+        plain_run = run_engine(context, plain, sky, &points, &settings, batches * batch);
+        bounded_run = run_engine(context, scene, sky, &points, &settings, batches * batch);
+        engine[r] = plain_run.seconds, create[r] = plain_run.create_seconds, bounded[r] = bounded_run.seconds;
         ratio[r] = raw8[r] / engine[r]; /* same ray count: rate ratio = time ratio */
+        bounded_ratio[r] = raw8[r] / bounded[r];
     }
+    const uint64_t engine_rays = plain_run.rays;
+    const double engine_open = plain_run.unoccluded;
     int same = engine_rays == rays.ray_count && (uint64_t)llround(engine_open) == open8 && open1 == open8;
     double m8 = median(raw8, repeats), m1 = median(raw1, repeats), me = median(engine, repeats);
     double mr = median(ratio, repeats), mc = median(create, repeats);
+    double mb = median(bounded, repeats), mbr = median(bounded_ratio, repeats);
     char table[4096];
     snprintf(table, sizeof table,
-             "| path | rays | median time (s) | rays/s | relative to raw rtcOccluded8 |\n"
-             "|---|---:|---:|---:|---:|\n"
-             "| raw Embree `rtcOccluded1`, rays from memory | %zu | %.3f | %.3g | %.3f |\n"
-             "| raw Embree `rtcOccluded8`, rays from memory | %zu | %.3f | %.3g | 1.000 |\n"
-             "| pvacc engine (job create + run: checks, sampling, packets, statistics) | %llu | %.3f | %.3g | **%.3f** |\n",
+             "| path | rays | median time (s) | rays/s | mean texel sigma | time relative to raw rtcOccluded8 |\n"
+             "|---|---:|---:|---:|---:|---:|\n"
+             "| raw Embree `rtcOccluded1`, rays from memory | %zu | %.3f | %.3g | | %.3f |\n"
+             "| raw Embree `rtcOccluded8`, rays from memory | %zu | %.3f | %.3g | | 1.000 |\n"
+             "| pvacc engine, occluder bounds off (job create + run: checks, sampling, packets, statistics) | %llu | %.3f "
+             "| %.3g | %.4f | **%.3f** |\n"
+             "| pvacc engine, occluder bounds on (the default) | %llu | %.3f | %.3g | %.4f | **%.3f** |\n",
              rays.ray_count, m1, rays.ray_count / m1, m8 / m1, rays.ray_count, m8, rays.ray_count / m8,
-             (unsigned long long)engine_rays, me, engine_rays / me, mr);
+             (unsigned long long)engine_rays, me, engine_rays / me, plain_run.mean_stderr, mr,
+             (unsigned long long)bounded_run.rays, mb, bounded_run.rays / mb, bounded_run.mean_stderr, mbr);
     printf("%s", table);
     printf("same rays: %s (rays %zu vs %llu, unoccluded %llu vs %.0f)\n", same ? "yes" : "NO", rays.ray_count,
            (unsigned long long)engine_rays, (unsigned long long)open8, engine_open);
@@ -313,27 +351,32 @@ int main(int argc, char **argv)
         fprintf(f, "# Engine throughput against raw Embree\n\n");
         fprintf(f, "Generated by `bench/run_bench.sh` (`pvacc_bench`); every figure below was measured in the run "
                    "that wrote this file.\n\n");
-        fprintf(f, "- Scene: height-field terrain, %u triangles (%llu stored), 200 m x 200 m; build %.2f s.\n",
-                t.triangle_count, (unsigned long long)info.stored_triangle_count, build_seconds);
+        fprintf(f, "- Scene: height-field terrain, %u triangles (%llu stored), 200 m x 200 m; build %.2f s with the "
+                   "occluder bounds (%.1f MB).\n",
+                t.triangle_count, (unsigned long long)info.stored_triangle_count, build_seconds, bounds_bytes / 1e6);
         fprintf(f, "- Work: %zu PV points (centroids of terrain triangles) x %u cosine-weighted stratified samples, "
                    "uniform sky, black ground (directions below the horizon cost no ray).\n",
                 point_count, samples);
         fprintf(f, "- %d threads on both sides; %d interleaved repetitions, medians shown; ratio = median of the "
                    "per-repetition ratios.\n",
                 threads, repeats);
-        fprintf(f, "- Same rays: %s (the raw side regenerates the engine's rays; %zu rays, %llu unoccluded on both "
-                   "sides).\n",
-                same ? "verified" : "NOT verified", rays.ray_count, (unsigned long long)open8);
+        fprintf(f, "- Same rays: %s (the raw side regenerates the rays of the engine without bounds; %zu rays, %llu "
+                   "unoccluded on both sides).  With its bounds the engine traces other rays: none where they "
+                   "prove the sky open (that light is integrated exactly), all %u samples above the horizon.\n",
+                same ? "verified" : "NOT verified", rays.ray_count, (unsigned long long)open8, samples);
         fprintf(f, "- Embree %s, %s.\n\n", RTC_VERSION_STRING, pvacc_version_string());
         fprintf(f, "%s\nOf the engine's median time, %.3f s is `pvacc_job_create` (checking, copying and ordering "
-                   "the %zu points).\n\nPer-repetition ratio engine/raw8: ", table, mc, point_count);
+                   "the %zu points).\n\nPer-repetition ratio raw8/engine: ", table, mc, point_count);
         for (int r = 0; r < repeats; ++r) fprintf(f, "%.3f%s", ratio[r], r + 1 < repeats ? ", " : "\n");
+        fprintf(f, "\nPer-repetition ratio raw8/engine with bounds: ");
+        for (int r = 0; r < repeats; ++r) fprintf(f, "%.3f%s", bounded_ratio[r], r + 1 < repeats ? ", " : "\n");
         fclose(f);
     }
     rtcReleaseScene(raw);
     rtcReleaseDevice(device);
     pvacc_sky_destroy(sky);
     pvacc_scene_destroy(scene);
+    pvacc_scene_destroy(plain);
     pvacc_context_destroy(context);
     return same ? 0 : 2;
 }

@@ -536,12 +536,17 @@ static void classify_horizon(const pv_estimator *e, pv_worker_state *s, const do
     }
 }
 
-/* The classification of a point may cost at most what the rays it could save
- * cost: a ray here costs 3 to 7 of its work units (100-250 ns: the terrain
- * of bench/bench_engine.c, the fixtures), so 8 units per ray it may trace;
- * one that its next neighbours reuse may cost what theirs would (about 4 of
- * them: the ball reaches a few point spacings). */
-#define PV_CLASSIFY_WORK_PER_RAY 8
+/* The work a point's classification may take, per ray its estimate may
+ * trace.  A ray costs 3 to 7 work units (100-250 ns); a classification that
+ * leaves most of the hemisphere exact cuts the variance g-fold (7-9x on the
+ * terrain of bench/bench_engine.c), which is worth (g - 1) rays per ray:
+ * 32 units.  Measured there (1M triangles, classifications of ~13,800
+ * units; speed at equal error against the engine without bounds): 0.5x at 64
+ * samples, 0.67x at 256, 1.6x at 1024, 2.7x at 4096; with 8 units per ray
+ * 0.6x, 0.86x, 0.77x, 2.7x.  A classification that its next neighbours reuse
+ * may cost what theirs would (about 4 of them: the ball reaches a few point
+ * spacings).  After one runs out, the chunk's next points skip theirs. */
+#define PV_CLASSIFY_WORK_PER_RAY 32
 #define PV_CLASSIFY_REUSE 4
 
 /* The most rays the estimate of a point may trace. */
@@ -594,9 +599,16 @@ static void classify_point(const pv_estimator *e, pv_worker_state *s, const doub
     /* Cells where every ray is blocked carry no light under any sky; they are
      * solved (exact 0) only under the piecewise-uniform skies, whose open
      * cells are solved too: other skies keep their sampling as without bounds. */
-    uint64_t work = PV_CLASSIFY_WORK_PER_RAY * rays * (for_neighbours ? PV_CLASSIFY_REUSE : 1);
-    uint32_t closed = pv_occluder_bounds_closed(e->bounds, e->grid, relative, t, b, n, radius, s->open_clearance,
-                                                s->closed, e->piecewise_uniform ? s->blocked : NULL, &work);
+    const uint64_t budget = PV_CLASSIFY_WORK_PER_RAY * rays * (for_neighbours ? PV_CLASSIFY_REUSE : 1);
+    uint64_t work = budget;
+    uint32_t closed = R * S;
+    if (s->over_budget) { /* a point before it in the chunk ran out: so would this one, most likely */
+        for (int i = 0; i < R; ++i) s->closed[i] = ~0ull, s->blocked[i] = 0;
+    } else {
+        closed = pv_occluder_bounds_closed(e->bounds, e->grid, relative, t, b, n, radius, s->open_clearance, s->closed,
+                                           e->piecewise_uniform ? s->blocked : NULL, &work);
+        s->over_budget = work > budget;
+    }
     s->any_open = closed < R * S;
     if (!e->piecewise_uniform) return;
     uint32_t exact = 0, sampled = 0;
