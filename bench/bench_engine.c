@@ -340,6 +340,35 @@ int main(int argc, char **argv)
              (unsigned long long)engine_rays, me, engine_rays / me, plain_run.mean_stderr, mr,
              (unsigned long long)bounded_run.rays, mb, bounded_run.rays / mb, bounded_run.mean_stderr, mbr);
     printf("%s", table);
+
+    /* Bounds off and on across sample counts, on a tenth of the points: the
+     * bounds' classification costs the same at any count, their exact part
+     * cuts the variance by a factor g; at equal error the engine without
+     * them needs g times the samples (time scales with samples). */
+    char sweep[4096];
+    int used = snprintf(sweep, sizeof sweep,
+                        "| samples | bounds off: s | sigma | bounds on: s | sigma | variance ratio g | speed-up at "
+                        "equal error |\n|---:|---:|---:|---:|---:|---:|---:|\n");
+    pvacc_points few = points;
+    few.count = point_count / 10 ? point_count / 10 : point_count;
+    const uint32_t sweep_samples[] = {64, 256, 1024, 4096};
+    for (int k = 0; k < 4; ++k) {
+        pvacc_settings swept = settings;
+        swept.samples = sweep_samples[k];
+        uint32_t sb = pv_batch_size(swept.samples, 64), directions = (swept.samples + sb - 1) / sb * sb;
+        double off[3], on[3];
+        engine_run a = {0, 0, 0, 0, 0}, c = a;
+        for (int r = 0; r < 3; ++r) {
+            a = run_engine(context, plain, sky, &few, &swept, directions);
+            c = run_engine(context, scene, sky, &few, &swept, directions);
+            off[r] = a.seconds, on[r] = c.seconds;
+        }
+        double t_off = median(off, 3), t_on = median(on, 3);
+        double g = (a.mean_stderr * a.mean_stderr) / (c.mean_stderr * c.mean_stderr);
+        used += snprintf(sweep + used, sizeof sweep - (size_t)used, "| %u | %.3f | %.4f | %.3f | %.4f | %.2f | %.2fx |\n",
+                         swept.samples, t_off, a.mean_stderr, t_on, c.mean_stderr, g, t_off * g / t_on);
+    }
+    printf("%zu points:\n%s", few.count, sweep);
     printf("same rays: %s (rays %zu vs %llu, unoccluded %llu vs %.0f)\n", same ? "yes" : "NO", rays.ray_count,
            (unsigned long long)engine_rays, (unsigned long long)open8, engine_open);
     if (out) {
@@ -370,6 +399,13 @@ int main(int argc, char **argv)
         for (int r = 0; r < repeats; ++r) fprintf(f, "%.3f%s", ratio[r], r + 1 < repeats ? ", " : "\n");
         fprintf(f, "\nPer-repetition ratio raw8/engine with bounds: ");
         for (int r = 0; r < repeats; ++r) fprintf(f, "%.3f%s", bounded_ratio[r], r + 1 < repeats ? ", " : "\n");
+        fprintf(f, "\n## The bounds across sample counts\n\n%zu of the points, the same sampler; medians of 3 interleaved "
+                   "runs.  sigma: the mean reported texel error bar; g: the variance ratio off / on; speed-up at equal "
+                   "error: the time the engine without bounds needs for the same error (g times its samples) over the "
+                   "time with them.  A point's classification that would cost more work than 32 units per ray its "
+                   "estimate may trace stops and proves nothing (csrc/estimator.c): at few samples the bounds then "
+                   "only keep the samples above the horizon.\n\n%s",
+                few.count, sweep);
         fclose(f);
     }
     rtcReleaseScene(raw);

@@ -35,6 +35,10 @@ CASES = {
     "dwelling, CIE 12 + sun, draft": ("dwelling", 0.05, "cie:12", True, "draft", "auto"),
     "dwelling, CIE 12 + sun, final": ("dwelling", 0.05, "cie:12", True, "final", "auto"),
     "dwelling, CIE 3, sky-importance, 256 samples": ("dwelling", 0.05, "cie:3", False, 256, "sky-importance"),
+    # a normal per texel (no open-sky classification shared between texels)
+    "curved, uniform sky, draft": ("curved", None, "uniform", False, "draft", "auto"),
+    "curved, uniform sky, final": ("curved", None, "uniform", False, "final", "auto"),
+    "dwelling, uniform sky, preview": ("dwelling", 0.05, "uniform", False, "preview", "auto"),
 }
 
 
@@ -77,16 +81,25 @@ def child(case):
 
 def answer_difference(a_path, b_path):
     """How far apart two builds' answers are: the largest texel difference,
-    in Acc and in units of the texel's error bar, and the share of texels
-    whose sample counts differ."""
+    in Acc and in units of the texel's error bar; where they differ, the RMS
+    of the difference over its error bar (about 1 or less: consistent; it is
+    less where the two builds share their random numbers), the mean error
+    bars of both (a change of variance) and the share of texels whose sample
+    counts differ."""
     import numpy as np
     a, b = np.load(a_path), np.load(b_path)
     if a["acc"].shape != b["acc"].shape:
         return "different texels"
     d = np.abs(a["acc"] - b["acc"])
     sd = np.maximum(np.minimum(a["sd"], b["sd"]), 1e-300)
-    return "max abs diff %.2g (%.2g sigma), sample counts differ at %.3g %% of texels" % (
+    text = "max abs diff %.2g (%.2g sigma), sample counts differ at %.3g %% of texels" % (
         float(d.max(initial=0)), float((d / sd).max(initial=0)), 100 * float(np.mean(a["n"] != b["n"])))
+    both = np.hypot(a["sd"], b["sd"])
+    moved = (d > 0) & (both > 0)
+    if moved.any():
+        text += "; where they differ, RMS of diff / combined sigma %.2f; mean sigma %.4g -> %.4g" % (
+            float(np.sqrt(np.mean((d[moved] / both[moved]) ** 2))), float(np.mean(a["sd"])), float(np.mean(b["sd"])))
+    return text
 
 
 def build_baseline(rev, folder):

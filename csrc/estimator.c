@@ -394,22 +394,6 @@ static int disc_clear(const double sun[3], const double n[3])
     return sun[2] > edge && sun[0] * n[0] + sun[1] * n[1] + sun[2] * n[2] > edge;
 }
 
-/* The sector of the fine grid that holds the azimuth of (x, y) (counted
- * counter-clockwise from +x, as atan2 would give it): the sector within the
- * quadrant of (|x|, |y|) by comparing |y| with |x| times its edges' tangents,
- * then mirrored into its quadrant; no atan2 on the per-ray path.  Directions
- * within rounding (1e-16 rad) of an edge may land on either side of it: the
- * classification's margins (1e-6 rad) do not depend on which. */
-static int sector_of(const pv_open_grid *g, double x, double y)
-{
-    enum { S = PV_OPEN_SECTORS, Q = PV_OPEN_SECTORS / 4 };
-    const double a = fabs(x), b = fabs(y);
-    int m = 0; /* edges k = 1 .. Q - 1 that the azimuth has passed in its quadrant */
-    for (int half = Q / 2; half >= 1; half /= 2) m += b >= a * g->sector_tangent[m + half] ? half : 0;
-    if (y >= 0) return x >= 0 ? m : S / 2 - 1 - m;
-    return x < 0 ? S / 2 + m : S - 1 - m;
-}
-
 /* Whether the fine cell of a world direction d, in the point's frame, is
  * open sky (open_at without the warp's coordinates). */
 static int open_towards(const pv_estimator *e, const pv_worker_state *s, const double d[3], const double t[3],
@@ -418,7 +402,7 @@ static int open_towards(const pv_estimator *e, const pv_worker_state *s, const d
     double x = d[0] * t[0] + d[1] * t[1] + d[2] * t[2], y = d[0] * b[0] + d[1] * b[1] + d[2] * b[2];
     int i = (int)((x * x + y * y) * PV_OPEN_RINGS);
     i = i < 0 ? 0 : i >= PV_OPEN_RINGS ? PV_OPEN_RINGS - 1 : i;
-    return !((s->closed[i] >> sector_of(e->grid, x, y)) & 1);
+    return !((s->closed[i] >> pv_open_grid_sector(e->grid, x, y)) & 1);
 }
 
 /* Where the rays of one point start: a fixed origin, or positions spread
@@ -510,7 +494,8 @@ static void classify_horizon(const pv_estimator *e, pv_worker_state *s, const do
     const double zenith[3] = {t[2], b[2], n[2]}, nadir[3] = {-t[2], -b[2], -n[2]};
     double level[PV_OPEN_RINGS];
     uint64_t sure_above[PV_OPEN_RINGS], sure_below[PV_OPEN_RINGS];
-    for (int i = 0; i < PV_OPEN_RINGS; ++i) level[i] = g->ring_radius[i] + 1e-9 < M_PI / 2 ? sin(g->ring_radius[i] + 1e-9) : 2;
+    for (int i = 0; i < PV_OPEN_RINGS; ++i)
+        level[i] = g->ring_radius[i] + 1e-9 < M_PI / 2 ? sin(g->ring_radius[i] + 1e-9) : 2; /* 2: none */
     pv_open_grid_half_space(g, zenith, level, 0, sure_above);
     pv_open_grid_half_space(g, nadir, level, 0, sure_below);
     const double t_[3] = {-t[0], -t[1], -t[2]}, b_[3] = {-b[0], -b[1], -b[2]}, n_[3] = {-n[0], -n[1], -n[2]};

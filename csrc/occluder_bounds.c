@@ -357,6 +357,8 @@ void pv_open_grid_init(pv_open_grid *grid)
     for (int i = 0; i <= R; ++i) grid->ring_theta[i] = asin(sqrt((double)i / R));
     grid->sector_tangent[0] = 0;
     for (int k = 1; k < S / 4; ++k) grid->sector_tangent[k] = tan(2 * M_PI * k / S);
+    for (int j = 0; j < S; ++j) grid->centre_cos[j] = cos(2 * M_PI * (j + 0.5) / S), grid->centre_sin[j] = sin(2 * M_PI * (j + 0.5) / S);
+    for (int k = 0; k < S / 2; ++k) grid->step_cos[k] = cos(2 * M_PI * k / S), grid->step_sin[k] = sin(2 * M_PI * k / S);
     for (int i = 0; i < R; ++i) {
         double lo = grid->ring_theta[i], hi = grid->ring_theta[i + 1], mid = 0.5 * (lo + hi);
         /* from the centre: along the meridian at most half the ring's height,
@@ -377,15 +379,62 @@ void pv_open_grid_init(pv_open_grid *grid)
  * seen by a ring: the centre of sector j, at polar angle m and azimuth
  * phi_j, gives w . c = A + B cos(phi_j - psi), A = w_z cos m,
  * B = sin m |w_xy|, so the sectors in it form one run of azimuths around
- * psi: one acos per ring instead of a dot product per cell. */
+ * psi.  Once per plane: the sectors on either side of psi (sector `last`
+ * just before it, last + 1 just after), and the cos and sin of their
+ * distances to psi; the k-th sector further on each side is then k sectors
+ * further, cos(delta + k s) by the sum formula: a few multiplications per
+ * ring instead of a dot product per cell. */
 typedef struct ring_plane {
-    double z, xy, psi; /* w_z, |w_xy| and the azimuth of w */
+    double z, xy;       /* w_z, |w_xy| */
+    int last;           /* the sector whose centre is the last at or before psi */
+    double after[3];    /* cos, sin of the distance from psi to the next centre (sector last + 1), and
+                           the distance itself (rounded: only to guess where a run ends) */
+    double before[3];   /* the same back to the centre of sector last */
 } ring_plane;
 
-static ring_plane ring_plane_of(const double w[3])
+static ring_plane ring_plane_of(const pv_open_grid *grid, const double w[3])
 {
-    ring_plane p = {w[2], sqrt(w[0] * w[0] + w[1] * w[1]), atan2(w[1], w[0])};
+    enum { S = PV_OPEN_SECTORS };
+    ring_plane p = {w[2], sqrt(w[0] * w[0] + w[1] * w[1]), 0, {1, 0, 0}, {1, 0, 0}};
+    if (!(p.xy > 0)) return p; /* every centre at the same w . c: the ring is all in or all out */
+    const double cx = w[0] / p.xy, cy = w[1] / p.xy;
+    /* the sector that holds psi, and the centre at or before psi: a rounding
+     * may move it by one, the distances below stay exact and in order */
+    const int j = pv_open_grid_sector(grid, cx, cy);
+    const int past = cy * grid->centre_cos[j] - cx * grid->centre_sin[j] >= 0; /* sin(psi - centre j) */
+    p.last = past ? j : (j + S - 1) % S;
+    const int next = (p.last + 1) % S;
+    p.after[0] = grid->centre_cos[next] * cx + grid->centre_sin[next] * cy;
+    p.after[1] = grid->centre_sin[next] * cx - grid->centre_cos[next] * cy;
+    p.before[0] = cx * grid->centre_cos[p.last] + cy * grid->centre_sin[p.last];
+    p.before[1] = cy * grid->centre_cos[p.last] - cx * grid->centre_sin[p.last];
+    /* the distances themselves, to guess with: less than a sector, so their sines within 2e-4 */
+    p.after[2] = p.after[1], p.before[2] = p.before[1];
     return p;
+}
+
+/* acos within 7e-5 rad (Abramowitz and Stegun 4.4.45): only a guess. */
+static double acos_guess(double x)
+{
+    const double a = fabs(x), r = sqrt(1 - a) * (1.5707288 + a * (-0.2121144 + a * (0.0742610 - 0.0187293 * a)));
+    return x >= 0 ? r : M_PI - r;
+}
+
+/* How many sectors in a row, from the one at distance delta (cos, sin,
+ * angle) on, k sectors further each, have B cos(delta + k s) >= need: a
+ * prefix, as the cosine falls over [0, pi] (at most half the ring).  The
+ * count is guessed from half, about acos(need / B), then settled by the
+ * exact test of the sectors at its end: the guess only saves steps. */
+static int side_count(const pv_open_grid *grid, const double delta[3], double b, double need, double half)
+{
+    enum { H = PV_OPEN_SECTORS / 2 };
+#define PV_IN(k) (b * (delta[0] * grid->step_cos[k] - delta[1] * grid->step_sin[k]) >= need)
+    const double guess = (half - delta[2]) * (PV_OPEN_SECTORS / (2 * M_PI)) + 1; /* sectors within half */
+    int n = guess < 0 ? 0 : guess > H ? H : (int)guess;
+    while (n < H && PV_IN(n)) n++;
+    while (n > 0 && !PV_IN(n - 1)) n--;
+    return n;
+#undef PV_IN
 }
 
 /* Far beyond the rounding of a dot product of unit vectors (1e-16) and far
@@ -404,14 +453,13 @@ static uint64_t ring_sectors(const pv_open_grid *grid, int i, const ring_plane *
     level += wide ? -LEVEL_SLACK : LEVEL_SLACK;
     if (a - bxy >= level) return ~0ull; /* the whole ring */
     if (a + bxy < level) return 0;
-    /* here bxy > LEVEL_SLACK / 2 > 0: cos(phi - psi) >= q on |phi - psi| <= half */
-    const double half = acos(fmax(-1.0, fmin(1.0, (level - a) / bxy)));
-    const double sector = 2 * M_PI / S;
-    /* sectors j with (j + 0.5) sector in [psi - half, psi + half] */
-    double lo = ceil((p->psi - half) / sector - 0.5), hi = floor((p->psi + half) / sector - 0.5);
-    if (hi < lo) return 0;
-    if (hi - lo + 1 >= S) return ~0ull;
-    int count = (int)(hi - lo) + 1, first = (int)(lo - S * floor(lo / S)); /* lo mod S, in [0, S) */
+    /* here bxy > LEVEL_SLACK / 2 > 0: the sectors with bxy cos(phi - psi) >= level - a */
+    const double need = level - a, q = need / bxy, half = acos_guess(q < -1 ? -1 : q > 1 ? 1 : q);
+    const int after = side_count(grid, p->after, bxy, need, half), before = side_count(grid, p->before, bxy, need, half);
+    const int count = after + before;
+    if (count >= S) return ~0ull;
+    if (!count) return 0;
+    const int first = (p->last - before + 1 + S) % S;
     uint64_t run = (1ull << count) - 1;
     return first ? (run << first) | (run >> (S - first)) : run;
 }
@@ -419,7 +467,7 @@ static uint64_t ring_sectors(const pv_open_grid *grid, int i, const ring_plane *
 void pv_open_grid_half_space(const pv_open_grid *grid, const double w[3], const double level[PV_OPEN_RINGS], int wide,
                              uint64_t out[PV_OPEN_RINGS])
 {
-    const ring_plane p = ring_plane_of(w);
+    const ring_plane p = ring_plane_of(grid, w);
     for (int i = 0; i < PV_OPEN_RINGS; ++i) out[i] = ring_sectors(grid, i, &p, level[i], wide);
 }
 
@@ -451,12 +499,12 @@ static uint32_t mark_cone(const pv_open_grid *grid, const double axis[3], double
     uint32_t queries = 0;
     alpha += DIRECTION_MARGIN;
     const double a[3] = {dot(axis, t), dot(axis, b), dot(axis, n)};
-    const ring_plane cone = ring_plane_of(a);
+    const ring_plane cone = ring_plane_of(grid, a);
     ring_plane edge[3];
     if (triangle)
         for (int k = 0; k < 3; ++k) {
             const double e[3] = {dot(triangle->edge[k], t), dot(triangle->edge[k], b), dot(triangle->edge[k], n)};
-            edge[k] = ring_plane_of(e);
+            edge[k] = ring_plane_of(grid, e);
         }
     const double theta = acos(fmax(-1.0, fmin(1.0, a[2])));
     const double cos_alpha = cos(alpha), sin_alpha = sin(alpha);

@@ -12,6 +12,7 @@
 #ifndef PVACC_OCCLUDER_BOUNDS_H
 #define PVACC_OCCLUDER_BOUNDS_H
 
+#include <math.h>
 #include <stddef.h>
 #include <stdint.h>
 
@@ -54,14 +55,32 @@ typedef struct pv_open_grid {
     double ring_theta[PV_OPEN_RINGS + 1]; /* angle from the normal at each ring edge */
     double ring_mid_cos[PV_OPEN_RINGS], ring_mid_sin[PV_OPEN_RINGS]; /* of the polar angle of the ring's centres */
     double sector_tangent[PV_OPEN_SECTORS / 4]; /* [k]: tan of the k-th sector edge in a quadrant, k = 1 .. S/4 - 1 */
+    double centre_cos[PV_OPEN_SECTORS], centre_sin[PV_OPEN_SECTORS]; /* of each sector centre's azimuth */
+    double step_cos[PV_OPEN_SECTORS / 2], step_sin[PV_OPEN_SECTORS / 2]; /* of k sectors' angle */
 } pv_open_grid;
 
 void pv_open_grid_init(pv_open_grid *grid);
 
+/* The sector of the grid that holds the azimuth of (x, y) (counted
+ * counter-clockwise from +x, as atan2 would give it): the sector within the
+ * quadrant of (|x|, |y|) by comparing |y| with |x| times its edges' tangents,
+ * then mirrored into its quadrant; no atan2 (the per-ray path uses it).  Directions
+ * within rounding (1e-16 rad) of an edge may land on either side of it: the
+ * classification's margins (1e-6 rad) do not depend on which. */
+static inline int pv_open_grid_sector(const pv_open_grid *g, double x, double y)
+{
+    enum { S = PV_OPEN_SECTORS, Q = PV_OPEN_SECTORS / 4 };
+    const double a = fabs(x), b = fabs(y);
+    int m = 0; /* edges k = 1 .. Q - 1 that the azimuth has passed in its quadrant */
+    for (int half = Q / 2; half >= 1; half /= 2) m += b >= a * g->sector_tangent[m + half] ? half : 0;
+    if (y >= 0) return x >= 0 ? m : S / 2 - 1 - m;
+    return x < 0 ? S / 2 + m : S - 1 - m;
+}
+
 /* Per ring i, the sectors whose centres c satisfy w . c >= level[i] (w a unit
  * vector in local coordinates): widened (wide = 1: every such sector, and
  * perhaps a few within 1e-12 of the level) or narrowed (wide = 0: only such
- * sectors).  One acos per ring, not a dot product per cell. */
+ * sectors).  A few multiplications per ring, not a dot product per cell. */
 void pv_open_grid_half_space(const pv_open_grid *grid, const double w[3], const double level[PV_OPEN_RINGS], int wide,
                              uint64_t out[PV_OPEN_RINGS]);
 

@@ -38,7 +38,7 @@ static void ring_runs_match_cell_by_cell_tests(void **state)
         if (trial % 11 == 0) w[2] = 0;                               /* in the tangent plane */
         length = sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
         for (int k = 0; k < 3; ++k) w[k] /= length;
-        const ring_plane p = ring_plane_of(w);
+        const ring_plane p = ring_plane_of(&g, w);
         for (int i = 0; i < PV_OPEN_RINGS; ++i) {
             /* levels spread over the ring's range of w . c, and exactly at a centre */
             const double a = w[2] * g.ring_mid_cos[i], bxy = g.ring_mid_sin[i] * p.xy;
