@@ -357,7 +357,10 @@ void pv_open_grid_init(pv_open_grid *grid)
     for (int i = 0; i <= R; ++i) grid->ring_theta[i] = asin(sqrt((double)i / R));
     grid->sector_tangent[0] = 0;
     for (int k = 1; k < S / 4; ++k) grid->sector_tangent[k] = tan(2 * M_PI * k / S);
-    for (int j = 0; j < S; ++j) grid->centre_cos[j] = cos(2 * M_PI * (j + 0.5) / S), grid->centre_sin[j] = sin(2 * M_PI * (j + 0.5) / S);
+    for (int j = 0; j < S; ++j) {
+        grid->centre_cos[j] = cos(2 * M_PI * (j + 0.5) / S);
+        grid->centre_sin[j] = sin(2 * M_PI * (j + 0.5) / S);
+    }
     for (int k = 0; k < S / 2; ++k) grid->step_cos[k] = cos(2 * M_PI * k / S), grid->step_sin[k] = sin(2 * M_PI * k / S);
     for (int i = 0; i < R; ++i) {
         double lo = grid->ring_theta[i], hi = grid->ring_theta[i + 1], mid = 0.5 * (lo + hi);
@@ -455,7 +458,8 @@ static uint64_t ring_sectors(const pv_open_grid *grid, int i, const ring_plane *
     if (a + bxy < level) return 0;
     /* here bxy > LEVEL_SLACK / 2 > 0: the sectors with bxy cos(phi - psi) >= level - a */
     const double need = level - a, q = need / bxy, half = acos_guess(q < -1 ? -1 : q > 1 ? 1 : q);
-    const int after = side_count(grid, p->after, bxy, need, half), before = side_count(grid, p->before, bxy, need, half);
+    const int after = side_count(grid, p->after, bxy, need, half);
+    const int before = side_count(grid, p->before, bxy, need, half);
     const int count = after + before;
     if (count >= S) return ~0ull;
     if (!count) return 0;
