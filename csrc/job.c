@@ -224,6 +224,13 @@ static int by_normal(const void *a, const void *b)
     return (x->index > y->index) - (x->index < y->index);
 }
 
+static int by_place(const void *a, const void *b)
+{
+    const normal_key *x = a, *y = b;
+    if (x->place != y->place) return x->place < y->place ? -1 : 1;
+    return (x->index > y->index) - (x->index < y->index);
+}
+
 /* 21 bits of each coordinate in [0, 1], interleaved: neighbours in space are
  * mostly neighbours in this order. */
 static uint64_t morton(const double unit[3])
@@ -241,7 +248,11 @@ static uint64_t morton(const double unit[3])
 
 /* Groups equal normals (bitwise) together and, among them, orders points
  * along a space-filling curve, so that neighbours come one after another
- * (they share the open-sky classification, estimator.c). */
+ * (they share the open-sky classification, estimator.c).  A point whose
+ * normal no other point has (a curved surface) shares nothing with the
+ * points of nearby normals: those points come last, along the same curve,
+ * so that neighbours in space follow each other there too (coherent rays;
+ * a chunk's points see the same clutter, estimator.c's over_budget). */
 static void sort_by_normal(size_t *order, size_t n, const double *normals, const double *positions,
                            const double center[3], double half_extent)
 {
@@ -256,7 +267,15 @@ static void sort_by_normal(size_t *order, size_t n, const double *normals, const
         keys[i].index = i;
     }
     qsort(keys, n, sizeof *keys, by_normal);
-    for (size_t i = 0; i < n; ++i) order[i] = keys[i].index;
+    size_t shared = 0, alone = 0;
+    for (size_t i = 0; i < n; ++i) {
+        const int single = (i == 0 || memcmp(keys[i].n, keys[i - 1].n, sizeof keys[i].n)) &&
+                           (i + 1 == n || memcmp(keys[i].n, keys[i + 1].n, sizeof keys[i].n));
+        if (single) keys[alone++] = keys[i]; /* alone <= i: the unread keys stay in place */
+        else order[shared++] = keys[i].index;
+    }
+    qsort(keys, alone, sizeof *keys, by_place);
+    for (size_t i = 0; i < alone; ++i) order[shared + i] = keys[i].index;
     free(keys);
 }
 
