@@ -272,6 +272,21 @@ static void build_table(const pv_estimator *e, pv_worker_state *s, const double 
             total += value;
             lit++;
         }
+    /* the sky's small bright peaks, which the probes can miss: each lifts the
+     * cell that holds it (a map's sun of a few pixels) */
+    const double(*peak)[3];
+    const float *peak_value;
+    const uint32_t peaks = pv_sky_peaks(e->sky, &peak, &peak_value);
+    for (uint32_t k = 0; k < peaks; ++k) {
+        const double *p = peak[k];
+        const double x = p[0] * t[0] + p[1] * t[1] + p[2] * t[2], y = p[0] * b[0] + p[1] * b[1] + p[2] * b[2];
+        if (!(p[0] * n[0] + p[1] * n[1] + p[2] * n[2] > 0)) continue; /* behind the face */
+        const double azimuth = atan2(y, x);
+        int i = (int)((x * x + y * y) * R), j = (int)((azimuth < 0 ? azimuth + 2 * M_PI : azimuth) * (S / (2 * M_PI)));
+        i = i < 0 ? 0 : i >= R ? R - 1 : i, j = j < 0 ? 0 : j >= S ? S - 1 : j;
+        double *cell = &s->cell_probability[i * S + j];
+        if (*cell >= 0 && peak_value[k] > *cell) total += peak_value[k] - *cell, *cell = peak_value[k];
+    }
     for (int i = 0; i < R; ++i) {
         double ring = 0;
         for (int j = 0; j < S; ++j) {
@@ -806,10 +821,9 @@ static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
             basis_of = which;
         }
         double cos_theta = 1 - u * (1 - cos_max), sin_theta = sqrt(fmax(0.0, 1 - cos_theta * cos_theta));
-        /* the azimuth around the sun in single precision: 1e-7 rad at most
-         * 0.27 deg from the sun's centre moves a ray by 5e-10 rad */
-        float around = (float)(2 * M_PI * v);
-        double local[3] = {sin_theta * cosf(around), sin_theta * sinf(around), cos_theta}, d[3];
+        double around_cos, around_sin; /* of the azimuth around the sun */
+        pv_turn_cos_sin(v, &around_cos, &around_sin);
+        double local[3] = {sin_theta * around_cos, sin_theta * around_sin, cos_theta}, d[3];
         pv_to_world(local, st, sb, sun, d);
         double c = n[0] * d[0] + n[1] * d[1] + n[2] * d[2];
         if (c <= 0 || d[2] <= 0) { /* behind the face or below the horizon */
@@ -1175,10 +1189,9 @@ void pv_estimate_cell_sun(const pv_estimator *e, const pv_point_source *source, 
         /* the direction: uniform on the disc */
         double u = pv_unit(bits), v = pv_unit(pv_mix64(bits));
         double cos_theta = 1 - u * (1 - cos_max), sin_theta = sqrt(fmax(0.0, 1 - cos_theta * cos_theta));
-        /* the azimuth around the sun in single precision: 1e-7 rad at most
-         * 0.27 deg from the sun's centre moves a ray by 5e-10 rad */
-        float around = (float)(2 * M_PI * v);
-        double local[3] = {sin_theta * cosf(around), sin_theta * sinf(around), cos_theta}, d[3];
+        double around_cos, around_sin; /* of the azimuth around the sun */
+        pv_turn_cos_sin(v, &around_cos, &around_sin);
+        double local[3] = {sin_theta * around_cos, sin_theta * around_sin, cos_theta}, d[3];
         pv_to_world(local, st, sb, sun, d);
         double c = n[0] * d[0] + n[1] * d[1] + n[2] * d[2];
         if (c <= 0 || d[2] <= 0) continue;

@@ -74,6 +74,9 @@ struct pvacc_sky {
     size_t lower_node_count;
     float table[PV_SKY_TABLE_ROWS * PV_SKY_TABLE_COLS];
     int horizon_brightening; /* the table's row just above the horizon outshines the one above it */
+    double peak_direction[PV_SKY_PEAKS][3];
+    float peak_value[PV_SKY_PEAKS];
+    uint32_t peak_count;
 };
 
 const pv_beam *pv_sky_beam(const pvacc_sky *sky) { return &sky->beam; }
@@ -85,6 +88,48 @@ int pv_sky_ground_is_black(const pvacc_sky *sky)
     return sky->kind == PV_SKY_TABULATED ? sky->map_lower_black : sky->ground_radiance == 0;
 }
 int pv_sky_brightens_at_horizon(const pvacc_sky *sky) { return sky->horizon_brightening; }
+uint32_t pv_sky_peaks(const pvacc_sky *sky, const double (**directions)[3], const float **values)
+{
+    *directions = sky->peak_direction, *values = sky->peak_value;
+    return sky->peak_count;
+}
+
+/* The table's cells at least as bright as all eight neighbours and brighter
+ * than one (a source of two cells is a plateau; azimuth wraps, the first and
+ * last rows have neighbours on one side only), the brightest PV_SKY_PEAKS of
+ * them, brightest first. */
+static void find_peaks(pvacc_sky *sky)
+{
+    enum { ROWS = PV_SKY_TABLE_ROWS, COLS = PV_SKY_TABLE_COLS };
+    sky->peak_count = 0;
+    for (int row = 0; row < ROWS; ++row)
+        for (int col = 0; col < COLS; ++col) {
+            const float value = sky->table[row * COLS + col];
+            int peak = value > 0, above_one = 0;
+            for (int dr = -1; dr <= 1 && peak; ++dr)
+                for (int dc = -1; dc <= 1 && peak; ++dc) {
+                    const int r = row + dr, c = (col + dc + COLS) % COLS;
+                    if (!(dr || dc) || r < 0 || r >= ROWS) continue;
+                    const float other = sky->table[r * COLS + c];
+                    if (!(value >= other)) peak = 0;
+                    above_one |= value > other;
+                }
+            if (!peak || !above_one) continue;
+            uint32_t at = sky->peak_count < PV_SKY_PEAKS ? sky->peak_count++ : PV_SKY_PEAKS;
+            if (at == PV_SKY_PEAKS) { /* full: replaces the faintest, if brighter */
+                if (!(value > sky->peak_value[PV_SKY_PEAKS - 1])) continue;
+                at = PV_SKY_PEAKS - 1;
+            }
+            for (; at > 0 && sky->peak_value[at - 1] < value; --at) { /* kept in order, brightest first */
+                sky->peak_value[at] = sky->peak_value[at - 1];
+                memcpy(sky->peak_direction[at], sky->peak_direction[at - 1], sizeof sky->peak_direction[0]);
+            }
+            const double z = 1 - 2 * (row + 0.5) / ROWS, sz = sqrt(1 - z * z), az = 2 * M_PI * (col + 0.5) / COLS;
+            sky->peak_value[at] = value;
+            sky->peak_direction[at][0] = sz * sin(az), sky->peak_direction[at][1] = sz * cos(az);
+            sky->peak_direction[at][2] = z;
+        }
+}
 int pv_sky_is_piecewise_uniform(const pvacc_sky *sky)
 {
     return sky->kind == PV_SKY_UNIFORM || (sky->kind == PV_SKY_CIE && sky->cie_type == 5);
@@ -373,6 +418,7 @@ static pvacc_status update_derived(pvacc_sky *sky)
                 if (value > *cell) *cell = value;
                 if (value > sky->max_radiance) sky->max_radiance = value;
             }
+    find_peaks(sky);
     return PVACC_OK;
 }
 

@@ -76,6 +76,12 @@ const float *pv_sky_patch_shares(const pvacc_sky *sky, uint32_t *patch_count, ui
 double pv_sky_radiance(const pvacc_sky *sky, const double d[3]);
 /* Table value for unit direction d (nearest cell). */
 float pv_sky_table_lookup(const pvacc_sky *sky, const double d[3]);
+/* The table's brightest local peaks (cells brighter than their eight
+ * neighbours, at most PV_SKY_PEAKS): small bright sources such as a sun in a
+ * map, which a per-point importance cell's probes can miss.  Returns their
+ * count; directions (unit, the cell's centre) and values. */
+#define PV_SKY_PEAKS 32
+uint32_t pv_sky_peaks(const pvacc_sky *sky, const double (**directions)[3], const float **values);
 /* Whether the table's row just above the horizon is brighter than the row
  * above it somewhere (a sky brighter towards the horizon: its band can fall
  * between an importance cell's probes). */

@@ -187,13 +187,12 @@ static double pixel_integral(int row, int col, const double n[3])
     return front > 0 && cos(0.5 * (a0 + a1)) > 0 ? front * polar : 0;
 }
 
-static void tabulated_sky_with_a_small_bright_sun(void **state)
+/* A map with a sun of 2 x 2 pixels at (sun_row, sun_col). */
+static void small_bright_sun(int sun_row, int sun_col)
 {
-    (void)state;
     static float map[MW * MH];
     for (int r = 0; r < MH; ++r)
         for (int c = 0; c < MW; ++c) map[r * MW + c] = r < MH / 2 ? 1.0f : 0.2f;
-    const int sun_row = 28, sun_col = 20; /* about 40 deg altitude, 29 deg east of north */
     for (int r = sun_row; r < sun_row + 2; ++r)
         for (int c = sun_col; c < sun_col + 2; ++c) map[r * MW + c] = 2000.0f;
     pvacc_sky *sky;
@@ -221,8 +220,8 @@ static void tabulated_sky_with_a_small_bright_sun(void **state)
             double acc[POINTS], se[POINTS];
             ASSERT_OK(context, ref_run(context, p.scene, sky, &p.points, &settings, acc, se, &cell));
             char label[96];
-            snprintf(label, sizeof label, "tabulated sun map, %s plane, %s", k ? "north" : "horizontal",
-                     sampler_name(samplers[s]));
+            snprintf(label, sizeof label, "tabulated sun map (%d, %d), %s plane, %s", sun_row, sun_col,
+                     k ? "north" : "horizontal", sampler_name(samplers[s]));
             /* The sun carries 43 % of E_ref through 4 of 32768 pixels: cosine
              * sampling rarely finds it (sigma ~0.05 at 2048 samples, asserted
              * unbiased only); sky importance must be an order of magnitude better. */
@@ -231,6 +230,17 @@ static void tabulated_sky_with_a_small_bright_sun(void **state)
         pvacc_scene_destroy(p.scene);
     }
     pvacc_sky_destroy(sky);
+}
+
+/* Wherever the sun falls against the importance cells' probes: the probes
+ * of a horizontal plane's cell that holds the first sun sit exactly on a
+ * table column's edge (its sampling once hung on the rounding of a cosine);
+ * the second lies off every edge, nearer the north plane's horizon. */
+static void tabulated_sky_with_a_small_bright_sun(void **state)
+{
+    (void)state;
+    small_bright_sun(28, 20); /* about 40 deg altitude, 29 deg east of north */
+    small_bright_sun(49, 109); /* about 20 deg altitude, 154 deg */
 }
 
 int main(void)

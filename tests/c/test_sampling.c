@@ -69,12 +69,36 @@ static void owen_sobol_net_matches_scrambling_each_dimension(void **state)
     }
 }
 
+/* The turn's cos and sin against libm's at every quarter and eighth turn,
+ * at both sides of each, and at 2^20 + 1 evenly spread v: within 1e-11. */
+static void turn_cos_sin_matches_libm(void **state)
+{
+    (void)state;
+    double worst = 0;
+    const uint32_t n = (1u << 20) + 1;
+    for (uint32_t i = 0; i <= n + 16; ++i) {
+        double v = i < n ? (double)i / n : (double)(i - n) / 8; /* eighths, 1 included */
+        for (int side = -1; side <= 1; ++side) {
+            double w = side < 0 ? nextafter(v, 0) : side > 0 ? nextafter(v, 1) : v;
+            if (w < 0 || w > 1) continue;
+            double c, s;
+            pv_turn_cos_sin(w, &c, &s);
+            double dc = fabs(c - cos(2 * M_PI * w)), ds = fabs(s - sin(2 * M_PI * w));
+            worst = dc > worst ? dc : worst;
+            worst = ds > worst ? ds : worst;
+        }
+    }
+    printf("  worst error %.2e\n", worst);
+    assert_true(worst < 1e-11);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(bit_reversal_matches_its_definition),
         cmocka_unit_test(sobol_second_dimension_matches_its_direction_numbers),
         cmocka_unit_test(owen_sobol_net_matches_scrambling_each_dimension),
+        cmocka_unit_test(turn_cos_sin_matches_libm),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
