@@ -136,7 +136,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--baseline", help="git revision of the baseline build")
     ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--cases", default="", help="comma-separated case names (default: all)")
+    ap.add_argument("--cases", default="", help="case names or their beginnings, separated by ';' (default: all)")
     ap.add_argument("--out", default=os.path.join(ROOT, "docs"))
     ap.add_argument("--child", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -147,7 +147,10 @@ def main():
     current = os.path.abspath(os.environ.get("PVACC_LIBRARY", os.path.join(ROOT, "build", "libpvacc.so")))
     if not os.path.exists(current):
         ap.error("no current library at %s (build it, or set PVACC_LIBRARY)" % current)
-    cases = [c for c in args.cases.split(",") if c] or list(CASES)
+    wanted = [w.strip() for w in args.cases.split(";") if w.strip()]
+    cases = [c for c in CASES if any(c.startswith(w) for w in wanted)] if wanted else list(CASES)
+    if not cases:
+        ap.error("no case begins with any of %s; cases: %s" % (wanted, "; ".join(CASES)))
     head = subprocess.run(["git", "-C", ROOT, "rev-parse", "--short", "HEAD"], capture_output=True,
                           text=True).stdout.strip()
     base_rev = subprocess.run(["git", "-C", ROOT, "rev-parse", "--short", args.baseline], check=True,
