@@ -547,6 +547,8 @@ static void classify_horizon(const pv_estimator *e, pv_worker_state *s, const do
  * may cost what theirs would (about 4 of them: the ball reaches a few point
  * spacings).  After one runs out, the chunk's next points skip theirs. */
 #define PV_CLASSIFY_WORK_PER_RAY 32
+/* Fewer rays than this at stake, and nothing proven: no fine table (below). */
+#define PV_FINE_MIN_RAYS 512
 #define PV_CLASSIFY_REUSE 4
 
 /* The most rays the estimate of a point may trace. */
@@ -610,6 +612,19 @@ static void classify_point(const pv_estimator *e, pv_worker_state *s, const doub
         s->over_budget = work > budget;
     }
     s->any_open = closed < R * S;
+    int blocked_any = 0;
+    for (int i = 0; i < R && e->piecewise_uniform; ++i) blocked_any |= s->blocked[i] != 0;
+    /* Nothing proven: sampled as without bounds, unless a piecewise-uniform
+     * sky's dark half (below the horizon over a black ground) is worth a
+     * table that samples only the rest.  It costs what some 60 rays do and
+     * saves 30-50 % of the variance: on bench/bench_engine.c's terrain, at
+     * equal error against no bounds, 0.60x at 256 samples with the table,
+     * 0.76x without it; 0.52x and 0.77x at 64. */
+    if (closed == R * S && !blocked_any && (!e->piecewise_uniform || rays < PV_FINE_MIN_RAYS)) return;
+    if (!s->horizon_valid) {
+        classify_horizon(e, s, t, b, n);
+        s->horizon_valid = 1;
+    }
     if (!e->piecewise_uniform) return;
     uint32_t exact = 0, sampled = 0;
     double value = 0, total = 0;
@@ -1005,7 +1020,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     if (!s->have_cache || memcmp(n, s->cached_normal, sizeof n) != 0) {
         s->cached_open = open_accessibility(e, n);
         if (e->sampler == PVACC_SAMPLER_SKY_IMPORTANCE) build_table(e, s, t, b, n);
-        if (e->bounds) classify_horizon(e, s, t, b, n);
+        s->horizon_valid = 0; /* classify_horizon, when a classification needs it */
         s->open_valid = 0; /* a classification holds for one normal */
         s->neighbour_valid = 0; /* and a neighbour's run sizes only runs of its orientation */
         if (!build_sun_weights(e, s, n)) {

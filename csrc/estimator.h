@@ -114,6 +114,7 @@ typedef struct pv_worker_state {
      * origins at least open_clearance above that plane: neighbours reuse it. */
     int open_valid;
     int over_budget;     /* a classification of this chunk ran out of work: the chunk's next points skip theirs */
+    int horizon_valid;   /* above and below hold for the cached normal */
     double open_anchor[3], open_radius, open_clearance;
     /* The last adaptive point's run, which sizes the next one's if it is
      * near, of the same orientation and open sky (the caller clears
