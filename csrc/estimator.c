@@ -541,9 +541,10 @@ static void classify_horizon(const pv_estimator *e, pv_worker_state *s, const do
  * leaves most of the hemisphere exact cuts the variance g-fold (7-9x on the
  * terrain of bench/bench_engine.c), which is worth (g - 1) rays per ray:
  * 32 units.  Measured there (1M triangles, classifications of ~13,800
- * units; speed at equal error against the engine without bounds): 0.5x at 64
- * samples, 0.67x at 256, 1.6x at 1024, 2.7x at 4096; with 8 units per ray
- * 0.6x, 0.86x, 0.77x, 2.7x.  A classification that its next neighbours reuse
+ * units; speed at equal error against the engine without bounds,
+ * docs/bench_engine.md): 0.76x at 64 samples, 0.73x at 256, 1.7x at 1024,
+ * 2.7x at 4096; 8 units per ray gave up the terrain's classifications at
+ * 1024 samples (0.77x there).  A classification that its next neighbours reuse
  * may cost what theirs would (about 4 of them: the ball reaches a few point
  * spacings).  After one runs out, the chunk's next points skip theirs. */
 #define PV_CLASSIFY_WORK_PER_RAY 32

@@ -689,7 +689,7 @@ static int leaf_cone(const pv_occluder_bounds *bounds, const leaf *f, uint32_t f
 }
 
 /* The work of a classification, in units of one ring query (mark_cone's
- * ring_sectors, with its acos: about 35 ns here); measured on the terrain of
+ * ring_sectors: about 30 ns here); measured on the terrain of
  * bench/bench_engine.c, a node visited costs about two, a triangle examined
  * about four. */
 #define WORK_NODE 2
