@@ -81,24 +81,28 @@ def child(case):
 
 def answer_difference(a_path, b_path):
     """How far apart two builds' answers are: the largest texel difference,
-    in Acc and in units of the texel's error bar; where they differ, the RMS
-    of the difference over its error bar (about 1 or less: consistent; it is
-    less where the two builds share their random numbers), the mean error
-    bars of both (a change of variance) and the share of texels whose sample
-    counts differ."""
+    in Acc and in units of its combined error bar sqrt(sa^2 + sb^2) (the
+    spread of the difference of two independent estimates); where they
+    differ, the RMS of that ratio (about 1 or less: consistent; less where
+    the two builds share their random numbers), the mean error bars of both
+    (a change of variance) and the share of texels whose sample counts
+    differ."""
     import numpy as np
     a, b = np.load(a_path), np.load(b_path)
     if a["acc"].shape != b["acc"].shape:
         return "different texels"
     d = np.abs(a["acc"] - b["acc"])
-    sd = np.maximum(np.minimum(a["sd"], b["sd"]), 1e-300)
-    text = "max abs diff %.2g (%.2g sigma), sample counts differ at %.3g %% of texels" % (
-        float(d.max(initial=0)), float((d / sd).max(initial=0)), 100 * float(np.mean(a["n"] != b["n"])))
     both = np.hypot(a["sd"], b["sd"])
     moved = (d > 0) & (both > 0)
+    z = d[moved] / both[moved]
+    exact_moved = int(np.sum((d > 0) & ~(both > 0)))  # texels exact in both builds that still differ
+    text = "max abs diff %.2g (%.2g combined sigma), sample counts differ at %.3g %% of texels" % (
+        float(d.max(initial=0)), float(z.max(initial=0)), 100 * float(np.mean(a["n"] != b["n"])))
+    if exact_moved:
+        text += ", %d texels exact in both but different" % exact_moved
     if moved.any():
         text += "; where they differ, RMS of diff / combined sigma %.2f; mean sigma %.4g -> %.4g" % (
-            float(np.sqrt(np.mean((d[moved] / both[moved]) ** 2))), float(np.mean(a["sd"])), float(np.mean(b["sd"])))
+            float(np.sqrt(np.mean(z ** 2))), float(np.mean(a["sd"])), float(np.mean(b["sd"])))
     return text
 
 
