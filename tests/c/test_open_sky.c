@@ -305,12 +305,122 @@ static void thread_count_does_not_matter(void **state)
     pvacc_sky_destroy(sky);
 }
 
+/* A rough height field (0.2 m triangles, ridges of 0.3 m and 0.1 m) and
+ * points on it, each with its own normal: every cluster near a point reaches
+ * above its plane, so classifying a point costs far more work than 64 rays
+ * are worth.  Whichever path a point takes (at 64 samples: nothing proven,
+ * sampled as without bounds; at 4096: classified, its open cells exact),
+ * the estimate must agree with tracing every ray. */
+enum { ROUGH_SIDE = 100, ROUGH_POINTS = 48 };
+
+static void rough_height(double x, double y, double *z)
+{
+    *z = 0.3 * sin(3.1 * x) * cos(2.3 * y) + 0.1 * sin(7.0 * x + 5.0 * y);
+}
+
+static pvacc_scene *rough_field(int bounds, double *positions, double *normals, double *sizes)
+{
+    static float v[3 * ROUGH_SIDE * ROUGH_SIDE];
+    static uint32_t t[6 * (ROUGH_SIDE - 1) * (ROUGH_SIDE - 1)];
+    for (int j = 0; j < ROUGH_SIDE; ++j)
+        for (int i = 0; i < ROUGH_SIDE; ++i) {
+            double x = 0.2 * (i - ROUGH_SIDE / 2), y = 0.2 * (j - ROUGH_SIDE / 2), z;
+            rough_height(x, y, &z);
+            float *p = v + 3 * (j * ROUGH_SIDE + i);
+            p[0] = (float)x, p[1] = (float)y, p[2] = (float)z;
+        }
+    uint32_t k = 0;
+    for (int j = 0; j + 1 < ROUGH_SIDE; ++j)
+        for (int i = 0; i + 1 < ROUGH_SIDE; ++i) {
+            uint32_t a = (uint32_t)(j * ROUGH_SIDE + i), b = a + 1, c = a + ROUGH_SIDE, d = c + 1;
+            uint32_t *q = t + 3 * k;
+            q[0] = a, q[1] = b, q[2] = d, q[3] = a, q[4] = d, q[5] = c;
+            k += 2;
+        }
+    pvacc_scene *scene;
+    uint32_t mesh;
+    ASSERT_OK(context, pvacc_scene_create(context, &scene));
+    ASSERT_OK(context, pvacc_scene_set_occluder_bounds(scene, bounds));
+    ASSERT_OK(context, pvacc_scene_add_mesh(scene, "rough", v, ROUGH_SIDE * ROUGH_SIDE, t, k, &mesh));
+    ASSERT_OK(context, pvacc_scene_add_instance(scene, mesh, NULL, NULL));
+    ASSERT_OK(context, pvacc_scene_commit(scene));
+    /* centroids of triangles near the middle, with their face normals */
+    for (int p = 0; p < ROUGH_POINTS; ++p) {
+        const uint32_t tri = (uint32_t)((40 + p % 7 * 3) * (ROUGH_SIDE - 1) + 40 + p / 7 * 3) * 2 + (uint32_t)(p & 1);
+        double c[3][3], e1[3], e2[3];
+        for (int m = 0; m < 3; ++m)
+            for (int q = 0; q < 3; ++q) c[m][q] = v[3 * t[3 * tri + m] + q];
+        for (int q = 0; q < 3; ++q) {
+            positions[3 * p + q] = (c[0][q] + c[1][q] + c[2][q]) / 3;
+            e1[q] = c[1][q] - c[0][q], e2[q] = c[2][q] - c[0][q];
+        }
+        double *n = normals + 3 * p;
+        n[0] = e1[1] * e2[2] - e1[2] * e2[1];
+        n[1] = e1[2] * e2[0] - e1[0] * e2[2];
+        n[2] = e1[0] * e2[1] - e1[1] * e2[0];
+        sizes[p] = 0.2;
+    }
+    return scene;
+}
+
+static void rough_surface_agrees_whichever_path(void **state)
+{
+    (void)state;
+    static double positions[3 * ROUGH_POINTS], normals[3 * ROUGH_POINTS], sizes[ROUGH_POINTS];
+    pvacc_scene *with = rough_field(1, positions, normals, sizes), *without = rough_field(0, positions, normals, sizes);
+    pvacc_sky *sky;
+    ASSERT_OK(context, pvacc_sky_create_uniform(context, &sky));
+    pvacc_points points = {ROUGH_POINTS, positions, normals, NULL, NULL, sizes, 1};
+    const uint32_t counts[2] = {64, 4096};
+    for (int c = 0; c < 2; ++c) {
+        pvacc_settings settings;
+        pvacc_settings_init(&settings);
+        settings.sampler = PVACC_SAMPLER_COSINE_STRATIFIED;
+        settings.samples = counts[c];
+        settings.seed = 9;
+        settings.extreme_refinement = 0;
+        double acc[2][ROUGH_POINTS], se[2][ROUGH_POINTS];
+        for (int b = 0; b < 2; ++b) {
+            pvacc_job *job;
+            ASSERT_OK(context, pvacc_job_create(context, b ? without : with, sky, &points, &settings, &job));
+            ASSERT_OK(context, pvacc_job_run(job));
+            ASSERT_OK(context, pvacc_job_get_point_results(job, acc[b], se[b], NULL, NULL, NULL));
+            pvacc_job_destroy(job);
+        }
+        int same = 0;
+        double worst = 0, mean_se[2] = {0, 0}, z2 = 0;
+        for (int p = 0; p < ROUGH_POINTS; ++p) {
+            const int equal =
+                !memcmp(&acc[0][p], &acc[1][p], sizeof(double)) && !memcmp(&se[0][p], &se[1][p], sizeof(double));
+            same += equal;
+            const double z = fabs(acc[0][p] - acc[1][p]) / hypot(se[0][p], se[1][p]);
+            worst = z > worst ? z : worst;
+            z2 += equal ? 0 : z * z;
+            mean_se[0] += se[0][p] / ROUGH_POINTS, mean_se[1] += se[1][p] / ROUGH_POINTS;
+        }
+        printf("  %u samples: %d of %d points bitwise as without bounds; worst |z| %.2f, RMS z of the others %.2f; "
+               "mean sigma %.4f with bounds, %.4f without\n",
+               counts[c], same, ROUGH_POINTS, worst, same < ROUGH_POINTS ? sqrt(z2 / (ROUGH_POINTS - same)) : 0.0,
+               mean_se[0], mean_se[1]);
+        /* 48 points: |z| > 4.5 has odds of 3e-4 (over 22 seeds of this case: mean z -0.03, RMS 1.00) */
+        assert_true(worst < 4.5);
+        if (c == 0) /* nothing proven on such a surface at 64 samples: the estimate is the one without bounds */
+            assert_true(same >= ROUGH_POINTS * 3 / 4);
+        else /* classified: much of each hemisphere exact, the error bars well below */
+            assert_true(same == 0 && mean_se[0] < 0.7 * mean_se[1]);
+    }
+    pvacc_scene_destroy(with);
+    pvacc_scene_destroy(without);
+    pvacc_sky_destroy(sky);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(skipped_rays_stratified), cmocka_unit_test(skipped_rays_importance),
         cmocka_unit_test(exact_open_fixed),        cmocka_unit_test(exact_open_fixed_bright_ground),
         cmocka_unit_test(exact_open_adaptive),     cmocka_unit_test(thread_count_does_not_matter),
+        cmocka_unit_test(rough_surface_agrees_whichever_path),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
