@@ -281,8 +281,9 @@ static void build_table(const pv_estimator *e, pv_worker_state *s, const double 
         const double *p = peak[k];
         const double x = p[0] * t[0] + p[1] * t[1] + p[2] * t[2], y = p[0] * b[0] + p[1] * b[1] + p[2] * b[2];
         if (!(p[0] * n[0] + p[1] * n[1] + p[2] * n[2] > 0)) continue; /* behind the face */
-        const double azimuth = atan2(y, x);
-        int i = (int)((x * x + y * y) * R), j = (int)((azimuth < 0 ? azimuth + 2 * M_PI : azimuth) * (S / (2 * M_PI)));
+        double azimuth = atan2(y, x);
+        azimuth += azimuth < 0 ? 2 * M_PI : 0;
+        int i = (int)((x * x + y * y) * R), j = (int)(azimuth * (S / (2 * M_PI)));
         i = i < 0 ? 0 : i >= R ? R - 1 : i, j = j < 0 ? 0 : j >= S ? S - 1 : j;
         double *cell = &s->cell_probability[i * S + j];
         if (*cell >= 0 && peak_value[k] > *cell) total += peak_value[k] - *cell, *cell = peak_value[k];
@@ -505,7 +506,8 @@ static void classify_horizon(const pv_estimator *e, pv_worker_state *s, const do
     const pv_open_grid *g = e->grid;
     /* Most cells are found a ring at a time: centres at an elevation beyond
      * the ring's radius (and 1e-9), by a half space of directions; only the
-     * band along the horizon is looked at cell by cell. */
+     * band along the horizon is looked at cell by cell, by the cell's exact
+     * extremes of z. */
     const double zenith[3] = {t[2], b[2], n[2]}, nadir[3] = {-t[2], -b[2], -n[2]};
     double level[PV_OPEN_RINGS];
     uint64_t sure_above[PV_OPEN_RINGS], sure_below[PV_OPEN_RINGS];
@@ -519,16 +521,11 @@ static void classify_horizon(const pv_estimator *e, pv_worker_state *s, const do
         uint64_t above = sure_above[i], below = sure_below[i];
         for (int j = 0; j < PV_OPEN_SECTORS; ++j) {
             if (((above | below) >> j) & 1) continue;
-            const double *c = g->centre[i * PV_OPEN_SECTORS + j];
-            double z = c[0] * t[2] + c[1] * b[2] + c[2] * n[2];
-            double elevation = asin(fmax(-1.0, fmin(1.0, z)));
-            int up = elevation - g->ring_radius[i] > 1e-9, down = elevation + g->ring_radius[i] < -1e-9;
-            if (!up && !down) { /* near the horizon: the cell's exact extremes of z */
-                double u0 = (double)i / PV_OPEN_RINGS, u1 = (double)(i + 1) / PV_OPEN_RINGS;
-                double p0 = 2 * M_PI * j / PV_OPEN_SECTORS, p1 = 2 * M_PI * (j + 1) / PV_OPEN_SECTORS, r, phi;
-                up = -frame_highest_z(&upside_down, u0, u1, p0, p1, &r, &phi) >= 0; /* the lowest z */
-                down = frame_highest_z(&upright, u0, u1, p0, p1, &r, &phi) <= 0;
-            }
+            const double u0 = (double)i / PV_OPEN_RINGS, u1 = (double)(i + 1) / PV_OPEN_RINGS;
+            const double p0 = 2 * M_PI * j / PV_OPEN_SECTORS, p1 = 2 * M_PI * (j + 1) / PV_OPEN_SECTORS;
+            double r, phi;
+            const int up = -frame_highest_z(&upside_down, u0, u1, p0, p1, &r, &phi) >= 0; /* the lowest z */
+            const int down = frame_highest_z(&upright, u0, u1, p0, p1, &r, &phi) <= 0;
             above |= (uint64_t)up << j;
             below |= (uint64_t)down << j;
         }
@@ -552,13 +549,18 @@ static void classify_horizon(const pv_estimator *e, pv_worker_state *s, const do
 #define PV_FINE_MIN_RAYS 512
 #define PV_CLASSIFY_REUSE 4
 
+/* Whether a point's run is sized by its error (a pilot, then the rest). */
+static int is_adaptive(const pv_estimator *e, const pv_point_plan *plan)
+{
+    return !plan->fixed_samples && e->target_stderr > 0 && e->max_batches > e->min_batches;
+}
+
 /* The most rays the estimate of a point may trace. */
 static uint64_t rays_at_stake(const pv_estimator *e, const pv_point_plan *plan)
 {
-    const int adaptive = !plan->fixed_samples && e->target_stderr > 0 && e->max_batches > e->min_batches;
     uint64_t directions = plan->fixed_samples ? plan->fixed_samples
-                          : adaptive          ? e->max_samples
-                                              : (uint64_t)e->max_batches * e->batch_size;
+                          : is_adaptive(e, plan) ? e->max_samples
+                                                 : (uint64_t)e->max_batches * e->batch_size;
     return directions + (directions / e->batch_size + 1) * e->sun_samples;
 }
 
@@ -1042,7 +1044,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
 
     const uint64_t point_seed = pv_hash3(e->seed ^ pv_mix64(plan->stream), plan->index, 0x9e3779b9ull);
     const double target_stderr = plan->target_stderr;
-    const int adaptive = !plan->fixed_samples && e->target_stderr > 0 && e->max_batches > e->min_batches;
+    const int adaptive = is_adaptive(e, plan);
     uint32_t first_size = e->batch_size, first_count = adaptive ? e->min_batches : e->max_batches;
     if (plan->fixed_samples) { /* 16 or more batches, as large as stratification rewards */
         first_size = e->batch_size;

@@ -215,20 +215,18 @@ typedef struct normal_key {
     size_t index;
 } normal_key;
 
-static int by_normal(const void *a, const void *b)
-{
-    const normal_key *x = a, *y = b;
-    int c = memcmp(x->n, y->n, sizeof x->n);
-    if (c) return c;
-    if (x->place != y->place) return x->place < y->place ? -1 : 1;
-    return (x->index > y->index) - (x->index < y->index);
-}
-
 static int by_place(const void *a, const void *b)
 {
     const normal_key *x = a, *y = b;
     if (x->place != y->place) return x->place < y->place ? -1 : 1;
     return (x->index > y->index) - (x->index < y->index);
+}
+
+static int by_normal(const void *a, const void *b)
+{
+    const normal_key *x = a, *y = b;
+    int c = memcmp(x->n, y->n, sizeof x->n);
+    return c ? c : by_place(a, b);
 }
 
 /* 21 bits of each coordinate in [0, 1], interleaved: neighbours in space are

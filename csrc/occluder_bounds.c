@@ -361,7 +361,10 @@ void pv_open_grid_init(pv_open_grid *grid)
         grid->centre_cos[j] = cos(2 * M_PI * (j + 0.5) / S);
         grid->centre_sin[j] = sin(2 * M_PI * (j + 0.5) / S);
     }
-    for (int k = 0; k < S / 2; ++k) grid->step_cos[k] = cos(2 * M_PI * k / S), grid->step_sin[k] = sin(2 * M_PI * k / S);
+    for (int k = 0; k < S / 2; ++k) {
+        grid->step_cos[k] = cos(2 * M_PI * k / S);
+        grid->step_sin[k] = sin(2 * M_PI * k / S);
+    }
     for (int i = 0; i < R; ++i) {
         double lo = grid->ring_theta[i], hi = grid->ring_theta[i + 1], mid = 0.5 * (lo + hi);
         /* from the centre: along the meridian at most half the ring's height,
@@ -390,15 +393,14 @@ void pv_open_grid_init(pv_open_grid *grid)
 typedef struct ring_plane {
     double z, xy;       /* w_z, |w_xy| */
     int last;           /* the sector whose centre is the last at or before psi */
-    double after[3];    /* cos, sin of the distance from psi to the next centre (sector last + 1), and
-                           the distance itself (rounded: only to guess where a run ends) */
-    double before[3];   /* the same back to the centre of sector last */
+    double after[2];    /* cos, sin of the distance from psi to the next centre (sector last + 1) */
+    double before[2];   /* the same back to the centre of sector last */
 } ring_plane;
 
 static ring_plane ring_plane_of(const pv_open_grid *grid, const double w[3])
 {
     enum { S = PV_OPEN_SECTORS };
-    ring_plane p = {w[2], sqrt(w[0] * w[0] + w[1] * w[1]), 0, {1, 0, 0}, {1, 0, 0}};
+    ring_plane p = {w[2], sqrt(w[0] * w[0] + w[1] * w[1]), 0, {1, 0}, {1, 0}};
     if (!(p.xy > 0)) return p; /* every centre at the same w . c: the ring is all in or all out */
     const double cx = w[0] / p.xy, cy = w[1] / p.xy;
     /* the sector that holds psi, and the centre at or before psi: a rounding
@@ -411,8 +413,6 @@ static ring_plane ring_plane_of(const pv_open_grid *grid, const double w[3])
     p.after[1] = grid->centre_sin[next] * cx - grid->centre_cos[next] * cy;
     p.before[0] = cx * grid->centre_cos[p.last] + cy * grid->centre_sin[p.last];
     p.before[1] = cy * grid->centre_cos[p.last] - cx * grid->centre_sin[p.last];
-    /* the distances themselves, to guess with: less than a sector, so their sines within 2e-4 */
-    p.after[2] = p.after[1], p.before[2] = p.before[1];
     return p;
 }
 
@@ -423,16 +423,17 @@ static double acos_guess(double x)
     return x >= 0 ? r : M_PI - r;
 }
 
-/* How many sectors in a row, from the one at distance delta (cos, sin,
- * angle) on, k sectors further each, have B cos(delta + k s) >= need: a
- * prefix, as the cosine falls over [0, pi] (at most half the ring).  The
- * count is guessed from half, about acos(need / B), then settled by the
- * exact test of the sectors at its end: the guess only saves steps. */
-static int side_count(const pv_open_grid *grid, const double delta[3], double b, double need, double half)
+/* How many sectors in a row, from the one at distance delta (cos, sin) on,
+ * k sectors further each, have B cos(delta + k s) >= need: a prefix, as the
+ * cosine falls over [0, pi] (at most half the ring).  The count is guessed
+ * from half, about acos(need / B), and delta, less than a sector and so
+ * within 2e-4 of its sine; then settled by the exact test of the sectors at
+ * its end: the guess only saves steps. */
+static int side_count(const pv_open_grid *grid, const double delta[2], double b, double need, double half)
 {
     enum { H = PV_OPEN_SECTORS / 2 };
 #define PV_IN(k) (b * (delta[0] * grid->step_cos[k] - delta[1] * grid->step_sin[k]) >= need)
-    const double guess = (half - delta[2]) * (PV_OPEN_SECTORS / (2 * M_PI)) + 1; /* sectors within half */
+    const double guess = (half - delta[1]) * (PV_OPEN_SECTORS / (2 * M_PI)) + 1; /* sectors within half */
     int n = guess < 0 ? 0 : guess > H ? H : (int)guess;
     while (n < H && PV_IN(n)) n++;
     while (n > 0 && !PV_IN(n - 1)) n--;

@@ -95,8 +95,6 @@ static inline void pv_basis(const double n[3], double t[3], double b[3])
     b[0] = c, b[1] = sign + n[1] * n[1] * a, b[2] = -n[1];
 }
 
-/* Cosine-weighted warp: (u, v) -> local direction with density cos/pi;
- * u selects the ring (equal projected solid angle), v the azimuth. */
 /* cos and sin of 2 pi v for v in [0, 1): the nearest quarter turn from 4v,
  * then Taylor polynomials in the rest, within pi/4 (to degree 11 and 12:
  * errors below 1e-11).  No range reduction and no call on the per-ray path;
@@ -120,6 +118,8 @@ static inline void pv_turn_cos_sin(double v, double *c, double *s)
     }
 }
 
+/* Cosine-weighted warp: (u, v) -> local direction with density cos/pi;
+ * u selects the ring (equal projected solid angle), v the azimuth. */
 static inline void pv_cosine_local(double u, double v, double out[3])
 {
     double r = sqrt(u), c, s;
