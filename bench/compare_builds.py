@@ -31,6 +31,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CASES = {
     "well, uniform sky, draft": ("well", 0.02, "uniform", False, "draft", "auto"),
     "well, uniform sky, 1024 samples": ("well", 0.02, "uniform", False, 1024, "auto"),
+    "well, uniform sky, final, fine texels": ("well", 0.01, "uniform", False, "final", "auto"),
     "calculator, CIE 12 + sun, preview": ("calculator", None, "cie:12", True, "preview", "auto"),
     "dwelling, CIE 12 + sun, draft": ("dwelling", 0.05, "cie:12", True, "draft", "auto"),
     "dwelling, CIE 12 + sun, final": ("dwelling", 0.05, "cie:12", True, "final", "auto"),

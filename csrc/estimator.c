@@ -548,6 +548,14 @@ static void classify_horizon(const pv_estimator *e, pv_worker_state *s, const do
 /* Fewer rays than this at stake, and nothing proven: no fine table (below). */
 #define PV_FINE_MIN_RAYS 512
 #define PV_CLASSIFY_REUSE 4
+/* What a sample costs, in work units (30 ns each): 130-170 ns with its ray
+ * on the well's floor, 250-320 ns on the district of bench/. */
+#define PV_RAY_WORK 6
+/* The share of a ball's classification work that a point's own typically costs. */
+#define PV_OWN_WORK_SHARE 0.7
+/* How far a neighbour's sampled share may differ from a point's for its run
+ * to size the point's. */
+#define PV_NEIGHBOUR_SHARE_TOLERANCE 0.1
 
 /* Whether a point's run is sized by its error (a pilot, then the rest). */
 static int is_adaptive(const pv_estimator *e, const pv_point_plan *plan)
@@ -595,8 +603,11 @@ static void classify_point(const pv_estimator *e, pv_worker_state *s, const doub
      * neighbours: a ball a few point spacings wide (cones a few degrees wider,
      * for far fewer queries).  On a curved surface, where no two points share
      * a normal, the ball holds only the point's own origins: a wider ball
-     * would only close cells (near a rough surface, all of them) for nothing. */
-    const double radius = origins->reach + (for_neighbours ? e->neighbourhood : 0);
+     * would only close cells (near a rough surface, all of them) for nothing.
+     * Where the ball costs more variance than it saves work, each point has
+     * its own (choose_reuse). */
+    const int reuse = for_neighbours && s->reuse_choice != PV_REUSE_OWN;
+    const double radius = origins->reach + (reuse ? e->neighbourhood : 0);
     s->open_valid = 1;
     memcpy(s->open_anchor, relative, sizeof s->open_anchor);
     s->open_radius = radius;
@@ -604,7 +615,7 @@ static void classify_point(const pv_estimator *e, pv_worker_state *s, const doub
     /* Cells where every ray is blocked carry no light under any sky; they are
      * solved (exact 0) only under the piecewise-uniform skies, whose open
      * cells are solved too: other skies keep their sampling as without bounds. */
-    const uint64_t budget = PV_CLASSIFY_WORK_PER_RAY * rays * (for_neighbours ? PV_CLASSIFY_REUSE : 1);
+    const uint64_t budget = PV_CLASSIFY_WORK_PER_RAY * rays * (reuse ? PV_CLASSIFY_REUSE : 1);
     uint64_t work = budget;
     uint32_t closed = R * S;
     if (s->over_budget) { /* a point before it in the chunk ran out: so would this one, most likely */
@@ -613,6 +624,7 @@ static void classify_point(const pv_estimator *e, pv_worker_state *s, const doub
         closed = pv_occluder_bounds_closed(e->bounds, e->grid, relative, t, b, n, radius, s->open_clearance, s->closed,
                                            e->piecewise_uniform ? s->blocked : NULL, &work);
         s->over_budget = work > budget;
+        if (reuse && !s->over_budget) s->ball_work = work > 0 ? work : 1;
     }
     s->any_open = closed < R * S;
     int blocked_any = 0;
@@ -686,6 +698,64 @@ static void classify_point(const pv_estimator *e, pv_worker_state *s, const doub
         s->fine_ring_guide[g] = (uint8_t)i;
     }
     s->share = (double)sampled / (R * S);
+}
+
+/* The cells a classification leaves to sampling under a piecewise-uniform
+ * sky (the complement of classify_point's exact cells): closed or along the
+ * horizon, not blocked, in a half that has light. */
+static uint32_t sampled_cells(const pv_estimator *e, const pv_worker_state *s, const uint64_t closed[PV_OPEN_RINGS],
+                              const uint64_t blocked[PV_OPEN_RINGS])
+{
+    uint32_t count = 0;
+    for (int i = 0; i < PV_OPEN_RINGS; ++i) {
+        const uint64_t band = ~(s->above[i] | s->below[i]);
+        const uint64_t dark = (e->lower_radiance <= 0 ? s->below[i] : 0) | (e->upper_radiance <= 0 ? s->above[i] : 0);
+        count += (uint32_t)__builtin_popcountll((closed[i] | band) & ~dark & ~blocked[i]);
+    }
+    return count;
+}
+
+/* After the run of a chunk's first point that classified a ball for its
+ * neighbours (under a piecewise-uniform sky, whose closed cells are sampled
+ * and whose open and blocked ones are exact): whether the chunk's next points
+ * should each have their own classification instead.  The ball widens each
+ * near occluder's cone by asin(ball / distance), and the cells it closes cost
+ * variance: on the floor of a 1 m well at 64 x 64 points and 1024 samples,
+ * RMS sigma 0.00179 with each point's own classification against 0.00296 with
+ * the ball (tests/c/test_well.c); on the dwelling at 5 cm texels (uniform
+ * sky, preview) the ball is worth its variance (0.60x the time without it).  Own
+ * classifications cost W_own - W_ball / PV_CLASSIFY_REUSE work units more per
+ * point; they save (1 - 1/g) of the samples a point draws (a fixed count:
+ * in error; a run sized by its error: in samples, as the chunk's next points
+ * are sized by their neighbour's run, without a pilot), g the variance ratio,
+ * taken as the ratio of sampled cells: the variance grows at least as fast as
+ * the sampled share, the ball's extra cells being mostly all open or all
+ * blocked (the measured ratio was 1.8 at preview, where the cells' was 2.0,
+ * and 2.75 at 1024 samples, where it was 1.35).  The own classification is
+ * made, as a measurement only, where it could pay at all if it costs
+ * PV_OWN_WORK_SHARE of the ball's (0.71 on the dwelling, 0.99 on the well). */
+static void choose_reuse(const pv_estimator *e, pv_worker_state *s, const double relative[3], const double t[3],
+                         const double b[3], const double n[3], const pv_origins *origins, uint64_t sampled,
+                         uint64_t rays)
+{
+    enum { R = PV_OPEN_RINGS };
+    const double ball_work = (double)s->ball_work;
+    s->reuse_choice = PV_REUSE_BALL;
+    if (!((PV_OWN_WORK_SHARE - 1.0 / PV_CLASSIFY_REUSE) * ball_work < PV_RAY_WORK * (double)sampled)) return;
+    uint64_t closed[R], blocked[R], work = PV_CLASSIFY_WORK_PER_RAY * rays;
+    pv_occluder_bounds_closed(e->bounds, e->grid, relative, t, b, n, origins->reach, s->open_clearance, closed,
+                              blocked, &work);
+    if (!s->horizon_valid) {
+        classify_horizon(e, s, t, b, n);
+        s->horizon_valid = 1;
+    }
+    const uint32_t own_cells = sampled_cells(e, s, closed, blocked);
+    const double ratio = (double)sampled_cells(e, s, s->closed, s->blocked) / (own_cells > 0 ? own_cells : 1);
+    const double fewer = ratio > 1 ? (double)sampled * (1 - 1 / ratio) : 0;
+    if ((double)work - ball_work / PV_CLASSIFY_REUSE < PV_RAY_WORK * fewer) {
+        s->reuse_choice = PV_REUSE_OWN;
+        s->open_valid = 0; /* the next point classifies its own */
+    }
 }
 
 static double open_accessibility(const pv_estimator *e, const double n[3])
@@ -1025,6 +1095,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
         if (e->sampler == PVACC_SAMPLER_SKY_IMPORTANCE) build_table(e, s, t, b, n);
         s->horizon_valid = 0; /* classify_horizon, when a classification needs it */
         s->open_valid = 0; /* a classification holds for one normal */
+        s->reuse_choice = PV_REUSE_UNDECIDED; /* and so does the choice to share it */
         s->neighbour_valid = 0; /* and a neighbour's run sizes only runs of its orientation */
         if (!build_sun_weights(e, s, n)) {
             s->out_of_memory = 1;
@@ -1038,7 +1109,9 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     for (int k = 0; k < 3; ++k) relative[k] = position[k] - e->center[k];
     pv_origins origins;
     origins_init(&origins, relative, n, size > 0 ? size : e->half_extent, footprint);
-    classify_point(e, s, relative, t, b, n, &origins, plan->next_shares_normal, rays_at_stake(e, plan));
+    const uint64_t rays = rays_at_stake(e, plan);
+    s->ball_work = 0;
+    classify_point(e, s, relative, t, b, n, &origins, plan->next_shares_normal, rays);
     pv_packet packet;
     packet_reset(&packet, origins.fixed);
 
@@ -1079,9 +1152,13 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
      * samples than a pilot, and the pilot's rays are saved. */
     double gap2 = 0;
     for (int k = 0; k < 3; ++k) gap2 += (relative[k] - s->neighbour_position[k]) * (relative[k] - s->neighbour_position[k]);
-    const int by_neighbour = adaptive && plan->stream == 0 && s->neighbour_valid && s->neighbour_share == s->share &&
+    /* (points that each have their own classification sample slightly
+     * different shares: the neighbour's variance is rescaled to this share) */
+    const double share_ratio = s->neighbour_share > 0 ? s->share / s->neighbour_share : 0;
+    const int by_neighbour = adaptive && plan->stream == 0 && s->neighbour_valid &&
+                             fabs(share_ratio - 1) <= PV_NEIGHBOUR_SHARE_TOLERANCE &&
                              gap2 <= e->neighbourhood * e->neighbourhood;
-    uint64_t traced = 0; /* samples drawn, pilot included */
+    uint64_t traced = 0, pilot_traced = 0; /* samples drawn, pilot included; the pilot's */
     if (by_neighbour) {
         stats = s->neighbour;
     } else {
@@ -1093,6 +1170,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
                          &stats))
             return 0;
         traced = (uint64_t)stats.count * stats.size;
+        if (adaptive) pilot_traced = traced;
     }
     if (adaptive) {
         /* Two-stage adaptive sampling.  Stopping as soon as the running error
@@ -1109,6 +1187,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
          * and the sun (allocate_sun_rays): the fresh run's variance per
          * direction is then v_h + v_s / r, its parts seen apart. */
         double v = stats.count > 1 ? stats.m2 / (stats.count - 1) * stats.size : 0;
+        if (by_neighbour) v *= share_ratio * share_ratio; /* the estimate is share x a mean over the sampled cells */
         double t2 = target_stderr * target_stderr, room = (double)e->max_samples - (double)traced;
         const int sun = e->sun_samples && stats.sun_rays && stats.count > 1;
         const double v_h = sun ? stats.part_m2[0] / (stats.count - 1) * stats.size : 0;
@@ -1162,6 +1241,8 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     stderr_acc = sqrt(stderr_acc * stderr_acc + 2 * seen2 / (n_samples * n_samples));
     stderr_acc = fmax(stderr_acc, sqrt(2 * blocked2) / n_samples);
     s->samples += traced;
+    if (e->piecewise_uniform && plan->next_shares_normal && s->reuse_choice == PV_REUSE_UNDECIDED && s->ball_work)
+        choose_reuse(e, s, relative, t, b, n, &origins, traced - pilot_traced, rays);
     mean += s->exact_value; /* the sampled cells' estimate plus the known ones */
     out->acc = mean;
     out->acc_stderr = stderr_acc;

@@ -71,6 +71,8 @@ typedef struct batch_stats {
     uint32_t sun_rays;    /* sun rays per batch */
 } batch_stats;
 
+enum { PV_REUSE_UNDECIDED = 0, PV_REUSE_OWN, PV_REUSE_BALL };
+
 typedef struct pv_worker_state {
     int have_cache;
     double cached_normal[3];
@@ -114,6 +116,11 @@ typedef struct pv_worker_state {
      * origins at least open_clearance above that plane: neighbours reuse it. */
     int open_valid;
     int over_budget;     /* a classification of this chunk ran out of work: the chunk's next points skip theirs */
+    /* Whether this chunk's flat points share a ball's classification
+     * (estimator.c, choose_reuse), and the work of the ball classification
+     * the point being estimated made (0: none). */
+    int reuse_choice;
+    uint64_t ball_work;
     int horizon_valid;   /* above and below hold for the cached normal */
     double open_anchor[3], open_radius, open_clearance;
     /* The last adaptive point's run, which sizes the next one's if it is

@@ -436,6 +436,7 @@ static void main_pass(pvacc_job *job, pv_worker_state *state)
          * only: which thread took which chunk before must change nothing */
         state->open_valid = 0;
         state->over_budget = 0;
+        state->reuse_choice = PV_REUSE_UNDECIDED;
         state->neighbour_valid = 0; /* nor do they size each other's runs across chunks */
         for (uint64_t slot = first; slot < last; ++slot) {
             size_t i = job->order[slot];
@@ -493,6 +494,7 @@ static void refine_pass(pvacc_job *job, pv_worker_state *state, uint64_t stream)
         size_t i = list[k];
         state->open_valid = 0; /* its own classification, whichever thread estimated what before */
         state->over_budget = 0;
+        state->reuse_choice = PV_REUSE_UNDECIDED;
         uint64_t samples = (uint64_t)job->samples[i] * job->settings.extreme_refinement;
         if (samples > (1ull << 20)) samples = 1ull << 20;
         pv_point_plan plan = {i, stream, 0, samples, 0}; /* estimated alone */

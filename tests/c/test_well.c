@@ -265,6 +265,62 @@ static void walls_solved_as_blocked_stay_unbiased(void **state)
     assert_true(samples[1] < samples[0]);
 }
 
+/* Under the uniform sky a flat, densely sampled floor's classification is
+ * cheap against its 1024 rays, and a ball shared by its neighbours would
+ * widen every wall's cone: its points get their own (estimator.c,
+ * choose_reuse), nearly as tight as points that share no normal (which never
+ * share a classification; the ball alone gave 1.66x their RMS sigma). */
+static void dense_floor_classified_point_by_point(void **state)
+{
+    (void)state;
+    enum { S = 64, M = S * S };
+    static double positions[3 * M], normals[3 * M], acc[M], se[M], exact[M];
+    const float v[] = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0, 0, 0, 1, 1, 0, 1, 1, 1, 1, 0, 1, 1};
+    const uint32_t tris[] = {0, 1, 5, 0, 5, 4, 1, 2, 6, 1, 6, 5, 2, 3, 7, 2, 7, 6, 3, 0, 4, 3, 4, 7};
+    pvacc_scene *scene;
+    uint32_t mesh;
+    ASSERT_OK(context, pvacc_scene_create(context, &scene));
+    ASSERT_OK(context, pvacc_scene_add_mesh(scene, "well", v, 8, tris, 8, &mesh));
+    ASSERT_OK(context, pvacc_scene_add_instance(scene, mesh, NULL, NULL));
+    ASSERT_OK(context, pvacc_scene_commit(scene));
+    double rms[2];
+    for (int tilted = 0; tilted < 2; ++tilted) {
+        for (int i = 0; i < M; ++i) {
+            positions[3 * i] = (i % S + 0.5) / S, positions[3 * i + 1] = (i / S + 0.5) / S, positions[3 * i + 2] = 0;
+            /* tilted: each normal off by its own 1e-7 rad, so that no two points share one */
+            normals[3 * i] = tilted ? 1e-7 * sin(1.0 + i) : 0, normals[3 * i + 1] = tilted ? 1e-7 * cos(3.0 * i) : 0;
+            normals[3 * i + 2] = 1;
+            exact[i] = ref_point_view_factor(1, 1, 1, positions[3 * i], positions[3 * i + 1]);
+        }
+        pvacc_points points = {M, positions, normals, NULL, NULL, NULL, 1};
+        pvacc_settings settings;
+        pvacc_settings_init(&settings);
+        settings.sampler = PVACC_SAMPLER_COSINE_STRATIFIED;
+        settings.samples = 1024;
+        settings.extreme_refinement = 0;
+        settings.seed = 5;
+        pvacc_job *job;
+        ASSERT_OK(context, pvacc_job_create(context, scene, sky, &points, &settings, &job));
+        ASSERT_OK(context, pvacc_job_run(job));
+        ASSERT_OK(context, pvacc_job_get_point_results(job, acc, se, NULL, NULL, NULL));
+        pvacc_job_destroy(job);
+        double error = 0, variance = 0;
+        int covered = 0;
+        for (int i = 0; i < M; ++i) {
+            error += acc[i] - exact[i], variance += se[i] * se[i];
+            covered += fabs(acc[i] - exact[i]) <= 2 * se[i];
+        }
+        rms[tilted] = sqrt(variance / M);
+        double z = error / sqrt(variance);
+        printf("  %s: RMS sigma %.5f, summed error %.2f sigma, 2-sigma coverage %.3f\n",
+               tilted ? "no two normals alike" : "one normal         ", rms[tilted], z, (double)covered / M);
+        assert_true(fabs(z) < 4);
+        assert_true(covered >= 0.93 * M && covered <= 0.975 * M);
+    }
+    assert_true(rms[0] < 1.15 * rms[1]);
+    pvacc_scene_destroy(scene);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -272,6 +328,7 @@ int main(void)
         cmocka_unit_test(well_depth_quarter), cmocka_unit_test(centre_and_corner_points),
         cmocka_unit_test(footprints_give_the_area_mean), cmocka_unit_test(no_false_certainty_when_every_sample_is_blocked),
         cmocka_unit_test(walls_solved_as_blocked_stay_unbiased),
+        cmocka_unit_test(dense_floor_classified_point_by_point),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
