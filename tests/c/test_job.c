@@ -112,6 +112,48 @@ static void bitwise_identical_for_any_thread_count(void **state)
     assert_memory_not_equal(acc[0], acc[1], sizeof acc[0]);
 }
 
+/* Under the uniform dome a dense floor's chunks choose, each for itself,
+ * whether its points share a ball's open-sky classification or classify
+ * alone (estimator.c, choose_reuse; test_well.c shows the choice made here):
+ * a choice that leaked from one chunk to the next, whichever thread ran it,
+ * would show as a difference between thread counts. */
+static void bitwise_identical_for_any_thread_count_under_the_dome(void **state)
+{
+    (void)state;
+    enum { S = 64, N = S * S };
+    static double positions[3 * N], normals[3 * N], acc[3][N], se[3][N];
+    for (int i = 0; i < N; ++i) {
+        positions[3 * i] = (i % S + 0.5) / S, positions[3 * i + 1] = (i / S + 0.5) / S, positions[3 * i + 2] = 0;
+        normals[3 * i] = 0, normals[3 * i + 1] = 0, normals[3 * i + 2] = 1;
+    }
+    pvacc_points points = {N, positions, normals, NULL, NULL, NULL, 1};
+    pvacc_sky *dome;
+    ASSERT_OK(context, pvacc_sky_create_uniform(context, &dome));
+    pvacc_scene *deep = ref_well_scene(context, 1, 1, 1, 1, NULL);
+    const uint32_t threads[3] = {1, 2, 8};
+    for (int adaptive = 0; adaptive < 2; ++adaptive) {
+        for (int t = 0; t < 3; ++t) {
+            pvacc_settings settings;
+            pvacc_settings_init(&settings);
+            if (adaptive)
+                settings.target_stderr = 0.003, settings.min_samples = 128, settings.max_samples = 8192;
+            else
+                settings.sampler = PVACC_SAMPLER_COSINE_STRATIFIED, settings.samples = 1024;
+            settings.seed = 9;
+            settings.threads = threads[t];
+            ASSERT_OK(context, ref_run(context, deep, dome, &points, &settings, acc[t], se[t], NULL));
+        }
+        assert_memory_equal(acc[0], acc[1], sizeof acc[0]);
+        assert_memory_equal(acc[0], acc[2], sizeof acc[0]);
+        assert_memory_equal(se[0], se[1], sizeof se[0]);
+        assert_memory_equal(se[0], se[2], sizeof se[0]);
+        printf("  dome, %s: 1, 2 and 8 threads give bitwise identical Acc and stderr\n",
+               adaptive ? "final's targets" : "1024 samples");
+    }
+    pvacc_scene_destroy(deep);
+    pvacc_sky_destroy(dome);
+}
+
 static void cancel_is_prompt_and_leaves_buffers_untouched(void **state)
 {
     (void)state;
@@ -594,6 +636,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(bitwise_identical_for_any_thread_count),
+        cmocka_unit_test(bitwise_identical_for_any_thread_count_under_the_dome),
         cmocka_unit_test(extremes_bracket_the_mean),
         cmocka_unit_test(objects_released_after_their_context),
         cmocka_unit_test(cancel_is_prompt_and_leaves_buffers_untouched),
