@@ -572,6 +572,15 @@ static uint64_t rays_at_stake(const pv_estimator *e, const pv_point_plan *plan)
     return directions + (directions / e->batch_size + 1) * e->sun_samples;
 }
 
+/* Under a piecewise-uniform sky, the cells of ring i whose light is known
+ * without a ray: open (not closed) and wholly above or below the horizon, or
+ * in a half that has no light at all.  classify_horizon must have run. */
+static uint64_t known_lit(const pv_estimator *e, const pv_worker_state *s, uint64_t closed, int i)
+{
+    const uint64_t above = s->above[i], below = s->below[i];
+    return (~closed & (above | below)) | (e->lower_radiance <= 0 ? below : 0) | (e->upper_radiance <= 0 ? above : 0);
+}
+
 /* Per point: which cells the occluders can reach; under a piecewise-uniform
  * sky, the value of the cells known without sampling and the table that
  * samples the others (uniform over them, or the sky-importance table's
@@ -644,9 +653,7 @@ static void classify_point(const pv_estimator *e, pv_worker_state *s, const doub
     uint32_t exact = 0, sampled = 0;
     double value = 0, total = 0;
     for (int i = 0; i < R; ++i) {
-        uint64_t above = s->above[i], below = s->below[i];
-        uint64_t lit = (~s->closed[i] & (above | below)) | (e->lower_radiance <= 0 ? below : 0) |
-                       (e->upper_radiance <= 0 ? above : 0);
+        uint64_t above = s->above[i], below = s->below[i], lit = known_lit(e, s, s->closed[i], i);
         s->exact[i] = lit | s->blocked[i];
         exact += (uint32_t)__builtin_popcountll(s->exact[i]);
         lit &= ~s->blocked[i]; /* a blocked cell of the dark half adds nothing either way */
@@ -701,17 +708,13 @@ static void classify_point(const pv_estimator *e, pv_worker_state *s, const doub
 }
 
 /* The cells a classification leaves to sampling under a piecewise-uniform
- * sky (the complement of classify_point's exact cells): closed or along the
- * horizon, not blocked, in a half that has light. */
+ * sky: neither known lit (known_lit) nor blocked. */
 static uint32_t sampled_cells(const pv_estimator *e, const pv_worker_state *s, const uint64_t closed[PV_OPEN_RINGS],
                               const uint64_t blocked[PV_OPEN_RINGS])
 {
     uint32_t count = 0;
-    for (int i = 0; i < PV_OPEN_RINGS; ++i) {
-        const uint64_t band = ~(s->above[i] | s->below[i]);
-        const uint64_t dark = (e->lower_radiance <= 0 ? s->below[i] : 0) | (e->upper_radiance <= 0 ? s->above[i] : 0);
-        count += (uint32_t)__builtin_popcountll((closed[i] | band) & ~dark & ~blocked[i]);
-    }
+    for (int i = 0; i < PV_OPEN_RINGS; ++i)
+        count += (uint32_t)__builtin_popcountll(~(known_lit(e, s, closed[i], i) | blocked[i]));
     return count;
 }
 

@@ -164,6 +164,15 @@ void ref_add_quad(pvacc_scene *scene, const char *name, const double c[4][3])
     check(pvacc_scene_add_instance(scene, mesh, NULL, NULL), scene, "add instance");
 }
 
+void ref_floor_grid(int side, double *positions, double *normals)
+{
+    for (int i = 0; i < side * side; ++i) {
+        positions[3 * i] = (i % side + 0.5) / side, positions[3 * i + 1] = (i / side + 0.5) / side;
+        positions[3 * i + 2] = 0;
+        normals[3 * i] = 0, normals[3 * i + 1] = 0, normals[3 * i + 2] = 1;
+    }
+}
+
 pvacc_scene *ref_well_scene(pvacc_context *context, double a, double b, double c, double scale,
                             const double offset[3])
 {

@@ -49,6 +49,9 @@ void ref_add_quad(pvacc_scene *scene, const char *name, const double corners[4][
 pvacc_scene *ref_well_scene(pvacc_context *context, double a, double b, double c, double scale,
                             const double offset[3]);
 
+/* side x side points at the cell centres of the unit square (z = 0), normals +z. */
+void ref_floor_grid(int side, double *positions, double *normals);
+
 /* Runs a job and returns per-point acc and stderr (malloc'd by the caller). */
 pvacc_status ref_run(pvacc_context *context, const pvacc_scene *scene, const pvacc_sky *sky,
                      const pvacc_points *points, const pvacc_settings *settings, double *acc, double *acc_stderr,

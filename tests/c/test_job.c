@@ -122,10 +122,7 @@ static void bitwise_identical_for_any_thread_count_under_the_dome(void **state)
     (void)state;
     enum { S = 64, N = S * S };
     static double positions[3 * N], normals[3 * N], acc[3][N], se[3][N];
-    for (int i = 0; i < N; ++i) {
-        positions[3 * i] = (i % S + 0.5) / S, positions[3 * i + 1] = (i / S + 0.5) / S, positions[3 * i + 2] = 0;
-        normals[3 * i] = 0, normals[3 * i + 1] = 0, normals[3 * i + 2] = 1;
-    }
+    ref_floor_grid(S, positions, normals);
     pvacc_points points = {N, positions, normals, NULL, NULL, NULL, 1};
     pvacc_sky *dome;
     ASSERT_OK(context, pvacc_sky_create_uniform(context, &dome));

@@ -218,11 +218,8 @@ static void walls_solved_as_blocked_stay_unbiased(void **state)
     (void)state;
     enum { S = 64, M = S * S };
     static double positions[3 * M], normals[3 * M], acc[M], se[M], exact[M];
-    for (int i = 0; i < M; ++i) {
-        positions[3 * i] = (i % S + 0.5) / S, positions[3 * i + 1] = (i / S + 0.5) / S, positions[3 * i + 2] = 0;
-        normals[3 * i] = 0, normals[3 * i + 1] = 0, normals[3 * i + 2] = 1;
-        exact[i] = ref_point_view_factor(1, 1, 1, positions[3 * i], positions[3 * i + 1]);
-    }
+    ref_floor_grid(S, positions, normals);
+    for (int i = 0; i < M; ++i) exact[i] = ref_point_view_factor(1, 1, 1, positions[3 * i], positions[3 * i + 1]);
     pvacc_points points = {M, positions, normals, NULL, NULL, NULL, 1};
     const float v[] = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0, 0, 0, 1, 1, 0, 1, 1, 1, 1, 0, 1, 1};
     const uint32_t tris[] = {0, 1, 2, 0, 2, 3, 0, 1, 5, 0, 5, 4, 1, 2, 6, 1, 6, 5, 2, 3, 7, 2, 7, 6, 3, 0, 4, 3, 4, 7};
@@ -275,21 +272,13 @@ static void dense_floor_classified_point_by_point(void **state)
     (void)state;
     enum { S = 64, M = S * S };
     static double positions[3 * M], normals[3 * M], acc[M], se[M], exact[M];
-    const float v[] = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0, 0, 0, 1, 1, 0, 1, 1, 1, 1, 0, 1, 1};
-    const uint32_t tris[] = {0, 1, 5, 0, 5, 4, 1, 2, 6, 1, 6, 5, 2, 3, 7, 2, 7, 6, 3, 0, 4, 3, 4, 7};
-    pvacc_scene *scene;
-    uint32_t mesh;
-    ASSERT_OK(context, pvacc_scene_create(context, &scene));
-    ASSERT_OK(context, pvacc_scene_add_mesh(scene, "well", v, 8, tris, 8, &mesh));
-    ASSERT_OK(context, pvacc_scene_add_instance(scene, mesh, NULL, NULL));
-    ASSERT_OK(context, pvacc_scene_commit(scene));
+    pvacc_scene *scene = ref_well_scene(context, 1, 1, 1, 1, NULL);
     double rms[2];
     for (int tilted = 0; tilted < 2; ++tilted) {
+        ref_floor_grid(S, positions, normals);
         for (int i = 0; i < M; ++i) {
-            positions[3 * i] = (i % S + 0.5) / S, positions[3 * i + 1] = (i / S + 0.5) / S, positions[3 * i + 2] = 0;
             /* tilted: each normal off by its own 1e-7 rad, so that no two points share one */
-            normals[3 * i] = tilted ? 1e-7 * sin(1.0 + i) : 0, normals[3 * i + 1] = tilted ? 1e-7 * cos(3.0 * i) : 0;
-            normals[3 * i + 2] = 1;
+            if (tilted) normals[3 * i] = 1e-7 * sin(1.0 + i), normals[3 * i + 1] = 1e-7 * cos(3.0 * i);
             exact[i] = ref_point_view_factor(1, 1, 1, positions[3 * i], positions[3 * i + 1]);
         }
         pvacc_points points = {M, positions, normals, NULL, NULL, NULL, 1};
