@@ -107,8 +107,9 @@ typedef struct sky_build {
     const double *row_cos, *row_band, *row_solid;
     const float *col_sin, *col_cos;
     const int16_t *pixel_patch;
-    const double *node_gamma; /* gamma at the indicatrix table's nodes */
+    const float *node_gamma, *node_cos; /* gamma and cos gamma at the indicatrix table's nodes */
     const uint32_t *run_ends; /* per row, PV_MAX_RUNS: where each run of one patch ends (width last) */
+    const double *uniform_patch; /* each patch's solid angle in the map: a uniform sky's patch radiances */
     double *chunk_sums;     /* PV_WEATHER_CHUNKS x upper x width */
     float *shares;          /* (patches + 1) x hour_count */
     atomic_int next_chunk;
@@ -136,14 +137,50 @@ indicatrix_row(uint32_t width, const float *restrict col_sin, const float *restr
     }
 }
 
-/* Sum of n floats in double, four partial sums (a fixed order). */
-__attribute__((target_clones("avx2", "default"))) static double run_total(const float *v, uint32_t n)
+/* The hour's indicatrix 1 + c exp(d gamma) + e cos^2 gamma at the table's
+ * nodes, with exp as 2^t: t rounded to the integer n (the float trick of
+ * adding 1.5 * 2^23), 2^(t - n) from Cephes' degree-6 polynomial on [-1/2,
+ * 1/2] (relative error 2e-7, the float table's own rounding) and 2^n put in
+ * the exponent bits.  libm's exp at 2049 nodes for each of a year's 4000
+ * daylight hours was a fifth of the sky's build.  The caller keeps t within
+ * [-126, 126] (|d| pi / ln 2 < 120): no clamp, which would keep the loop
+ * from vectorising. */
+__attribute__((target_clones("avx2", "default"))) static void
+indicatrix_table(float c, float d_log2e, float e, const float *restrict node_gamma, const float *restrict node_cos,
+                 float *restrict table)
 {
-    double s0 = 0, s1 = 0, s2 = 0, s3 = 0;
-    uint32_t i = 0;
-    for (; i + 4 <= n; i += 4) s0 += v[i], s1 += v[i + 1], s2 += v[i + 2], s3 += v[i + 3];
-    for (; i < n; ++i) s0 += v[i];
-    return (s0 + s1) + (s2 + s3);
+    for (int q = 0; q <= PV_INDICATRIX_NODES; ++q) {
+        float t = d_log2e * node_gamma[q];
+        float n = (t + 12582912.0f) - 12582912.0f;
+        float f = t - n;
+        float power = (((((1.535336188319500e-4f * f + 1.339887440266574e-3f) * f + 9.618437357674640e-3f) * f +
+                         5.550332471162809e-2f) * f + 2.402264791363012e-1f) * f + 6.931472028550421e-1f) * f + 1.0f;
+        int32_t bits = ((int32_t)n + 127) * (1 << 23);
+        float two_n;
+        memcpy(&two_n, &bits, sizeof two_n);
+        table[q] = 1.0f + c * (power * two_n) + e * (node_cos[q] * node_cos[q]);
+    }
+}
+
+/* A row's sums over its runs of one patch (ends: where each run ends, the
+ * row's width last), each in double from four partial sums (a fixed order),
+ * into run_sums; returns the row's total.  One call per row: a call per run
+ * through the clone's dispatch cost a tenth of the build. */
+__attribute__((target_clones("avx2", "default"))) static double
+row_run_sums(const float *restrict v, uint32_t width, const uint32_t *restrict ends, double *restrict run_sums)
+{
+    double row = 0;
+    for (uint32_t c0 = 0, run = 0; c0 < width; c0 = ends[run++]) {
+        const uint32_t n = ends[run] - c0;
+        const float *x = v + c0;
+        double s0 = 0, s1 = 0, s2 = 0, s3 = 0;
+        uint32_t i = 0;
+        for (; i + 4 <= n; i += 4) s0 += x[i], s1 += x[i + 1], s2 += x[i + 2], s3 += x[i + 3];
+        for (; i < n; ++i) s0 += x[i];
+        run_sums[run] = (s0 + s1) + (s2 + s3);
+        row += run_sums[run];
+    }
+    return row;
 }
 
 /* sum += scale * values, n of them. */
@@ -177,9 +214,11 @@ static int add_hours(const sky_build *b, uint32_t k0, uint32_t k1, double *sum)
              * and linear interpolation errs by ~1e-6 of the pixel value, far below the pixel's own
              * discretisation (docs/annual.md). */
             float table[PV_INDICATRIX_NODES + 1];
-            for (int q = 0; q <= PV_INDICATRIX_NODES; ++q) {
-                double sin_half = (double)q / PV_INDICATRIX_NODES; /* cos gamma = 1 - 2 sin^2(gamma / 2) */
-                table[q] = (float)pv_perez_indicatrix(&p, b->node_gamma[q], 1 - 2 * sin_half * sin_half);
+            if (fabs(p.d) * M_PI / M_LN2 < 120) {
+                indicatrix_table((float)p.c, (float)(p.d / M_LN2), (float)p.e, b->node_gamma, b->node_cos, table);
+            } else { /* 2^t beyond float's exponents: overcast hours under a very low sun, d < -27 */
+                for (int q = 0; q <= PV_INDICATRIX_NODES; ++q)
+                    table[q] = (float)pv_perez_indicatrix(&p, b->node_gamma[q], b->node_cos[q]);
             }
             /* one pass: the pixel values, their horizontal integral and each patch's radiance
              * (a row's patches are runs of columns) */
@@ -196,26 +235,22 @@ static int add_hours(const sky_build *b, uint32_t k0, uint32_t k1, double *sum)
                     memset(out, 0, width * sizeof *out);
                 }
                 const uint32_t *ends = b->run_ends + (size_t)r * PV_MAX_RUNS;
-                for (uint32_t c0 = 0, run = 0; c0 < width; c0 = ends[run++]) {
-                    double run_sum = run_total(out + c0, ends[run] - c0);
-                    hour_patch[patch[c0]] += run_sum * solid;
-                    row_sum += run_sum;
-                }
+                double run_sums[PV_MAX_RUNS];
+                row_sum = row_run_sums(out, width, ends, run_sums);
+                for (uint32_t c0 = 0, run = 0; c0 < width; c0 = ends[run++])
+                    hour_patch[patch[c0]] += run_sums[run] * solid;
                 horizontal += row_sum * band;
             }
         }
         if (!(horizontal > 0) || !isfinite(horizontal)) { /* twilight, or no positive Perez integral: uniform */
-            memset(hour_patch, 0, sizeof hour_patch);
-            for (uint32_t r = 0; r < upper; ++r)
-                for (uint32_t c = 0; c < width; ++c) {
-                    lv[(size_t)r * width + c] = 1;
-                    hour_patch[b->pixel_patch[(size_t)r * width + c]] += b->row_solid[r];
-                }
+            memcpy(hour_patch, b->uniform_patch, sizeof hour_patch);
+            for (size_t j = 0; j < (size_t)upper * width; ++j) lv[j] = 1;
             horizontal = M_PI;
         }
         const double scale = dhi / horizontal;
         add_scaled(sum, lv, scale, (size_t)upper * width);
-        for (int q = 0; q < PVACC_SKY_PATCHES; ++q) b->shares[(size_t)q * hour_count + k] = (float)(scale * hour_patch[q]);
+        for (int q = 0; q < PVACC_SKY_PATCHES; ++q)
+            b->shares[(size_t)q * hour_count + k] = (float)(scale * hour_patch[q]);
     }
     free(lv);
     return 1;
@@ -274,7 +309,8 @@ pvacc_status pvacc_sky_create_weather(pvacc_context *context, const pvacc_weathe
     double *sun_irradiance = malloc((size_t)hour_count * sizeof(double));
     uint32_t *sun_hours = malloc((size_t)hour_count * sizeof(uint32_t));
     int ok = period_read(weather, info.hour_count, &all) && row_cos && row_band && row_solid && col_sin && col_cos &&
-             sum && patch_sum && pixel_patch && chunk_sums && map && shares && sun_directions && sun_irradiance && sun_hours && edges && map_row_cos && run_ends;
+             sum && patch_sum && pixel_patch && chunk_sums && map && shares && sun_directions && sun_irradiance &&
+             sun_hours && edges && map_row_cos && run_ends;
     pvacc_status status = PVACC_OK;
     uint32_t sun_count = 0;
     if (!ok) {
@@ -338,10 +374,17 @@ pvacc_status pvacc_sky_create_weather(pvacc_context *context, const pvacc_weathe
         }
     }
     {
-        double node_gamma[PV_INDICATRIX_NODES + 1]; /* read by the workers, joined below */
-        for (int q = 0; q <= PV_INDICATRIX_NODES; ++q) node_gamma[q] = 2 * asin((double)q / PV_INDICATRIX_NODES);
+        float node_gamma[PV_INDICATRIX_NODES + 1], node_cos[PV_INDICATRIX_NODES + 1]; /* read by the workers */
+        for (int q = 0; q <= PV_INDICATRIX_NODES; ++q) {
+            double sin_half = (double)q / PV_INDICATRIX_NODES; /* cos gamma = 1 - 2 sin^2(gamma / 2) */
+            node_gamma[q] = (float)(2 * asin(sin_half)), node_cos[q] = (float)(1 - 2 * sin_half * sin_half);
+        }
+        double uniform_patch[PVACC_SKY_PATCHES] = {0};
+        for (uint32_t r = 0; r < upper; ++r)
+            for (uint32_t c = 0; c < width; ++c) uniform_patch[pixel_patch[(size_t)r * width + c]] += row_solid[r];
         sky_build b = {&all, first_hour, hour_count, width, height, upper, row_cos, row_band, row_solid,
-                       col_sin, col_cos, pixel_patch, node_gamma, run_ends, chunk_sums, shares, 0, 0};
+                       col_sin, col_cos, pixel_patch, node_gamma, node_cos, run_ends, uniform_patch, chunk_sums,
+                       shares, 0, 0};
         long cores = sysconf(_SC_NPROCESSORS_ONLN);
         int thread_count = cores <= 1 ? 0 : cores > PV_WEATHER_CHUNKS ? PV_WEATHER_CHUNKS - 1 : (int)cores - 1;
         int started = 0;

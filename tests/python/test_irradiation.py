@@ -33,6 +33,22 @@ def test_timestamps_end_of_hour_with_offset():
     assert irradiation.timestamps([2001], [1], [1], [5], 5.5) == ["2001-01-01T05:00+05:30"]
 
 
+def test_timestamps_agree_with_the_calendar_over_leap_years_and_offsets():
+    """The numpy calendar against datetime's, record by record: every hour of
+    a leap year and a common one, hour 24 at each month's and year's end."""
+    import datetime
+    days = [datetime.date(2000, 1, 1) + datetime.timedelta(days=k) for k in range(366 + 365)]
+    year = [d.year for d in days for _ in range(24)]
+    month = [d.month for d in days for _ in range(24)]
+    day = [d.day for d in days for _ in range(24)]
+    hour = [h for _ in days for h in range(1, 25)]
+    for tz in (-6, 0, 5.5, 5.75, -3.5, 12):
+        offset = datetime.timezone(datetime.timedelta(hours=tz))
+        expected = [(datetime.datetime(y, m, d, tzinfo=offset) + datetime.timedelta(hours=h)).isoformat(
+            timespec="minutes") for y, m, d, h in zip(year, month, day, hour)]
+        assert irradiation.timestamps(year, month, day, hour, tz) == expected
+
+
 def test_hourly_split_sums_to_the_tallies():
     rng = np.random.default_rng(3)
     cells, patches, hours, suns = 3, 5, 7, 4

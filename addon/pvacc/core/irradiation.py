@@ -93,13 +93,16 @@ def cell_open(open_acc, weights, cells, cell_count):
 
 def timestamps(year, month, day, hour, time_zone_hours):
     """ISO 8601 local standard time of each record's end, with the file's UTC
-    offset: hour 24 of a day is 00:00 of the next."""
+    offset: hour 24 of a day is 00:00 of the next.  numpy's datetime64 does
+    the calendar (a loop over datetime objects cost 0.09 s a year, a third of
+    a small annual bake)."""
     offset = datetime.timezone(datetime.timedelta(hours=float(time_zone_hours)))
-    out = []
-    for y, m, d, h in zip(year, month, day, hour):
-        t = datetime.datetime(int(y), int(m), int(d), tzinfo=offset) + datetime.timedelta(hours=int(h))
-        out.append(t.isoformat(timespec="minutes"))
-    return out
+    suffix = datetime.datetime(2000, 1, 1, tzinfo=offset).isoformat(timespec="minutes")[len("2000-01-01T00:00"):]
+    y = np.asarray(year, dtype=np.int64) - 1970
+    months = y.astype("datetime64[Y]").astype("datetime64[M]") + (np.asarray(month, dtype=np.int64) - 1)
+    days = months.astype("datetime64[D]") + (np.asarray(day, dtype=np.int64) - 1)
+    ends = days.astype("datetime64[m]") + np.asarray(hour, dtype=np.int64) * 60
+    return [stamp + suffix for stamp in np.datetime_as_string(ends, unit="m").tolist()]
 
 
 def hourly_csv(path_or_file, stamps, names, hourly_w_m2):
