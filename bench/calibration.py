@@ -169,7 +169,7 @@ def cases(ctx, dense=False):
     return out
 
 
-def coverage(ctx, scene, sky, pos, nrm, exact, quality, sampler, seeds):
+def coverage(ctx, scene, sky, pos, nrm, exact, quality, sampler, seeds, pooled=True):
     """Runs one case over seeds 1..seeds and compares with the exact values:
     the share of points (and of cell means) within 2 reported sigma, the RMS
     error and the RMS reported sigma, and the mean samples per point."""
@@ -181,6 +181,7 @@ def coverage(ctx, scene, sky, pos, nrm, exact, quality, sampler, seeds):
     for seed in range(1, seeds + 1):
         job = engine.Job(ctx, scene, sky, pos, nrm,
                          settings=engine.Settings(quality=quality, seed=seed, sampler=sampler))
+        job.set_stderr_pooling(pooled)
         job.run()
         r = job.point_results()
         c = job.cell_results()[0]
@@ -232,13 +233,15 @@ def main():
         for sampler in (only[0] if only else samplers):
             for preset in presets:
                 row = coverage(ctx, scene, sky, pos, nrm, exact, preset, sampler, args.seeds)
-                rows.append(dict(row, case=name, sampler=sampler, preset=preset,
+                own = coverage(ctx, scene, sky, pos, nrm, exact, preset, sampler, args.seeds, pooled=False)
+                rows.append(dict(row, case=name, sampler=sampler, preset=preset, own_cover_p=own["cover_p"],
+                                 own_cover_c=own["cover_c"], own_sigma=own["sigma"],
                                  target=engine.QUALITY_PRESETS[preset]["target_stderr"]))
                 r = rows[-1]
-                print("%-34s %-10s %-8s samples %7.0f  rms %.4f sigma %.4f  2s-cover %.3f | cell rms %.5f "
-                      "sigma %.5f cover %.2f  (%.1fs)" % (name, sampler, preset, r["samples"], r["rms"], r["sigma"],
-                                                         r["cover_p"], r["cell_rms"], r["cell_sigma"], r["cover_c"],
-                                                         r["seconds"]), flush=True)
+                print("%-34s %-10s %-8s samples %7.0f  rms %.4f sigma %.4f  2s-cover %.3f (own %.3f) | cell rms "
+                      "%.5f sigma %.5f cover %.2f (own %.2f)  (%.1fs)" % (
+                          name, sampler, preset, r["samples"], r["rms"], r["sigma"], r["cover_p"], r["own_cover_p"],
+                          r["cell_rms"], r["cell_sigma"], r["cover_c"], r["own_cover_c"], r["seconds"]), flush=True)
     write_report(rows, args)
 
 
@@ -256,7 +259,10 @@ def write_report(rows, args):
              "DHI + DNI times the disc's mean cos Z." % (args.seeds, args.presets, args.seeds, GRID * GRID,
                                                          DENSE_GRID * DENSE_GRID), "",
              "- *2s cover (points)*: share of per-point estimates within 2 reported sigma of the exact value "
-             "(ideal 0.954).", "- *rms / sigma*: observed RMS error over the reported RMS sigma (ideal 1).",
+             "(ideal 0.954), the error bars pooled with the neighbours' as the add-on reports them "
+             "(`pvacc_job_set_stderr_pooling`); *own*: the same estimates with each point's error bar from its "
+             "own batches (`--own-stderr`), whose 15 or more degrees of freedom cover about 0.94.",
+             "- *rms / sigma*: observed RMS error over the reported RMS sigma (ideal 1; pooled).",
              "- *cell*: the same for the cell mean (area-weighted mean of the points). With %d seeds a cell "
              "share has a binomial standard error of %.3f at the ideal 0.954 (a point share, over %d points, "
              "%.3f): cell shares from %.2f to 1 are within two of them." % (
@@ -268,16 +274,19 @@ def write_report(rows, args):
              "points (and of zero-sigma cell means) against the closed form: rounding only. The coverage columns "
              "count the other points and cells (n/a when there are none).", "",
              "| case | sampler | preset | target sigma | samples/point | rms error | reported sigma | rms/sigma | "
-             "2s cover (points) | cell rms | cell sigma | 2s cover (cells) | exact points | their max error |",
-             "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "2s cover (points) | own | cell rms | cell sigma | 2s cover (cells) | own | exact points | "
+             "their max error |",
+             "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
 
     def share(x):
         return "n/a" if x != x else "%.3f" % x
     for r in rows:
-        lines.append("| %s | %s | %s | %.3g | %.0f | %.5f | %.5f | %s | %s | %.6f | %.6f | %s | %.3f | %.1e |" % (
-            r["case"], r["sampler"], r["preset"], r["target"], r["samples"], r["rms"], r["sigma"],
-            "%.2f" % (r["rms"] / r["sigma"]) if r["sigma"] > 0 else "n/a", share(r["cover_p"]), r["cell_rms"],
-            r["cell_sigma"], share(r["cover_c"]), r["exact_share"], r["exact_error"]))
+        lines.append("| %s | %s | %s | %.3g | %.0f | %.5f | %.5f | %s | %s | %s | %.6f | %.6f | %s | %s | %.3f "
+                     "| %.1e |" % (
+                         r["case"], r["sampler"], r["preset"], r["target"], r["samples"], r["rms"], r["sigma"],
+                         "%.2f" % (r["rms"] / r["sigma"]) if r["sigma"] > 0 else "n/a", share(r["cover_p"]),
+                         share(r["own_cover_p"]), r["cell_rms"], r["cell_sigma"], share(r["cover_c"]),
+                         share(r["own_cover_c"]), r["exact_share"], r["exact_error"]))
     with open(os.path.join(args.out, "calibration.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
     try:

@@ -138,21 +138,26 @@ def main():
            [("fixed", int(n)) for n in args.fixed.split(",") if n]
     rows = []
     for kind, value in runs:
-        baked = []
+        baked, own = [], []
         for seed in seeds:
-            opts = BakeOptions(texel_size=args.texel_size, seed=seed, threads=2, sky=args.sky,
-                               sun_beam=args.sky.startswith("cie") and args.sun_beam > 0,
-                               sun_beam_ratio=args.sun_beam or 4.0, albedo=0.2, write_images=False,
-                               **({"quality": value} if kind == "preset" else {"samples": value}))
-            baked.append(bake_once(bpy.context, opts))
+            for pooled, into in ((True, baked), (False, own)):  # the same estimates; error bars pooled or not
+                opts = BakeOptions(texel_size=args.texel_size, seed=seed, threads=2, sky=args.sky,
+                                   sun_beam=args.sky.startswith("cie") and args.sun_beam > 0,
+                                   sun_beam_ratio=args.sun_beam or 4.0, albedo=0.2, write_images=False,
+                                   pooled_stderr=pooled,
+                                   **({"quality": value} if kind == "preset" else {"samples": value}))
+                into.append(bake_once(bpy.context, opts))
         r = compare(baked[0][0], baked[1][0])
+        o = compare(own[0][0], own[1][0])
+        r.update({"own_" + k: o[k] for k in ("rms_z", "rms_sigma", "beyond_3", "beyond_4", "beyond_6", "worst", "z")})
         r.update(setting="%s %s" % ("--quality" if kind == "preset" else "--samples", value),
                  seconds=float(np.mean([b[1] for b in baked])), rays=float(np.mean([b[2] for b in baked])))
         rows.append(r)
-        print("%-18s texels %d (exact %d, disagreeing %d)  samples/texel %.0f  rms z %.3f  "
-              "beyond 3/4/6: %d/%d/%d (normal %.1f/%.2f/%.1e)  worst %.1f  %.1f s"
+        print("%-18s texels %d (exact %d, disagreeing %d)  samples/texel %.0f  rms z %.3f (own %.3f)  "
+              "beyond 3/4/6: %d/%d/%d (own %d/%d/%d, normal %.1f/%.2f/%.1e)  worst %.1f  %.1f s"
               % (r["setting"], r["texels"], r["exact"], r["exact_disagree"], r["samples"], r["rms_z"],
-                 r["beyond_3"], r["beyond_4"], r["beyond_6"], r["expected_3"], r["expected_4"], r["expected_6"],
+                 r["own_rms_z"], r["beyond_3"], r["beyond_4"], r["beyond_6"], r["own_beyond_3"],
+                 r["own_beyond_4"], r["own_beyond_6"], r["expected_3"], r["expected_4"], r["expected_6"],
                  r["worst"], r["seconds"]), flush=True)
     write(rows, args, time.perf_counter() - t_start)
 
@@ -175,22 +180,25 @@ def write(rows, args, seconds):
          "texels compared. Texels with sigma 0 in both bakes (solved exactly by the occluder bounds) are not "
          "compared by z; *disagreeing* counts those whose two values differ (0 expected)." % (
              args.seeds[0], args.seeds[1], args.sky, " with a sun beam" if args.sky.startswith("cie") else ""), "",
-         "The two expectations in brackets: *normal*, for exactly known sigmas, and *16 batches*, for sigmas "
-         "that are themselves estimated from the spread of 16 Gaussian batch means as the engine's are (16 or "
-         "more per texel; simulated with %d draws): with such error bars a 4-sigma excess of about %.1fx the "
-         "normal rate is the price of the estimate, not a missed occluder." % (
-             4_000_000, BATCH_TAIL[4.0] / normal_tail(4.0)), "",
-         "| setting | texels | exact (disagreeing) | samples/texel | rays | s per bake | RMS z | RMS difference | "
-         "RMS sigma | beyond 3 (normal; 16 batches) | beyond 4 (normal; 16 batches) | beyond 6 (normal; 16 batches) "
-         "| worst z |",
+         "Each bake's error bars are the add-on's, pooled with the neighbours' (`pvacc_job_set_stderr_pooling`, "
+         "docs/accuracy.md); *own* is the same pair of bakes with each texel's error bar from its own batches only "
+         "(`--own-stderr`; the estimates are bitwise the same). The expectations in brackets: *normal*, for "
+         "exactly known sigmas, and *16 batches*, for sigmas that are themselves estimated from the spread of 16 "
+         "Gaussian batch means as the own error bars are (16 or more per texel; simulated with %d draws): with "
+         "such error bars a 4-sigma excess of about %.1fx the normal rate is the price of the estimate, not a "
+         "missed occluder." % (4_000_000, BATCH_TAIL[4.0] / normal_tail(4.0)), "",
+         "| setting | texels | exact (disagreeing) | samples/texel | rays | s per bake | RMS z (own) | RMS difference | "
+         "RMS sigma (own) | beyond 3: pooled, own (normal; 16 batches) | beyond 4: pooled, own (normal; 16 batches) "
+         "| beyond 6: pooled, own (normal; 16 batches) | worst z (own) |",
          "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
-        L.append("| %s | %d | %d (%d) | %.0f | %.3g | %.1f | %.3f | %.5f | %.5f | %d (%.0f; %.0f) | %d (%.1f; %.1f) "
-                 "| %d (%.1e; %.2f) | %.1f |" % (
+        L.append("| %s | %d | %d (%d) | %.0f | %.3g | %.1f | %.3f (%.3f) | %.5f | %.5f (%.5f) | **%d**, %d (%.0f; %.0f) "
+                 "| **%d**, %d (%.1f; %.1f) | **%d**, %d (%.1e; %.2f) | %.1f (%.1f) |" % (
                      r["setting"], r["texels"], r["exact"], r["exact_disagree"], r["samples"], r["rays"],
-                     r["seconds"], r["rms_z"], r["rms_diff"], r["rms_sigma"], r["beyond_3"], r["expected_3"],
-                     r["batch_3"], r["beyond_4"], r["expected_4"], r["batch_4"], r["beyond_6"], r["expected_6"],
-                     r["batch_6"], r["worst"]))
+                     r["seconds"], r["rms_z"], r["own_rms_z"], r["rms_diff"], r["rms_sigma"], r["own_rms_sigma"],
+                     r["beyond_3"], r["own_beyond_3"], r["expected_3"], r["batch_3"], r["beyond_4"],
+                     r["own_beyond_4"], r["expected_4"], r["batch_4"], r["beyond_6"], r["own_beyond_6"],
+                     r["expected_6"], r["batch_6"], r["worst"], r["own_worst"]))
     fixed = [r for r in rows if r["setting"].startswith("--samples")]
     presets = [r for r in rows if r["setting"].startswith("--quality")]
     if len(fixed) >= 2 and presets:
@@ -231,16 +239,20 @@ def write(rows, args, seconds):
     fig, ax = plt.subplots(figsize=(7, 4.5))
     k = np.linspace(0, 7, 141)
     for r in rows:
-        z = np.sort(np.abs(r["z"]))
-        share = 1 - np.searchsorted(z, k, side="right") / max(len(z), 1)
-        ax.semilogy(k, np.maximum(share, 0.5 / max(len(z), 1)), label=r["setting"])
+        line = None
+        for key, style in (("z", "-"), ("own_z", ":")):
+            z = np.sort(np.abs(r[key]))
+            share = 1 - np.searchsorted(z, k, side="right") / max(len(z), 1)
+            line, = ax.semilogy(k, np.maximum(share, 0.5 / max(len(z), 1)), style, lw=1.5 if key == "z" else 1,
+                                color=line.get_color() if line is not None else None,
+                                label=r["setting"] + ("" if key == "z" else " (own error bars)"))
     ax.semilogy(k, [normal_tail(x) for x in k], "k--", lw=1, label="normal (sigma known)")
     ax.semilogy(k[::4], [batch_tail(x, draws=1_000_000) for x in k[::4]], "k:", lw=1,
                 label="sigma from 16 batches")
     ax.set_ylim(0.3 / max(r["noisy"] for r in rows), 1.2)
     ax.set_xlabel("|z| = |a - b| / sqrt(sa^2 + sb^2)")
     ax.set_ylabel("share of texels beyond |z|")
-    ax.set_title("Two seeds, texel by texel (%s)" % blend)
+    ax.set_title("Two seeds, texel by texel (%s); dotted: each texel's own error bar" % blend)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(os.path.join(args.out, "tails.png"), dpi=110)

@@ -1134,6 +1134,9 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
         out->acc = s->exact_value;
         out->acc_stderr = 0;
         out->samples = 0;
+        out->batch_variance = out->rare_add = out->rare_floor = 0;
+        out->batches = out->batch_samples = 0;
+        out->sizer = UINT64_MAX;
         out->tally_scale = 1;
         out->open = s->cached_open;
         out->sf = s->cached_open > 0 ? out->acc / s->cached_open : 1;
@@ -1162,6 +1165,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
                              fabs(share_ratio - 1) <= PV_NEIGHBOUR_SHARE_TOLERANCE &&
                              gap2 <= e->neighbourhood * e->neighbourhood;
     uint64_t traced = 0, pilot_traced = 0; /* samples drawn, pilot included; the pilot's */
+    const uint64_t sizer = by_neighbour ? s->neighbour_index : UINT64_MAX;
     if (by_neighbour) {
         stats = s->neighbour;
     } else {
@@ -1221,14 +1225,15 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
                 s->neighbour = stats;
                 s->neighbour_valid = 1;
                 s->neighbour_share = s->share;
+                s->neighbour_index = plan->index;
                 memcpy(s->neighbour_position, relative, sizeof relative);
             }
         }
     }
     double mean = stats.mean, m2 = stats.m2;
     uint32_t batches = stats.count;
-    double stderr_acc = batches > 1 ? sqrt(m2 / (batches - 1) / batches)
-                                    : e->sample_bound / 2 / sqrt((double)stats.size);
+    const double batch_variance = batches > 1 ? m2 / (batches - 1) / batches : 0;
+    double stderr_acc = batches > 1 ? sqrt(batch_variance) : e->sample_bound / 2 / sqrt((double)stats.size);
     /* The spread of N samples under-reports rare events: when a few rays
      * decide the estimate (a thin sliver of horizon, a small occluder), the
      * count of such rays is Poisson with a small mean and its plain variance
@@ -1241,8 +1246,8 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     const double n_samples = (double)batches * stats.size;
     double seen2, blocked2;
     rare_events(&stats, (double)stats.sun_rays / stats.size, &seen2, &blocked2);
-    stderr_acc = sqrt(stderr_acc * stderr_acc + 2 * seen2 / (n_samples * n_samples));
-    stderr_acc = fmax(stderr_acc, sqrt(2 * blocked2) / n_samples);
+    const double rare_add = 2 * seen2 / (n_samples * n_samples), rare_floor = sqrt(2 * blocked2) / n_samples;
+    stderr_acc = fmax(sqrt(stderr_acc * stderr_acc + rare_add), rare_floor);
     s->samples += traced;
     if (e->piecewise_uniform && plan->next_shares_normal && s->reuse_choice == PV_REUSE_UNDECIDED && s->ball_work)
         choose_reuse(e, s, relative, t, b, n, &origins, traced - pilot_traced, rays);
@@ -1251,6 +1256,11 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     out->acc_stderr = stderr_acc;
     out->samples = traced > UINT32_MAX ? UINT32_MAX : (uint32_t)traced;
     out->tally_scale = 1.0 / batches;
+    out->batch_variance = batch_variance;
+    out->rare_add = rare_add, out->rare_floor = rare_floor;
+    out->batches = batches;
+    out->batch_samples = n_samples > UINT32_MAX ? UINT32_MAX : (uint32_t)n_samples;
+    out->sizer = sizer;
     out->open = s->cached_open;
     if (s->cached_open > 0) {
         out->sf = mean / s->cached_open;

@@ -129,6 +129,7 @@ typedef struct pv_worker_state {
     int neighbour_valid;
     batch_stats neighbour;
     double neighbour_position[3], neighbour_share;
+    uint64_t neighbour_index; /* the plan index of the point whose run that is */
 } pv_worker_state;
 
 /* Frees the buffers of a worker state. */
@@ -139,6 +140,12 @@ typedef struct pv_point_estimate {
     double open;           /* E_open(n) / E_ref: the most any point of this orientation can reach */
     uint32_t samples;
     double tally_scale;    /* the worker's tally values times this sum to acc */
+    /* acc_stderr's parts, for pooling with the neighbours' (stderr_pooling.h):
+     * acc_stderr = max(sqrt(batch_variance + rare_add), rare_floor) */
+    double batch_variance; /* of the mean, from the batches' spread (0: fewer than 2 batches) */
+    double rare_add, rare_floor; /* the rare-event pseudo-counts' terms */
+    uint32_t batches, batch_samples; /* behind batch_variance: batches, hemisphere samples in them */
+    uint64_t sizer;        /* the point whose run sized this one's (UINT64_MAX: none or a pilot) */
 } pv_point_estimate;
 
 /* The part of the surface a point stands for: triangles (in one plane, the

@@ -15,6 +15,7 @@
 #include "scene.h"
 #include "sampling.h"
 #include "sky.h"
+#include "stderr_pooling.h"
 
 /* Cell tallies in fixed point, so that their sums do not depend on which
  * thread adds what first (results are bitwise identical for any thread count). */
@@ -23,6 +24,10 @@
 /* Candidates re-estimated per extreme and cell, and how wide their net is. */
 #define PV_EXTREME_CANDIDATES 32
 #define PV_EXTREME_Z 3.0
+
+/* How far a point's error bar is pooled with its neighbours': a few point
+ * spacings (about 20 neighbours on a grid of texels). */
+#define PV_POOL_RADIUS_SPACINGS 2.5
 
 /* Points are handed out in chunks; small enough to balance two cores on a
  * few hundred points, large enough that the shared counter is not contended. */
@@ -49,6 +54,15 @@ struct pvacc_job {
     /* results, written by the workers, visible only after success */
     double *acc, *acc_stderr, *sf, *sf_stderr, *open;
     uint32_t *samples;
+    /* the parts of each main-pass error bar, kept when they are pooled with
+     * the neighbours' (pvacc_job_set_stderr_pooling; NULL: not pooled) */
+    struct pool_parts {
+        double *variance, *rare_add, *rare_floor;
+        uint32_t *batches, *samples;
+        size_t *sizer;
+    } *pool;
+    pv_pool_summary pool_summary;
+    double pool_spacing; /* the typical distance between neighbours of one orientation */
     /* second pass: fresh estimates of the candidates for each cell's extremes */
     size_t *refine, refine_count;
     double *extreme_acc, *extreme_stderr; /* per point: fresh where refined, else the main pass */
@@ -110,15 +124,19 @@ static int by_value(const void *a, const void *b)
 }
 
 /* The median distance between points that follow each other in the order
- * and share a normal (at most 65536 of them looked at); 0 if none. */
-static double typical_spacing(const size_t *order, size_t n, const double *normals, const double *positions)
+ * and share a normal (at most 65536 of them looked at); 0 if none.  Normals
+ * are shared if equal (min_cos < 0) or within acos(min_cos) of each other. */
+static double typical_spacing(const size_t *order, size_t n, const double *normals, const double *positions,
+                              double min_cos)
 {
     size_t stride = n / 65536 + 1, count = 0;
     double *d = malloc(sizeof *d * (n / stride + 1));
     if (!d) return 0;
     for (size_t k = 1; k < n; k += stride) {
         size_t i = order[k - 1], j = order[k];
-        if (memcmp(normals + 3 * i, normals + 3 * j, 3 * sizeof(double))) continue;
+        const double *a = normals + 3 * i, *b = normals + 3 * j;
+        if (min_cos < 0 ? memcmp(a, b, 3 * sizeof(double)) != 0 : a[0] * b[0] + a[1] * b[1] + a[2] * b[2] < min_cos)
+            continue;
         double dx = positions[3 * i] - positions[3 * j], dy = positions[3 * i + 1] - positions[3 * j + 1],
                dz = positions[3 * i + 2] - positions[3 * j + 2], distance = sqrt(dx * dx + dy * dy + dz * dz);
         if (distance > 0) d[count++] = distance;
@@ -354,7 +372,8 @@ static pvacc_status copy_points(pvacc_job *job, const pvacc_points *p)
     /* how far a point's open-sky classification is reused: a few point
      * spacings, but not more than a small part of the scene (sparse points) */
     job->estimator.neighbourhood =
-        fmin(4 * typical_spacing(job->order, n, job->normals, job->positions), job->estimator.half_extent / 32);
+        fmin(4 * typical_spacing(job->order, n, job->normals, job->positions, -1), job->estimator.half_extent / 32);
+    job->pool_spacing = typical_spacing(job->order, n, job->normals, job->positions, PV_POOL_NORMAL_COS);
     for (size_t i = 0; i < n; ++i) {
         job->weights[i] = p->weights ? p->weights[i] : 1.0;
         job->sizes[i] = p->sizes ? p->sizes[i] : 0.0;
@@ -455,15 +474,45 @@ static void main_pass(pvacc_job *job, pv_worker_state *state)
             job->sf[i] = r.sf;
             job->sf_stderr[i] = r.sf_stderr;
             job->samples[i] = r.samples;
+            if (job->pool) {
+                struct pool_parts *q = job->pool;
+                q->variance[i] = r.batch_variance, q->rare_add[i] = r.rare_add, q->rare_floor[i] = r.rare_floor;
+                q->batches[i] = r.batches, q->samples[i] = r.batch_samples;
+                q->sizer[i] = r.sizer == UINT64_MAX ? SIZE_MAX : (size_t)r.sizer;
+            }
             if (job->tallies) commit_tallies(job, state, i, r.tally_scale);
         }
         atomic_fetch_add_explicit(&job->points_done, last - first, memory_order_relaxed);
     }
 }
 
+/* Between the passes, on one thread: the main pass's error bars pooled
+ * with their neighbours' (each one's batch part; its rare-event terms kept). */
+static void pool_stderr(pvacc_job *job)
+{
+    struct pool_parts *q = job->pool;
+    double *pooled = malloc(sizeof *pooled * (job->count ? job->count : 1));
+    pv_pool_input in = {job->count, job->positions, job->normals, job->cells, q->variance, q->batches, q->samples,
+                        q->sizer, PV_POOL_RADIUS_SPACINGS * job->pool_spacing};
+    if (!pooled || !pv_pool_variances(&in, pooled, &job->pool_summary)) {
+        free(pooled);
+        job->refine_failed = 1; /* reported as out of memory */
+        atomic_store(&job->cancel, 1);
+        return;
+    }
+    for (size_t i = 0; i < job->count; ++i) {
+        if (pooled[i] == q->variance[i]) continue; /* its own: the estimator's error bar as it was */
+        double se = fmax(sqrt(pooled[i] + q->rare_add[i]), q->rare_floor[i]);
+        job->acc_stderr[i] = se;
+        job->sf_stderr[i] = job->open[i] > 0 ? se / job->open[i] : 0;
+    }
+    free(pooled);
+}
+
 /* Between the passes, on one thread: the candidates for the extremes. */
 static void select_candidates(pvacc_job *job)
 {
+    if (job->pool && !atomic_load(&job->cancel)) pool_stderr(job);
     job->refine_count = 0;
     /* NaN: not a candidate; a cell's extremes come from its candidates only
      * (the main pass's noisy values would win the contest otherwise) */
@@ -586,6 +635,7 @@ pvacc_status pvacc_job_start(pvacc_job *job)
     if (job->tallies)
         for (size_t k = 0; k < (size_t)job->cell_count * job->tally_bins; ++k) atomic_store(&job->tallies[k], 0);
     job->refine_failed = 0;
+    job->pool_summary = (pv_pool_summary){0, 0, INFINITY};
     job->thread_count = job->settings.threads ? job->settings.threads : default_threads();
     free(job->threads);
     job->threads = calloc(job->thread_count, sizeof(pthread_t));
@@ -791,6 +841,47 @@ pvacc_status pvacc_job_get_stats(const pvacc_job *job, pvacc_job_stats *out_stat
     return PVACC_OK;
 }
 
+static void pool_free(struct pool_parts *q)
+{
+    if (!q) return;
+    free(q->variance), free(q->rare_add), free(q->rare_floor), free(q->batches), free(q->samples), free(q->sizer);
+    free(q);
+}
+
+pvacc_status pvacc_job_set_stderr_pooling(pvacc_job *job, int enabled)
+{
+    if (!job) return PVACC_ERROR_INVALID_ARGUMENT;
+    if (job->state == JOB_RUNNING) return pv_fail(job->context, PVACC_ERROR_INVALID_STATE, "stderr pooling: job running");
+    pool_free(job->pool);
+    job->pool = NULL;
+    if (!enabled) return PVACC_OK;
+    const size_t m = job->count ? job->count : 1;
+    struct pool_parts *q = calloc(1, sizeof *q);
+    if (q) {
+        q->variance = malloc(sizeof(double) * m), q->rare_add = malloc(sizeof(double) * m);
+        q->rare_floor = malloc(sizeof(double) * m), q->batches = malloc(sizeof(uint32_t) * m);
+        q->samples = malloc(sizeof(uint32_t) * m), q->sizer = malloc(sizeof(size_t) * m);
+    }
+    if (!q || !q->variance || !q->rare_add || !q->rare_floor || !q->batches || !q->samples || !q->sizer) {
+        pool_free(q);
+        return pv_fail(job->context, PVACC_ERROR_OUT_OF_MEMORY, "stderr pooling: out of memory for %zu points",
+                       job->count);
+    }
+    job->pool = q;
+    return PVACC_OK;
+}
+
+pvacc_status pvacc_job_get_stderr_pooling(const pvacc_job *job, uint64_t *out_pooled, uint64_t *out_kept_own,
+                                          double *out_prior_dof)
+{
+    pvacc_status status = require_done(job, "stderr pooling");
+    if (status != PVACC_OK) return status;
+    if (out_pooled) *out_pooled = job->pool ? job->pool_summary.pooled : 0;
+    if (out_kept_own) *out_kept_own = job->pool ? job->pool_summary.kept_own : 0;
+    if (out_prior_dof) *out_prior_dof = job->pool ? job->pool_summary.prior_dof : 0;
+    return PVACC_OK;
+}
+
 void pvacc_job_destroy(pvacc_job *job)
 {
     if (!job) return;
@@ -807,6 +898,7 @@ void pvacc_job_destroy(pvacc_job *job)
     free(job->winners), free(job->winner_acc), free(job->winner_stderr);
     free((void *)job->tallies), free(job->tally_cell_weight);
     free(job->cell_sun_mean), free(job->cell_sun_stderr);
+    pool_free(job->pool);
     pthread_mutex_destroy(&job->stats_lock);
     pthread_mutex_destroy(&job->start_lock);
     pthread_cond_destroy(&job->start_signal);

@@ -62,6 +62,9 @@ def build_parser():
                         "sky importance otherwise)")
     p.add_argument("--target-stderr", type=float, default=0.0, metavar="E",
                    help="override the quality preset's target standard error per texel")
+    p.add_argument("--own-stderr", action="store_true",
+                   help="each texel's error bar from its own batches only, not pooled with its "
+                        "neighbours' (docs/accuracy.md)")
     p.add_argument("--texel-size", type=float, default=None, metavar="METRES",
                    help="texel side in world units (default: the scene's setting, else 0.01)")
     p.add_argument("--margin", type=int, default=2, metavar="TEXELS")
@@ -179,7 +182,7 @@ def _main(argv):
                        samples=args.samples or 0, quality=args.quality or "preview",
                        target_stderr=args.target_stderr, texel_size=texel, margin=args.margin,
                        uv_map=args.uv_map, seed=args.seed, threads=args.threads,
-                       sampler=args.sampler,
+                       sampler=args.sampler, pooled_stderr=not args.own_stderr,
                        max_image_side=args.max_image_side,
                        excluded=list(args.exclude) + [o.name for o in scene.objects
                                                       if o.pvacc.exclude])

@@ -534,6 +534,8 @@ class BakeRun:
                                   arrays["normals"], arrays["weights"], arrays["cells"],
                                   len(self.keys), arrays["sizes"], self.settings)
             self.job.set_point_footprints(arrays["footprint_first"], arrays["footprint_triangles"])
+            if opts.pooled_stderr:
+                self.job.set_stderr_pooling(True)
             self.arrays = arrays
             if opts.weather:
                 self.job.enable_cell_tallies()
@@ -647,7 +649,8 @@ class BakeRun:
             "sky": self.opts.sky_description(),
             "samples": dict(self.settings.describe(),
                             hemisphere_samples=stats["hemisphere_samples"],
-                            mean_per_point=(stats["hemisphere_samples"] / max(stats["points"], 1))),
+                            mean_per_point=(stats["hemisphere_samples"] / max(stats["points"], 1)),
+                            stderr_pooling=dict(self.job.stderr_pooling(), enabled=bool(self.opts.pooled_stderr))),
             "rays_traced": stats["sky_rays"] + stats["ground_rays"] + stats["sun_rays"],
             "rays": {k: stats[k] for k in ("sky_rays", "ground_rays", "sun_rays",
                                            "skipped_samples")},

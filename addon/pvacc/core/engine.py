@@ -5,6 +5,7 @@ releases the GIL during every call, so a job running in the library does not
 freeze Blender's UI thread while we poll its progress.
 """
 import ctypes
+import math
 import os
 
 import numpy as np
@@ -179,6 +180,8 @@ _PROTOTYPES = {
     "pvacc_job_destroy": (None, [_vp]),
     "pvacc_job_set_point_targets": (_int, [_vp, _vp]),
     "pvacc_job_set_point_footprints": (_int, [_vp, _vp, _vp]),
+    "pvacc_job_set_stderr_pooling": (_int, [_vp, ctypes.c_int]),
+    "pvacc_job_get_stderr_pooling": (_int, [_vp, _P(ctypes.c_uint64), _P(ctypes.c_uint64), _P(_dbl)]),
     "pvacc_job_run": (_int, [_vp]),
     "pvacc_job_start": (_int, [_vp]),
     "pvacc_job_wait": (_int, [_vp]),
@@ -675,6 +678,18 @@ class Job(_Handle):
             raise ValueError("point targets: shape %s for %d points" % (t.shape, self.count))
         self._targets = t
         self.ctx.check(self.ctx.lib.pvacc_job_set_point_targets(self.handle, _ptr(t)), "point targets")
+
+    def set_stderr_pooling(self, enabled=True):
+        """Each point's standard error pooled with its neighbours' (pvacc.h)."""
+        self.ctx.check(self.ctx.lib.pvacc_job_set_stderr_pooling(self.handle, 1 if enabled else 0), "stderr pooling")
+
+    def stderr_pooling(self):
+        """After the run: {"pooled", "kept_own", "prior_dof"} (prior_dof None: unbounded)."""
+        pooled, kept, dof = ctypes.c_uint64(), ctypes.c_uint64(), ctypes.c_double()
+        self.ctx.check(self.ctx.lib.pvacc_job_get_stderr_pooling(
+            self.handle, ctypes.byref(pooled), ctypes.byref(kept), ctypes.byref(dof)), "stderr pooling")
+        return {"pooled": pooled.value, "kept_own": kept.value,
+                "prior_dof": dof.value if math.isfinite(dof.value) else None}
 
     def set_point_footprints(self, first_triangle, triangles):
         """The area each point stands for: point i's samples start uniformly

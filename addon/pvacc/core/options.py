@@ -43,6 +43,7 @@ class BakeOptions:
     period: str = "annual"          # annual | month:N
     series_rays: int = 32           # rays per cell and daylight hour for the hourly series
     occluder_bounds: bool = True    # open sky needs no ray (False: trace every ray, as before)
+    pooled_stderr: bool = True      # texel error bars pooled with their neighbours' (False: each its own batches')
 
     def validate(self):
         """Checks every value before any work starts; raises ValueError naming it.
