@@ -187,13 +187,13 @@ def write(rows, args, seconds):
          "Gaussian batch means as the own error bars are (16 or more per texel; simulated with %d draws): with "
          "such error bars a 4-sigma excess of about %.1fx the normal rate is the price of the estimate, not a "
          "missed occluder." % (4_000_000, BATCH_TAIL[4.0] / normal_tail(4.0)), "",
-         "| setting | texels | exact (disagreeing) | samples/texel | rays | s per bake | RMS z (own) | RMS difference | "
-         "RMS sigma (own) | beyond 3: pooled, own (normal; 16 batches) | beyond 4: pooled, own (normal; 16 batches) "
-         "| beyond 6: pooled, own (normal; 16 batches) | worst z (own) |",
+         "| setting | texels | exact (disagreeing) | samples/texel | rays | s per bake | RMS z (own) | "
+         "RMS difference | RMS sigma (own) | beyond 3: pooled, own (normal; 16 batches) "
+         "| beyond 4: pooled, own (normal; 16 batches) | beyond 6: pooled, own (normal; 16 batches) | worst z (own) |",
          "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
-        L.append("| %s | %d | %d (%d) | %.0f | %.3g | %.1f | %.3f (%.3f) | %.5f | %.5f (%.5f) | **%d**, %d (%.0f; %.0f) "
-                 "| **%d**, %d (%.1f; %.1f) | **%d**, %d (%.1e; %.2f) | %.1f (%.1f) |" % (
+        L.append("| %s | %d | %d (%d) | %.0f | %.3g | %.1f | %.3f (%.3f) | %.5f | %.5f (%.5f) "
+                 "| **%d**, %d (%.0f; %.0f) | **%d**, %d (%.1f; %.1f) | **%d**, %d (%.1e; %.2f) | %.1f (%.1f) |" % (
                      r["setting"], r["texels"], r["exact"], r["exact_disagree"], r["samples"], r["rays"],
                      r["seconds"], r["rms_z"], r["own_rms_z"], r["rms_diff"], r["rms_sigma"], r["own_rms_sigma"],
                      r["beyond_3"], r["own_beyond_3"], r["expected_3"], r["batch_3"], r["beyond_4"],
@@ -236,7 +236,7 @@ def write(rows, args, seconds):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig, ax = plt.subplots(figsize=(8, 5.5))
     k = np.linspace(0, 7, 141)
     for r in rows:
         line = None
@@ -252,8 +252,9 @@ def write(rows, args, seconds):
     ax.set_ylim(0.3 / max(r["noisy"] for r in rows), 1.2)
     ax.set_xlabel("|z| = |a - b| / sqrt(sa^2 + sb^2)")
     ax.set_ylabel("share of texels beyond |z|")
-    ax.set_title("Two seeds, texel by texel (%s); dotted: each texel's own error bar" % blend)
-    ax.legend(fontsize=8)
+    ax.set_title("Two seeds, texel by texel (%s)\nsolid: pooled error bars; dotted: each texel's own"
+                 % os.path.basename(blend), fontsize=10)
+    ax.legend(fontsize=7, loc="upper right", ncol=2)
     fig.tight_layout()
     fig.savefig(os.path.join(args.out, "tails.png"), dpi=110)
 

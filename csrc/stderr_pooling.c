@@ -58,6 +58,7 @@ static double chi2_over_d_995(double d)
 typedef struct grid_entry {
     uint64_t key;
     size_t index;
+    double position[3]; /* a copy: the scan over a cell's neighbours reads them in order */
 } grid_entry;
 
 static int by_key(const void *a, const void *b)
@@ -120,32 +121,39 @@ int pv_pool_variances(const pv_pool_input *in, double *out, pv_pool_summary *sum
         uint64_t c[3];
         for (int k = 0; k < 3; ++k) c[k] = (uint64_t)((in->positions[3 * i + k] - lo[k]) / cell) + 1;
         entries[m].key = grid_key(c[0], c[1], c[2]), entries[m].index = i;
+        for (int k = 0; k < 3; ++k) entries[m].position[k] = in->positions[3 * i + k];
         m++;
     }
     qsort(entries, m, sizeof *entries, by_key);
     /* each point's prior: its neighbours' variance per sample, weighted by their degrees of freedom */
     const double r2 = in->radius * in->radius;
+    size_t run_begin[9] = {0}, run_end[9] = {0}; /* the 9 runs of keys around the current grid cell */
     for (size_t a = 0; a < m; ++a) {
         const size_t i = entries[a].index;
-        const double *p = in->positions + 3 * i, *nn = in->normals + 3 * i;
+        const double *p = entries[a].position, *nn = in->normals + 3 * i;
         const uint64_t key = entries[a].key, mask = PV_GRID_MAX;
         const uint64_t cx = key >> (2 * PV_GRID_BITS), cy = key >> PV_GRID_BITS & mask, cz = key & mask;
-        double sum = 0, dof = 0;
-        for (uint64_t x = cx - 1; x <= cx + 1; ++x)
-            for (uint64_t y = cy - 1; y <= cy + 1; ++y) { /* z - 1 .. z + 1 are one run of keys */
-                for (size_t b = lower_bound(entries, m, grid_key(x, y, cz - 1));
-                     b < m && entries[b].key <= grid_key(x, y, cz + 1); ++b) {
-                    const size_t j = entries[b].index;
-                    if (j == i || j == in->sizer[i] || in->cells[j] != in->cells[i]) continue;
-                    const double *q = in->positions + 3 * j, *nq = in->normals + 3 * j;
-                    double d2 = 0, dot = 0;
-                    for (int k = 0; k < 3; ++k) d2 += (q[k] - p[k]) * (q[k] - p[k]), dot += nn[k] * nq[k];
-                    if (d2 > r2 || dot < PV_POOL_NORMAL_COS) continue;
-                    const double dj = in->batches[j] - 1.0;
-                    sum += dj * in->batch_variance[j] * in->samples[j];
-                    dof += dj;
-                }
+        if (a == 0 || key != entries[a - 1].key) /* a new grid cell: its neighbours' runs, z - 1 .. z + 1 each */
+            for (int r = 0; r < 9; ++r) {
+                const uint64_t x = cx - 1 + r / 3, y = cy - 1 + r % 3;
+                run_begin[r] = lower_bound(entries, m, grid_key(x, y, cz - 1));
+                run_end[r] = lower_bound(entries, m, grid_key(x, y, cz + 2));
             }
+        double sum = 0, dof = 0;
+        for (int r = 0; r < 9; ++r) {
+            for (size_t b = run_begin[r]; b < run_end[r]; ++b) {
+                const double *q = entries[b].position;
+                const double d2 = (q[0] - p[0]) * (q[0] - p[0]) + (q[1] - p[1]) * (q[1] - p[1]) +
+                                  (q[2] - p[2]) * (q[2] - p[2]);
+                const size_t j = entries[b].index;
+                if (d2 > r2 || j == i || j == in->sizer[i] || in->cells[j] != in->cells[i]) continue;
+                const double *nq = in->normals + 3 * j;
+                if (nn[0] * nq[0] + nn[1] * nq[1] + nn[2] * nq[2] < PV_POOL_NORMAL_COS) continue;
+                const double dj = in->batches[j] - 1.0;
+                sum += dj * in->batch_variance[j] * in->samples[j];
+                dof += dj;
+            }
+        }
         prior[i] = dof > 0 ? sum / dof : 0;
         prior_dof[i] = dof;
     }
