@@ -68,6 +68,12 @@ static int by_key(const void *a, const void *b)
     return (x->index > y->index) - (x->index < y->index);
 }
 
+/* At most this many neighbours pooled (about 20 on a grid of texels) and
+ * candidates looked at per point: the cost stays linear where many points
+ * sit on one spot (fragments of tiny faces). */
+#define PV_POOL_MAX_TAKEN 256
+#define PV_POOL_MAX_LOOKED 4096
+
 #define PV_GRID_BITS 21
 #define PV_GRID_MAX ((1u << PV_GRID_BITS) - 1)
 
@@ -140,8 +146,9 @@ int pv_pool_variances(const pv_pool_input *in, double *out, pv_pool_summary *sum
                 run_end[r] = lower_bound(entries, m, grid_key(x, y, cz + 2));
             }
         double sum = 0, dof = 0;
-        for (int r = 0; r < 9; ++r) {
-            for (size_t b = run_begin[r]; b < run_end[r]; ++b) {
+        size_t looked = 0, taken = 0; /* bounded, for points heaped on one spot */
+        for (int r = 0; r < 9 && looked < PV_POOL_MAX_LOOKED && taken < PV_POOL_MAX_TAKEN; ++r) {
+            for (size_t b = run_begin[r]; b < run_end[r] && ++looked <= PV_POOL_MAX_LOOKED; ++b) {
                 const double *q = entries[b].position;
                 const double d2 = (q[0] - p[0]) * (q[0] - p[0]) + (q[1] - p[1]) * (q[1] - p[1]) +
                                   (q[2] - p[2]) * (q[2] - p[2]);
@@ -152,6 +159,7 @@ int pv_pool_variances(const pv_pool_input *in, double *out, pv_pool_summary *sum
                 const double dj = in->batches[j] - 1.0;
                 sum += dj * in->batch_variance[j] * in->samples[j];
                 dof += dj;
+                if (++taken >= PV_POOL_MAX_TAKEN) break;
             }
         }
         prior[i] = dof > 0 ? sum / dof : 0;

@@ -101,6 +101,28 @@ static void pooled_variances_gain_degrees_of_freedom(void **state)
     assert_true(summary.pooled > N * 0.98);
 }
 
+static void far_from_the_origin_and_heaped_up(void **state)
+{
+    (void)state;
+    /* the grid 1e6 units away: the same pooling to rounding */
+    make_grid(1);
+    draw_variances();
+    pool(2.5);
+    static double near[N];
+    memcpy(near, pooled, sizeof near);
+    for (int i = 0; i < N; ++i) positions[3 * i] += 1e6, positions[3 * i + 1] -= 3e6, positions[3 * i + 2] += 5e5;
+    pool(2.5);
+    double worst = 0;
+    for (int i = 0; i < N; ++i) worst = fmax(worst, fabs(pooled[i] / near[i] - 1));
+    printf("  1e6 from the origin: pooled variances within %.1e of the same grid at the origin\n", worst);
+    assert_true(worst < 1e-12);
+    /* every point on one spot: each pools a bounded number of the others */
+    for (int i = 0; i < N; ++i) positions[3 * i] = positions[3 * i + 1] = positions[3 * i + 2] = 0;
+    pv_pool_summary summary = pool(2.5);
+    printf("  %d points on one spot: %zu pooled\n", N, summary.pooled);
+    assert_true(summary.pooled + summary.kept_own == N);
+}
+
 static void outlier_keeps_its_own(void **state)
 {
     (void)state;
@@ -223,6 +245,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(pooled_variances_gain_degrees_of_freedom),
+        cmocka_unit_test(far_from_the_origin_and_heaped_up),
         cmocka_unit_test(outlier_keeps_its_own),
         cmocka_unit_test(cells_and_orientations_stay_apart),
         cmocka_unit_test(the_sizer_is_left_out),
