@@ -182,8 +182,9 @@ def write(rows, args, seconds):
              args.seeds[0], args.seeds[1], args.sky, " with a sun beam" if args.sky.startswith("cie") else ""), "",
          "Each bake's error bars are the add-on's, pooled with the neighbours' (`pvacc_job_set_stderr_pooling`, "
          "README.md, Quality presets); *own* is the same pair of bakes with each texel's error bar from its own "
-         "batches only (`--own-stderr`; the estimates are bitwise the same). The expectations in brackets: *normal*, for "
-         "exactly known sigmas, and *16 batches*, for sigmas that are themselves estimated from the spread of 16 "
+         "batches only (`--own-stderr`; the estimates are bitwise the same). The expectations in brackets: "
+         "*normal*, for exactly known sigmas, and *16 batches*, for sigmas that are themselves estimated from "
+         "the spread of 16 "
          "Gaussian batch means as the own error bars are (16 or more per texel; simulated with %d draws): with "
          "such error bars a 4-sigma excess of about %.1fx the normal rate is the price of the estimate, not a "
          "missed occluder." % (4_000_000, BATCH_TAIL[4.0] / normal_tail(4.0)), "",
