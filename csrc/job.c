@@ -682,14 +682,15 @@ pvacc_status pvacc_job_wait(pvacc_job *job)
         job->state = JOB_CANCELLED;
         return pv_fail(job->context, PVACC_ERROR_OUT_OF_MEMORY, "job: out of memory for a worker's buffers");
     }
+    if (job->refine_failed) { /* before cancel, which it sets to stop the workers */
+        job->state = JOB_CANCELLED;
+        return pv_fail(job->context, PVACC_ERROR_OUT_OF_MEMORY,
+                       "job: out of memory pooling the error bars or selecting the extremes");
+    }
     if (atomic_load(&job->cancel)) {
         job->state = JOB_CANCELLED;
         return pv_fail(job->context, PVACC_ERROR_CANCELLED, "job: cancelled after %llu of %zu points",
                        (unsigned long long)atomic_load(&job->points_done), job->count);
-    }
-    if (job->refine_failed) {
-        job->state = JOB_CANCELLED;
-        return pv_fail(job->context, PVACC_ERROR_OUT_OF_MEMORY, "job: out of memory selecting the extremes");
     }
     if (!pv_cell_statistics(job->count, job->acc, job->acc_stderr, job->sf, job->sf_stderr, job->weights, job->cells,
                             job->cell_count, job->winner_acc, job->winner_stderr, job->open,
@@ -857,10 +858,10 @@ pvacc_status pvacc_job_set_stderr_pooling(pvacc_job *job, int enabled)
     if (!enabled) return PVACC_OK;
     const size_t m = job->count ? job->count : 1;
     struct pool_parts *q = calloc(1, sizeof *q);
-    if (q) {
-        q->variance = malloc(sizeof(double) * m), q->rare_add = malloc(sizeof(double) * m);
-        q->rare_floor = malloc(sizeof(double) * m), q->batches = malloc(sizeof(uint32_t) * m);
-        q->samples = malloc(sizeof(uint32_t) * m), q->sizer = malloc(sizeof(size_t) * m);
+    if (q) { /* zeros: a point a failed main pass never reached has no batches, so it is never pooled */
+        q->variance = calloc(m, sizeof(double)), q->rare_add = calloc(m, sizeof(double));
+        q->rare_floor = calloc(m, sizeof(double)), q->batches = calloc(m, sizeof(uint32_t));
+        q->samples = calloc(m, sizeof(uint32_t)), q->sizer = calloc(m, sizeof(size_t));
     }
     if (!q || !q->variance || !q->rare_add || !q->rare_floor || !q->batches || !q->samples || !q->sizer) {
         pool_free(q);
@@ -868,12 +869,14 @@ pvacc_status pvacc_job_set_stderr_pooling(pvacc_job *job, int enabled)
                        job->count);
     }
     job->pool = q;
+    job->pool_summary = (pv_pool_summary){0, 0, INFINITY}; /* until a run pools */
     return PVACC_OK;
 }
 
 pvacc_status pvacc_job_get_stderr_pooling(const pvacc_job *job, uint64_t *out_pooled, uint64_t *out_kept_own,
                                           double *out_prior_dof)
 {
+    if (!job) return PVACC_ERROR_INVALID_ARGUMENT;
     pvacc_status status = require_done(job, "stderr pooling");
     if (status != PVACC_OK) return status;
     if (out_pooled) *out_pooled = job->pool ? job->pool_summary.pooled : 0;

@@ -8,7 +8,8 @@
 #include "stderr_pooling.h"
 
 /* digamma, trigamma and tetragamma: shifted up past 6 by their recurrences,
- * then their asymptotic series (errors below 1e-12 there). */
+ * then their asymptotic series (errors below 5e-9 there: far below what a
+ * moment estimate from thousands of points can resolve). */
 static double digamma(double x)
 {
     double shift = 0;
@@ -47,12 +48,17 @@ static double trigamma_inverse(double y)
     return x;
 }
 
-/* The 0.995 quantile of chi-square(d) / d (Wilson & Hilferty: within 1 % for
- * d >= 3, which is all an F test at this level needs). */
-static double chi2_over_d_995(double d)
+/* The 0.995 quantile of F(d1, d2) (Paulson's 1942 cube-root normal
+ * approximation, within a few per cent for d1, d2 >= 3; Wilson & Hilferty's
+ * chi-square(d1) / d1 as d2 grows); INFINITY where d2 is too small for it. */
+static double f_quantile_995(double d1, double d2)
 {
-    double a = 2 / (9 * d), c = 1 - a + 2.5758293035489 * sqrt(a);
-    return c * c * c;
+    const double z = 2.5758293035489, a = 2 / (9 * d1), b = 2 / (9 * d2);
+    const double p = (1 - b) * (1 - b) - z * z * b, q = (1 - a) * (1 - b), r = (1 - a) * (1 - a) - z * z * a;
+    const double discriminant = q * q - p * r;
+    if (!(p > 0) || !(discriminant >= 0)) return INFINITY;
+    const double x = (q + sqrt(discriminant)) / p;
+    return x * x * x;
 }
 
 typedef struct grid_entry {
@@ -96,7 +102,8 @@ static size_t lower_bound(const grid_entry *e, size_t n, uint64_t key)
 
 static int usable(const pv_pool_input *in, size_t i)
 {
-    return in->batches[i] >= 2 && in->samples[i] > 0 && in->batch_variance[i] > 0 && isfinite(in->batch_variance[i]);
+    return in->batches[i] >= 2 && in->samples[i] > 0 && in->batch_variance[i] > 0 &&
+           isfinite(in->batch_variance[i] * in->samples[i]);
 }
 
 int pv_pool_variances(const pv_pool_input *in, double *out, pv_pool_summary *summary)
@@ -154,6 +161,8 @@ int pv_pool_variances(const pv_pool_input *in, double *out, pv_pool_summary *sum
                                   (q[2] - p[2]) * (q[2] - p[2]);
                 const size_t j = entries[b].index;
                 if (d2 > r2 || j == i || j == in->sizer[i] || in->cells[j] != in->cells[i]) continue;
+                /* batches of one size only: a batch's stratification sets its variance per sample */
+                if ((uint64_t)in->samples[j] * in->batches[i] != (uint64_t)in->samples[i] * in->batches[j]) continue;
                 const double *nq = in->normals + 3 * j;
                 if (nn[0] * nq[0] + nn[1] * nq[1] + nn[2] * nq[2] < PV_POOL_NORMAL_COS) continue;
                 const double dj = in->batches[j] - 1.0;
@@ -162,8 +171,8 @@ int pv_pool_variances(const pv_pool_input *in, double *out, pv_pool_summary *sum
                 if (++taken >= PV_POOL_MAX_TAKEN) break;
             }
         }
-        prior[i] = dof > 0 ? sum / dof : 0;
-        prior_dof[i] = dof;
+        prior[i] = dof > 0 && isfinite(sum) ? sum / dof : 0;
+        prior_dof[i] = prior[i] > 0 ? dof : 0;
     }
     /* Smyth's moment estimate of the prior's weight: the spread of
      * log(u / u0) beyond what the two estimates' own chance spreads give */
@@ -182,13 +191,14 @@ int pv_pool_variances(const pv_pool_input *in, double *out, pv_pool_summary *sum
     }
     if (used < 3) goto done;
     const double excess = square / (used - 1) - chance / used;
+    if (isnan(excess)) goto done;
     const double d0 = excess > 0 ? 2 * trigamma_inverse(excess) : INFINITY;
     if (summary) summary->prior_dof = d0;
     for (size_t a = 0; a < m; ++a) {
         const size_t i = entries[a].index;
         if (!(prior_dof[i] > 0)) continue;
         const double d = in->batches[i] - 1.0, u = in->batch_variance[i] * in->samples[i];
-        if (u > chi2_over_d_995(d) * prior[i]) { /* noisier than its neighbours beyond chance */
+        if (u > f_quantile_995(d, prior_dof[i]) * prior[i]) { /* noisier than its neighbours beyond chance */
             if (summary) summary->kept_own++;
             continue;
         }

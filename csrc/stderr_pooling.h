@@ -13,12 +13,13 @@
  * variance per sample, so each point's is pooled with theirs:
  *   u~ = (d0 u0 + d u) / (d0 + d),
  * u = batch variance x samples (per sample), d = B - 1, u0 the neighbours'
- * dof-weighted mean of u, d0 the prior's weight: Smyth's moment estimate from
+ * dof-weighted mean of u (neighbours whose batches are of the same size: a
+ * batch's stratification sets its variance per sample), d0 the prior's weight: Smyth's moment estimate from
  * the spread of log(u / u0) beyond what chance gives, at most
  * PV_POOL_PRIOR_SHARE x d (the point's own batches keep a quarter of the
  * weight) and at most the neighbours' own degrees of freedom.  A point
- * whose u exceeds its neighbours' beyond chance (F test, 0.995: a shadow
- * edge through it) keeps its own.  The point whose run sized this one's is
+ * whose u exceeds its neighbours' beyond chance (F(d, neighbours' dof) at
+ * 0.995: a shadow edge through it) keeps its own.  The point whose run sized this one's is
  * left out of its prior (sizes and prior would otherwise share the same luck). */
 #define PV_POOL_PRIOR_SHARE 3.0
 #define PV_POOL_NORMAL_COS 0.995 /* neighbours within 5.7 degrees of orientation */

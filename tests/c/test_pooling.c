@@ -135,6 +135,15 @@ static void outlier_keeps_its_own(void **state)
            pooled[odd] * SAMPLES, summary.kept_own);
     assert_true(pooled[odd] == variance[odd]);
     assert_true(summary.kept_own >= 1);
+    /* a variance whose per-sample value overflows is nobody's neighbour and keeps its own */
+    const double own_spread = summary.prior_dof;
+    variance[3] = 1e306;
+    summary = pool(2.5);
+    int finite = 1;
+    for (int i = 0; i < N; ++i) finite &= i == 3 || isfinite(pooled[i]);
+    printf("  one variance of 1e306: pooled %g, every other one finite: %d (d0 %g, was %g)\n", pooled[3], finite,
+           summary.prior_dof, own_spread);
+    assert_true(finite && pooled[3] == variance[3]);
 }
 
 static void cells_and_orientations_stay_apart(void **state)
