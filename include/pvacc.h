@@ -288,15 +288,16 @@ PVACC_API pvacc_status pvacc_job_set_point_targets(pvacc_job *job, const double 
 
 /* Optional, off by default: each point's standard error pooled with those of
  * its neighbours (the same cell, orientation within 5.7 degrees, within 2.5
- * typical point spacings), empirical Bayes as in limma's moderated variances
- * (Smyth 2004).  A point's own error bar comes from the spread of its 16 or
+ * typical point spacings, batches of the same size), empirical Bayes as in
+ * limma's moderated variances (Smyth 2004).  A point's own error bar comes from the spread of its 16 or
  * more batches, so it has only 15 or more degrees of freedom: its misses
  * beyond 4 sigma are Student's, several times the normal rate.  Pooled, the
  * point's variance per sample is (d0 u0 + d u) / (d0 + d): u its own with d
  * degrees of freedom, u0 its neighbours', d0 estimated from how much more
  * their variances differ than chance makes them (at most 3 d: its own
  * batches keep a quarter of the weight).  A point noisier than its
- * neighbours beyond chance (an F test at 0.995: a shadow edge) keeps its own.
+ * neighbours beyond chance (an F test at 0.995 against the neighbours'
+ * degrees of freedom: a shadow edge) keeps its own.
  * Each point keeps its own estimate; only acc_stderr and sf_stderr of the
  * main pass change, and with them the cell means' errors and the choice of
  * the extremes' candidates.  Deterministic, bitwise the same on any thread
