@@ -250,6 +250,50 @@ static void a_job_gets_normal_tails(void **state)
     pvacc_sky_destroy(sky);
 }
 
+/* Adaptive runs sized by their neighbours' (points 1/64 apart): the sizer
+ * is left out of each prior, tails stay normal, bitwise on 1 and 2 threads. */
+static void adaptive_runs_sized_by_neighbours(void **state)
+{
+    (void)state;
+    enum { S = 64, M = S * S };
+    static double pos[3 * M], nrm[3 * M], acc[2][M], se[2][M], se_one[M];
+    ref_floor_grid(S, pos, nrm);
+    pvacc_points points = {M, pos, nrm, NULL, NULL, NULL, 1};
+    pvacc_sky *sky;
+    ASSERT_OK(context, pvacc_sky_create_cie(context, 12, 30, 180, &sky));
+    pvacc_scene *well = ref_well_scene(context, 1, 1, 0.5, 1, NULL);
+    uint64_t pooled = 0, kept = 0;
+    for (int run = 0; run < 3; ++run) {
+        pvacc_settings settings;
+        pvacc_settings_init(&settings);
+        settings.target_stderr = 0.02, settings.min_samples = 32, settings.max_samples = 512;
+        settings.seed = run < 2 ? 31 + run : 31, settings.threads = run < 2 ? 2 : 1;
+        pvacc_job *job;
+        ASSERT_OK(context, pvacc_job_create(context, well, sky, &points, &settings, &job));
+        ASSERT_OK(context, pvacc_job_set_stderr_pooling(job, 1));
+        ASSERT_OK(context, pvacc_job_run(job));
+        ASSERT_OK(context, pvacc_job_get_point_results(job, run < 2 ? acc[run] : NULL, run < 2 ? se[run] : se_one,
+                                                       NULL, NULL, NULL));
+        if (run == 0) ASSERT_OK(context, pvacc_job_get_stderr_pooling(job, &pooled, &kept, NULL));
+        pvacc_job_destroy(job);
+    }
+    int beyond = 0;
+    double z2 = 0;
+    for (int i = 0; i < M; ++i) {
+        double z = (acc[0][i] - acc[1][i]) / sqrt(se[0][i] * se[0][i] + se[1][i] * se[1][i]);
+        beyond += fabs(z) > 3, z2 += z * z;
+    }
+    const double normal = M * erfc(3 / sqrt(2.0));
+    printf("  adaptive, sized by neighbours: %llu pooled, %llu kept; |z| > 3 at %d (normal %.1f), RMS z %.3f\n",
+           (unsigned long long)pooled, (unsigned long long)kept, beyond, normal, sqrt(z2 / M));
+    assert_true(pooled > M / 2);
+    assert_true(beyond <= 2 * normal);
+    assert_true(sqrt(z2 / M) > 0.8 && sqrt(z2 / M) < 1.1);
+    assert_memory_equal(se_one, se[0], sizeof se_one);
+    pvacc_scene_destroy(well);
+    pvacc_sky_destroy(sky);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -259,6 +303,7 @@ int main(void)
         cmocka_unit_test(cells_and_orientations_stay_apart),
         cmocka_unit_test(the_sizer_is_left_out),
         cmocka_unit_test(a_job_gets_normal_tails),
+        cmocka_unit_test(adaptive_runs_sized_by_neighbours),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
