@@ -1247,7 +1247,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     double seen2, blocked2;
     rare_events(&stats, (double)stats.sun_rays / stats.size, &seen2, &blocked2);
     const double rare_add = 2 * seen2 / (n_samples * n_samples), rare_floor = sqrt(2 * blocked2) / n_samples;
-    stderr_acc = fmax(sqrt(stderr_acc * stderr_acc + rare_add), rare_floor);
+    stderr_acc = pv_stderr_from_parts(stderr_acc * stderr_acc, rare_add, rare_floor);
     s->samples += traced;
     if (e->piecewise_uniform && plan->next_shares_normal && s->reuse_choice == PV_REUSE_UNDECIDED && s->ball_work)
         choose_reuse(e, s, relative, t, b, n, &origins, traced - pilot_traced, rays);

@@ -4,6 +4,7 @@
 #ifndef PVACC_ESTIMATOR_H
 #define PVACC_ESTIMATOR_H
 
+#include <math.h>
 #include <stdatomic.h>
 
 #include "embree_compat.h"
@@ -141,12 +142,20 @@ typedef struct pv_point_estimate {
     uint32_t samples;
     double tally_scale;    /* the worker's tally values times this sum to acc */
     /* acc_stderr's parts, for pooling with the neighbours' (stderr_pooling.h):
-     * acc_stderr = max(sqrt(batch_variance + rare_add), rare_floor) */
+     * acc_stderr = pv_stderr_from_parts(batch_variance, rare_add, rare_floor) */
     double batch_variance; /* of the mean, from the batches' spread (0: fewer than 2 batches) */
     double rare_add, rare_floor; /* the rare-event pseudo-counts' terms */
     uint32_t batches, batch_samples; /* behind batch_variance: batches, hemisphere samples in them */
     uint64_t sizer;        /* the point whose run sized this one's (UINT64_MAX: none or a pilot) */
 } pv_point_estimate;
+
+/* A point's error bar from its parts (pv_point_estimate): the batches'
+ * variance of the mean, the rare-event pseudo-counts' term added to it and
+ * their floor; written once for the estimator and for pooled variances. */
+static inline double pv_stderr_from_parts(double batch_variance, double rare_add, double rare_floor)
+{
+    return fmax(sqrt(batch_variance + rare_add), rare_floor);
+}
 
 /* The part of the surface a point stands for: triangles (in one plane, the
  * point's), vertices relative to the scene centre, with the running share of

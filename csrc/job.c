@@ -502,7 +502,7 @@ static void pool_stderr(pvacc_job *job)
     }
     for (size_t i = 0; i < job->count; ++i) {
         if (pooled[i] == q->variance[i]) continue; /* its own: the estimator's error bar as it was */
-        double se = fmax(sqrt(pooled[i] + q->rare_add[i]), q->rare_floor[i]);
+        double se = pv_stderr_from_parts(pooled[i], q->rare_add[i], q->rare_floor[i]);
         job->acc_stderr[i] = se;
         job->sf_stderr[i] = job->open[i] > 0 ? se / job->open[i] : 0;
     }
