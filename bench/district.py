@@ -27,7 +27,7 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "addon"))
 from pvacc.core import engine  # noqa: E402
-from pvacc.core.quality import QUALITY_PRESETS, point_targets  # noqa: E402
+from pvacc.core.quality import EXTREME_BUDGET, QUALITY_PRESETS, point_targets  # noqa: E402
 
 
 def grid_quads(origin, du, dv, nu, nv):
@@ -184,9 +184,10 @@ def build_scene(ctx, meshes, placements, bounds):
     return scene, time.perf_counter() - start
 
 
-def run(ctx, scene, sky, points, index, quality, threads):
+def run(ctx, scene, sky, points, index, quality, threads, extreme_budget=EXTREME_BUDGET):
     """The job over points[index], each point with the target it has in the
-    whole job (so that a sample of the points costs what it costs there)."""
+    whole job (so that a sample of the points costs what it costs there), the
+    extremes capped as the add-on caps them (extreme_budget 0: no cap)."""
     preset = QUALITY_PRESETS[quality]
     targets = point_targets(points["weights"], points["cells"], points["cell_count"], preset["target_stderr"],
                             preset["cell_target_stderr"])[index]
@@ -195,13 +196,20 @@ def run(ctx, scene, sky, points, index, quality, threads):
     job = engine.Job(ctx, scene, sky, p["positions"], p["normals"], p["weights"], p["cells"], p["cell_count"],
                      p["sizes"], settings)
     job.set_point_targets(targets)
+    job.set_extreme_budget(extreme_budget)
     start = time.perf_counter()
     job.run()
     seconds = time.perf_counter() - start
     r = job.point_results()
     stats = job.stats()
+    cells = job.cell_results()
+    k = job.cell_extreme_refinement()
     job.close()
-    return dict(seconds=seconds, acc=r["acc"], se=r["acc_stderr"], samples=r["samples"], stats=stats)
+    used = np.unique(p["cells"])
+    return dict(seconds=seconds, acc=r["acc"], se=r["acc_stderr"], samples=r["samples"], stats=stats,
+                refinement=k[used], extremes=np.array([[cells[c]["acc_min"], cells[c]["acc_min_stderr"],
+                                                         cells[c]["acc_max"], cells[c]["acc_max_stderr"]]
+                                                        for c in used]))
 
 
 def cell_means(r, points, index):
@@ -242,10 +250,15 @@ def main():
           "without" % (info_on["world_triangle_count"], info_on["stored_triangle_count"], n, points["cell_count"],
                        build_on, build_off), flush=True)
     sample = np.flatnonzero(points["roof"] % args.baseline_every == 0)
+    # the levers on the same texels: occluder bounds, the extremes' budget, both, neither
     sub_off = run(ctx, without, sky, points, sample, args.quality, args.threads)
     sub_on = run(ctx, with_bounds, sky, points, sample, args.quality, args.threads)
-    print("%d texels of every %d-th roof: %.2f s with bounds, %.2f s tracing every ray" % (
-        len(sample), args.baseline_every, sub_on["seconds"], sub_off["seconds"]), flush=True)
+    sub_uncapped = run(ctx, with_bounds, sky, points, sample, args.quality, args.threads, extreme_budget=0)
+    sub_neither = run(ctx, without, sky, points, sample, args.quality, args.threads, extreme_budget=0)
+    print("%d texels of every %d-th roof: %.2f s with bounds, %.2f s tracing every ray; extremes uncapped: "
+          "%.2f s with bounds, %.2f s tracing every ray" % (
+              len(sample), args.baseline_every, sub_on["seconds"], sub_off["seconds"], sub_uncapped["seconds"],
+              sub_neither["seconds"]), flush=True)
     full_on = None
     if not args.sample_only:
         full_on = run(ctx, with_bounds, sky, points, np.arange(n), args.quality, args.threads)
@@ -264,11 +277,21 @@ def main():
     both = np.sqrt(sub_on["se"] ** 2 + sub_off["se"] ** 2)
     z_texels = d[both > 0] / both[both > 0]
     write_report(args, info_on, n, points, sample, build_on, build_off, sub_on, sub_off, full_on, full_off, peak,
-                 z_cells, z_texels, time.perf_counter() - started)
+                 z_cells, z_texels, time.perf_counter() - started, sub_uncapped, sub_neither)
+
+
+def extremes_agreement(a, b):
+    """Cell extremes of two runs: z of min and max against their combined sigma."""
+    z = []
+    for m, s in ((0, 1), (2, 3)):
+        spread = np.sqrt(a["extremes"][:, s] ** 2 + b["extremes"][:, s] ** 2)
+        ok = spread > 0
+        z.append((a["extremes"][ok, m] - b["extremes"][ok, m]) / spread[ok])
+    return np.concatenate(z)
 
 
 def write_report(args, info, n, points, sample, build_on, build_off, sub_on, sub_off, full_on, full_off, peak,
-                 z_cells, z_texels, seconds):
+                 z_cells, z_texels, seconds, sub_uncapped, sub_neither):
     ratio = sub_off["seconds"] / sub_on["seconds"]
     lines = [
         "# Performance on a district: 2 M occluder triangles, 1 M PV texels", "",
@@ -298,17 +321,41 @@ def write_report(args, info, n, points, sample, build_on, build_off, sub_on, sub
         lines.append("| %s | %d | %.2f | %.3g | %.3g | %.0f | %.0f |" % (
             name, count, r["seconds"], rays(st), st["hemisphere_samples"], st["hemisphere_samples"] / count,
             rays(st) / count))
-    row("every %d-th roof, every ray traced (before)" % args.baseline_every, sub_off, len(sample))
-    row("every %d-th roof, occluder bounds (now)" % args.baseline_every, sub_on, len(sample))
+    row("every %d-th roof, every ray traced, extremes uncapped" % args.baseline_every, sub_neither, len(sample))
+    row("every %d-th roof, occluder bounds, extremes uncapped (before)" % args.baseline_every, sub_uncapped,
+        len(sample))
+    row("every %d-th roof, every ray traced, extremes capped" % args.baseline_every, sub_off, len(sample))
+    row("every %d-th roof, occluder bounds, extremes capped (now)" % args.baseline_every, sub_on, len(sample))
     if full_on is not None:
         row("all roofs, occluder bounds (now)", full_on, n)
     if full_off is not None:
         row("all roofs, every ray traced (before)", full_off, n)
+    main = float(np.sum(sub_on["samples"]))
+    k = sub_on["refinement"]
+    z_ext = extremes_agreement(sub_on, sub_uncapped)
     lines += [
         "",
-        "- **Speed-up on the same texels, same run: %.2fx** (wall time); %.2fx fewer rays, %.2fx fewer samples."
+        "- **Now against before (the extremes' budget), same texels, same run: %.2fx** (wall time), %.2fx fewer "
+        "rays; against neither lever %.2fx." % (
+            sub_uncapped["seconds"] / sub_on["seconds"],
+            rays(sub_uncapped["stats"]) / max(1, rays(sub_on["stats"])), sub_neither["seconds"] / sub_on["seconds"]),
+        "- **The occluder bounds alone** (both runs capped): %.2fx (wall time); %.2fx fewer rays, %.2fx fewer "
+        "samples."
         % (ratio, rays(sub_off["stats"]) / max(1, rays(sub_on["stats"])),
            sub_off["stats"]["hemisphere_samples"] / max(1, sub_on["stats"]["hemisphere_samples"])),
+        "- **The extremes' budget alone** (both with the bounds): %.2fx (wall time). Uncapped, the extremes (up "
+        "to 32 candidates per end of each cell, each again with 16x its samples, and the two winners once more) "
+        "took %.0f %% of the samples (%.3g of %.3g); capped at %g x each cell's main pass, %.0f %%. Multipliers "
+        "of the %d cells: %s; their extremes' error bars are sqrt(16 / k) x the uncapped ones (median sigma of "
+        "min and max %.5f capped, %.5f uncapped); capped against uncapped, min and max agree with RMS z %.2f "
+        "(largest |z| %.2f, share within 2 sigma %.3f)." % (
+            sub_uncapped["seconds"] / sub_on["seconds"],
+            100 * (1 - main / sub_uncapped["stats"]["hemisphere_samples"]),
+            sub_uncapped["stats"]["hemisphere_samples"] - main, sub_uncapped["stats"]["hemisphere_samples"],
+            EXTREME_BUDGET, 100 * (1 - main / sub_on["stats"]["hemisphere_samples"]), len(k),
+            ", ".join("k = %d: %d" % (v, int(np.sum(k == v))) for v in np.unique(k)),
+            float(np.median(sub_on["extremes"][:, [1, 3]])), float(np.median(sub_uncapped["extremes"][:, [1, 3]])),
+            float(np.sqrt(np.mean(z_ext ** 2))), float(np.max(np.abs(z_ext))), float(np.mean(np.abs(z_ext) <= 2))),
         ("- All %d texels with the bounds: **%.1f s**%s." % (
             n, full_on["seconds"],
             "; every ray traced: %.1f s (%.2fx)" % (full_off["seconds"], full_off["seconds"] / full_on["seconds"])
@@ -340,7 +387,17 @@ def write_report(args, info, n, points, sample, build_on, build_off, sub_on, sub
         "cells of the cosine-warped square. Cells left open need no ray; under this piecewise-uniform sky an "
         "open cell's light is exact (pi L / 2048 / E_ref), so is that of a cell in which every ray from every "
         "origin of the texel hits one near triangle (zero), and the samples, pilot included, go to the other "
-        "cells only. `pvacc_scene_set_occluder_bounds(scene, 0)` traces every ray as before.", ""]
+        "cells only. `pvacc_scene_set_occluder_bounds(scene, 0)` traces every ray as before.", "",
+        "## What the extremes' budget does (csrc/job.c, `pvacc_job_set_extreme_budget`)", "",
+        "A cell's min and max are those of its texels' true values: the texels that could hold them (within 3 "
+        "sigma of the extreme, at most 32 per end) are estimated again, independently, and the one chosen (by "
+        "that estimate and the main pass's, combined) a third time. At 16x samples each, a module of 170 texels, "
+        "of which 40-50 are candidates at each end, spent five times its main pass on them. Under a budget b "
+        "each cell's multiplier is the largest k <= 16 (at least 1) at which candidates and winners cost at "
+        "most b x the cell's main pass: the add-on's b = %g gives k = 16 to cells of thousands of texels and 1 "
+        "to these modules, whose extremes then carry a texel's error bar (as reported) instead of a quarter of "
+        "it. Their coverage of the exact extreme texel over seeds is in `docs/footprints.md`." % EXTREME_BUDGET,
+        ""]
     os.makedirs(args.out, exist_ok=True)
     with open(os.path.join(args.out, "performance.md"), "w") as f:
         f.write("\n".join(lines) + "\n")

@@ -26,7 +26,7 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path[:0] = [os.path.join(ROOT, "addon"), os.path.join(ROOT, "tests", "python")]
 from pvacc.core import engine, geometry  # noqa: E402
-from pvacc.core.quality import QUALITY_PRESETS, point_targets  # noqa: E402
+from pvacc.core.quality import EXTREME_BUDGET, QUALITY_PRESETS, point_targets  # noqa: E402
 import test_footprints as cases  # noqa: E402  (the closed forms and layouts of the tests)
 
 
@@ -70,9 +70,11 @@ def run_centres(ctx, scene, sky, p, samples, seed):
     return out, seconds, rays["sky_rays"] + rays["sun_rays"] + rays["ground_rays"]
 
 
-def run_footprints(ctx, scene, sky, plan, samples, seed, quality=None):
+def run_footprints(ctx, scene, sky, plan, samples, seed, quality=None, extreme_budget=EXTREME_BUDGET, k_out=None):
     """One bake of the plan's footprints: samples per point, or (samples None)
-    a quality preset with the add-on's per-point targets."""
+    a quality preset with the add-on's per-point targets; error bars pooled
+    and extremes capped as the add-on does (extreme_budget 0: uncapped, 16x).
+    k_out, a dict: each cell's extremes' multiplier."""
     arrays, keys = geometry.assemble_points([plan])
     settings = engine.Settings(seed=seed, **({"quality": quality} if samples is None else {"samples": samples}))
     job = engine.Job(ctx, scene, sky, arrays["positions"], arrays["normals"], arrays["weights"],
@@ -82,10 +84,14 @@ def run_footprints(ctx, scene, sky, plan, samples, seed, quality=None):
         p = QUALITY_PRESETS[quality]
         job.set_point_targets(point_targets(arrays["weights"], arrays["cells"], len(keys), p["target_stderr"],
                                             p["cell_target_stderr"], texel_groups=arrays["texel_groups"]))
+    job.set_stderr_pooling(True)
+    job.set_extreme_budget(extreme_budget)
     t0 = time.perf_counter()
     job.run()
     seconds = time.perf_counter() - t0
     out = {k[1]: c for k, c in zip(keys, job.cell_results())}
+    if k_out is not None:
+        k_out.update({k[1]: int(m) for k, m in zip(keys, job.cell_extreme_refinement())})
     rays = job.stats()
     job.close()
     return out, seconds, rays["sky_rays"] + rays["sun_rays"] + rays["ground_rays"]
@@ -163,40 +169,49 @@ def compare(ctx, samples):
     return rows
 
 
-def coverage(ctx, seeds, samples, quality=None, sides=((3, 8, 50), (3, 8, 32))):
+def coverage(ctx, seeds, samples, quality=None, sides=((3, 8, 50), (3, 8, 32)), budgets=(EXTREME_BUDGET,)):
     rows = []
     scene, sky, layout, exact, vf = well_case(ctx, with_centre=False)
     for side in sides[0]:
         plan = geometry.plan_object("P", *layout[:5], layout[5], "UVMap", 1.0 / side, margin=0, side=side)
         low, high = well_extremes(vf, side)
-        rows.append(_cover(ctx, scene, sky, plan, "well floor", side, exact[1], low, high, seeds, samples, quality))
+        for b in budgets:
+            rows.append(_cover(ctx, scene, sky, plan, "well floor", side, exact[1], low, high, seeds, samples,
+                               quality, b))
     scene, sky, layout, exact, band = wall_case(ctx)
     for side in sides[1]:
         plan = geometry.plan_object("P", *layout[:5], layout[5], "UVMap", 1.0 / side, margin=0, side=side)
         y0, t = 1.2, 1.0 / side
-        rows.append(_cover(ctx, scene, sky, plan, "wall-shadow strip", side, exact[1], band(y0, y0 + t),
-                           band(2.2 - t, 2.2), seeds, samples, quality))
+        for b in budgets:
+            rows.append(_cover(ctx, scene, sky, plan, "wall-shadow strip", side, exact[1], band(y0, y0 + t),
+                               band(2.2 - t, 2.2), seeds, samples, quality, b))
     return rows
 
 
-def _cover(ctx, scene, sky, plan, name, side, mean, low, high, seeds, samples, quality=None):
+def _cover(ctx, scene, sky, plan, name, side, mean, low, high, seeds, samples, quality=None,
+           extreme_budget=EXTREME_BUDGET):
     hits = {"mean": 0, "min": 0, "max": 0}
     z = {"mean": [], "min": [], "max": []}
+    ks = []
     for seed in range(1, seeds + 1):
-        r = run_footprints(ctx, scene, sky, plan, samples, 1000 + seed, quality)[0][1]
+        k = {}
+        r = run_footprints(ctx, scene, sky, plan, samples, 1000 + seed, quality, extreme_budget, k)[0][1]
+        ks.append(k[1])
         for key, est, se, truth in (("mean", r["acc_mean"], r["acc_mean_stderr"], mean),
                                     ("min", r["acc_min"], r["acc_min_stderr"], low),
                                     ("max", r["acc_max"], r["acc_max_stderr"], high)):
             z[key].append((est - truth) / se if se > 0 else (0.0 if est == truth else math.inf))
             hits[key] += abs(est - truth) <= 2 * se
     row = dict(case=name, side=side, seeds=seeds, points=len(plan.positions),
-               setting="%d samples" % samples if quality is None else "--quality " + quality)
+               setting="%d samples" % samples if quality is None else "--quality " + quality,
+               k="%d-%d" % (min(ks), max(ks)) if min(ks) != max(ks) else "%d" % ks[0],
+               budget=extreme_budget)
     for key in hits:
         row[key] = hits[key] / seeds
         row[key + "_bias"] = float(np.mean(z[key]))
-    print("%-18s %2dx%-2d %-16s: 2-sigma coverage mean %.2f min %.2f max %.2f; mean z %+.2f %+.2f %+.2f"
-          % (name, side, side, row["setting"], row["mean"], row["min"], row["max"], row["mean_bias"], row["min_bias"],
-             row["max_bias"]), flush=True)
+    print("%-18s %2dx%-2d %-16s budget %g (k %s): 2-sigma coverage mean %.2f min %.2f max %.2f; mean z %+.2f "
+          "%+.2f %+.2f" % (name, side, side, row["setting"], extreme_budget, row["k"], row["mean"], row["min"],
+                           row["max"], row["mean_bias"], row["min_bias"], row["max_bias"]), flush=True)
     return row
 
 
@@ -261,14 +276,18 @@ def write(out, rows, cover, costs, args):
           "0.95 expected, binomial sd %.2f) and the mean of (estimate - exact) / sigma.  The extremes' exact "
           "values are the extreme texels' footprint means (corner and centre texel of the well floor; the rows "
           "nearest and farthest from the wall on the strip)." % math.sqrt(0.95 * 0.05 / args.seeds),
-          "", "Rows with a quality preset run it as the add-on does: per-point targets from the texel and cell "
-          "targets (`quality.point_targets`), two-stage adaptive sampling, extremes refined.", "",
-          "| case | image side | setting | points | mean: coverage | bias | min: coverage | bias | max: coverage "
-          "| bias |", "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|"]
+          "", "Every row runs as the add-on does: error bars pooled with the neighbours', extremes refined under "
+          "the budget (`quality.EXTREME_BUDGET` = %g: a cell's extremes cost at most that share of its main pass; "
+          "*k* is the multiplier of the cell's refinement over the seeds, 16 without a cap); rows with budget 0 "
+          "are the same cases uncapped, as before the budget.  Rows with a quality preset run it as the add-on "
+          "does: per-point targets from the texel and cell targets (`quality.point_targets`), two-stage adaptive "
+          "sampling." % EXTREME_BUDGET, "",
+          "| case | image side | setting | points | budget (k) | mean: coverage | bias | min: coverage | bias "
+          "| max: coverage | bias |", "|---|---:|---|---:|---|---:|---:|---:|---:|---:|---:|"]
     for r in cover:
-        L.append("| %s | %d | %s | %d | %.2f | %+.2f | %.2f | %+.2f | %.2f | %+.2f |"
-                 % (r["case"], r["side"], r["setting"], r["points"], r["mean"], r["mean_bias"], r["min"],
-                    r["min_bias"], r["max"], r["max_bias"]))
+        L.append("| %s | %d | %s | %d | %g (%s) | %.2f | %+.2f | %.2f | %+.2f | %.2f | %+.2f |"
+                 % (r["case"], r["side"], r["setting"], r["points"], r["budget"], r["k"], r["mean"], r["mean_bias"],
+                    r["min"], r["min_bias"], r["max"], r["max_bias"]))
     L += ["", "## Cost", "",
           "Engine time (job run) of both planners on the same 0.01 m texels of the well floor, 256 samples, "
           "median of 3 runs each, interleaved; the ratio is the median of the per-run ratios.  Footprints trace "
@@ -307,7 +326,7 @@ def main():
     args = ap.parse_args()
     ctx = engine.Context()
     rows = compare(ctx, args.samples)
-    cover = coverage(ctx, args.seeds, 256)
+    cover = coverage(ctx, args.seeds, 256, budgets=(EXTREME_BUDGET, 0.0))
     for preset in filter(None, args.presets.split(",")):
         cover += coverage(ctx, args.seeds, None, preset, sides=((3, 8), (3, 8)))
     costs = cost(ctx)

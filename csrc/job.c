@@ -65,12 +65,17 @@ struct pvacc_job {
     double pool_spacing; /* the typical distance between neighbours of one orientation */
     /* second pass: fresh estimates of the candidates for each cell's extremes */
     size_t *refine, refine_count;
-    double *extreme_acc, *extreme_stderr; /* per point: fresh where refined, else the main pass */
+    double *extreme_acc, *extreme_stderr; /* per point: fresh where refined (the acc then combined with the
+                                             main pass's to choose the winners), else NaN */
     /* third pass: each cell's winning candidates (min and max) once more,
      * independently, so the reported extreme is not the minimum of noisy
      * values (biased low) but an unbiased estimate of the chosen point */
     size_t *winners, winner_count;
     double *winner_acc, *winner_stderr; /* per point: NaN unless a winner */
+    /* the extremes' cost cap (pvacc_job_set_extreme_budget; 0: none) and,
+     * per cell, the multiplier of its refinement (both passes) */
+    double extreme_budget;
+    uint32_t *cell_refinement;
     int refine_failed;
     pthread_barrier_t barrier;
     pthread_mutex_t start_lock;
@@ -353,9 +358,10 @@ static pvacc_status copy_points(pvacc_job *job, const pvacc_points *p)
     job->order = malloc(sizeof(size_t) * m);
     job->extreme_acc = malloc(sizeof(double) * m);
     job->extreme_stderr = malloc(sizeof(double) * m);
-    if (!job->positions || !job->normals || !job->weights || !job->sizes || !job->cells || !job->acc ||
-        !job->acc_stderr || !job->sf || !job->sf_stderr || !job->samples || !job->cell_results || !job->refine ||
-        !job->extreme_acc || !job->extreme_stderr || !job->order || !job->open || !job->winners ||
+    job->cell_refinement = malloc(sizeof(uint32_t) * (job->cell_count ? job->cell_count : 1));
+    if (!job->cell_refinement || !job->positions || !job->normals || !job->weights || !job->sizes || !job->cells ||
+        !job->acc || !job->acc_stderr || !job->sf || !job->sf_stderr || !job->samples || !job->cell_results ||
+        !job->refine || !job->extreme_acc || !job->extreme_stderr || !job->order || !job->open || !job->winners ||
         !job->winner_acc || !job->winner_stderr)
         return pv_fail(ctx, PVACC_ERROR_OUT_OF_MEMORY, "points: out of memory for %zu points", n);
     if (!n) return PVACC_OK;
@@ -509,11 +515,48 @@ static void pool_stderr(pvacc_job *job)
     free(pooled);
 }
 
+/* Each cell's refinement multiplier: extreme_refinement, or under a budget
+ * b the largest k <= extreme_refinement (at least 1) at which both passes,
+ * k x the main-pass samples of the cell's candidates and of its two winners
+ * (counted as its two largest candidates), cost at most b x the cell's main
+ * pass.  Small cells, whose candidates are a large share of their points,
+ * trade their extremes' precision (sigma / sqrt(k), reported) for time. */
+static void cell_multipliers(pvacc_job *job)
+{
+    const uint32_t k_max = job->settings.extreme_refinement;
+    for (uint32_t c = 0; c < job->cell_count; ++c) job->cell_refinement[c] = 0; /* 0: no candidate */
+    for (size_t k = 0; k < job->refine_count; ++k) job->cell_refinement[job->cells[job->refine[k]]] = k_max;
+    if (!(job->extreme_budget > 0)) return;
+    double *main = calloc(job->cell_count, sizeof(double)), *refined = calloc(job->cell_count, sizeof(double));
+    double *largest = calloc(2 * (size_t)job->cell_count, sizeof(double));
+    if (!main || !refined || !largest) {
+        free(main), free(refined), free(largest);
+        return; /* no cap: k_max everywhere costs time, not correctness */
+    }
+    for (size_t i = 0; i < job->count; ++i) main[job->cells[i]] += job->samples[i];
+    for (size_t k = 0; k < job->refine_count; ++k) {
+        size_t i = job->refine[k];
+        uint32_t c = job->cells[i];
+        double n = job->samples[i], *top = largest + 2 * (size_t)c;
+        refined[c] += n;
+        if (n > top[0]) top[1] = top[0], top[0] = n;
+        else if (n > top[1]) top[1] = n;
+    }
+    for (uint32_t c = 0; c < job->cell_count; ++c) {
+        double per_k = refined[c] + largest[2 * (size_t)c] + largest[2 * (size_t)c + 1];
+        if (!(per_k > 0)) continue;
+        double k = floor(job->extreme_budget * main[c] / per_k);
+        job->cell_refinement[c] = k >= k_max ? k_max : k >= 1 ? (uint32_t)k : 1;
+    }
+    free(main), free(refined), free(largest);
+}
+
 /* Between the passes, on one thread: the candidates for the extremes. */
 static void select_candidates(pvacc_job *job)
 {
     if (job->pool && !atomic_load(&job->cancel)) pool_stderr(job);
     job->refine_count = 0;
+    for (uint32_t c = 0; c < job->cell_count; ++c) job->cell_refinement[c] = 0;
     /* NaN: not a candidate; a cell's extremes come from its candidates only
      * (the main pass's noisy values would win the contest otherwise) */
     for (size_t i = 0; i < job->count; ++i) job->extreme_acc[i] = job->extreme_stderr[i] = NAN;
@@ -525,11 +568,28 @@ static void select_candidates(pvacc_job *job)
         atomic_store(&job->cancel, 1);
         return;
     }
+    /* In the job's order, so that a chunk of candidates holds neighbours of
+     * one normal, which share their classification (refine_pass). */
+    unsigned char *chosen = calloc(job->count, 1);
+    if (!chosen) {
+        job->refine_failed = 1;
+        atomic_store(&job->cancel, 1);
+        return;
+    }
+    for (size_t k = 0; k < n; ++k) chosen[job->refine[k]] = 1;
+    n = 0;
+    for (size_t slot = 0; slot < job->count; ++slot)
+        if (chosen[job->order[slot]]) job->refine[n++] = job->order[slot];
+    free(chosen);
     job->refine_count = n;
+    cell_multipliers(job);
 }
 
 /* Candidates (stream 1) or winners (stream 2) estimated afresh with
- * extreme_refinement times their main-pass samples. */
+ * extreme_refinement times their main-pass samples.  Like the main pass, in
+ * chunks whose points share open-sky classifications among themselves only
+ * (candidates cluster where a cell's extreme is): which thread took which
+ * chunk changes nothing. */
 static void refine_pass(pvacc_job *job, pv_worker_state *state, uint64_t stream)
 {
     atomic_uint_fast64_t *next = stream == 1 ? &job->next_refine : &job->next_winner;
@@ -538,22 +598,27 @@ static void refine_pass(pvacc_job *job, pv_worker_state *state, uint64_t stream)
     double *acc = stream == 1 ? job->extreme_acc : job->winner_acc;
     double *stderr_out = stream == 1 ? job->extreme_stderr : job->winner_stderr;
     for (;;) {
-        uint64_t k = atomic_fetch_add(next, 1);
-        if (k >= count || atomic_load(&job->cancel)) return;
-        size_t i = list[k];
-        state->open_valid = 0; /* its own classification, whichever thread estimated what before */
+        uint64_t first = atomic_fetch_add(next, PV_CHUNK);
+        if (first >= count || atomic_load(&job->cancel)) return;
+        uint64_t last = first + PV_CHUNK < count ? first + PV_CHUNK : count;
+        state->open_valid = 0;
         state->over_budget = 0;
         state->reuse_choice = PV_REUSE_UNDECIDED;
-        uint64_t samples = (uint64_t)job->samples[i] * job->settings.extreme_refinement;
-        if (samples > (1ull << 20)) samples = 1ull << 20;
-        pv_point_plan plan = {i, stream, 0, samples, 0}; /* estimated alone */
-        pv_point_estimate r;
-        pv_footprint fp;
-        if (!pv_estimate_point(&job->estimator, state, &plan, job->positions + 3 * i, job->normals + 3 * i,
-                               job->sizes[i], footprint_of(job, i, &fp), &job->cancel, &r))
-            return;
-        acc[i] = r.acc;
-        stderr_out[i] = r.acc_stderr;
+        for (uint64_t k = first; k < last; ++k) {
+            size_t i = list[k];
+            uint64_t samples = (uint64_t)job->samples[i] * job->cell_refinement[job->cells[i]];
+            if (samples > (1ull << 20)) samples = 1ull << 20;
+            pv_point_plan plan = {i, stream, 0, samples, 0}; /* fixed samples, sized by nothing */
+            plan.next_shares_normal = k + 1 < last && !memcmp(job->normals + 3 * i, job->normals + 3 * list[k + 1],
+                                                               3 * sizeof job->normals[0]);
+            pv_point_estimate r;
+            pv_footprint fp;
+            if (!pv_estimate_point(&job->estimator, state, &plan, job->positions + 3 * i, job->normals + 3 * i,
+                                   job->sizes[i], footprint_of(job, i, &fp), &job->cancel, &r))
+                return;
+            acc[i] = r.acc;
+            stderr_out[i] = r.acc_stderr;
+        }
     }
 }
 
@@ -567,11 +632,25 @@ static void select_winners(pvacc_job *job)
     const size_t none = SIZE_MAX;
     size_t *low = job->winners + 2 * (size_t)job->cell_count, *high = low + job->cell_count;
     for (uint32_t c = 0; c < job->cell_count; ++c) low[c] = high[c] = none;
+    /* Chosen by the fresh estimate and the main pass's combined (inverse-
+     * variance weights): the main pass's value, biased by the choice of the
+     * candidates, only helps to choose; the winner's value is estimated afresh. */
+    double *key = job->extreme_acc;
+    for (size_t k = 0; k < job->refine_count; ++k) {
+        size_t i = job->refine[k];
+        double fresh = job->extreme_stderr[i], main = job->acc_stderr[i];
+        if (fresh > 0 && main > 0) {
+            double wf = 1 / (fresh * fresh), wm = 1 / (main * main);
+            key[i] = (wf * key[i] + wm * job->acc[i]) / (wf + wm);
+        } else if (main == 0 && !(fresh == 0)) {
+            key[i] = job->acc[i]; /* the main pass solved it exactly */
+        }
+    }
     for (size_t k = 0; k < job->refine_count; ++k) {
         size_t i = job->refine[k];
         uint32_t c = job->cells[i];
-        if (low[c] == none || job->extreme_acc[i] < job->extreme_acc[low[c]]) low[c] = i;
-        if (high[c] == none || job->extreme_acc[i] > job->extreme_acc[high[c]]) high[c] = i;
+        if (low[c] == none || key[i] < key[low[c]]) low[c] = i;
+        if (high[c] == none || key[i] > key[high[c]]) high[c] = i;
     }
     size_t n = 0;
     for (uint32_t c = 0; c < job->cell_count; ++c) {
@@ -885,6 +964,28 @@ pvacc_status pvacc_job_get_stderr_pooling(const pvacc_job *job, uint64_t *out_po
     return PVACC_OK;
 }
 
+pvacc_status pvacc_job_set_extreme_budget(pvacc_job *job, double budget)
+{
+    if (!job) return PVACC_ERROR_INVALID_ARGUMENT;
+    if (job->state == JOB_RUNNING)
+        return pv_fail(job->context, PVACC_ERROR_INVALID_STATE, "extreme budget: job running");
+    if (!(budget >= 0) || !isfinite(budget))
+        return pv_fail(job->context, PVACC_ERROR_INVALID_ARGUMENT,
+                       "extreme budget: need a finite value >= 0 (0 = none), got %g", budget);
+    job->extreme_budget = budget;
+    return PVACC_OK;
+}
+
+pvacc_status pvacc_job_get_cell_extreme_refinement(const pvacc_job *job, uint32_t *out_multipliers)
+{
+    if (!job || !out_multipliers) return PVACC_ERROR_INVALID_ARGUMENT;
+    pvacc_status status = require_done(job, "cell extreme refinement");
+    if (status != PVACC_OK) return status;
+    for (uint32_t c = 0; c < job->cell_count; ++c)
+        out_multipliers[c] = job->refine_count ? job->cell_refinement[c] : 0;
+    return PVACC_OK;
+}
+
 void pvacc_job_destroy(pvacc_job *job)
 {
     if (!job) return;
@@ -898,7 +999,7 @@ void pvacc_job_destroy(pvacc_job *job)
     free(job->open);
     free(job->acc), free(job->acc_stderr), free(job->sf), free(job->sf_stderr), free(job->samples);
     free(job->cell_results), free(job->threads), free(job->refine), free(job->extreme_acc), free(job->extreme_stderr);
-    free(job->winners), free(job->winner_acc), free(job->winner_stderr);
+    free(job->winners), free(job->winner_acc), free(job->winner_stderr), free(job->cell_refinement);
     free((void *)job->tallies), free(job->tally_cell_weight);
     free(job->cell_sun_mean), free(job->cell_sun_stderr);
     pool_free(job->pool);

@@ -239,7 +239,8 @@ typedef struct pvacc_settings {
     /* The minimum of many noisy estimates is biased low and the maximum high.
      * With a multiplier k > 0, the few points of each cell that could hold its
      * minimum or maximum are estimated again, independently, with k times
-     * their samples; the candidate with the lowest (highest) fresh value is
+     * their samples; the candidate with the lowest (highest) value, its fresh
+     * and its main-pass estimates combined (inverse-variance weights), is
      * then estimated a third time, independently, and that estimate - an
      * unbiased estimate of the chosen point, not the minimum of noisy values -
      * is the cell's acc_min (acc_max), clamped to [0, E_open(n)/E_ref] (no
@@ -247,7 +248,8 @@ typedef struct pvacc_settings {
      * acc_mean at the far end (the true extremes bracket the true mean; in a
      * nearly uniform cell the chosen point's estimate, noisier than the mean,
      * lands past it about half the time).  Per-point results and cell means
-     * keep the main pass.  0 = off. */
+     * keep the main pass.  0 = off.  pvacc_job_set_extreme_budget caps k
+     * per cell. */
     uint32_t extreme_refinement;
 } pvacc_settings;
 
@@ -310,6 +312,20 @@ PVACC_API pvacc_status pvacc_job_set_stderr_pooling(pvacc_job *job, int enabled)
  * chance makes them).  Zeros when pooling is off.  Any pointer may be NULL. */
 PVACC_API pvacc_status pvacc_job_get_stderr_pooling(const pvacc_job *job, uint64_t *out_pooled,
                                                     uint64_t *out_kept_own, double *out_prior_dof);
+
+/* Optional: caps what the extremes cost.  With budget b > 0, each cell's
+ * candidates and winners are refined with the largest k <= extreme_refinement
+ * (at least 1) at which both passes - k x the main-pass samples of the cell's
+ * candidates and of its two winners - cost at most b x the samples of the
+ * cell's main pass.  A cell of many points keeps extreme_refinement; a small
+ * one (its candidates a large share of its points) gets extremes whose error
+ * bars are up to sqrt(extreme_refinement) x wider, as reported, in a fraction
+ * of the time.  0 (the default) = no cap.  Set before pvacc_job_start. */
+PVACC_API pvacc_status pvacc_job_set_extreme_budget(pvacc_job *job, double budget);
+
+/* After a successful run: each cell's multiplier k (cell_count values), 0
+ * for a cell without candidates (one point, or refinement off). */
+PVACC_API pvacc_status pvacc_job_get_cell_extreme_refinement(const pvacc_job *job, uint32_t *out_multipliers);
 
 /* Optional: the part of the surface each point stands for (its footprint).
  * Every sample of point i (each hemisphere direction and each sun ray) then

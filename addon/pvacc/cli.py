@@ -65,6 +65,9 @@ def build_parser():
     p.add_argument("--own-stderr", action="store_true",
                    help="each texel's error bar from its own batches only, not pooled with its "
                         "neighbours' (docs/accuracy.md)")
+    p.add_argument("--extreme-budget", type=float, default=None, metavar="B",
+                   help="a cell's min and max cost at most B x its main pass (default: half, "
+                        "pvacc.core.quality.EXTREME_BUDGET; 0: no cap, always 16x samples; README.md)")
     p.add_argument("--texel-size", type=float, default=None, metavar="METRES",
                    help="texel side in world units (default: the scene's setting, else 0.01)")
     p.add_argument("--margin", type=int, default=2, metavar="TEXELS")
@@ -183,6 +186,7 @@ def _main(argv):
                        target_stderr=args.target_stderr, texel_size=texel, margin=args.margin,
                        uv_map=args.uv_map, seed=args.seed, threads=args.threads,
                        sampler=args.sampler, pooled_stderr=not args.own_stderr,
+                       **({} if args.extreme_budget is None else {"extreme_budget": args.extreme_budget}),
                        max_image_side=args.max_image_side,
                        excluded=list(args.exclude) + [o.name for o in scene.objects
                                                       if o.pvacc.exclude])

@@ -77,8 +77,10 @@ def test_cli_well(tmp_path):
     assert report["sky"]["model"] == "uniform"
     # every point (a texel's footprint on one face: one per texel here) traces
     # 256 rays (none below the horizon of a horizontal cell), the candidates for
-    # the cell's extremes 16 x 256 more each, and the two winners once more
+    # the cell's extremes 16 x 256 more each, and the two winners once more: a
+    # cell of thousands of texels keeps the full refinement under the budget
     assert report["modelled"]["points"] == report["modelled"]["texels_traced"]
+    assert c["extreme_refinement"] == 16 and report["samples"]["extreme_budget"] == 0.5
     extra = report["rays_traced"] - 256 * report["modelled"]["points"]
     assert extra >= 0 and extra % (16 * 256) == 0 and extra <= 66 * 16 * 256
     # the extremes against the closed form at the corner and centre texels
@@ -147,6 +149,7 @@ def test_cli_dwelling_cie_sky(tmp_path):
     (["--sun-beam", "-1"], "--sun-beam -1.0: must be a finite ratio > 0"),
     (["--sun-beam", "nan"], "--sun-beam nan: must be a finite ratio > 0"),
     (["--max-image-side", "0"], "max image side 0: must be an integer in 8..65536"),
+    (["--extreme-budget", "-1"], "extreme budget -1.0: must be a finite number >= 0 (0 = no cap)"),
 ], keep={4, 5, 7}))  # under every Blender: a texel size checked against the object, a name, argparse
 def test_cli_errors_are_one_line(tmp_path, args, message):
     out = tmp_path / "x.json"

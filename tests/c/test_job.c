@@ -350,6 +350,109 @@ static void cell_extremes_are_refined(void **state)
     pvacc_sky_destroy(dome);
 }
 
+/* One run of the well floor's G x G points in cells of B x B points (B = G:
+ * one cell) with an extreme budget; cells, stats and multipliers out. */
+static void run_budget(int G, int B, double budget, uint32_t threads, pvacc_cell_result *cells, uint32_t *k,
+                       pvacc_job_stats *stats, double *acc)
+{
+    const size_t n = (size_t)G * G;
+    const uint32_t per_side = (uint32_t)(G / B);
+    double *positions = malloc(sizeof(double) * 3 * n), *normals = malloc(sizeof(double) * 3 * n);
+    uint32_t *cell_of = malloc(sizeof(uint32_t) * n);
+    assert_non_null(positions), assert_non_null(normals), assert_non_null(cell_of);
+    for (size_t i = 0; i < n; ++i) {
+        int x = (int)(i % (size_t)G), y = (int)(i / (size_t)G);
+        positions[3 * i] = (x + 0.5) / G, positions[3 * i + 1] = (y + 0.5) / G, positions[3 * i + 2] = 0;
+        normals[3 * i] = 0, normals[3 * i + 1] = 0, normals[3 * i + 2] = 1;
+        cell_of[i] = (uint32_t)(y / B) * per_side + (uint32_t)(x / B);
+    }
+    pvacc_points points = {n, positions, normals, NULL, cell_of, NULL, per_side * per_side};
+    pvacc_sky *dome;
+    ASSERT_OK(context, pvacc_sky_create_uniform(context, &dome));
+    pvacc_settings settings;
+    pvacc_settings_init(&settings);
+    settings.sampler = PVACC_SAMPLER_COSINE;
+    settings.samples = 128;
+    settings.seed = 5;
+    settings.threads = threads;
+    pvacc_job *job;
+    ASSERT_OK(context, pvacc_job_create(context, well, dome, &points, &settings, &job));
+    if (budget >= 0) ASSERT_OK(context, pvacc_job_set_extreme_budget(job, budget));
+    ASSERT_OK(context, pvacc_job_run(job));
+    ASSERT_OK(context, pvacc_job_get_cell_results(job, cells));
+    ASSERT_OK(context, pvacc_job_get_cell_extreme_refinement(job, k));
+    ASSERT_OK(context, pvacc_job_get_stats(job, stats));
+    if (acc) ASSERT_OK(context, pvacc_job_get_point_results(job, acc, NULL, NULL, NULL, NULL));
+    pvacc_job_destroy(job);
+    pvacc_sky_destroy(dome);
+    free(positions), free(normals), free(cell_of);
+}
+
+/* Under a budget, small cells (16 points, nearly all of them candidates)
+ * refine their extremes with fewer samples, a cell of 4096 points keeps 16x;
+ * the extremes stay within their error bars of the exact ones, results are
+ * bitwise the same on 1 and 2 threads, and budget 0 is no cap. */
+static void extreme_budget_caps_small_cells(void **state)
+{
+    (void)state;
+    enum { G = 32, B = 4, C = (G / B) * (G / B), BIG = 64 };
+    pvacc_cell_result capped[C], full[C], capped_1[C], none[C], big;
+    uint32_t k[C], k_full[C], k_1[C], k_none[C], k_big;
+    pvacc_job_stats s_capped, s_full, s_1, s_none, s_big;
+    static double acc[G * G];
+    run_budget(G, B, 0.5, 2, capped, k, &s_capped, acc);
+    run_budget(G, B, 0.5, 1, capped_1, k_1, &s_1, NULL);
+    run_budget(G, B, -1, 2, full, k_full, &s_full, NULL); /* never set: no cap */
+    run_budget(G, B, 0, 2, none, k_none, &s_none, NULL);
+    run_budget(BIG, BIG, 0.5, 2, &big, &k_big, &s_big, NULL);
+    const uint64_t main_samples = (uint64_t)G * G * 128;
+    printf("  hemisphere samples: main pass %llu, extremes capped %llu, uncapped %llu\n",
+           (unsigned long long)main_samples, (unsigned long long)(s_capped.hemisphere_samples - main_samples),
+           (unsigned long long)(s_full.hemisphere_samples - main_samples));
+    assert_int_equal(k_big, 16);
+    int exact_hits = 0;
+    for (int c = 0; c < C; ++c) {
+        assert_true(k[c] >= 1 && k[c] <= 2); /* 0.5 x 16 points' samples over >= 2 candidates and 2 winners */
+        assert_int_equal(k_full[c], 16);
+        assert_int_equal(k_none[c], 16);
+        assert_int_equal(k_1[c], k[c]);
+        assert_memory_equal(&capped[c], &capped_1[c], sizeof capped[c]);
+        assert_memory_equal(&full[c], &none[c], sizeof full[c]);
+        assert_true(capped[c].acc_mean == full[c].acc_mean); /* the main pass is untouched */
+        double lo = INFINITY, hi = -INFINITY;
+        int x0 = (c % (G / B)) * B, y0 = (c / (G / B)) * B;
+        for (int y = y0; y < y0 + B; ++y)
+            for (int x = x0; x < x0 + B; ++x) {
+                double f = ref_point_view_factor(1, 1, 0.5, (x + 0.5) / G, (y + 0.5) / G);
+                lo = fmin(lo, f), hi = fmax(hi, f);
+            }
+        exact_hits += fabs(capped[c].acc_min - lo) <= 2 * capped[c].acc_min_stderr;
+        exact_hits += fabs(capped[c].acc_max - hi) <= 2 * capped[c].acc_max_stderr;
+        assert_true(fabs(capped[c].acc_min - lo) <= 4 * capped[c].acc_min_stderr + 1e-9);
+        assert_true(fabs(capped[c].acc_max - hi) <= 4 * capped[c].acc_max_stderr + 1e-9);
+    }
+    printf("  capped extremes within 2 sigma of the exact ones: %d of %d\n", exact_hits, 2 * C);
+    assert_true(exact_hits >= (int)(0.85 * 2 * C));
+    assert_true(s_capped.hemisphere_samples < s_full.hemisphere_samples / 4);
+    assert_true(s_capped.hemisphere_samples - main_samples <= main_samples * 1.2);
+    assert_true(s_none.hemisphere_samples == s_full.hemisphere_samples);
+    /* bad budgets are refused, naming the value */
+    pvacc_job *job;
+    pvacc_sky *dome;
+    ASSERT_OK(context, pvacc_sky_create_uniform(context, &dome));
+    double p[3] = {0.5, 0.5, 0}, nz[3] = {0, 0, 1};
+    pvacc_points one = {1, p, nz, NULL, NULL, NULL, 1};
+    pvacc_settings settings;
+    pvacc_settings_init(&settings);
+    ASSERT_OK(context, pvacc_job_create(context, well, dome, &one, &settings, &job));
+    assert_int_equal(pvacc_job_set_extreme_budget(job, -1), PVACC_ERROR_INVALID_ARGUMENT);
+    assert_non_null(strstr(pvacc_context_last_error(context), "-1"));
+    assert_int_equal(pvacc_job_set_extreme_budget(job, NAN), PVACC_ERROR_INVALID_ARGUMENT);
+    assert_int_equal(pvacc_job_set_extreme_budget(job, INFINITY), PVACC_ERROR_INVALID_ARGUMENT);
+    pvacc_job_destroy(job);
+    pvacc_sky_destroy(dome);
+}
+
 /* In a cell whose points all have the same value, the chosen extreme's
  * independent estimate lands above the cell mean about half the time: the
  * reported extremes must still bracket the mean (the true ones do). */
@@ -635,6 +738,7 @@ int main(void)
         cmocka_unit_test(bitwise_identical_for_any_thread_count),
         cmocka_unit_test(bitwise_identical_for_any_thread_count_under_the_dome),
         cmocka_unit_test(extremes_bracket_the_mean),
+        cmocka_unit_test(extreme_budget_caps_small_cells),
         cmocka_unit_test(objects_released_after_their_context),
         cmocka_unit_test(cancel_is_prompt_and_leaves_buffers_untouched),
         cmocka_unit_test(adaptive_sampling_spends_rays_where_needed),

@@ -536,6 +536,7 @@ class BakeRun:
             self.job.set_point_footprints(arrays["footprint_first"], arrays["footprint_triangles"])
             if opts.pooled_stderr:
                 self.job.set_stderr_pooling(True)
+            self.job.set_extreme_budget(opts.extreme_budget)
             self.arrays = arrays
             if opts.weather:
                 self.job.enable_cell_tallies()
@@ -620,6 +621,7 @@ class BakeRun:
         mad_corrected = mismatch.mad_g_noise_corrected(
             [c["mad_g"] for c in cells], pts["acc_stderr"], self.arrays["weights"], self.arrays["cells"],
             len(self.keys), [c["acc_mean"] for c in cells])
+        refinement = self.job.cell_extreme_refinement()
         rows = []
         for i, (obj, cell) in enumerate(self.keys):
             c = cells[i]
@@ -628,6 +630,7 @@ class BakeRun:
                          "acc_mean_stderr": c["acc_mean_stderr"], "acc_min": c["acc_min"],
                          "acc_max": c["acc_max"], "acc_min_over_max": c["acc_min_over_max"],
                          "acc_min_stderr": c["acc_min_stderr"], "acc_max_stderr": c["acc_max_stderr"],
+                         "extreme_refinement": int(refinement[i]),
                          "mad_g": c["mad_g"], "mad_g_noise_corrected": float(mad_corrected[i]),
                          "sf_mean": c["sf_mean"],
                          "sf_mean_stderr": c["sf_mean_stderr"], "points": c["point_count"],
@@ -650,7 +653,8 @@ class BakeRun:
             "samples": dict(self.settings.describe(),
                             hemisphere_samples=stats["hemisphere_samples"],
                             mean_per_point=(stats["hemisphere_samples"] / max(stats["points"], 1)),
-                            stderr_pooling=dict(self.job.stderr_pooling(), enabled=bool(self.opts.pooled_stderr))),
+                            stderr_pooling=dict(self.job.stderr_pooling(), enabled=bool(self.opts.pooled_stderr)),
+                            extreme_budget=float(self.opts.extreme_budget)),
             "rays_traced": stats["sky_rays"] + stats["ground_rays"] + stats["sun_rays"],
             "rays": {k: stats[k] for k in ("sky_rays", "ground_rays", "sun_rays",
                                            "skipped_samples")},

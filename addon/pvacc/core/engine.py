@@ -182,6 +182,8 @@ _PROTOTYPES = {
     "pvacc_job_set_point_footprints": (_int, [_vp, _vp, _vp]),
     "pvacc_job_set_stderr_pooling": (_int, [_vp, ctypes.c_int]),
     "pvacc_job_get_stderr_pooling": (_int, [_vp, _P(ctypes.c_uint64), _P(ctypes.c_uint64), _P(_dbl)]),
+    "pvacc_job_set_extreme_budget": (_int, [_vp, _dbl]),
+    "pvacc_job_get_cell_extreme_refinement": (_int, [_vp, _P(ctypes.c_uint32)]),
     "pvacc_job_run": (_int, [_vp]),
     "pvacc_job_start": (_int, [_vp]),
     "pvacc_job_wait": (_int, [_vp]),
@@ -690,6 +692,17 @@ class Job(_Handle):
             self.handle, ctypes.byref(pooled), ctypes.byref(kept), ctypes.byref(dof)), "stderr pooling")
         return {"pooled": pooled.value, "kept_own": kept.value,
                 "prior_dof": dof.value if math.isfinite(dof.value) else None}
+
+    def set_extreme_budget(self, budget):
+        """Caps each cell's extremes at budget x its main pass (pvacc.h; 0: no cap)."""
+        self.ctx.check(self.ctx.lib.pvacc_job_set_extreme_budget(self.handle, float(budget)), "extreme budget")
+
+    def cell_extreme_refinement(self):
+        """After the run: each cell's refinement multiplier (0: no candidates)."""
+        out = np.zeros(max(self.cell_count, 1), dtype=np.uint32)
+        self.ctx.check(self.ctx.lib.pvacc_job_get_cell_extreme_refinement(
+            self.handle, out.ctypes.data_as(ctypes.POINTER(ctypes.c_uint32))), "cell extreme refinement")
+        return out[:self.cell_count]
 
     def set_point_footprints(self, first_triangle, triangles):
         """The area each point stands for: point i's samples start uniformly

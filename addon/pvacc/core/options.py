@@ -6,6 +6,7 @@ from dataclasses import dataclass, field, asdict
 import os
 
 from . import engine, irradiation
+from .quality import EXTREME_BUDGET
 
 MAX_SAMPLES = 1 << 30       # directions per texel: far beyond any preset, well inside 32 bits
 MAX_MARGIN = 4096
@@ -44,6 +45,7 @@ class BakeOptions:
     series_rays: int = 32           # rays per cell and daylight hour for the hourly series
     occluder_bounds: bool = True    # open sky needs no ray (False: trace every ray, as before)
     pooled_stderr: bool = True      # texel error bars pooled with their neighbours' (False: each its own batches')
+    extreme_budget: float = EXTREME_BUDGET  # a cell's extremes cost at most this x its main pass (0: no cap)
 
     def validate(self):
         """Checks every value before any work starts; raises ValueError naming it.
@@ -65,6 +67,8 @@ class BakeOptions:
         if not (self.target_stderr >= 0 and math.isfinite(self.target_stderr)):
             raise ValueError("target stderr %r: must be a finite number >= 0 (0 = the preset's)"
                              % self.target_stderr)
+        if not (self.extreme_budget >= 0 and math.isfinite(self.extreme_budget)):
+            raise ValueError("extreme budget %r: must be a finite number >= 0 (0 = no cap)" % self.extreme_budget)
         if not math.isfinite(self.sun_azimuth):
             raise ValueError("sun azimuth %r: must be a finite angle in degrees" % self.sun_azimuth)
         if self.samples == 0 and self.quality not in engine.QUALITY_PRESETS:

@@ -19,6 +19,14 @@ QUALITY_PRESETS = {
 }
 
 
+# The add-on's cap on what a cell's extremes cost: at most half of its main
+# pass (pvacc_job_set_extreme_budget).  Cells of thousands of texels keep the
+# full 16x refinement; a 1 x 1.7 m module of 0.1 m texels, a third of whose
+# texels can hold its minimum or maximum, gets 1x (extremes as precise as one
+# texel), which made a district bake 2.7x faster (docs/performance.md).
+EXTREME_BUDGET = 0.5
+
+
 def point_targets(weights, cells, cell_count, texel_target, cell_target, texel_groups=None):
     """Per-point target standard errors that meet both targets: a cell mean
     sum_i w_i x_i / W has variance sum_i w_i^2 s_i^2 / W^2, so points at
