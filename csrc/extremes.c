@@ -1,5 +1,6 @@
 /* extremes.c - candidates for the per-cell minimum and maximum (see extremes.h). */
 #include "extremes.h"
+#include "sampling.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -67,4 +68,39 @@ size_t pv_extreme_candidates(size_t count, const double *acc, const double *acc_
     }
     free(lowest_upper), free(highest_lower), free(list), free(taken), free(members);
     return written;
+}
+
+double pv_selection_shortfall(const double *key, const double *sigma, size_t m, int lowest, uint32_t draws,
+                              uint64_t seed, double *scratch)
+{
+    if (m < 2 || !draws) return 0;
+    const double sign = lowest ? -1 : 1; /* the highest of sign x key */
+    /* The truths, estimated by shrinking the keys towards their mean by the
+     * share of their spread that noise explains (positive-part James-Stein):
+     * exactly tied truths, whose keys differ by noise alone, are not taken
+     * for a ramp; a real ramp keeps most of its spread. */
+    double mean = 0, noise = 0, spread = 0;
+    for (size_t j = 0; j < m; ++j) mean += key[j] / m, noise += sigma[j] * sigma[j] / m;
+    for (size_t j = 0; j < m; ++j) spread += (key[j] - mean) * (key[j] - mean) / (m - 1);
+    const double keep = spread > noise ? 1 - noise / spread : 0;
+    size_t best = 0;
+    for (size_t j = 0; j < m; ++j) {
+        scratch[j] = sign * (mean + keep * (key[j] - mean));
+        if (scratch[j] > scratch[best]) best = j;
+    }
+    double sum2 = 0;
+    for (uint32_t r = 0; r < draws; ++r) {
+        size_t chosen = 0;
+        double top = -INFINITY;
+        for (size_t j = 0; j < m; ++j) {
+            uint64_t bits = pv_hash3(seed, r, j);
+            /* a standard normal by Box-Muller from two 53-bit uniforms */
+            double u = 1 - pv_unit(bits), v = pv_unit(pv_mix64(bits));
+            double drawn = scratch[j] + sigma[j] * sqrt(-2 * log(u)) * cos(2 * M_PI * v);
+            if (drawn > top) top = drawn, chosen = j;
+        }
+        double gap = scratch[best] - scratch[chosen];
+        sum2 += gap * gap;
+    }
+    return sqrt(sum2 / draws);
 }

@@ -16,4 +16,17 @@
 size_t pv_extreme_candidates(size_t count, const double *acc, const double *acc_stderr, const uint32_t *cells,
                              uint32_t cell_count, double z, uint32_t limit, size_t *out);
 
+/* What choosing the extreme costs: among m candidates with estimates key
+ * (their truths unknown) and standard errors sigma, the one with the highest
+ * key (lowest if lowest) is chosen, and its truth can fall short of the best
+ * truth when candidates are within their noise of each other (a flat top).
+ * A parametric bootstrap, as for the winner's curse in genome-wide scans
+ * (Faye et al. 2011): taking the keys, shrunk towards their mean by the
+ * share of their spread that noise explains, as truths, draws keys afresh,
+ * chooses, and returns the root mean square of (best truth - chosen truth)
+ * over `draws` draws, keyed by seed (bitwise reproducible).  0 for a clear
+ * winner and for exactly tied truths.  scratch: m doubles. */
+double pv_selection_shortfall(const double *key, const double *sigma, size_t m, int lowest, uint32_t draws,
+                              uint64_t seed, double *scratch);
+
 #endif

@@ -71,7 +71,8 @@ struct pvacc_job {
      * independently, so the reported extreme is not the minimum of noisy
      * values (biased low) but an unbiased estimate of the chosen point */
     size_t *winners, winner_count;
-    double *winner_acc, *winner_stderr; /* per point: NaN unless a winner */
+    double *winner_shortfall; /* per winner: what choosing it may cost (selection_shortfalls) */
+    double *winner_acc, *winner_stderr; /* per point: NaN unless a winner; the error, the shortfall's included */
     /* the extremes' cost cap (pvacc_job_set_extreme_budget; 0: none) and,
      * per cell, the multiplier of its refinement (both passes) */
     double extreme_budget;
@@ -359,7 +360,8 @@ static pvacc_status copy_points(pvacc_job *job, const pvacc_points *p)
     job->extreme_acc = malloc(sizeof(double) * m);
     job->extreme_stderr = malloc(sizeof(double) * m);
     job->cell_refinement = malloc(sizeof(uint32_t) * (job->cell_count ? job->cell_count : 1));
-    if (!job->cell_refinement || !job->positions || !job->normals || !job->weights || !job->sizes || !job->cells ||
+    job->winner_shortfall = malloc(sizeof(double) * 2 * (job->cell_count ? job->cell_count : 1));
+    if (!job->cell_refinement || !job->winner_shortfall || !job->positions || !job->normals || !job->weights || !job->sizes || !job->cells ||
         !job->acc || !job->acc_stderr || !job->sf || !job->sf_stderr || !job->samples || !job->cell_results ||
         !job->refine || !job->extreme_acc || !job->extreme_stderr || !job->order || !job->open || !job->winners ||
         !job->winner_acc || !job->winner_stderr)
@@ -617,13 +619,49 @@ static void refine_pass(pvacc_job *job, pv_worker_state *state, uint64_t stream)
                                    job->sizes[i], footprint_of(job, i, &fp), &job->cancel, &r))
                 return;
             acc[i] = r.acc;
-            stderr_out[i] = r.acc_stderr;
+            /* a winner's error bar carries what its choice may have cost */
+            stderr_out[i] = stream == 2 ? hypot(r.acc_stderr, job->winner_shortfall[k]) : r.acc_stderr;
         }
     }
 }
 
 /* Between the second and third pass, on one thread: per cell, the candidate
  * with the lowest and the one with the highest fresh estimate. */
+/* Per cell, the bootstrap estimate of how far the chosen candidate's truth
+ * can fall short of the extreme (pv_selection_shortfall), from the keys the
+ * choice was made on and their errors.  Returns 0 on allocation failure. */
+#define PV_SHORTFALL_DRAWS 256
+static int selection_shortfalls(pvacc_job *job, const double *key, double *low_short, double *high_short)
+{
+    const size_t m = job->refine_count;
+    size_t *first = calloc((size_t)job->cell_count + 1, sizeof(size_t));
+    double *keys = malloc(sizeof(double) * (m ? m : 1)), *sigmas = malloc(sizeof(double) * (m ? m : 1));
+    double *scratch = malloc(sizeof(double) * (m ? m : 1));
+    if (!first || !keys || !sigmas || !scratch) {
+        free(first), free(keys), free(sigmas), free(scratch);
+        return 0;
+    }
+    for (size_t k = 0; k < m; ++k) first[job->cells[job->refine[k]] + 1]++;
+    for (uint32_t c = 0; c < job->cell_count; ++c) first[c + 1] += first[c];
+    for (size_t k = 0; k < m; ++k) { /* grouped by cell, in the list's (the job's) order */
+        size_t i = job->refine[k], slot = first[job->cells[i]]++;
+        double fresh = job->extreme_stderr[i], main = job->acc_stderr[i];
+        keys[slot] = key[i];
+        sigmas[slot] = fresh > 0 && main > 0 ? 1 / sqrt(1 / (fresh * fresh) + 1 / (main * main)) : 0;
+    }
+    for (uint32_t c = job->cell_count; c > 0; --c) first[c] = first[c - 1]; /* back to each cell's start */
+    first[0] = 0;
+    for (uint32_t c = 0; c < job->cell_count; ++c) {
+        size_t begin = first[c], count = first[c + 1] - begin;
+        low_short[c] = pv_selection_shortfall(keys + begin, sigmas + begin, count, 1, PV_SHORTFALL_DRAWS,
+                                              pv_hash3(job->settings.seed, c, 0x10c), scratch);
+        high_short[c] = pv_selection_shortfall(keys + begin, sigmas + begin, count, 0, PV_SHORTFALL_DRAWS,
+                                               pv_hash3(job->settings.seed, c, 0x41c), scratch);
+    }
+    free(first), free(keys), free(sigmas), free(scratch);
+    return 1;
+}
+
 static void select_winners(pvacc_job *job)
 {
     job->winner_count = 0;
@@ -652,11 +690,23 @@ static void select_winners(pvacc_job *job)
         if (low[c] == none || key[i] < key[low[c]]) low[c] = i;
         if (high[c] == none || key[i] > key[high[c]]) high[c] = i;
     }
+    double *low_short = calloc(2 * (size_t)job->cell_count, sizeof(double)), *high_short = low_short + job->cell_count;
+    if (!low_short || !selection_shortfalls(job, key, low_short, high_short)) {
+        free(low_short);
+        job->refine_failed = 1;
+        atomic_store(&job->cancel, 1);
+        return;
+    }
     size_t n = 0;
     for (uint32_t c = 0; c < job->cell_count; ++c) {
-        if (low[c] != none) job->winners[n++] = low[c];
-        if (high[c] != none && high[c] != low[c]) job->winners[n++] = high[c];
+        /* a point that is both (every key equal) takes the larger */
+        if (low[c] != none) job->winner_shortfall[n] = low_short[c], job->winners[n++] = low[c];
+        if (high[c] != none && high[c] != low[c])
+            job->winner_shortfall[n] = high_short[c], job->winners[n++] = high[c];
+        else if (high[c] != none)
+            job->winner_shortfall[n - 1] = fmax(low_short[c], high_short[c]);
     }
+    free(low_short);
     job->winner_count = n;
 }
 
@@ -1000,6 +1050,7 @@ void pvacc_job_destroy(pvacc_job *job)
     free(job->acc), free(job->acc_stderr), free(job->sf), free(job->sf_stderr), free(job->samples);
     free(job->cell_results), free(job->threads), free(job->refine), free(job->extreme_acc), free(job->extreme_stderr);
     free(job->winners), free(job->winner_acc), free(job->winner_stderr), free(job->cell_refinement);
+    free(job->winner_shortfall);
     free((void *)job->tallies), free(job->tally_cell_weight);
     free(job->cell_sun_mean), free(job->cell_sun_stderr);
     pool_free(job->pool);

@@ -243,7 +243,11 @@ typedef struct pvacc_settings {
      * and its main-pass estimates combined (inverse-variance weights), is
      * then estimated a third time, independently, and that estimate - an
      * unbiased estimate of the chosen point, not the minimum of noisy values -
-     * is the cell's acc_min (acc_max), clamped to [0, E_open(n)/E_ref] (no
+     * is the cell's acc_min (acc_max); its error bar adds in quadrature how
+     * far the chosen point's truth may fall short of the extreme where
+     * candidates are tied within their noise (a bootstrap of the choice: 0
+     * for a clear winner, 0.8 sigma for 32 candidates 0.25 sigma apart,
+     * tests/c/test_selection.c), clamped to [0, E_open(n)/E_ref] (no
      * point can beat its orientation's unobstructed value) and to the cell's
      * acc_mean at the far end (the true extremes bracket the true mean; in a
      * nearly uniform cell the chosen point's estimate, noisier than the mean,

@@ -336,7 +336,10 @@ static void cell_extremes_are_refined(void **state)
         assert_true(refined.acc_mean == raw.acc_mean);
         /* at most 2 x 32 candidates and the 2 winners once more, k x 128 samples each */
         assert_true(stats.hemisphere_samples <= (uint64_t)N * 128 + 66ull * settings.extreme_refinement * 128);
-        assert_true(refined.acc_min_stderr > 0 && refined.acc_min_stderr < 0.01);
+        /* a quarter of the main pass's 0.04 (16x samples), widened by what choosing among tied
+         * candidates may cost (the four corners are tied; so is the flat centre): below half of it */
+        assert_true(refined.acc_min_stderr > 0 && refined.acc_min_stderr < 0.02);
+        assert_true(refined.acc_max_stderr > 0 && refined.acc_max_stderr < 0.02);
         assert_true(fabs(refined.acc_min - exact_lo) <= 4 * refined.acc_min_stderr + 1e-3);
         assert_true(fabs(refined.acc_max - exact_hi) <= 4 * refined.acc_max_stderr + 1e-3);
         raw_lo_err += (raw.acc_min - exact_lo) / seeds, raw_hi_err += (raw.acc_max - exact_hi) / seeds;

@@ -1,0 +1,91 @@
+/* test_selection.c - what choosing a cell's extreme costs (extremes.h,
+ * pv_selection_shortfall): nothing for a clear winner; on a flat top, where
+ * candidates are tied within their noise, the chosen one's truth falls short
+ * of the best, and the winner's error bar must carry that to cover the true
+ * extreme. */
+#include "test_common.h"
+
+#include "extremes.c" /* white box: the internal function itself */
+
+static double normal(uint64_t seed, uint64_t i)
+{
+    uint64_t bits = pv_hash3(seed, i, 0x5e1ec7);
+    double u = 1 - pv_unit(bits), v = pv_unit(pv_mix64(bits));
+    return sqrt(-2 * log(u)) * cos(2 * M_PI * v);
+}
+
+static void clear_winners_cost_nothing(void **state)
+{
+    (void)state;
+    const double key[3] = {1.0, 0.5, 0.4}, sigma[3] = {0.01, 0.01, 0.01};
+    double scratch[4];
+    assert_true(pv_selection_shortfall(key, sigma, 3, 0, 256, 1, scratch) == 0); /* 50 sigma apart: never chosen wrong */
+    assert_true(pv_selection_shortfall(key, sigma, 3, 1, 256, 1, scratch) == 0);
+    assert_true(pv_selection_shortfall(key, sigma, 1, 0, 256, 1, scratch) == 0); /* one candidate: nothing to choose */
+    const double exact[2] = {0.7, 0.7}, none[2] = {0, 0};
+    assert_true(pv_selection_shortfall(exact, none, 2, 0, 256, 1, scratch) == 0);
+    /* the same on every call: keyed by the seed */
+    /* keys that differ by no more than their noise: taken for tied truths, no shortfall */
+    const double tied[4] = {0.80, 0.81, 0.79, 0.805}, s4[4] = {0.01, 0.01, 0.01, 0.01};
+    assert_true(pv_selection_shortfall(tied, s4, 4, 0, 256, 9, scratch) == 0);
+    /* apart by 1-3 sigma: a shortfall of a sigma or less, the same on every call (keyed by the seed) */
+    const double apart[4] = {0.80, 0.83, 0.77, 0.815};
+    double a = pv_selection_shortfall(apart, s4, 4, 0, 256, 9, scratch);
+    assert_true(a == pv_selection_shortfall(apart, s4, 4, 0, 256, 9, scratch) && a > 0.001 && a < 0.01);
+}
+
+/* Truths on a ramp (32 candidates, 0.25 sigma apart), keys and the
+ * winner's own estimate with noise sigma = 1: over 4000 trials the winner's
+ * estimate +- 2 sigma misses the best truth twice as often as 5 % (the
+ * chosen truth falls short); with the shortfall in its error bar it covers as
+ * the error bar says, and not much more (at most 0.99).  With a clear winner
+ * (one candidate 10 sigma above the rest), and with 32 exactly tied truths
+ * (nothing to fall short of), the error bar stays (nearly) as it was. */
+static void flat_tops_widen_the_winner_error_bar(void **state)
+{
+    (void)state;
+    enum { M = 32, TRIALS = 4000 };
+    for (int clear = 0; clear <= 2; ++clear) { /* 0 ramp, 1 clear winner, 2 tied */
+        double truth[M], best = -INFINITY;
+        for (int j = 0; j < M; ++j) {
+            truth[j] = clear == 2 ? 0.0 : -8.0 * j / M + (clear && j == 7 ? 12.0 : 0.0);
+            best = fmax(best, truth[j]);
+        }
+        int covered_plain = 0, covered = 0;
+        double scratch[M];
+        double width = 0;
+        for (int t = 0; t < TRIALS; ++t) {
+            double key[M], sigma[M];
+            size_t chosen = 0;
+            for (int j = 0; j < M; ++j) {
+                key[j] = truth[j] + normal((uint64_t)t, (uint64_t)j);
+                sigma[j] = 1;
+                if (key[j] > key[chosen]) chosen = (size_t)j;
+            }
+            double estimate = truth[chosen] + normal((uint64_t)t + 1000003, 77); /* afresh */
+            double se = hypot(1.0, pv_selection_shortfall(key, sigma, M, 0, 256, (uint64_t)t, scratch));
+            covered_plain += fabs(estimate - best) <= 2;
+            covered += fabs(estimate - best) <= 2 * se;
+            width += se / TRIALS;
+        }
+        printf("  %s: 2-sigma coverage of the best truth %.3f with the winner's own error bar, %.3f with the "
+               "shortfall's (mean sigma %.2f)\n", clear == 2 ? "tied" : clear ? "clear winner" : "ramp", (double)covered_plain / TRIALS,
+               (double)covered / TRIALS, width);
+        if (clear) {
+            assert_true(width < (clear == 1 ? 1.01 : 1.1));
+            assert_true(fabs((double)covered / TRIALS - 0.954) < 0.02);
+        } else {
+            assert_true((double)covered_plain / TRIALS < 0.92);
+            assert_true((double)covered / TRIALS >= 0.94 && (double)covered / TRIALS <= 0.99);
+        }
+    }
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(clear_winners_cost_nothing),
+        cmocka_unit_test(flat_tops_widen_the_winner_error_bar),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
