@@ -21,11 +21,11 @@ static int by_cell_then_key(const void *a, const void *b)
 }
 
 size_t pv_extreme_candidates(size_t count, const double *acc, const double *acc_stderr, const uint32_t *cells,
-                             uint32_t cell_count, double z, uint32_t limit, size_t *out)
+                             uint32_t cell_count, double z, uint32_t limit, size_t *out, unsigned char *ends)
 {
     double *lowest_upper = malloc(sizeof(double) * cell_count), *highest_lower = malloc(sizeof(double) * cell_count);
     candidate *list = malloc(sizeof(candidate) * (2 * count + 1));
-    unsigned char *taken = calloc(count + 1, 1);
+    size_t *taken = calloc(count + 1, sizeof(size_t)); /* 1 + where a point is listed, 0: not yet */
     if (!lowest_upper || !highest_lower || !list || !taken) {
         free(lowest_upper), free(highest_lower), free(list), free(taken);
         return SIZE_MAX;
@@ -59,11 +59,16 @@ size_t pv_extreme_candidates(size_t count, const double *acc, const double *acc_
     for (size_t k = 0; k < n;) {
         size_t end = k;
         while (end < n && list[end].cell == list[k].cell) end++;
-        for (size_t j = k; j < end && j - k < limit; ++j)
-            if (!taken[list[j].point]) {
-                taken[list[j].point] = 1;
-                out[written++] = list[j].point;
+        const unsigned char end_bit = list[k].cell < cell_count ? PV_EXTREME_LOW : PV_EXTREME_HIGH;
+        for (size_t j = k; j < end && j - k < limit; ++j) {
+            size_t point = list[j].point;
+            if (!taken[point]) {
+                taken[point] = ++written;
+                out[written - 1] = point;
+                if (ends) ends[written - 1] = 0;
             }
+            if (ends) ends[taken[point] - 1] |= end_bit;
+        }
         k = end;
     }
     free(lowest_upper), free(highest_lower), free(list), free(taken), free(members);
@@ -74,6 +79,8 @@ double pv_selection_shortfall(const double *key, const double *sigma, size_t m, 
                               uint64_t seed, double *scratch)
 {
     if (m < 2 || !draws) return 0;
+    for (size_t j = 0; j < m; ++j)
+        if (!isfinite(key[j]) || !isfinite(sigma[j])) return 0; /* only a failed run has these */
     const double sign = lowest ? -1 : 1; /* the highest of sign x key */
     /* The truths, estimated by shrinking the keys towards their mean by the
      * share of their spread that noise explains (positive-part James-Stein):

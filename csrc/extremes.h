@@ -5,16 +5,22 @@
 #include <stddef.h>
 #include <stdint.h>
 
+/* Which extreme a candidate stands for: bits of ends[]. */
+#define PV_EXTREME_LOW 1
+#define PV_EXTREME_HIGH 2
+
 /* The minimum of many noisy estimates is biased low (and the maximum high) by
  * a few standard errors.  So the points that could be a cell's extreme, those
  * whose interval acc +- z sigma reaches past the best bound of the others, are
  * estimated again, independently and with more samples, and the extremes are
  * taken from those fresh values.  Writes at most `limit` candidates per
- * extreme and cell of two or more points (the most extreme first) into out (capacity 2 * limit *
- * cell_count, or count if smaller) and returns how many; a point is listed
- * once.  Returns SIZE_MAX on allocation failure. */
+ * extreme and cell of two or more points (the most extreme first) into out
+ * (capacity 2 * limit * cell_count, or count if smaller) and, if ends is not
+ * NULL, which extremes each stands for into ends (PV_EXTREME_LOW | HIGH), and
+ * returns how many; a point is listed once.  Returns SIZE_MAX on allocation
+ * failure. */
 size_t pv_extreme_candidates(size_t count, const double *acc, const double *acc_stderr, const uint32_t *cells,
-                             uint32_t cell_count, double z, uint32_t limit, size_t *out);
+                             uint32_t cell_count, double z, uint32_t limit, size_t *out, unsigned char *ends);
 
 /* What choosing the extreme costs: among m candidates with estimates key
  * (their truths unknown) and standard errors sigma, the one with the highest

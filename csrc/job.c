@@ -71,8 +71,14 @@ struct pvacc_job {
      * independently, so the reported extreme is not the minimum of noisy
      * values (biased low) but an unbiased estimate of the chosen point */
     size_t *winners, winner_count;
-    double *winner_shortfall; /* per winner: what choosing it may cost (selection_shortfalls) */
     double *winner_acc, *winner_stderr; /* per point: NaN unless a winner; the error, the shortfall's included */
+    /* what choosing a cell's extremes may cost (shortfall_pass): the
+     * candidates' keys and errors grouped by cell, then per cell (low, high) */
+    unsigned char *refine_ends; /* per candidate: which extremes it stands for (PV_EXTREME_LOW | HIGH) */
+    size_t *group_first;        /* cell_count + 1 */
+    double *group_keys, *group_sigmas;
+    unsigned char *group_ends;
+    double *cell_shortfall;     /* 2 x cell_count */
     /* the extremes' cost cap (pvacc_job_set_extreme_budget; 0: none) and,
      * per cell, the multiplier of its refinement (both passes) */
     double extreme_budget;
@@ -100,6 +106,7 @@ struct pvacc_job {
     _Alignas(64) atomic_uint_fast64_t points_done;
     _Alignas(64) atomic_uint_fast64_t next_refine;
     _Alignas(64) atomic_uint_fast64_t next_winner;
+    _Alignas(64) atomic_uint_fast64_t next_shortfall;
     _Alignas(64) char padding;
     pthread_mutex_t stats_lock;
     pvacc_job_stats stats;
@@ -360,8 +367,15 @@ static pvacc_status copy_points(pvacc_job *job, const pvacc_points *p)
     job->extreme_acc = malloc(sizeof(double) * m);
     job->extreme_stderr = malloc(sizeof(double) * m);
     job->cell_refinement = malloc(sizeof(uint32_t) * (job->cell_count ? job->cell_count : 1));
-    job->winner_shortfall = malloc(sizeof(double) * 2 * (job->cell_count ? job->cell_count : 1));
-    if (!job->cell_refinement || !job->winner_shortfall || !job->positions || !job->normals || !job->weights || !job->sizes || !job->cells ||
+    const size_t cells1 = job->cell_count ? job->cell_count : 1;
+    job->refine_ends = malloc(m);
+    job->group_first = malloc(sizeof(size_t) * (cells1 + 1));
+    job->group_keys = malloc(sizeof(double) * m), job->group_sigmas = malloc(sizeof(double) * m);
+    job->group_ends = malloc(m);
+    job->cell_shortfall = malloc(sizeof(double) * 2 * cells1);
+    if (!job->cell_refinement || !job->refine_ends || !job->group_first || !job->group_keys || !job->group_sigmas ||
+        !job->group_ends || !job->cell_shortfall || !job->positions || !job->normals || !job->weights || !job->sizes ||
+        !job->cells ||
         !job->acc || !job->acc_stderr || !job->sf || !job->sf_stderr || !job->samples || !job->cell_results ||
         !job->refine || !job->extreme_acc || !job->extreme_stderr || !job->order || !job->open || !job->winners ||
         !job->winner_acc || !job->winner_stderr)
@@ -533,7 +547,9 @@ static void cell_multipliers(pvacc_job *job)
     double *largest = calloc(2 * (size_t)job->cell_count, sizeof(double));
     if (!main || !refined || !largest) {
         free(main), free(refined), free(largest);
-        return; /* no cap: k_max everywhere costs time, not correctness */
+        job->refine_failed = 1; /* reported as out of memory, like the other steps between the passes */
+        atomic_store(&job->cancel, 1);
+        return;
     }
     for (size_t i = 0; i < job->count; ++i) main[job->cells[i]] += job->samples[i];
     for (size_t k = 0; k < job->refine_count; ++k) {
@@ -564,7 +580,7 @@ static void select_candidates(pvacc_job *job)
     for (size_t i = 0; i < job->count; ++i) job->extreme_acc[i] = job->extreme_stderr[i] = NAN;
     if (!job->settings.extreme_refinement || atomic_load(&job->cancel) || !job->count) return;
     size_t n = pv_extreme_candidates(job->count, job->acc, job->acc_stderr, job->cells, job->cell_count,
-                                     PV_EXTREME_Z, PV_EXTREME_CANDIDATES, job->refine);
+                                     PV_EXTREME_Z, PV_EXTREME_CANDIDATES, job->refine, job->refine_ends);
     if (n == SIZE_MAX) {
         job->refine_failed = 1;
         atomic_store(&job->cancel, 1);
@@ -578,10 +594,12 @@ static void select_candidates(pvacc_job *job)
         atomic_store(&job->cancel, 1);
         return;
     }
-    for (size_t k = 0; k < n; ++k) chosen[job->refine[k]] = 1;
+    for (size_t k = 0; k < n; ++k) chosen[job->refine[k]] = job->refine_ends[k]; /* never 0 */
     n = 0;
-    for (size_t slot = 0; slot < job->count; ++slot)
-        if (chosen[job->order[slot]]) job->refine[n++] = job->order[slot];
+    for (size_t slot = 0; slot < job->count; ++slot) {
+        size_t i = job->order[slot];
+        if (chosen[i]) job->refine_ends[n] = chosen[i], job->refine[n++] = i;
+    }
     free(chosen);
     job->refine_count = n;
     cell_multipliers(job);
@@ -619,49 +637,82 @@ static void refine_pass(pvacc_job *job, pv_worker_state *state, uint64_t stream)
                                    job->sizes[i], footprint_of(job, i, &fp), &job->cancel, &r))
                 return;
             acc[i] = r.acc;
-            /* a winner's error bar carries what its choice may have cost */
-            stderr_out[i] = stream == 2 ? hypot(r.acc_stderr, job->winner_shortfall[k]) : r.acc_stderr;
+            stderr_out[i] = r.acc_stderr; /* a winner's: what its choice may cost is added after (add_shortfalls) */
+        }
+    }
+}
+
+/* The candidates' keys (what the winners were chosen by) and their errors,
+ * grouped by cell in the list's (the job's) order, for shortfall_pass. */
+static void group_candidates(pvacc_job *job, const double *key)
+{
+    size_t *first = job->group_first;
+    memset(first, 0, sizeof(size_t) * ((size_t)job->cell_count + 1));
+    for (size_t k = 0; k < job->refine_count; ++k) first[job->cells[job->refine[k]] + 1]++;
+    for (uint32_t c = 0; c < job->cell_count; ++c) first[c + 1] += first[c];
+    for (size_t k = 0; k < job->refine_count; ++k) {
+        size_t i = job->refine[k], slot = first[job->cells[i]]++;
+        double fresh = job->extreme_stderr[i], main = job->acc_stderr[i];
+        job->group_keys[slot] = key[i];
+        job->group_sigmas[slot] = fresh > 0 && main > 0 ? 1 / sqrt(1 / (fresh * fresh) + 1 / (main * main)) : 0;
+        job->group_ends[slot] = job->refine_ends[k];
+    }
+    for (uint32_t c = job->cell_count; c > 0; --c) first[c] = first[c - 1]; /* back to each cell's start */
+    first[0] = 0;
+}
+
+/* Per cell, the bootstrap estimate of how far each chosen candidate's truth
+ * can fall short of the extreme (pv_selection_shortfall), over the
+ * candidates for that extreme; cells shared out among the workers (each is
+ * keyed by its cell: the same on any thread count). */
+#define PV_SHORTFALL_DRAWS 256
+#define PV_SHORTFALL_CHUNK 16
+static void shortfall_pass(pvacc_job *job)
+{
+    double keys[PV_EXTREME_CANDIDATES], sigmas[PV_EXTREME_CANDIDATES], scratch[PV_EXTREME_CANDIDATES];
+    for (;;) {
+        uint64_t first = atomic_fetch_add(&job->next_shortfall, PV_SHORTFALL_CHUNK);
+        if (first >= job->cell_count || atomic_load(&job->cancel) || !job->refine_count) return;
+        uint64_t last = first + PV_SHORTFALL_CHUNK < job->cell_count ? first + PV_SHORTFALL_CHUNK : job->cell_count;
+        for (uint32_t c = (uint32_t)first; c < last; ++c)
+            for (int end = 0; end < 2; ++end) {
+                const unsigned char bit = end ? PV_EXTREME_HIGH : PV_EXTREME_LOW;
+                size_t m = 0;
+                for (size_t slot = job->group_first[c]; slot < job->group_first[c + 1]; ++slot)
+                    if (job->group_ends[slot] & bit && m < PV_EXTREME_CANDIDATES)
+                        keys[m] = job->group_keys[slot], sigmas[m++] = job->group_sigmas[slot];
+                job->cell_shortfall[2 * (size_t)c + end] = pv_selection_shortfall(
+                    keys, sigmas, m, !end, PV_SHORTFALL_DRAWS, pv_hash3(job->settings.seed, c, 0x10c + end), scratch);
+            }
+    }
+}
+
+/* After the passes, on one thread: each winner's error bar carries what
+ * choosing it may have cost, for the extreme it ends up reporting (the cell
+ * statistics take the lower fresh value for the minimum; where the two swap,
+ * in a nearly uniform cell, or one point is both, each carries the larger). */
+static void add_shortfalls(pvacc_job *job)
+{
+    const size_t none = SIZE_MAX, *low = job->winners + 2 * (size_t)job->cell_count, *high = low + job->cell_count;
+    if (!job->winner_count) return;
+    for (uint32_t c = 0; c < job->cell_count; ++c) {
+        const double low_short = job->cell_shortfall[2 * (size_t)c];
+        const double high_short = job->cell_shortfall[2 * (size_t)c + 1];
+        if (low[c] == none || high[c] == none) continue;
+        size_t a = low[c], b = high[c];
+        if (a != b && job->winner_acc[a] <= job->winner_acc[b]) {
+            job->winner_stderr[a] = hypot(job->winner_stderr[a], low_short);
+            job->winner_stderr[b] = hypot(job->winner_stderr[b], high_short);
+        } else {
+            const double larger = fmax(low_short, high_short);
+            job->winner_stderr[a] = hypot(job->winner_stderr[a], larger);
+            if (a != b) job->winner_stderr[b] = hypot(job->winner_stderr[b], larger);
         }
     }
 }
 
 /* Between the second and third pass, on one thread: per cell, the candidate
- * with the lowest and the one with the highest fresh estimate. */
-/* Per cell, the bootstrap estimate of how far the chosen candidate's truth
- * can fall short of the extreme (pv_selection_shortfall), from the keys the
- * choice was made on and their errors.  Returns 0 on allocation failure. */
-#define PV_SHORTFALL_DRAWS 256
-static int selection_shortfalls(pvacc_job *job, const double *key, double *low_short, double *high_short)
-{
-    const size_t m = job->refine_count;
-    size_t *first = calloc((size_t)job->cell_count + 1, sizeof(size_t));
-    double *keys = malloc(sizeof(double) * (m ? m : 1)), *sigmas = malloc(sizeof(double) * (m ? m : 1));
-    double *scratch = malloc(sizeof(double) * (m ? m : 1));
-    if (!first || !keys || !sigmas || !scratch) {
-        free(first), free(keys), free(sigmas), free(scratch);
-        return 0;
-    }
-    for (size_t k = 0; k < m; ++k) first[job->cells[job->refine[k]] + 1]++;
-    for (uint32_t c = 0; c < job->cell_count; ++c) first[c + 1] += first[c];
-    for (size_t k = 0; k < m; ++k) { /* grouped by cell, in the list's (the job's) order */
-        size_t i = job->refine[k], slot = first[job->cells[i]]++;
-        double fresh = job->extreme_stderr[i], main = job->acc_stderr[i];
-        keys[slot] = key[i];
-        sigmas[slot] = fresh > 0 && main > 0 ? 1 / sqrt(1 / (fresh * fresh) + 1 / (main * main)) : 0;
-    }
-    for (uint32_t c = job->cell_count; c > 0; --c) first[c] = first[c - 1]; /* back to each cell's start */
-    first[0] = 0;
-    for (uint32_t c = 0; c < job->cell_count; ++c) {
-        size_t begin = first[c], count = first[c + 1] - begin;
-        low_short[c] = pv_selection_shortfall(keys + begin, sigmas + begin, count, 1, PV_SHORTFALL_DRAWS,
-                                              pv_hash3(job->settings.seed, c, 0x10c), scratch);
-        high_short[c] = pv_selection_shortfall(keys + begin, sigmas + begin, count, 0, PV_SHORTFALL_DRAWS,
-                                               pv_hash3(job->settings.seed, c, 0x41c), scratch);
-    }
-    free(first), free(keys), free(sigmas), free(scratch);
-    return 1;
-}
-
+ * with the lowest and the one with the highest key. */
 static void select_winners(pvacc_job *job)
 {
     job->winner_count = 0;
@@ -690,23 +741,12 @@ static void select_winners(pvacc_job *job)
         if (low[c] == none || key[i] < key[low[c]]) low[c] = i;
         if (high[c] == none || key[i] > key[high[c]]) high[c] = i;
     }
-    double *low_short = calloc(2 * (size_t)job->cell_count, sizeof(double)), *high_short = low_short + job->cell_count;
-    if (!low_short || !selection_shortfalls(job, key, low_short, high_short)) {
-        free(low_short);
-        job->refine_failed = 1;
-        atomic_store(&job->cancel, 1);
-        return;
-    }
+    group_candidates(job, key);
     size_t n = 0;
     for (uint32_t c = 0; c < job->cell_count; ++c) {
-        /* a point that is both (every key equal) takes the larger */
-        if (low[c] != none) job->winner_shortfall[n] = low_short[c], job->winners[n++] = low[c];
-        if (high[c] != none && high[c] != low[c])
-            job->winner_shortfall[n] = high_short[c], job->winners[n++] = high[c];
-        else if (high[c] != none)
-            job->winner_shortfall[n - 1] = fmax(low_short[c], high_short[c]);
+        if (low[c] != none) job->winners[n++] = low[c];
+        if (high[c] != none && high[c] != low[c]) job->winners[n++] = high[c];
     }
-    free(low_short);
     job->winner_count = n;
 }
 
@@ -728,6 +768,7 @@ static void *worker(void *argument)
     if (pthread_barrier_wait(&job->barrier) == PTHREAD_BARRIER_SERIAL_THREAD) select_winners(job);
     pthread_barrier_wait(&job->barrier);
     refine_pass(job, &state, 2);
+    shortfall_pass(job); /* needs the choice only, not the winners' estimates */
     if (state.out_of_memory) {
         atomic_store(&job->out_of_memory, 1);
         atomic_store(&job->cancel, 1);
@@ -760,6 +801,7 @@ pvacc_status pvacc_job_start(pvacc_job *job)
     atomic_store(&job->points_done, 0);
     atomic_store(&job->next_refine, 0);
     atomic_store(&job->next_winner, 0);
+    atomic_store(&job->next_shortfall, 0);
     atomic_store(&job->out_of_memory, 0);
     if (job->tallies)
         for (size_t k = 0; k < (size_t)job->cell_count * job->tally_bins; ++k) atomic_store(&job->tallies[k], 0);
@@ -821,6 +863,7 @@ pvacc_status pvacc_job_wait(pvacc_job *job)
         return pv_fail(job->context, PVACC_ERROR_CANCELLED, "job: cancelled after %llu of %zu points",
                        (unsigned long long)atomic_load(&job->points_done), job->count);
     }
+    add_shortfalls(job);
     if (!pv_cell_statistics(job->count, job->acc, job->acc_stderr, job->sf, job->sf_stderr, job->weights, job->cells,
                             job->cell_count, job->winner_acc, job->winner_stderr, job->open,
                             job->estimator.max_batches < 2, job->cell_results)) {
@@ -1050,7 +1093,8 @@ void pvacc_job_destroy(pvacc_job *job)
     free(job->acc), free(job->acc_stderr), free(job->sf), free(job->sf_stderr), free(job->samples);
     free(job->cell_results), free(job->threads), free(job->refine), free(job->extreme_acc), free(job->extreme_stderr);
     free(job->winners), free(job->winner_acc), free(job->winner_stderr), free(job->cell_refinement);
-    free(job->winner_shortfall);
+    free(job->refine_ends), free(job->group_first), free(job->group_keys), free(job->group_sigmas);
+    free(job->group_ends), free(job->cell_shortfall);
     free((void *)job->tallies), free(job->tally_cell_weight);
     free(job->cell_sun_mean), free(job->cell_sun_stderr);
     pool_free(job->pool);

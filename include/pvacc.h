@@ -243,15 +243,16 @@ typedef struct pvacc_settings {
      * and its main-pass estimates combined (inverse-variance weights), is
      * then estimated a third time, independently, and that estimate - an
      * unbiased estimate of the chosen point, not the minimum of noisy values -
-     * is the cell's acc_min (acc_max); its error bar adds in quadrature how
-     * far the chosen point's truth may fall short of the extreme where
-     * candidates are tied within their noise (a bootstrap of the choice: 0
-     * for a clear winner, 0.8 sigma for 32 candidates 0.25 sigma apart,
-     * tests/c/test_selection.c), clamped to [0, E_open(n)/E_ref] (no
+     * is the cell's acc_min (acc_max), clamped to [0, E_open(n)/E_ref] (no
      * point can beat its orientation's unobstructed value) and to the cell's
      * acc_mean at the far end (the true extremes bracket the true mean; in a
      * nearly uniform cell the chosen point's estimate, noisier than the mean,
-     * lands past it about half the time).  Per-point results and cell means
+     * lands past it about half the time).  Its error bar (acc_min_stderr,
+     * acc_max_stderr) adds in quadrature how far the chosen point's truth may
+     * fall short of the extreme where the candidates for it are within their
+     * noise of each other (a bootstrap of the choice: 0 for a clear winner and
+     * for exactly tied points, 0.8 sigma for 32 candidates 0.25 sigma apart;
+     * tests/c/test_selection.c).  Per-point results and cell means
      * keep the main pass.  0 = off.  pvacc_job_set_extreme_budget caps k
      * per cell. */
     uint32_t extreme_refinement;
@@ -321,7 +322,8 @@ PVACC_API pvacc_status pvacc_job_get_stderr_pooling(const pvacc_job *job, uint64
  * candidates and winners are refined with the largest k <= extreme_refinement
  * (at least 1) at which both passes - k x the main-pass samples of the cell's
  * candidates and of its two winners - cost at most b x the samples of the
- * cell's main pass.  A cell of many points keeps extreme_refinement; a small
+ * cell's main pass (at k = 1 they may cost more: every extreme is estimated
+ * afresh at least once).  A cell of many points keeps extreme_refinement; a small
  * one (its candidates a large share of its points) gets extremes whose error
  * bars are up to sqrt(extreme_refinement) x wider, as reported, in a fraction
  * of the time.  0 (the default) = no cap.  Set before pvacc_job_start. */

@@ -19,7 +19,8 @@ static void clear_winners_cost_nothing(void **state)
     (void)state;
     const double key[3] = {1.0, 0.5, 0.4}, sigma[3] = {0.01, 0.01, 0.01};
     double scratch[4];
-    assert_true(pv_selection_shortfall(key, sigma, 3, 0, 256, 1, scratch) == 0); /* 50 sigma apart: never chosen wrong */
+    /* 50 sigma apart: never chosen wrong */
+    assert_true(pv_selection_shortfall(key, sigma, 3, 0, 256, 1, scratch) == 0);
     assert_true(pv_selection_shortfall(key, sigma, 3, 1, 256, 1, scratch) == 0);
     assert_true(pv_selection_shortfall(key, sigma, 1, 0, 256, 1, scratch) == 0); /* one candidate: nothing to choose */
     const double exact[2] = {0.7, 0.7}, none[2] = {0, 0};
@@ -69,7 +70,8 @@ static void flat_tops_widen_the_winner_error_bar(void **state)
             width += se / TRIALS;
         }
         printf("  %s: 2-sigma coverage of the best truth %.3f with the winner's own error bar, %.3f with the "
-               "shortfall's (mean sigma %.2f)\n", clear == 2 ? "tied" : clear ? "clear winner" : "ramp", (double)covered_plain / TRIALS,
+               "shortfall's (mean sigma %.2f)\n", clear == 2 ? "tied" : clear ? "clear winner" : "ramp",
+               (double)covered_plain / TRIALS,
                (double)covered / TRIALS, width);
         if (clear) {
             assert_true(width < (clear == 1 ? 1.01 : 1.1));
@@ -81,11 +83,39 @@ static void flat_tops_widen_the_winner_error_bar(void **state)
     }
 }
 
+/* Candidates say which extreme they stand for, so that each extreme's choice
+ * is bootstrapped over its own candidates (a tied low plateau next to high
+ * values is not a ramp); a point that could be either is listed once, both. */
+static void candidates_name_their_extreme(void **state)
+{
+    (void)state;
+    const double acc[7] = {0.10, 0.10, 0.10, 0.90, 0.95, 0.50, 0.42}, se[7] = {0.01, 0.01, 0.01, 0.01, 0.01, 0.01, 0.3};
+    const uint32_t cells[7] = {0, 0, 0, 0, 0, 0, 1};
+    size_t out[7];
+    unsigned char ends[7];
+    size_t n = pv_extreme_candidates(7, acc, se, cells, 2, 3.0, 32, out, ends);
+    assert_int_equal(n, 5); /* the plateau (low), 0.90 and 0.95 (high); cell 1 has one point: none */
+    for (size_t k = 0; k < n; ++k) {
+        if (out[k] <= 2) assert_int_equal(ends[k], PV_EXTREME_LOW);
+        else assert_true((out[k] == 3 || out[k] == 4) && ends[k] == PV_EXTREME_HIGH);
+    }
+    const double both[2] = {0.5, 0.5}, wide[2] = {0.1, 0.1};
+    const uint32_t one_cell[2] = {0, 0};
+    n = pv_extreme_candidates(2, both, wide, one_cell, 1, 3.0, 32, out, ends);
+    assert_int_equal(n, 2);
+    assert_true(ends[0] == (PV_EXTREME_LOW | PV_EXTREME_HIGH) && ends[1] == (PV_EXTREME_LOW | PV_EXTREME_HIGH));
+    /* the plateau's keys alone: tied, no shortfall */
+    const double plateau[3] = {0.101, 0.099, 0.1}, s3[3] = {0.01, 0.01, 0.01};
+    double scratch[8];
+    assert_true(pv_selection_shortfall(plateau, s3, 3, 1, 256, 3, scratch) == 0);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(clear_winners_cost_nothing),
         cmocka_unit_test(flat_tops_widen_the_winner_error_bar),
+        cmocka_unit_test(candidates_name_their_extreme),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
