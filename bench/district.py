@@ -391,13 +391,15 @@ def write_report(args, info, n, points, sample, build_on, build_off, sub_on, sub
         "## What the extremes' budget does (csrc/job.c, `pvacc_job_set_extreme_budget`)", "",
         "A cell's min and max are those of its texels' true values: the texels that could hold them (within 3 "
         "sigma of the extreme, at most 32 per end) are estimated again, independently, and the one chosen (by "
-        "that estimate and the main pass's, combined) a third time. At 16x samples each, a module of 170 texels, "
-        "of which 40-50 are candidates at each end, spent five times its main pass on them. Under a budget b "
-        "each cell's multiplier is the largest k <= 16 (at least 1) at which candidates and winners cost at "
-        "most b x the cell's main pass: the add-on's b = %g gives k = 16 to cells of thousands of texels and 1 "
-        "to these modules, whose extremes then carry a texel's error bar (as reported) instead of a quarter of "
-        "it. Their coverage of the exact extreme texel over seeds is in `docs/footprints.md`." % EXTREME_BUDGET,
-        ""]
+        "that estimate and the main pass's, combined) a third time; its error bar adds what the choice may "
+        "cost where candidates are tied within their noise (a bootstrap of the choice, csrc/extremes.c). At "
+        "16x samples each, a module whose texels are a few hundred, a third of them candidates, spends several "
+        "times its main pass on them. Under a budget b each cell's multiplier is the largest k <= 16 (at least "
+        "1) at which candidates and winners cost at most b x the cell's main pass: the add-on's b = %g keeps "
+        "k = 16 for cells of thousands of texels; a module of 0.1 m texels (170) gets 1, of 0.05 m texels "
+        "(680) 1-16 by how many of its texels are candidates (the list above). Their extremes' error bars are "
+        "then sqrt(16 / k) x wider, up to a texel's own, as reported; their coverage of the exact extreme texel "
+        "over seeds is in `docs/footprints.md`." % EXTREME_BUDGET, ""]
     os.makedirs(args.out, exist_ok=True)
     with open(os.path.join(args.out, "performance.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
