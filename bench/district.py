@@ -346,8 +346,8 @@ def write_report(args, info, n, points, sample, build_on, build_off, sub_on, sub
         "- **The extremes' budget alone** (both with the bounds): %.2fx (wall time). Uncapped, the extremes (up "
         "to 32 candidates per end of each cell, each again with 16x its samples, and the two winners once more) "
         "took %.0f %% of the samples (%.3g of %.3g); capped at %g x each cell's main pass, %.0f %%. Multipliers "
-        "of the %d cells: %s; their extremes' error bars are sqrt(16 / k) x the uncapped ones (median sigma of "
-        "min and max %.5f capped, %.5f uncapped); capped against uncapped, min and max agree with RMS z %.2f "
+        "of the %d cells: %s; their extremes' error bars are about sqrt(16 / k) x the uncapped ones, each "
+        "with what its choice may cost (median sigma of min and max %.5f capped, %.5f uncapped); capped against uncapped, min and max agree with RMS z %.2f "
         "(largest |z| %.2f, share within 2 sigma %.3f)." % (
             sub_uncapped["seconds"] / sub_on["seconds"],
             100 * (1 - main / sub_uncapped["stats"]["hemisphere_samples"]),
