@@ -467,6 +467,13 @@ static void commit_tallies(pvacc_job *job, pv_worker_state *state, size_t i, dou
     state->tally_count = 0;
 }
 
+/* Points i and j have the same normal, bit for bit: the next may reuse the
+ * per-normal work and the open-sky classification of the one before. */
+static int same_normal(const pvacc_job *job, size_t i, size_t j)
+{
+    return !memcmp(job->normals + 3 * i, job->normals + 3 * j, 3 * sizeof job->normals[0]);
+}
+
 static void main_pass(pvacc_job *job, pv_worker_state *state)
 {
     for (;;) {
@@ -482,9 +489,7 @@ static void main_pass(pvacc_job *job, pv_worker_state *state)
         for (uint64_t slot = first; slot < last; ++slot) {
             size_t i = job->order[slot];
             pv_point_plan plan = {i, 0, job->targets ? job->targets[i] : job->estimator.target_stderr, 0, 0};
-            plan.next_shares_normal = slot + 1 < last && !memcmp(job->normals + 3 * i,
-                                                                 job->normals + 3 * job->order[slot + 1],
-                                                                 3 * sizeof job->normals[0]);
+            plan.next_shares_normal = slot + 1 < last && same_normal(job, i, job->order[slot + 1]);
             pv_point_estimate r;
             pv_footprint fp;
             if (!pv_estimate_point(&job->estimator, state, &plan, job->positions + 3 * i, job->normals + 3 * i,
@@ -629,8 +634,7 @@ static void refine_pass(pvacc_job *job, pv_worker_state *state, uint64_t stream)
             uint64_t samples = (uint64_t)job->samples[i] * job->cell_refinement[job->cells[i]];
             if (samples > (1ull << 20)) samples = 1ull << 20;
             pv_point_plan plan = {i, stream, 0, samples, 0}; /* fixed samples, sized by nothing */
-            plan.next_shares_normal = k + 1 < last && !memcmp(job->normals + 3 * i, job->normals + 3 * list[k + 1],
-                                                               3 * sizeof job->normals[0]);
+            plan.next_shares_normal = k + 1 < last && same_normal(job, i, list[k + 1]);
             pv_point_estimate r;
             pv_footprint fp;
             if (!pv_estimate_point(&job->estimator, state, &plan, job->positions + 3 * i, job->normals + 3 * i,
