@@ -16,10 +16,12 @@ the bounds only, unless --full-baseline.  Memory is the process's peak RSS
 over the run, next to the Embree scene's and the bounds' own figures.
 """
 import argparse
+import ctypes
 import datetime
 import os
 import resource
 import sys
+import threading
 import time
 
 import numpy as np
@@ -188,6 +190,16 @@ def run(ctx, scene, sky, points, index, quality, threads, extreme_budget=EXTREME
     """The job over points[index], each point with the target it has in the
     whole job (so that a sample of the points costs what it costs there), the
     extremes capped as the add-on caps them (extreme_budget 0: no cap)."""
+    release_freed_memory()   # so that what the job allocates shows as resident growth
+    before = resident_mb()   # the job's memory: the resident peak while it exists, less this
+    highest = [before]
+    done = threading.Event()
+
+    def watch():
+        while not done.wait(0.01):
+            highest[0] = max(highest[0], resident_mb())
+    watcher = threading.Thread(target=watch, daemon=True)
+    watcher.start()
     preset = QUALITY_PRESETS[quality]
     targets = point_targets(points["weights"], points["cells"], points["cell_count"], preset["target_stderr"],
                             preset["cell_target_stderr"])[index]
@@ -204,9 +216,13 @@ def run(ctx, scene, sky, points, index, quality, threads, extreme_budget=EXTREME
     stats = job.stats()
     cells = job.cell_results()
     k = job.cell_extreme_refinement()
+    highest[0] = max(highest[0], resident_mb())
     job.close()
+    done.set()
+    watcher.join()
     used = np.unique(p["cells"])
     return dict(seconds=seconds, acc=r["acc"], se=r["acc_stderr"], samples=r["samples"], stats=stats,
+                bytes_per_texel=(highest[0] - before) * 1024 * 1024 / max(1, len(index)),
                 refinement=k[used], extremes=np.array([[cells[c]["acc_min"], cells[c]["acc_min_stderr"],
                                                          cells[c]["acc_max"], cells[c]["acc_max_stderr"]]
                                                         for c in used]))
@@ -280,6 +296,20 @@ def main():
                  z_cells, z_texels, time.perf_counter() - started, sub_uncapped, sub_neither)
 
 
+def release_freed_memory():
+    """glibc keeps freed memory for reuse, which would hide a new job's growth: hand it back (malloc_trim)."""
+    try:
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):
+        pass
+
+
+def resident_mb():
+    """The process's resident memory now (Linux), MB."""
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / (1024.0 * 1024.0)
+
+
 def extremes_agreement(a, b):
     """Cell extremes of two runs: z of min and max against their combined sigma."""
     z = []
@@ -338,7 +368,8 @@ def write_report(args, info, n, points, sample, build_on, build_off, sub_on, sub
         "- **Now against before (the extremes' budget), same texels, same run: %.2fx** (wall time), %.2fx fewer "
         "rays; against neither lever %.2fx." % (
             sub_uncapped["seconds"] / sub_on["seconds"],
-            rays(sub_uncapped["stats"]) / max(1, rays(sub_on["stats"])), sub_neither["seconds"] / sub_on["seconds"]),
+            rays(sub_uncapped["stats"]) / max(1, rays(sub_on["stats"])),
+            sub_neither["seconds"] / sub_on["seconds"]),
         "- **The occluder bounds alone** (both runs capped): %.2fx (wall time); %.2fx fewer rays, %.2fx fewer "
         "samples."
         % (ratio, rays(sub_off["stats"]) / max(1, rays(sub_on["stats"])),
@@ -347,7 +378,8 @@ def write_report(args, info, n, points, sample, build_on, build_off, sub_on, sub
         "to 32 candidates per end of each cell, each again with 16x its samples, and the two winners once more) "
         "took %.0f %% of the samples (%.3g of %.3g); capped at %g x each cell's main pass, %.0f %%. Multipliers "
         "of the %d cells: %s; their extremes' error bars are about sqrt(16 / k) x the uncapped ones, each "
-        "with what its choice may cost (median sigma of min and max %.5f capped, %.5f uncapped); capped against uncapped, min and max agree with RMS z %.2f "
+        "with what its choice may cost (median sigma of min and max %.5f capped, %.5f uncapped); capped against "
+        "uncapped, min and max agree with RMS z %.2f "
         "(largest |z| %.2f, share within 2 sigma %.3f)." % (
             sub_uncapped["seconds"] / sub_on["seconds"],
             100 * (1 - main / sub_uncapped["stats"]["hemisphere_samples"]),
@@ -368,7 +400,14 @@ def write_report(args, info, n, points, sample, build_on, build_off, sub_on, sub
         "- Texels with nothing above their plane cost no sample: %d of %d (%.1f %%)." % (
             int(np.sum(sub_on["samples"] == 0)), len(sample), 100.0 * np.mean(sub_on["samples"] == 0)),
         "- Peak resident memory of the whole run (both scenes, numpy arrays of the generator and of the "
-        "results included): %.0f MB." % peak, "",
+        "results included): %.0f MB." % peak] + ([
+        "- Memory of the job over all texels (the process's resident peak while the job exists, sampled every 10 "
+        "ms, less its resident memory just before, per texel: the job's own arrays, the copies of its inputs "
+        "and the results read back, together): **%.0f bytes per texel**, against the goal of 32 (issue 12); the "
+        "Embree scene and the bounds are the %.0f and "
+        "%.1f MB above." % (full_on["bytes_per_texel"], info["embree_bytes"] / 1e6,
+                            info["occluder_bounds_bytes"] / 1e6)]
+        if full_on is not None and full_on.get("bytes_per_texel") else []) + ["",
         "## The answers agree", "",
         "On the roofs of the comparison, the two runs are independent estimates of the same values (different "
         "estimators, seed 1 each):", "",
