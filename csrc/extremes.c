@@ -100,10 +100,7 @@ double pv_selection_shortfall(const double *key, const double *sigma, size_t m, 
         size_t chosen = 0;
         double top = -INFINITY;
         for (size_t j = 0; j < m; ++j) {
-            uint64_t bits = pv_hash3(seed, r, j);
-            /* a standard normal by Box-Muller from two 53-bit uniforms */
-            double u = 1 - pv_unit(bits), v = pv_unit(pv_mix64(bits));
-            double drawn = scratch[j] + sigma[j] * sqrt(-2 * log(u)) * cos(2 * M_PI * v);
+            double drawn = scratch[j] + sigma[j] * pv_standard_normal(pv_hash3(seed, r, j));
             if (drawn > top) top = drawn, chosen = j;
         }
         double gap = scratch[best] - scratch[chosen];

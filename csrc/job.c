@@ -65,8 +65,8 @@ struct pvacc_job {
     double pool_spacing; /* the typical distance between neighbours of one orientation */
     /* second pass: fresh estimates of the candidates for each cell's extremes */
     size_t *refine, refine_count;
-    double *extreme_acc, *extreme_stderr; /* per point: fresh where refined (the acc then combined with the
-                                             main pass's to choose the winners), else NaN */
+    double *extreme_acc, *extreme_stderr; /* per point: fresh where refined (then combined with the main
+                                             pass's: the key the winners are chosen by), else NaN */
     /* third pass: each cell's winning candidates (min and max) once more,
      * independently, so the reported extreme is not the minimum of noisy
      * values (biased low) but an unbiased estimate of the chosen point */
@@ -366,8 +366,8 @@ static pvacc_status copy_points(pvacc_job *job, const pvacc_points *p)
     job->order = malloc(sizeof(size_t) * m);
     job->extreme_acc = malloc(sizeof(double) * m);
     job->extreme_stderr = malloc(sizeof(double) * m);
-    job->cell_refinement = malloc(sizeof(uint32_t) * (job->cell_count ? job->cell_count : 1));
     const size_t cells1 = job->cell_count ? job->cell_count : 1;
+    job->cell_refinement = malloc(sizeof(uint32_t) * cells1);
     job->refine_ends = malloc(m);
     job->group_first = malloc(sizeof(size_t) * (cells1 + 1));
     job->group_keys = malloc(sizeof(double) * m), job->group_sigmas = malloc(sizeof(double) * m);
@@ -375,9 +375,8 @@ static pvacc_status copy_points(pvacc_job *job, const pvacc_points *p)
     job->cell_shortfall = malloc(sizeof(double) * 2 * cells1);
     if (!job->cell_refinement || !job->refine_ends || !job->group_first || !job->group_keys || !job->group_sigmas ||
         !job->group_ends || !job->cell_shortfall || !job->positions || !job->normals || !job->weights || !job->sizes ||
-        !job->cells ||
-        !job->acc || !job->acc_stderr || !job->sf || !job->sf_stderr || !job->samples || !job->cell_results ||
-        !job->refine || !job->extreme_acc || !job->extreme_stderr || !job->order || !job->open || !job->winners ||
+        !job->cells || !job->acc || !job->acc_stderr || !job->sf || !job->sf_stderr || !job->samples ||
+        !job->cell_results || !job->refine || !job->extreme_acc || !job->extreme_stderr || !job->order || !job->open || !job->winners ||
         !job->winner_acc || !job->winner_stderr)
         return pv_fail(ctx, PVACC_ERROR_OUT_OF_MEMORY, "points: out of memory for %zu points", n);
     if (!n) return PVACC_OK;
@@ -544,8 +543,7 @@ static void pool_stderr(pvacc_job *job)
  * trade their extremes' precision (sigma / sqrt(k), reported) for time. */
 static void cell_multipliers(pvacc_job *job)
 {
-    const uint32_t k_max = job->settings.extreme_refinement;
-    for (uint32_t c = 0; c < job->cell_count; ++c) job->cell_refinement[c] = 0; /* 0: no candidate */
+    const uint32_t k_max = job->settings.extreme_refinement; /* cells without candidates keep 0 */
     for (size_t k = 0; k < job->refine_count; ++k) job->cell_refinement[job->cells[job->refine[k]]] = k_max;
     if (!(job->extreme_budget > 0)) return;
     double *main = calloc(job->cell_count, sizeof(double)), *refined = calloc(job->cell_count, sizeof(double));
@@ -579,7 +577,7 @@ static void select_candidates(pvacc_job *job)
 {
     if (job->pool && !atomic_load(&job->cancel)) pool_stderr(job);
     job->refine_count = 0;
-    for (uint32_t c = 0; c < job->cell_count; ++c) job->cell_refinement[c] = 0;
+    for (uint32_t c = 0; c < job->cell_count; ++c) job->cell_refinement[c] = 0; /* 0: no candidate */
     /* NaN: not a candidate; a cell's extremes come from its candidates only
      * (the main pass's noisy values would win the contest otherwise) */
     for (size_t i = 0; i < job->count; ++i) job->extreme_acc[i] = job->extreme_stderr[i] = NAN;
@@ -646,9 +644,9 @@ static void refine_pass(pvacc_job *job, pv_worker_state *state, uint64_t stream)
     }
 }
 
-/* The candidates' keys (what the winners were chosen by) and their errors,
- * grouped by cell in the list's (the job's) order, for shortfall_pass. */
-static void group_candidates(pvacc_job *job, const double *key)
+/* The candidates' keys (what the winners were chosen by) and the keys'
+ * errors, grouped by cell in the list's (the job's) order, for shortfall_pass. */
+static void group_candidates(pvacc_job *job)
 {
     size_t *first = job->group_first;
     memset(first, 0, sizeof(size_t) * ((size_t)job->cell_count + 1));
@@ -656,9 +654,8 @@ static void group_candidates(pvacc_job *job, const double *key)
     for (uint32_t c = 0; c < job->cell_count; ++c) first[c + 1] += first[c];
     for (size_t k = 0; k < job->refine_count; ++k) {
         size_t i = job->refine[k], slot = first[job->cells[i]]++;
-        double fresh = job->extreme_stderr[i], main = job->acc_stderr[i];
-        job->group_keys[slot] = key[i];
-        job->group_sigmas[slot] = fresh > 0 && main > 0 ? 1 / sqrt(1 / (fresh * fresh) + 1 / (main * main)) : 0;
+        job->group_keys[slot] = job->extreme_acc[i];
+        job->group_sigmas[slot] = job->extreme_stderr[i];
         job->group_ends[slot] = job->refine_ends[k];
     }
     for (uint32_t c = job->cell_count; c > 0; --c) first[c] = first[c - 1]; /* back to each cell's start */
@@ -674,9 +671,10 @@ static void group_candidates(pvacc_job *job, const double *key)
 static void shortfall_pass(pvacc_job *job)
 {
     double keys[PV_EXTREME_CANDIDATES], sigmas[PV_EXTREME_CANDIDATES], scratch[PV_EXTREME_CANDIDATES];
+    if (!job->refine_count) return;
     for (;;) {
         uint64_t first = atomic_fetch_add(&job->next_shortfall, PV_SHORTFALL_CHUNK);
-        if (first >= job->cell_count || atomic_load(&job->cancel) || !job->refine_count) return;
+        if (first >= job->cell_count || atomic_load(&job->cancel)) return;
         uint64_t last = first + PV_SHORTFALL_CHUNK < job->cell_count ? first + PV_SHORTFALL_CHUNK : job->cell_count;
         for (uint32_t c = (uint32_t)first; c < last; ++c)
             for (int end = 0; end < 2; ++end) {
@@ -726,17 +724,21 @@ static void select_winners(pvacc_job *job)
     size_t *low = job->winners + 2 * (size_t)job->cell_count, *high = low + job->cell_count;
     for (uint32_t c = 0; c < job->cell_count; ++c) low[c] = high[c] = none;
     /* Chosen by the fresh estimate and the main pass's combined (inverse-
-     * variance weights): the main pass's value, biased by the choice of the
-     * candidates, only helps to choose; the winner's value is estimated afresh. */
-    double *key = job->extreme_acc;
+     * variance weights), in place with the combination's error: the main
+     * pass's value, biased by the choice of the candidates, only helps to
+     * choose; the winner's value is estimated afresh. */
+    double *key = job->extreme_acc, *key_stderr = job->extreme_stderr;
     for (size_t k = 0; k < job->refine_count; ++k) {
         size_t i = job->refine[k];
-        double fresh = job->extreme_stderr[i], main = job->acc_stderr[i];
+        double fresh = key_stderr[i], main = job->acc_stderr[i];
         if (fresh > 0 && main > 0) {
             double wf = 1 / (fresh * fresh), wm = 1 / (main * main);
             key[i] = (wf * key[i] + wm * job->acc[i]) / (wf + wm);
+            key_stderr[i] = 1 / sqrt(wf + wm);
         } else if (main == 0 && !(fresh == 0)) {
-            key[i] = job->acc[i]; /* the main pass solved it exactly */
+            key[i] = job->acc[i], key_stderr[i] = 0; /* the main pass solved it exactly */
+        } else {
+            key_stderr[i] = 0; /* the fresh estimate solved it exactly (or neither is known: NaN keys) */
         }
     }
     for (size_t k = 0; k < job->refine_count; ++k) {
@@ -745,7 +747,7 @@ static void select_winners(pvacc_job *job)
         if (low[c] == none || key[i] < key[low[c]]) low[c] = i;
         if (high[c] == none || key[i] > key[high[c]]) high[c] = i;
     }
-    group_candidates(job, key);
+    group_candidates(job);
     size_t n = 0;
     for (uint32_t c = 0; c < job->cell_count; ++c) {
         if (low[c] != none) job->winners[n++] = low[c];
@@ -1078,8 +1080,7 @@ pvacc_status pvacc_job_get_cell_extreme_refinement(const pvacc_job *job, uint32_
     if (!job || !out_multipliers) return PVACC_ERROR_INVALID_ARGUMENT;
     pvacc_status status = require_done(job, "cell extreme refinement");
     if (status != PVACC_OK) return status;
-    for (uint32_t c = 0; c < job->cell_count; ++c)
-        out_multipliers[c] = job->refine_count ? job->cell_refinement[c] : 0;
+    memcpy(out_multipliers, job->cell_refinement, sizeof(uint32_t) * job->cell_count); /* 0: no candidates */
     return PVACC_OK;
 }
 

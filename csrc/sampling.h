@@ -24,6 +24,14 @@ static inline uint64_t pv_hash3(uint64_t a, uint64_t b, uint64_t c)
 /* Uniform double in [0, 1) from the top 53 bits. */
 static inline double pv_unit(uint64_t bits) { return (double)(bits >> 11) * 0x1.0p-53; }
 
+/* A standard normal from 64 random bits: Box-Muller on two 53-bit uniforms
+ * (the second from the bits mixed once more). */
+static inline double pv_standard_normal(uint64_t bits)
+{
+    double u = 1 - pv_unit(bits), v = pv_unit(pv_mix64(bits)); /* u in (0, 1]: log(u) finite */
+    return sqrt(-2 * log(u)) * cos(2 * M_PI * v);
+}
+
 static inline uint32_t pv_reverse_bits(uint32_t x)
 {
     x = __builtin_bswap32(x); /* the bytes, then the bits within each byte */

@@ -7,12 +7,7 @@
 
 #include "extremes.c" /* white box: the internal function itself */
 
-static double normal(uint64_t seed, uint64_t i)
-{
-    uint64_t bits = pv_hash3(seed, i, 0x5e1ec7);
-    double u = 1 - pv_unit(bits), v = pv_unit(pv_mix64(bits));
-    return sqrt(-2 * log(u)) * cos(2 * M_PI * v);
-}
+static double normal(uint64_t seed, uint64_t i) { return pv_standard_normal(pv_hash3(seed, i, 0x5e1ec7)); }
 
 static void clear_winners_cost_nothing(void **state)
 {
