@@ -581,6 +581,23 @@ static uint64_t known_lit(const pv_estimator *e, const pv_worker_state *s, uint6
     return (~closed & (above | below)) | (e->lower_radiance <= 0 ? below : 0) | (e->upper_radiance <= 0 ? above : 0);
 }
 
+/* The suns (of a sky of at most PV_CLEAR_SUNS) whose discs the bounds prove
+ * clear from the classification's ball: their rays need no trace and carry
+ * no rare-event floor, however crowded the fine cell around the sun is (a
+ * sunlit texel under the eaves, the sun a degree below the eave's edge). */
+static void classify_suns(const pv_estimator *e, pv_worker_state *s, const double relative[3], const double n[3],
+                          double radius, uint64_t budget)
+{
+    const pv_sun_set *suns = e->sun_samples ? pv_sky_suns(e->sky) : NULL;
+    if (!suns || suns->count > PV_CLEAR_SUNS || s->over_budget) return;
+    for (uint32_t k = 0; k < suns->count; ++k) {
+        uint64_t work = budget;
+        if (pv_occluder_bounds_cone_clear(e->bounds, relative, n, radius, s->open_clearance, suns->directions + 3 * k,
+                                          PV_SUN_HALF_ANGLE, &work))
+            s->sun_clear |= 1u << k;
+    }
+}
+
 /* Per point: which cells the occluders can reach; under a piecewise-uniform
  * sky, the value of the cells known without sampling and the table that
  * samples the others (uniform over them, or the sky-importance table's
@@ -591,6 +608,7 @@ static void classify_point(const pv_estimator *e, pv_worker_state *s, const doub
 {
     enum { R = PV_OPEN_RINGS, S = PV_OPEN_SECTORS };
     if (!e->bounds) {
+        s->sun_clear = 0;
         s->any_open = s->use_fine = 0;
         s->exact_value = 0;
         s->share = 1;
@@ -627,6 +645,7 @@ static void classify_point(const pv_estimator *e, pv_worker_state *s, const doub
     const uint64_t budget = PV_CLASSIFY_WORK_PER_RAY * rays * (reuse ? PV_CLASSIFY_REUSE : 1);
     uint64_t work = budget;
     uint32_t closed = R * S;
+    s->sun_clear = 0;
     if (s->over_budget) { /* a point before it in the chunk ran out: so would this one, most likely */
         for (int i = 0; i < R; ++i) s->closed[i] = ~0ull, s->blocked[i] = 0;
     } else {
@@ -634,6 +653,7 @@ static void classify_point(const pv_estimator *e, pv_worker_state *s, const doub
                                            e->piecewise_uniform ? s->blocked : NULL, &work);
         s->over_budget = work > budget;
         if (reuse && !s->over_budget) s->ball_work = work > 0 ? work : 1;
+        classify_suns(e, s, relative, n, radius, budget);
     }
     s->any_open = closed < R * S;
     int blocked_any = 0;
@@ -921,7 +941,8 @@ static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
             s->skipped++;
             continue;
         }
-        const int open = s->any_open && open_towards(e, s, d, t, b);
+        const int open = (which < PV_CLEAR_SUNS && ((s->sun_clear >> which) & 1)) ||
+                         (s->any_open && open_towards(e, s, d, t, b));
         if (open)
             s->open_samples++;
         else

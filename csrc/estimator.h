@@ -18,6 +18,10 @@
  * keeps the estimator unbiased where the table misses light, and bounded. */
 #define PV_DEFENSIVE_MIX 0.1
 
+/* Skies of at most this many suns have each sun's disc tested on its own
+ * (pv_occluder_bounds_cone_clear): a weather period's thousands are not. */
+#define PV_CLEAR_SUNS 8
+
 /* Batches behind every standard error: 15 degrees of freedom. */
 #define PV_MIN_BATCHES 16
 /* Batches traced together, so that ray packets stay full even for small batches. */
@@ -103,6 +107,7 @@ typedef struct pv_worker_state {
     uint64_t exact[PV_OPEN_RINGS];   /* cells not sampled: their light is known */
     uint64_t above[PV_OPEN_RINGS], below[PV_OPEN_RINGS]; /* wholly above / below the horizon (cached normal) */
     int any_open;        /* some sampled direction may need no ray */
+    uint32_t sun_clear;  /* bit k: sun k's disc proven clear (suns PV_CLEAR_SUNS and fewer), as closed is */
     int use_fine;        /* some cell is exact: the fine table samples the others */
     double exact_value;  /* Acc carried by the exact cells */
     double share;        /* the sampled cells' share of the square */

@@ -788,3 +788,80 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
     for (int i = 0; i < R; ++i) count += (uint32_t)__builtin_popcountll(closed[i]);
     return count;
 }
+
+/* The angle between unit vectors a and b, in [0, pi]. */
+static double angle_between(const double a[3], const double b[3])
+{
+    double c = dot(a, b);
+    return acos(c > 1 ? 1 : c < -1 ? -1 : c);
+}
+
+/* Whether no ray from within rho of the point and within reach of the unit
+ * direction axis can hit the part of triangle i of a leaf above `level`:
+ * the cone misses the triangle's own cone, or lies wholly outside one edge
+ * plane of its spherical triangle (widened by what an origin rho away turns),
+ * or wholly on the far side of the triangle's plane. */
+static int triangle_misses_cone(const pv_occluder_bounds *bounds, const leaf *f, uint32_t i, const double point[3],
+                                const double n[3], double level, double rho, const double axis[3], double reach)
+{
+    double cone_axis[3], alpha, gap;
+    int cone = leaf_cone(bounds, f, i, i + 1, point, n, level, rho, cone_axis, &alpha, &gap);
+    if (cone < 0 || (cone && angle_between(axis, cone_axis) > alpha + reach)) return 1;
+    pv_spherical_triangle st;
+    if (spherical_triangle(bounds, f, i, point, rho + f->pad, &st))
+        for (int k = 0; k < 3; ++k)
+            if (angle_between(axis, st.edge[k]) > M_PI / 2 + st.delta + reach) return 1;
+    double side[3];
+    return triangle_side(bounds, f, i, point, rho, side) && angle_between(axis, side) > M_PI / 2 + reach;
+}
+
+int pv_occluder_bounds_cone_clear(const pv_occluder_bounds *bounds, const double point[3], const double n[3],
+                                  double radius, double clearance, const double axis[3], double half_angle,
+                                  uint64_t *work)
+{
+    const uint64_t budget = *work;
+    uint64_t spent = 0;
+    int clear = 1;
+    if (bounds && bounds->node_count) {
+        const double level = dot(n, point) + clearance, reach = half_angle + DIRECTION_MARGIN;
+        uint32_t stack[64], top = 0;
+        stack[top++] = 0;
+        while (top && clear) {
+            if (spent > budget || top + 2 > 64) { /* out of work (or deeper than any such tree): not proven */
+                clear = 0;
+                break;
+            }
+            const node *nd = &bounds->nodes[stack[--top]];
+            spent += WORK_NODE;
+            double support = 0, centre[3], r2 = 0;
+            for (int k = 0; k < 3; ++k) {
+                support += n[k] * (n[k] > 0 ? nd->hi[k] : nd->lo[k]);
+                centre[k] = 0.5 * (nd->lo[k] + nd->hi[k]) - point[k];
+                r2 += 0.25 * (nd->hi[k] - nd->lo[k]) * (nd->hi[k] - nd->lo[k]);
+            }
+            if (support <= level) continue; /* wholly below the tangent plane (and the clearance) */
+            double d = norm(centre), r = sqrt(r2) + radius;
+            if (d > r) { /* the box's bounding sphere, seen from the ball, lies within asin(r / d) of its centre */
+                double towards[3] = {centre[0] / d, centre[1] / d, centre[2] / d};
+                if (angle_between(axis, towards) > asin(r / d) + reach) continue;
+            }
+            if (nd->child[1] != UINT32_MAX) {
+                stack[top++] = nd->child[0];
+                stack[top++] = nd->child[1];
+                continue;
+            }
+            /* a leaf in the way of the sphere test: its clipped triangles' cone, then each triangle's */
+            const leaf *f = &bounds->leaves[nd->child[0]];
+            const double clearance_level = level - dot(n, point);
+            double cone_axis[3], alpha, gap;
+            spent += WORK_TRIANGLE * f->count;
+            int cone = leaf_cone(bounds, f, 0, f->count, point, n, clearance_level, radius, cone_axis, &alpha, &gap);
+            if (cone < 0 || (cone && angle_between(axis, cone_axis) > alpha + reach)) continue;
+            spent += WORK_TRIANGLE * f->count;
+            for (uint32_t i = 0; i < f->count && clear; ++i)
+                clear = triangle_misses_cone(bounds, f, i, point, n, clearance_level, radius, axis, reach);
+        }
+    }
+    *work = spent;
+    return clear;
+}

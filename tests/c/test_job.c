@@ -486,8 +486,9 @@ static void extremes_bracket_the_mean(void **state)
 }
 
 /* A sunlit patch under a bar that passes just above the sun, so that the
- * occluder bounds cannot prove the sun clear: every sun ray is traced and the
- * rare-event floor of the sun's light is large.  Each run is sized by its
+ * occluder bounds cannot prove the sun's disc clear (a bar 1.5 degrees above
+ * it is proven clear, pv_occluder_bounds_cone_clear): every sun ray is traced
+ * and the rare-event floor of the sun's light is large.  Each run is sized by its
  * neighbour's; the split between hemisphere and sun rays must then keep the
  * run within max_samples.  (A split that needed more directions than
  * max_samples was once preferred to feasible ones that lean on the floor:
@@ -500,8 +501,8 @@ static void sun_behind_uncertain_bounds_stays_within_budget(void **state)
     const double across[3] = {cos(azimuth), -sin(azimuth), 0}; /* horizontal, normal to the sun */
     const double up[3] = {-sin(altitude) * sin(azimuth), -sin(altitude) * cos(azimuth), cos(altitude)};
     double bar[4][3];
-    for (int k = 0; k < 3; ++k) { /* 1.5 to 4 degrees above the sun, 2 m wide */
-        double low = distance * tan(1.5 * M_PI / 180), high = distance * tan(4 * M_PI / 180);
+    for (int k = 0; k < 3; ++k) { /* 0.5 to 4 degrees above the sun, 2 m wide */
+        double low = distance * tan(0.5 * M_PI / 180), high = distance * tan(4 * M_PI / 180);
         bar[0][k] = distance * sun[k] + low * up[k] - across[k];
         bar[1][k] = distance * sun[k] + low * up[k] + across[k];
         bar[2][k] = distance * sun[k] + high * up[k] + across[k];
@@ -516,7 +517,7 @@ static void sun_behind_uncertain_bounds_stays_within_budget(void **state)
     ASSERT_OK(context, pvacc_sky_set_sun_beam(beam, 40, 150, 4.0));
     enum { SIDE = 16 };
     double positions[3 * SIDE * SIDE], normals[3 * SIDE * SIDE];
-    for (int i = 0; i < SIDE * SIDE; ++i) { /* 3 cm square: the bar stays 1 degree clear of the sun */
+    for (int i = 0; i < SIDE * SIDE; ++i) { /* 3 cm square: seen from its corners the bar moves 0.4 degrees */
         positions[3 * i] = 0.03 * (i % SIDE + 0.5) / SIDE;
         positions[3 * i + 1] = 0.03 * (i / SIDE + 0.5) / SIDE;
         positions[3 * i + 2] = 0;

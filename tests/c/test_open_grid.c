@@ -6,6 +6,8 @@
 #include "test_common.h"
 
 #include "../../csrc/occluder_bounds.c"
+#include "../../csrc/sampling.h"
+#include "../../csrc/sky.h"
 
 static double unit_random(uint64_t *state)
 {
@@ -146,12 +148,110 @@ static void a_classification_over_its_budget_proves_nothing(void **state)
     pv_occluder_bounds_destroy(bounds);
 }
 
+/* Whether the ray o + s d, s > 0, meets triangle abc (Moller-Trumbore, double). */
+static int ray_hits(const double o[3], const double d[3], const float *a, const float *b, const float *c)
+{
+    double e1[3], e2[3], p[3], q[3], tv[3];
+    for (int k = 0; k < 3; ++k) e1[k] = b[k] - a[k], e2[k] = c[k] - a[k], tv[k] = o[k] - a[k];
+    p[0] = d[1] * e2[2] - d[2] * e2[1], p[1] = d[2] * e2[0] - d[0] * e2[2], p[2] = d[0] * e2[1] - d[1] * e2[0];
+    double det = e1[0] * p[0] + e1[1] * p[1] + e1[2] * p[2];
+    if (fabs(det) < 1e-300) return 0;
+    double u = (tv[0] * p[0] + tv[1] * p[1] + tv[2] * p[2]) / det;
+    q[0] = tv[1] * e1[2] - tv[2] * e1[1], q[1] = tv[2] * e1[0] - tv[0] * e1[2], q[2] = tv[0] * e1[1] - tv[1] * e1[0];
+    double v = (d[0] * q[0] + d[1] * q[1] + d[2] * q[2]) / det;
+    double s = (e2[0] * q[0] + e2[1] * q[1] + e2[2] * q[2]) / det;
+    return u >= 0 && v >= 0 && u + v <= 1 && s > 0;
+}
+
+/* pv_occluder_bounds_cone_clear: a sun-sized cone proven clear is never
+ * hit by rays from the ball (brute force over random scenes, points and
+ * cones), it is proven clear where the fine cell around it is closed (a bar
+ * just above the sun), and it is not proven through a bar across it. */
+static void a_cone_proven_clear_is_never_hit(void **state)
+{
+    (void)state;
+    enum { TRIS = 60, RAYS = 400 };
+    static float vertices[9 * TRIS];
+    static uint32_t triangles[3 * TRIS];
+    for (uint32_t k = 0; k < 3 * TRIS; ++k) triangles[k] = k;
+    pv_open_grid g;
+    pv_open_grid_init(&g);
+    uint64_t rng = 17;
+    long proven = 0, cones = 0;
+    for (int scene = 0; scene < 20; ++scene) {
+        for (int k = 0; k < TRIS; ++k) { /* small triangles scattered over a dome 2-6 m away, above z = 0.1 */
+            double r = 2 + 4 * unit_random(&rng), az = 2 * M_PI * unit_random(&rng), el = 0.1 + 1.3 * unit_random(&rng);
+            double c[3] = {r * cos(el) * cos(az), r * cos(el) * sin(az), 0.1 + r * sin(el)};
+            for (int v = 0; v < 3; ++v)
+                for (int m = 0; m < 3; ++m) vertices[9 * k + 3 * v + m] = (float)(c[m] + 0.6 * (unit_random(&rng) - 0.5));
+        }
+        pv_bounds_mesh mesh = {vertices, triangles, TRIS};
+        const double identity[12] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0}, centre[3] = {0, 0, 0};
+        pv_bounds_placement placement = {0, identity, 1};
+        pv_occluder_bounds *bounds = pv_occluder_bounds_build(&mesh, &placement, 1, centre);
+        assert_non_null(bounds);
+        const double point[3] = {0, 0, 0}, n[3] = {0, 0, 1}, radius = 0.05, half = 2 * PV_SUN_HALF_ANGLE;
+        for (int c = 0; c < 200; ++c, ++cones) {
+            double az = 2 * M_PI * unit_random(&rng), el = 0.05 + 1.4 * unit_random(&rng);
+            const double axis[3] = {cos(el) * cos(az), cos(el) * sin(az), sin(el)};
+            uint64_t work = UINT64_MAX;
+            if (!pv_occluder_bounds_cone_clear(bounds, point, n, radius, 1e-3, axis, half, &work)) continue;
+            proven++;
+            double t[3], b[3];
+            pv_basis(axis, t, b);
+            for (int r = 0; r < RAYS; ++r) { /* origins over the ball's disc in the plane, directions over the cone */
+                double rr = radius * sqrt(unit_random(&rng)), ra = 2 * M_PI * unit_random(&rng);
+                double o[3] = {rr * cos(ra), rr * sin(ra), 1e-3};
+                double ct = 1 - unit_random(&rng) * (1 - cos(half)), st = sqrt(1 - ct * ct), da = 2 * M_PI * unit_random(&rng);
+                double d[3];
+                for (int m = 0; m < 3; ++m) d[m] = ct * axis[m] + st * (cos(da) * t[m] + sin(da) * b[m]);
+                for (int k = 0; k < TRIS; ++k)
+                    if (ray_hits(o, d, vertices + 9 * k, vertices + 9 * k + 3, vertices + 9 * k + 6))
+                        fail_msg("scene %d cone %d: proven clear, yet ray %d hits triangle %d", scene, c, r, k);
+            }
+        }
+        pv_occluder_bounds_destroy(bounds);
+    }
+    printf("  %ld of %ld cones proven clear, none of them hit\n", proven, cones);
+    assert_true(proven > cones / 4 && proven < cones);
+
+    /* a 2 m bar 1.5-4 degrees above a sun 3 m away, and one across it */
+    const double alt = 40 * M_PI / 180, az = 150 * M_PI / 180;
+    const double sun[3] = {cos(alt) * sin(az), cos(alt) * cos(az), sin(alt)};
+    const double across[3] = {cos(az), -sin(az), 0}, up[3] = {-sin(alt) * sin(az), -sin(alt) * cos(az), cos(alt)};
+    for (int crossing = 0; crossing < 2; ++crossing) {
+        float quad[12];
+        const double low = 3 * tan((crossing ? -1.0 : 1.5) * M_PI / 180), high = 3 * tan(4 * M_PI / 180);
+        for (int m = 0; m < 3; ++m) {
+            quad[m] = (float)(3 * sun[m] + low * up[m] - across[m]), quad[3 + m] = (float)(3 * sun[m] + low * up[m] + across[m]);
+            quad[6 + m] = (float)(3 * sun[m] + high * up[m] + across[m]);
+            quad[9 + m] = (float)(3 * sun[m] + high * up[m] - across[m]);
+        }
+        const uint32_t tri[6] = {0, 1, 2, 0, 2, 3};
+        pv_bounds_mesh mesh = {quad, tri, 2};
+        const double identity[12] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0}, centre[3] = {0, 0, 0};
+        pv_bounds_placement placement = {0, identity, 1};
+        pv_occluder_bounds *bounds = pv_occluder_bounds_build(&mesh, &placement, 1, centre);
+        const double point[3] = {0, 0, 0}, n[3] = {0, 0, 1}, t[3] = {1, 0, 0}, b[3] = {0, 1, 0};
+        uint64_t work = UINT64_MAX, closed[PV_OPEN_RINGS];
+        pv_occluder_bounds_closed(bounds, &g, point, t, b, n, 0.02, 1e-3, closed, NULL, &work);
+        const double u = sun[0] * sun[0] + sun[1] * sun[1];
+        const int ring = (int)(u * PV_OPEN_RINGS), sector = pv_open_grid_sector(&g, sun[0], sun[1]);
+        assert_true((closed[ring] >> sector) & 1); /* the sun's cell is closed either way */
+        work = UINT64_MAX;
+        assert_int_equal(pv_occluder_bounds_cone_clear(bounds, point, n, 0.02, 1e-3, sun, PV_SUN_HALF_ANGLE, &work),
+                         !crossing);
+        pv_occluder_bounds_destroy(bounds);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(ring_runs_match_cell_by_cell_tests),
         cmocka_unit_test(sector_tangents_are_the_edges_of_a_quadrant),
         cmocka_unit_test(a_classification_over_its_budget_proves_nothing),
+        cmocka_unit_test(a_cone_proven_clear_is_never_hit),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
