@@ -189,7 +189,8 @@ def build_scene(ctx, meshes, placements, bounds):
 def run(ctx, scene, sky, points, index, quality, threads, extreme_budget=EXTREME_BUDGET):
     """The job over points[index], each point with the target it has in the
     whole job (so that a sample of the points costs what it costs there), the
-    extremes capped as the add-on caps them (extreme_budget 0: no cap)."""
+    extremes capped as the add-on caps them (extreme_budget 0: no cap) and
+    the error bars pooled with the neighbours' as the add-on pools them."""
     release_freed_memory()   # so that what the job allocates shows as resident growth
     before = resident_mb()   # the job's memory: the resident peak while it exists, less this
     highest = [before]
@@ -209,6 +210,7 @@ def run(ctx, scene, sky, points, index, quality, threads, extreme_budget=EXTREME
                      p["sizes"], settings)
     job.set_point_targets(targets)
     job.set_extreme_budget(extreme_budget)
+    job.set_stderr_pooling(True)  # as the add-on bakes (BakeOptions.pooled_stderr)
     start = time.perf_counter()
     job.run()
     seconds = time.perf_counter() - start

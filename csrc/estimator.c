@@ -585,17 +585,23 @@ static uint64_t known_lit(const pv_estimator *e, const pv_worker_state *s, uint6
  * clear from the classification's ball: their rays need no trace and carry
  * no rare-event floor, however crowded the fine cell around the sun is (a
  * sunlit texel under the eaves, the sun a degree below the eave's edge). */
-static void classify_suns(const pv_estimator *e, pv_worker_state *s, const double relative[3], const double n[3],
-                          double radius, uint64_t budget)
+/* Returns the work spent; all the suns together get at most `budget`. */
+static uint64_t classify_suns(const pv_estimator *e, pv_worker_state *s, const double relative[3], const double n[3],
+                              double radius, uint64_t budget)
 {
     const pv_sun_set *suns = e->sun_samples ? pv_sky_suns(e->sky) : NULL;
-    if (!suns || suns->count > PV_CLEAR_SUNS || s->over_budget) return;
-    for (uint32_t k = 0; k < suns->count; ++k) {
-        uint64_t work = budget;
-        if (pv_occluder_bounds_cone_clear(e->bounds, relative, n, radius, s->open_clearance, suns->directions + 3 * k,
-                                          PV_SUN_HALF_ANGLE, &work))
+    if (!suns || suns->count > PV_CLEAR_SUNS || s->over_budget) return 0;
+    uint64_t spent = 0;
+    for (uint32_t k = 0; k < suns->count && spent < budget; ++k) {
+        const double *sun = suns->directions + 3 * k;
+        if (!disc_clear(sun, n)) continue; /* below the horizon or behind the face, wholly or in part */
+        uint64_t work = budget - spent;
+        if (pv_occluder_bounds_cone_clear(e->bounds, relative, n, radius, s->open_clearance, sun, PV_SUN_HALF_ANGLE,
+                                          &work))
             s->sun_clear |= 1u << k;
+        spent += work;
     }
+    return spent;
 }
 
 /* Per point: which cells the occluders can reach; under a piecewise-uniform
@@ -652,8 +658,8 @@ static void classify_point(const pv_estimator *e, pv_worker_state *s, const doub
         closed = pv_occluder_bounds_closed(e->bounds, e->grid, relative, t, b, n, radius, s->open_clearance, s->closed,
                                            e->piecewise_uniform ? s->blocked : NULL, &work);
         s->over_budget = work > budget;
+        work += classify_suns(e, s, relative, n, radius, budget);
         if (reuse && !s->over_budget) s->ball_work = work > 0 ? work : 1;
-        classify_suns(e, s, relative, n, radius, budget);
     }
     s->any_open = closed < R * S;
     int blocked_any = 0;
@@ -1172,7 +1178,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
         first_count = (uint32_t)ceil(pilot / first_size);
     }
     batch_stats stats;
-    /* A point next to the last one, of the same orientation and open sky,
+    /* A point next to the last one, of the same orientation and open sky (suns included),
      * is sized by that point's whole run instead of a pilot of its own: the
      * size then owes nothing to this point's samples (so the estimate from
      * them is unbiased and its error bar honest), it rests on many more
@@ -1184,7 +1190,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     const double share_ratio = s->neighbour_share > 0 ? s->share / s->neighbour_share : 0;
     const int by_neighbour = adaptive && plan->stream == 0 && s->neighbour_valid &&
                              fabs(share_ratio - 1) <= PV_NEIGHBOUR_SHARE_TOLERANCE &&
-                             gap2 <= e->neighbourhood * e->neighbourhood;
+                             s->neighbour_sun_clear == s->sun_clear && gap2 <= e->neighbourhood * e->neighbourhood;
     uint64_t traced = 0, pilot_traced = 0; /* samples drawn, pilot included; the pilot's */
     const uint64_t sizer = by_neighbour ? s->neighbour_index : UINT64_MAX;
     if (by_neighbour) {
@@ -1246,6 +1252,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
                 s->neighbour = stats;
                 s->neighbour_valid = 1;
                 s->neighbour_share = s->share;
+                s->neighbour_sun_clear = s->sun_clear;
                 s->neighbour_index = plan->index;
                 memcpy(s->neighbour_position, relative, sizeof relative);
             }

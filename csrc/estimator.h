@@ -135,6 +135,7 @@ typedef struct pv_worker_state {
     int neighbour_valid;
     batch_stats neighbour;
     double neighbour_position[3], neighbour_share;
+    uint32_t neighbour_sun_clear; /* its suns proven clear: a run sizes only runs that share them */
     uint64_t neighbour_index; /* the plan index of the point whose run that is */
 } pv_worker_state;
 

@@ -821,7 +821,7 @@ int pv_occluder_bounds_cone_clear(const pv_occluder_bounds *bounds, const double
 {
     const uint64_t budget = *work;
     uint64_t spent = 0;
-    int clear = 1;
+    int clear = bounds != NULL;
     if (bounds && bounds->node_count) {
         const double level = dot(n, point) + clearance, reach = half_angle + DIRECTION_MARGIN;
         uint32_t stack[64], top = 0;

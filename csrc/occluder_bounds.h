@@ -103,14 +103,16 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
                                    double clearance, uint64_t closed[PV_OPEN_RINGS], uint64_t blocked[PV_OPEN_RINGS],
                                    uint64_t *work);
 
-/* Whether no ray that starts within `radius` of `point` (as for
- * pv_occluder_bounds_closed) and goes within `half_angle` of the unit
- * direction `axis` can hit a triangle lying above `clearance` over the plane
- * through `point` with normal n: 1 if that is proven, 0 if not.  A cone as
- * narrow as the sun's disc is proven clear far more often than the fine cell
- * that holds it (a cell is closed when anything reaches any part of it, a
- * few degrees wide).  work: as for pv_occluder_bounds_closed (past the limit,
- * 0: not proven). */
+/* Whether no ray that starts within `radius` of `point` and at least
+ * `clearance` above the plane through it with normal n, and goes within
+ * `half_angle` of the unit direction `axis` and away from that plane, can hit
+ * a triangle (the part of one above the clearance is all such a ray can
+ * reach): 1 if that is proven, 0 if not (and with no bounds).  A cone as
+ * narrow as the sun's disc is proven clear far more often than the fine
+ * cell that holds it (a cell is closed when anything reaches any part of it,
+ * a few degrees wide).  work: on entry the most to spend, checked before each
+ * node (the last leaf may overrun it); on return, the work spent.  Out of
+ * work: 0. */
 int pv_occluder_bounds_cone_clear(const pv_occluder_bounds *bounds, const double point[3], const double n[3],
                                   double radius, double clearance, const double axis[3], double half_angle,
                                   uint64_t *work);

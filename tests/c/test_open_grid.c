@@ -163,10 +163,11 @@ static int ray_hits(const double o[3], const double d[3], const float *a, const 
     return u >= 0 && v >= 0 && u + v <= 1 && s > 0;
 }
 
-/* pv_occluder_bounds_cone_clear: a sun-sized cone proven clear is never
- * hit by rays from the ball (brute force over random scenes, points and
- * cones), it is proven clear where the fine cell around it is closed (a bar
- * just above the sun), and it is not proven through a bar across it. */
+/* pv_occluder_bounds_cone_clear: a cone proven clear is never hit by rays
+ * from the ball (brute force over random scenes, placed by an instance's
+ * rotation and scale, points, ball sizes and cones of one and five suns), it
+ * is proven clear where the fine cell around it is closed (a bar just above
+ * the sun), and it is not proven through a bar across it. */
 static void a_cone_proven_clear_is_never_hit(void **state)
 {
     (void)state;
@@ -183,30 +184,44 @@ static void a_cone_proven_clear_is_never_hit(void **state)
             double r = 2 + 4 * unit_random(&rng), az = 2 * M_PI * unit_random(&rng), el = 0.1 + 1.3 * unit_random(&rng);
             double c[3] = {r * cos(el) * cos(az), r * cos(el) * sin(az), 0.1 + r * sin(el)};
             for (int v = 0; v < 3; ++v)
-                for (int m = 0; m < 3; ++m) vertices[9 * k + 3 * v + m] = (float)(c[m] + 0.6 * (unit_random(&rng) - 0.5));
+                for (int m = 0; m < 3; ++m)
+                    vertices[9 * k + 3 * v + m] = (float)(c[m] + 0.6 * (unit_random(&rng) - 0.5));
         }
         pv_bounds_mesh mesh = {vertices, triangles, TRIS};
-        const double identity[12] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0}, centre[3] = {0, 0, 0};
-        pv_bounds_placement placement = {0, identity, 1};
+        /* an instance: turned about z and scaled (Embree's float transform: the bounds' padding) */
+        const double turn = 0.3 * scene, scale = 0.8 + 0.02 * scene, centre[3] = {0, 0, 0};
+        const double transform[12] = {scale * cos(turn), -scale * sin(turn), 0, 0.01 * scene,
+                                      scale * sin(turn), scale * cos(turn), 0, 0, 0, 0, scale, 0};
+        pv_bounds_placement placement = {0, transform, scene % 2};
         pv_occluder_bounds *bounds = pv_occluder_bounds_build(&mesh, &placement, 1, centre);
         assert_non_null(bounds);
-        const double point[3] = {0, 0, 0}, n[3] = {0, 0, 1}, radius = 0.05, half = 2 * PV_SUN_HALF_ANGLE;
+        static float placed[9 * TRIS];
+        for (int k = 0; k < 3 * TRIS; ++k)
+            for (int m = 0; m < 3; ++m)
+                placed[3 * k + m] = (float)(transform[4 * m] * vertices[3 * k] +
+                                            transform[4 * m + 1] * vertices[3 * k + 1] +
+                                            transform[4 * m + 2] * vertices[3 * k + 2] + transform[4 * m + 3]);
+        const double point[3] = {0, 0, 0}, n[3] = {0, 0, 1}, clearance = 1e-3;
+        const double radius = scene % 3 == 0 ? 0.5 : 0.05, half = (scene % 4 == 1 ? 5 : 1) * PV_SUN_HALF_ANGLE;
         for (int c = 0; c < 200; ++c, ++cones) {
             double az = 2 * M_PI * unit_random(&rng), el = 0.05 + 1.4 * unit_random(&rng);
             const double axis[3] = {cos(el) * cos(az), cos(el) * sin(az), sin(el)};
             uint64_t work = UINT64_MAX;
-            if (!pv_occluder_bounds_cone_clear(bounds, point, n, radius, 1e-3, axis, half, &work)) continue;
+            if (!pv_occluder_bounds_cone_clear(bounds, point, n, radius, clearance, axis, half, &work)) continue;
             proven++;
             double t[3], b[3];
             pv_basis(axis, t, b);
-            for (int r = 0; r < RAYS; ++r) { /* origins over the ball's disc in the plane, directions over the cone */
-                double rr = radius * sqrt(unit_random(&rng)), ra = 2 * M_PI * unit_random(&rng);
-                double o[3] = {rr * cos(ra), rr * sin(ra), 1e-3};
-                double ct = 1 - unit_random(&rng) * (1 - cos(half)), st = sqrt(1 - ct * ct), da = 2 * M_PI * unit_random(&rng);
-                double d[3];
+            for (int r = 0; r < RAYS; ++r) {
+                /* origins throughout the ball above the clearance; directions over the cone, half on its rim */
+                double o[3];
+                do {
+                    for (int m = 0; m < 3; ++m) o[m] = radius * (2 * unit_random(&rng) - 1);
+                } while (o[0] * o[0] + o[1] * o[1] + o[2] * o[2] > radius * radius || o[2] < clearance);
+                double ct = r % 2 ? cos(half) : 1 - unit_random(&rng) * (1 - cos(half));
+                double st = sqrt(1 - ct * ct), da = 2 * M_PI * unit_random(&rng), d[3];
                 for (int m = 0; m < 3; ++m) d[m] = ct * axis[m] + st * (cos(da) * t[m] + sin(da) * b[m]);
                 for (int k = 0; k < TRIS; ++k)
-                    if (ray_hits(o, d, vertices + 9 * k, vertices + 9 * k + 3, vertices + 9 * k + 6))
+                    if (ray_hits(o, d, placed + 9 * k, placed + 9 * k + 3, placed + 9 * k + 6))
                         fail_msg("scene %d cone %d: proven clear, yet ray %d hits triangle %d", scene, c, r, k);
             }
         }
@@ -223,7 +238,8 @@ static void a_cone_proven_clear_is_never_hit(void **state)
         float quad[12];
         const double low = 3 * tan((crossing ? -1.0 : 1.5) * M_PI / 180), high = 3 * tan(4 * M_PI / 180);
         for (int m = 0; m < 3; ++m) {
-            quad[m] = (float)(3 * sun[m] + low * up[m] - across[m]), quad[3 + m] = (float)(3 * sun[m] + low * up[m] + across[m]);
+            quad[m] = (float)(3 * sun[m] + low * up[m] - across[m]);
+            quad[3 + m] = (float)(3 * sun[m] + low * up[m] + across[m]);
             quad[6 + m] = (float)(3 * sun[m] + high * up[m] + across[m]);
             quad[9 + m] = (float)(3 * sun[m] + high * up[m] - across[m]);
         }
