@@ -7,7 +7,10 @@
 
 #include "../../csrc/occluder_bounds.c"
 #include "../../csrc/sampling.h"
-#include "../../csrc/sky.h"
+
+/* The sun's half angle (sky.h's PV_SUN_HALF_ANGLE: sky.h needs Embree's headers, which the
+ * tests are not built with). */
+#define SUN_HALF_ANGLE (0.2665 * M_PI / 180)
 
 static double unit_random(uint64_t *state)
 {
@@ -202,7 +205,7 @@ static void a_cone_proven_clear_is_never_hit(void **state)
                                             transform[4 * m + 1] * vertices[3 * k + 1] +
                                             transform[4 * m + 2] * vertices[3 * k + 2] + transform[4 * m + 3]);
         const double point[3] = {0, 0, 0}, n[3] = {0, 0, 1}, clearance = 1e-3;
-        const double radius = scene % 3 == 0 ? 0.5 : 0.05, half = (scene % 4 == 1 ? 5 : 1) * PV_SUN_HALF_ANGLE;
+        const double radius = scene % 3 == 0 ? 0.5 : 0.05, half = (scene % 4 == 1 ? 5 : 1) * SUN_HALF_ANGLE;
         for (int c = 0; c < 200; ++c, ++cones) {
             double az = 2 * M_PI * unit_random(&rng), el = 0.05 + 1.4 * unit_random(&rng);
             const double axis[3] = {cos(el) * cos(az), cos(el) * sin(az), sin(el)};
@@ -255,7 +258,7 @@ static void a_cone_proven_clear_is_never_hit(void **state)
         const int ring = (int)(u * PV_OPEN_RINGS), sector = pv_open_grid_sector(&g, sun[0], sun[1]);
         assert_true((closed[ring] >> sector) & 1); /* the sun's cell is closed either way */
         work = UINT64_MAX;
-        assert_int_equal(pv_occluder_bounds_cone_clear(bounds, point, n, 0.02, 1e-3, sun, PV_SUN_HALF_ANGLE, &work),
+        assert_int_equal(pv_occluder_bounds_cone_clear(bounds, point, n, 0.02, 1e-3, sun, SUN_HALF_ANGLE, &work),
                          !crossing);
         pv_occluder_bounds_destroy(bounds);
     }
