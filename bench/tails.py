@@ -218,14 +218,20 @@ def write(rows, args, seconds):
                 r["rays"] / equal, p95, "" if p95_inside else " (extrapolated)", r["rays"] / p95))
         L += ["", "A fixed count spends the same on every texel, a preset what each texel needs for its sigma: at "
               "the same RMS difference a fixed count leaves its hardest texels noisier than the preset does "
-              "(compare the two ratios), so the second compares like with like. At equal RMS a preset can at "
-              "best tie: where a texel's variance falls as 1/N, sizing every texel i exactly for sigma t costs "
-              "sum N_f (s_i / t)^2 samples, s_i its sigma at a fixed N_f, which is what the fixed count of RMS "
-              "sigma t costs (N_f mean(s_i^2) / t^2 per texel). A ratio above 1 there is what sizing from "
-              "estimates costs (a pilot's or a neighbour's variance from 16 or more batches, sizes that miss "
-              "both ways), with the smaller batches and the rare-event floors of small runs. Adaptive runs are "
-              "sized by a pilot for the first point of each chunk of 16 in the job's order and by the run of "
-              "the point before for the others (estimator.c)."]
+              "(compare the two ratios), so the second compares like with like. Where a texel's variance "
+              "falls as 1/N, sizing every texel i exactly for sigma t costs sum N_f (s_i / t)^2 samples, s_i "
+              "its sigma at a fixed N_f, which is what the fixed count of RMS sigma t costs (N_f mean(s_i^2) / "
+              "t^2 per texel): a tie. Stratified batches fall faster (here N^-1.35 to N^-1.41 between 256 and "
+              "1024 samples, measured per texel from two seeds at stop 29), which would let an exact sizing "
+              "win, as the final preset does on the uniform-sky district of docs/performance.md (0.89x the "
+              "rays of a fixed count of the same RMS difference, 17520 texels, stop 29). Here, at the same "
+              "N, a preset's texel variance is 1.25-1.30x a fixed count's (texels binned by the preset's "
+              "count, 300-2000 samples; stop 29, before the sun's own test): what sizing from estimates "
+              "costs (a pilot's or a neighbour's variance from 16 or more batches, sizes that miss both "
+              "ways), with the rare-event floors that "
+              "the preset pays rays to keep under its target and that an RMS difference does not reward. "
+              "Adaptive runs are sized by a pilot for the first point of each chunk of 16 in the job's order "
+              "and by the run of the point before for the others (estimator.c)."]
     L += ["", "The worst texel of each setting (its two estimates, error bars and samples):", ""]
     for r in rows:
         w = r.get("worst_texel")
