@@ -703,6 +703,22 @@ static void close_all(uint64_t closed[PV_OPEN_RINGS], uint64_t blocked[PV_OPEN_R
     if (blocked) memset(blocked, 0, sizeof(uint64_t) * PV_OPEN_RINGS);
 }
 
+/* A node's box seen from the point: 0 if it lies wholly below the plane
+ * n . x = level (the tangent plane raised by the clearance); else its centre
+ * relative to the point and the radius of its bounding sphere. */
+static int node_sphere(const node *nd, const double point[3], const double n[3], double level, double centre[3],
+                       double *radius)
+{
+    double support = 0, r2 = 0;
+    for (int k = 0; k < 3; ++k) {
+        support += n[k] * (n[k] > 0 ? nd->hi[k] : nd->lo[k]);
+        centre[k] = 0.5 * (nd->lo[k] + nd->hi[k]) - point[k];
+        r2 += 0.25 * (nd->hi[k] - nd->lo[k]) * (nd->hi[k] - nd->lo[k]);
+    }
+    *radius = sqrt(r2);
+    return !(support <= level);
+}
+
 uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_open_grid *grid, const double point[3],
                                    const double t[3], const double b[3], const double n[3], double radius,
                                    double clearance, uint64_t closed[PV_OPEN_RINGS], uint64_t blocked[PV_OPEN_RINGS],
@@ -724,14 +740,10 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
             }
             const node *nd = &bounds->nodes[stack[--top]];
             spent += WORK_NODE;
-            double support = 0, centre[3], r2 = 0;
-            for (int k = 0; k < 3; ++k) {
-                support += n[k] * (n[k] > 0 ? nd->hi[k] : nd->lo[k]);
-                centre[k] = 0.5 * (nd->lo[k] + nd->hi[k]) - point[k];
-                r2 += 0.25 * (nd->hi[k] - nd->lo[k]) * (nd->hi[k] - nd->lo[k]);
-            }
-            if (support <= level) continue; /* wholly below the tangent plane (and the clearance) */
-            double d = norm(centre), r = sqrt(r2) + radius;
+            double centre[3], r;
+            if (!node_sphere(nd, point, n, level, centre, &r)) continue; /* wholly below the plane */
+            double d = norm(centre);
+            r += radius;
             if (d > r && r < GROUP_SIN * d) { /* far and small: one cone for all of it */
                 double axis[3] = {centre[0] / d, centre[1] / d, centre[2] / d};
                 spent += mark_cone(grid, axis, asin(r / d), t, b, n, NULL, closed, NULL);
@@ -833,14 +845,10 @@ int pv_occluder_bounds_cone_clear(const pv_occluder_bounds *bounds, const double
             }
             const node *nd = &bounds->nodes[stack[--top]];
             spent += WORK_NODE;
-            double support = 0, centre[3], r2 = 0;
-            for (int k = 0; k < 3; ++k) {
-                support += n[k] * (n[k] > 0 ? nd->hi[k] : nd->lo[k]);
-                centre[k] = 0.5 * (nd->lo[k] + nd->hi[k]) - point[k];
-                r2 += 0.25 * (nd->hi[k] - nd->lo[k]) * (nd->hi[k] - nd->lo[k]);
-            }
-            if (support <= level) continue; /* wholly below the tangent plane (and the clearance) */
-            double d = norm(centre), r = sqrt(r2) + radius;
+            double centre[3], r;
+            if (!node_sphere(nd, point, n, level, centre, &r)) continue; /* wholly below the plane */
+            double d = norm(centre);
+            r += radius;
             if (d > r) { /* the box's bounding sphere, seen from the ball, lies within asin(r / d) of its centre */
                 double towards[3] = {centre[0] / d, centre[1] / d, centre[2] / d};
                 if (angle_between(axis, towards) > asin(r / d) + reach) continue;
