@@ -376,8 +376,8 @@ static pvacc_status copy_points(pvacc_job *job, const pvacc_points *p)
     if (!job->cell_refinement || !job->refine_ends || !job->group_first || !job->group_keys || !job->group_sigmas ||
         !job->group_ends || !job->cell_shortfall || !job->positions || !job->normals || !job->weights || !job->sizes ||
         !job->cells || !job->acc || !job->acc_stderr || !job->sf || !job->sf_stderr || !job->samples ||
-        !job->cell_results || !job->refine || !job->extreme_acc || !job->extreme_stderr || !job->order || !job->open || !job->winners ||
-        !job->winner_acc || !job->winner_stderr)
+        !job->cell_results || !job->refine || !job->extreme_acc || !job->extreme_stderr || !job->order || !job->open ||
+        !job->winners || !job->winner_acc || !job->winner_stderr)
         return pv_fail(ctx, PVACC_ERROR_OUT_OF_MEMORY, "points: out of memory for %zu points", n);
     if (!n) return PVACC_OK;
     memcpy(job->positions, p->positions, sizeof(double) * 3 * n);
