@@ -584,8 +584,8 @@ static uint64_t known_lit(const pv_estimator *e, const pv_worker_state *s, uint6
 /* The suns (of a sky of at most PV_CLEAR_SUNS) whose discs the bounds prove
  * clear from the classification's ball: their rays need no trace and carry
  * no rare-event floor, however crowded the fine cell around the sun is (a
- * sunlit texel under the eaves, the sun a degree below the eave's edge). */
-/* Returns the work spent; all the suns together get at most `budget`. */
+ * sunlit texel under the eaves, the sun a degree below the eave's edge).
+ * Returns the work spent; all the suns together get at most `budget`. */
 static uint64_t classify_suns(const pv_estimator *e, pv_worker_state *s, const double relative[3], const double n[3],
                               double radius, uint64_t budget)
 {
