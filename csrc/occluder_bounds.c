@@ -34,6 +34,8 @@ typedef struct node {
 typedef struct placed_mesh {
     pv_bounds_mesh mesh;
     uint32_t *order;          /* the mesh's triangles, cluster by cluster */
+    int8_t *partner;          /* per place in order: how far on in its cluster the triangle that makes a planar
+                                 convex quad with it lies (sharing an edge's two vertices), or 0 */
     uint32_t *cluster_first;  /* cluster_count + 1 */
     uint32_t cluster_count;
 } placed_mesh;
@@ -120,6 +122,60 @@ static int split_clusters(uint32_t *tris, uint32_t lo, uint32_t hi, const double
            split_clusters(tris, mid, hi, centroids, out, capacity);
 }
 
+static void cross(const double a[3], const double b[3], double out[3])
+{
+    out[0] = a[1] * b[2] - a[2] * b[1], out[1] = a[2] * b[0] - a[0] * b[2], out[2] = a[0] * b[1] - a[1] * b[0];
+}
+
+/* Whether triangles p and q of a mesh share an edge (two vertex indices) and
+ * make a planar convex quad: the fourth corner within 1e-7 of the quad's
+ * size of the first triangle's plane, and the diagonal between the two lone
+ * corners crossing the shared edge strictly inside both. */
+static int makes_quad(const pv_bounds_mesh *m, uint32_t p, uint32_t q)
+{
+    const uint32_t *a = m->triangles + 3 * (size_t)p, *b = m->triangles + 3 * (size_t)q;
+    int shared = 0, lone_a = -1, lone_b = -1;
+    for (int i = 0; i < 3; ++i) {
+        const int in_b = a[i] == b[0] || a[i] == b[1] || a[i] == b[2];
+        shared += in_b;
+        if (!in_b) lone_a = i;
+        if (b[i] != a[0] && b[i] != a[1] && b[i] != a[2]) lone_b = i;
+    }
+    if (shared != 2) return 0;
+    double x[3], e0[3], e1[3], y[3];
+    vertex(m, p, lone_a, x);
+    vertex(m, p, (lone_a + 1) % 3, e0);
+    vertex(m, p, (lone_a + 2) % 3, e1);
+    vertex(m, q, lone_b, y);
+    double to0[3], to1[3], diagonal[3], edge[3], from_x[3], from_y[3], normal[3], c[4][3];
+    for (int k = 0; k < 3; ++k) {
+        to0[k] = e0[k] - x[k], to1[k] = e1[k] - x[k], diagonal[k] = y[k] - x[k];
+        edge[k] = e1[k] - e0[k], from_x[k] = x[k] - e0[k], from_y[k] = y[k] - e0[k];
+    }
+    cross(to0, to1, normal);
+    const double area2 = norm(normal), size = fmax(fmax(norm(to0), norm(to1)), norm(diagonal));
+    if (!(area2 > 0) || !(fabs(dot(normal, diagonal)) / area2 <= 1e-7 * size)) return 0;
+    cross(diagonal, to0, c[0]), cross(diagonal, to1, c[1]); /* the edge's ends on either side of the diagonal */
+    cross(edge, from_x, c[2]), cross(edge, from_y, c[3]);   /* the lone corners on either side of the edge */
+    return dot(c[0], normal) * dot(c[1], normal) < 0 && dot(c[2], normal) * dot(c[3], normal) < 0;
+}
+
+/* Pairs the triangles of one cluster, order[first, end), into quads (partner). */
+static void pair_quads(placed_mesh *out, uint32_t first, uint32_t end)
+{
+    unsigned char paired[LEAF_TRIANGLES] = {0};
+    if (end - first > LEAF_TRIANGLES) return;
+    for (uint32_t i = first; i < end; ++i) {
+        if (paired[i - first]) continue;
+        for (uint32_t j = i + 1; j < end; ++j)
+            if (!paired[j - first] && makes_quad(&out->mesh, out->order[i], out->order[j])) {
+                out->partner[i] = (int8_t)(j - i);
+                paired[i - first] = paired[j - first] = 1;
+                break;
+            }
+    }
+}
+
 /* Median splits of the triangles' centroids down to clusters of a few. */
 static int cluster_mesh(placed_mesh *out)
 {
@@ -142,6 +198,12 @@ static int cluster_mesh(placed_mesh *out)
         ok = split_clusters(out->order, 0, m->triangle_count, centroids, out, &capacity);
     }
     free(centroids);
+    if (ok) {
+        out->partner = calloc(m->triangle_count, 1);
+        ok = out->partner != NULL;
+        for (uint32_t c = 0; ok && c < out->cluster_count; ++c)
+            pair_quads(out, out->cluster_first[c], out->cluster_first[c + 1]);
+    }
     return ok;
 }
 
@@ -230,6 +292,7 @@ void pv_occluder_bounds_destroy(pv_occluder_bounds *bounds)
     if (!bounds) return;
     for (uint32_t i = 0; bounds->meshes && i < bounds->mesh_count; ++i) {
         free(bounds->meshes[i].order);
+        free(bounds->meshes[i].partner);
         free(bounds->meshes[i].cluster_first);
     }
     free(bounds->meshes);
@@ -344,6 +407,7 @@ size_t pv_occluder_bounds_bytes(const pv_occluder_bounds *bounds)
                    (sizeof(double) * 12 + sizeof(uint32_t)) * (size_t)bounds->placement_count;
     for (uint32_t i = 0; i < bounds->mesh_count; ++i)
         bytes += sizeof(uint32_t) * ((size_t)bounds->meshes[i].mesh.triangle_count + bounds->meshes[i].cluster_count + 1);
+    for (uint32_t i = 0; i < bounds->mesh_count; ++i) bytes += bounds->meshes[i].mesh.triangle_count; /* partners */
     return bytes;
 }
 
@@ -482,8 +546,9 @@ void pv_open_grid_half_space(const pv_open_grid *grid, const double w[3], const 
  * (within delta of it): its three edge planes' unit inward normals, world
  * space; a cell is then closed only if it meets all three half spaces too. */
 typedef struct pv_spherical_triangle {
-    double edge[3][3];
+    double edge[4][3];
     double delta;
+    int edges; /* 3, or 4 for a quad (spherical_quad) */
 } pv_spherical_triangle;
 
 /* With a triangle and blocked not NULL, also marks in blocked the cells that
@@ -505,9 +570,9 @@ static uint32_t mark_cone(const pv_open_grid *grid, const double axis[3], double
     alpha += DIRECTION_MARGIN;
     const double a[3] = {dot(axis, t), dot(axis, b), dot(axis, n)};
     const ring_plane cone = ring_plane_of(grid, a);
-    ring_plane edge[3];
+    ring_plane edge[4];
     if (triangle)
-        for (int k = 0; k < 3; ++k) {
+        for (int k = 0; k < triangle->edges; ++k) {
             const double e[3] = {dot(triangle->edge[k], t), dot(triangle->edge[k], b), dot(triangle->edge[k], n)};
             edge[k] = ring_plane_of(grid, e);
         }
@@ -529,10 +594,12 @@ static uint32_t mark_cone(const pv_open_grid *grid, const double axis[3], double
         const int edges = triangle && grid->ring_radius[i] + triangle->delta + DIRECTION_MARGIN < M_PI / 2;
         if (edges) {
             const double side = -sin(grid->ring_radius[i] + triangle->delta + DIRECTION_MARGIN);
-            for (int k = 0; k < 3 && bits; ++k, ++queries) bits &= ring_sectors(grid, i, &edge[k], side, 1);
+            for (int k = 0; k < triangle->edges && bits; ++k, ++queries)
+                bits &= ring_sectors(grid, i, &edge[k], side, 1);
             if (blocked) { /* inside every edge's half space by more than the cell's radius and delta */
                 uint64_t inside = bits ? near : 0;
-                for (int k = 0; k < 3 && inside; ++k, ++queries) inside &= ring_sectors(grid, i, &edge[k], -side, 0);
+                for (int k = 0; k < triangle->edges && inside; ++k, ++queries)
+                    inside &= ring_sectors(grid, i, &edge[k], -side, 0);
                 blocked[i] |= inside;
             }
         }
@@ -580,6 +647,7 @@ static int spherical_triangle(const pv_occluder_bounds *bounds, const leaf *f, u
     double gap = distance_to_triangle(v[0], v[1], v[2]);
     if (!(gap > spread)) return 0;
     out->delta = asin(spread / gap);
+    out->edges = 3;
     for (int k = 0; k < 3; ++k) {
         const double *p = v[k], *q = v[(k + 1) % 3], *other = v[(k + 2) % 3];
         double *m = out->edge[k];
@@ -588,6 +656,50 @@ static int spherical_triangle(const pv_occluder_bounds *bounds, const leaf *f, u
         /* the third corner must lie clearly on one side (not edge-on) */
         if (!(lm > 0) || !(fabs(side) > 1e-9 * lm * norm(other))) return 0;
         for (int c = 0; c < 3; ++c) m[c] = (side > 0 ? m[c] : -m[c]) / lm;
+    }
+    return 1;
+}
+
+/* The spherical quad of directions from the point to the quad that
+ * triangle i of a leaf makes with its partner (placed_mesh.partner): its
+ * four edge planes through the point, normals inwards, and delta as for
+ * spherical_triangle.  Every direction inside it, from every origin within
+ * spread of the point (delta inside its edges), meets one of the two
+ * triangles, which share their edge's two vertices (Embree's robust mode is
+ * watertight there).  Returns 0 when the point is too close to either
+ * triangle or the quad, seen from the point, is not clearly convex. */
+static int spherical_quad(const pv_occluder_bounds *bounds, const leaf *f, uint32_t i, uint32_t j,
+                          const double point[3], double spread, pv_spherical_triangle *out)
+{
+    const placed_mesh *pm = &bounds->meshes[bounds->placement_mesh[f->placement]];
+    const uint32_t *ta = pm->mesh.triangles + 3 * (size_t)pm->order[f->first + i];
+    const uint32_t *tb = pm->mesh.triangles + 3 * (size_t)pm->order[f->first + j];
+    double v[2][3][3];
+    for (int k = 0; k < 3; ++k) {
+        leaf_vertex(bounds, f, i, k, v[0][k]), leaf_vertex(bounds, f, j, k, v[1][k]);
+        for (int c = 0; c < 3; ++c) v[0][k][c] -= point[c], v[1][k][c] -= point[c];
+    }
+    double gap = fmin(distance_to_triangle(v[0][0], v[0][1], v[0][2]), distance_to_triangle(v[1][0], v[1][1], v[1][2]));
+    if (!(gap > spread)) return 0;
+    /* the corners in turn: i's lone corner, the shared edge's first end, j's lone corner, the other end */
+    int lone_a = 0, lone_b = 0;
+    for (int k = 0; k < 3; ++k) {
+        if (ta[k] != tb[0] && ta[k] != tb[1] && ta[k] != tb[2]) lone_a = k;
+        if (tb[k] != ta[0] && tb[k] != ta[1] && tb[k] != ta[2]) lone_b = k;
+    }
+    const double *corner[4] = {v[0][lone_a], v[0][(lone_a + 1) % 3], v[1][lone_b], v[0][(lone_a + 2) % 3]};
+    out->delta = asin(spread / gap);
+    out->edges = 4;
+    for (int k = 0; k < 4; ++k) {
+        const double *p = corner[k], *q = corner[(k + 1) % 4];
+        double *m = out->edge[k];
+        m[0] = p[1] * q[2] - p[2] * q[1], m[1] = p[2] * q[0] - p[0] * q[2], m[2] = p[0] * q[1] - p[1] * q[0];
+        const double lm = norm(m), side2 = dot(m, corner[(k + 2) % 4]), side3 = dot(m, corner[(k + 3) % 4]);
+        /* both other corners clearly on one side: convex, not edge-on */
+        if (!(lm > 0) || !(side2 * side3 > 0) || !(fabs(side2) > 1e-9 * lm * norm(corner[(k + 2) % 4])) ||
+            !(fabs(side3) > 1e-9 * lm * norm(corner[(k + 3) % 4])))
+            return 0;
+        for (int c = 0; c < 3; ++c) m[c] = (side2 > 0 ? m[c] : -m[c]) / lm;
     }
     return 1;
 }
@@ -764,6 +876,7 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
                 /* wide (near, or a ground plane seen from above it): triangle by
                  * triangle, each within its own cone (or the half space towards
                  * its plane) and within its spherical triangle */
+                const placed_mesh *pm = &bounds->meshes[bounds->placement_mesh[f->placement]];
                 int failed = 0;
                 for (uint32_t i = 0; i < f->count && !failed; ++i) {
                     cone = leaf_cone(bounds, f, i, i + 1, point, n, clearance_level, radius, axis, &alpha, &gap);
@@ -780,6 +893,14 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
                         spent += mark_cone(grid, axis, alpha, t, b, n, &st, closed, blocked);
                     else
                         spent += mark_cone(grid, axis, alpha, t, b, n, NULL, closed, NULL);
+                    /* with its partner, a quad: cells along their shared edge blocked too (the quad's
+                     * cone: the half space towards the plane, its edges do the work) */
+                    const int8_t step = pm->partner[f->first + i];
+                    if (blocked && step && i + step < f->count && triangle_side(bounds, f, i, point, radius, axis) &&
+                        spherical_quad(bounds, f, i, i + step, point, radius + f->pad, &st)) {
+                        spent += WORK_TRIANGLE;
+                        spent += mark_cone(grid, axis, M_PI / 2, t, b, n, &st, closed, blocked);
+                    }
                 }
                 if (failed) {
                     close_all(closed, blocked);

@@ -264,6 +264,93 @@ static void a_cone_proven_clear_is_never_hit(void **state)
     }
 }
 
+/* A quad's two triangles (sharing an edge's two vertices) prove cells along
+ * their shared edge blocked, which neither proves alone: every ray from the
+ * ball through such a cell meets one of them (brute force over random planar
+ * convex quads, near and far, placed by an instance's rotation and scale, and
+ * balls of 1 mm and 10 cm); the same two triangles with their own vertex
+ * copies (no shared edge) prove none of those cells. */
+static void a_quad_proves_its_diagonal_blocked(void **state)
+{
+    (void)state;
+    enum { RAYS = 64 };
+    pv_open_grid g;
+    pv_open_grid_init(&g);
+    uint64_t rng = 29;
+    long gained = 0, tested = 0;
+    for (int scene = 0; scene < 60; ++scene) {
+        /* a parallelogram or trapezoid in a random plane 0.3-3 m above the point, seen from below */
+        double c[3], e1[3], e2[3];
+        const double dist = 0.3 + 2.7 * unit_random(&rng), az = 2 * M_PI * unit_random(&rng);
+        const double el = 0.3 + 1.2 * unit_random(&rng);
+        c[0] = dist * cos(el) * cos(az), c[1] = dist * cos(el) * sin(az), c[2] = dist * sin(el);
+        for (int m = 0; m < 3; ++m) e1[m] = unit_random(&rng) - 0.5, e2[m] = unit_random(&rng) - 0.5;
+        const double size = 0.5 + 2 * unit_random(&rng), taper = scene % 3 ? 1 : 0.5;
+        float v[12];
+        for (int m = 0; m < 3; ++m) {
+            v[m] = (float)(c[m] - size * e1[m] - size * e2[m]);
+            v[3 + m] = (float)(c[m] + size * e1[m] - size * e2[m]);
+            v[6 + m] = (float)(c[m] + taper * size * e1[m] + size * e2[m]);
+            v[9 + m] = (float)(c[m] - taper * size * e1[m] + size * e2[m]);
+        }
+        float copies[18];
+        const uint32_t shared[6] = {0, 1, 2, 0, 2, 3}, own[6] = {0, 1, 2, 3, 4, 5};
+        for (int k = 0; k < 6; ++k)
+            for (int m = 0; m < 3; ++m) copies[3 * k + m] = v[3 * shared[k] + m];
+        const double turn = 0.1 * scene, scale = 0.9 + 0.005 * scene, centre[3] = {0, 0, 0};
+        const double transform[12] = {scale * cos(turn), -scale * sin(turn), 0, 0.002 * scene,
+                                      scale * sin(turn), scale * cos(turn), 0, 0, 0, 0, scale, 0};
+        const pv_bounds_placement placement = {0, transform, scene % 2};
+        const pv_bounds_mesh quad = {v, shared, 2}, apart = {copies, own, 2};
+        pv_occluder_bounds *with = pv_occluder_bounds_build(&quad, &placement, 1, centre);
+        pv_occluder_bounds *without = pv_occluder_bounds_build(&apart, &placement, 1, centre);
+        assert_non_null(with);
+        assert_non_null(without);
+        float placed[18];
+        for (int k = 0; k < 6; ++k)
+            for (int m = 0; m < 3; ++m)
+                placed[3 * k + m] = (float)(transform[4 * m] * copies[3 * k] +
+                                            transform[4 * m + 1] * copies[3 * k + 1] +
+                                            transform[4 * m + 2] * copies[3 * k + 2] + transform[4 * m + 3]);
+        const double point[3] = {0, 0, 0}, n[3] = {0, 0, 1}, t[3] = {1, 0, 0}, b[3] = {0, 1, 0};
+        const double radius = scene % 2 ? 0.1 : 1e-3, clearance = radius / 4;
+        uint64_t closed[PV_OPEN_RINGS], blocked[PV_OPEN_RINGS], closed0[PV_OPEN_RINGS], blocked0[PV_OPEN_RINGS];
+        uint64_t work = UINT64_MAX;
+        pv_occluder_bounds_closed(with, &g, point, t, b, n, radius, clearance, closed, blocked, &work);
+        work = UINT64_MAX;
+        pv_occluder_bounds_closed(without, &g, point, t, b, n, radius, clearance, closed0, blocked0, &work);
+        for (int i = 0; i < PV_OPEN_RINGS; ++i) {
+            assert_true((blocked[i] & blocked0[i]) == blocked0[i]); /* the quad only adds */
+            assert_true((blocked[i] & ~closed[i]) == 0);
+            for (int j = 0; j < PV_OPEN_SECTORS; ++j) {
+                if (!((blocked[i] >> j) & 1)) continue;
+                gained += !((blocked0[i] >> j) & 1);
+                tested++;
+                for (int r = 0; r < RAYS; ++r) {
+                    /* an origin throughout the ball above the clearance, a direction anywhere in the cell (its
+                     * corners among them) */
+                    double o[3];
+                    do {
+                        for (int m = 0; m < 3; ++m) o[m] = radius * (2 * unit_random(&rng) - 1);
+                    } while (o[0] * o[0] + o[1] * o[1] + o[2] * o[2] > radius * radius || o[2] < clearance);
+                    double u = (i + (r < 4 ? r % 2 : unit_random(&rng))) / PV_OPEN_RINGS;
+                    double w = (j + (r < 4 ? r / 2 : unit_random(&rng))) / PV_OPEN_SECTORS, local[3], d[3];
+                    pv_cosine_local(u < 1 ? u : 1 - 1e-12, w, local);
+                    pv_to_world(local, t, b, n, d);
+                    if (!ray_hits(o, d, placed, placed + 3, placed + 6) &&
+                        !ray_hits(o, d, placed + 9, placed + 12, placed + 15))
+                        fail_msg("scene %d: cell (%d, %d) proven blocked, yet ray %d misses both triangles", scene, i,
+                                 j, r);
+                }
+            }
+        }
+        pv_occluder_bounds_destroy(with);
+        pv_occluder_bounds_destroy(without);
+    }
+    printf("  %ld cells proven blocked (%ld of them by a quad alone), every ray hits\n", tested, gained);
+    assert_true(gained > 0 && gained < tested);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -271,6 +358,7 @@ int main(void)
         cmocka_unit_test(sector_tangents_are_the_edges_of_a_quadrant),
         cmocka_unit_test(a_classification_over_its_budget_proves_nothing),
         cmocka_unit_test(a_cone_proven_clear_is_never_hit),
+        cmocka_unit_test(a_quad_proves_its_diagonal_blocked),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
