@@ -429,11 +429,13 @@ void pv_open_grid_init(pv_open_grid *grid)
         grid->step_cos[k] = cos(2 * M_PI * k / S);
         grid->step_sin[k] = sin(2 * M_PI * k / S);
     }
+    grid->smallest_radius = M_PI;
     for (int i = 0; i < R; ++i) {
         double lo = grid->ring_theta[i], hi = grid->ring_theta[i + 1], mid = 0.5 * (lo + hi);
         /* from the centre: along the meridian at most half the ring's height,
          * then along the parallel at most sin(theta) times half a sector */
         grid->ring_radius[i] = 0.5 * (hi - lo) + sin(hi) * M_PI / S + 1e-9;
+        grid->smallest_radius = fmin(grid->smallest_radius, grid->ring_radius[i]);
         grid->ring_cos[i] = cos(grid->ring_radius[i]);
         grid->ring_sin[i] = sin(grid->ring_radius[i]);
         grid->ring_mid_cos[i] = cos(mid), grid->ring_mid_sin[i] = sin(mid);
@@ -669,7 +671,8 @@ static int spherical_triangle(const pv_occluder_bounds *bounds, const leaf *f, u
  * watertight there).  Returns 0 when the point is too close to either
  * triangle or the quad, seen from the point, is not clearly convex. */
 static int spherical_quad(const pv_occluder_bounds *bounds, const leaf *f, uint32_t i, uint32_t j,
-                          const double point[3], double spread, pv_spherical_triangle *out)
+                          const double point[3], double spread, double smallest_cell, pv_spherical_triangle *out,
+                          double axis[3], double *alpha)
 {
     const placed_mesh *pm = &bounds->meshes[bounds->placement_mesh[f->placement]];
     const uint32_t *ta = pm->mesh.triangles + 3 * (size_t)pm->order[f->first + i];
@@ -701,6 +704,29 @@ static int spherical_quad(const pv_occluder_bounds *bounds, const leaf *f, uint3
             return 0;
         for (int c = 0; c < 3; ++c) m[c] = (side2 > 0 ? m[c] : -m[c]) / lm;
     }
+    /* too narrow to hold a cell delta inside its edges (a wall's top seen from afar): nothing to prove.  The
+     * quad reaches from each edge's plane no farther than its farthest corner (sine of the angle). */
+    double sum[3] = {0, 0, 0}, length[4];
+    for (int k = 0; k < 4; ++k) {
+        length[k] = norm(corner[k]);
+        for (int c = 0; c < 3; ++c) sum[c] += corner[k][c] / length[k];
+    }
+    const double need = sin(fmin(M_PI / 2, 2 * (out->delta + smallest_cell)));
+    for (int k = 0; k < 4; ++k) {
+        double depth = 0;
+        for (int c = 0; c < 4; ++c) depth = fmax(depth, dot(out->edge[k], corner[c]) / length[c]);
+        if (depth <= need) return 0;
+    }
+    const double ls = norm(sum);
+    double cos_min = 1;
+    for (int k = 0; k < 4 && ls > 0; ++k) cos_min = fmin(cos_min, dot(sum, corner[k]) / (ls * length[k]));
+    if (!(ls > 0) || !(cos_min > 0)) { /* wider than a hemisphere: the half space towards the plane */
+        if (!triangle_side(bounds, f, i, point, spread - f->pad, axis)) return 0;
+        *alpha = M_PI / 2;
+        return 1;
+    }
+    for (int c = 0; c < 3; ++c) axis[c] = sum[c] / ls;
+    *alpha = acos(fmin(1.0, cos_min)) + out->delta;
     return 1;
 }
 
@@ -893,13 +919,13 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
                         spent += mark_cone(grid, axis, alpha, t, b, n, &st, closed, blocked);
                     else
                         spent += mark_cone(grid, axis, alpha, t, b, n, NULL, closed, NULL);
-                    /* with its partner, a quad: cells along their shared edge blocked too (the quad's
-                     * cone: the half space towards the plane, its edges do the work) */
+                    /* with its partner, a quad: cells along their shared edge blocked too */
                     const int8_t step = pm->partner[f->first + i];
-                    if (blocked && step && i + step < f->count && triangle_side(bounds, f, i, point, radius, axis) &&
-                        spherical_quad(bounds, f, i, i + step, point, radius + f->pad, &st)) {
+                    if (blocked && step && i + step < f->count &&
+                        spherical_quad(bounds, f, i, i + step, point, radius + f->pad, grid->smallest_radius, &st,
+                                       axis, &alpha)) {
                         spent += WORK_TRIANGLE;
-                        spent += mark_cone(grid, axis, M_PI / 2, t, b, n, &st, closed, blocked);
+                        spent += mark_cone(grid, axis, alpha, t, b, n, &st, closed, blocked);
                     }
                 }
                 if (failed) {
