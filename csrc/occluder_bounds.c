@@ -682,8 +682,6 @@ static int spherical_quad(const pv_occluder_bounds *bounds, const leaf *f, uint3
         leaf_vertex(bounds, f, i, k, v[0][k]), leaf_vertex(bounds, f, j, k, v[1][k]);
         for (int c = 0; c < 3; ++c) v[0][k][c] -= point[c], v[1][k][c] -= point[c];
     }
-    double gap = fmin(distance_to_triangle(v[0][0], v[0][1], v[0][2]), distance_to_triangle(v[1][0], v[1][1], v[1][2]));
-    if (!(gap > spread)) return 0;
     /* the corners in turn: i's lone corner, the shared edge's first end, j's lone corner, the other end */
     int lone_a = 0, lone_b = 0;
     for (int k = 0; k < 3; ++k) {
@@ -691,7 +689,6 @@ static int spherical_quad(const pv_occluder_bounds *bounds, const leaf *f, uint3
         if (tb[k] != ta[0] && tb[k] != ta[1] && tb[k] != ta[2]) lone_b = k;
     }
     const double *corner[4] = {v[0][lone_a], v[0][(lone_a + 1) % 3], v[1][lone_b], v[0][(lone_a + 2) % 3]};
-    out->delta = asin(spread / gap);
     out->edges = 4;
     for (int k = 0; k < 4; ++k) {
         const double *p = corner[k], *q = corner[(k + 1) % 4];
@@ -705,18 +702,24 @@ static int spherical_quad(const pv_occluder_bounds *bounds, const leaf *f, uint3
         for (int c = 0; c < 3; ++c) m[c] = (side2 > 0 ? m[c] : -m[c]) / lm;
     }
     /* too narrow to hold a cell delta inside its edges (a wall's top seen from afar): nothing to prove.  The
-     * quad reaches from each edge's plane no farther than its farthest corner (sine of the angle). */
-    double sum[3] = {0, 0, 0}, length[4];
+     * quad reaches from each edge's plane no farther than its farthest corner (sine of the angle); the test
+     * without delta first, before the distances that delta needs. */
+    double sum[3] = {0, 0, 0}, length[4], depth[4];
     for (int k = 0; k < 4; ++k) {
         length[k] = norm(corner[k]);
         for (int c = 0; c < 3; ++c) sum[c] += corner[k][c] / length[k];
     }
-    const double need = sin(fmin(M_PI / 2, 2 * (out->delta + smallest_cell)));
     for (int k = 0; k < 4; ++k) {
-        double depth = 0;
-        for (int c = 0; c < 4; ++c) depth = fmax(depth, dot(out->edge[k], corner[c]) / length[c]);
-        if (depth <= need) return 0;
+        depth[k] = 0;
+        for (int c = 0; c < 4; ++c) depth[k] = fmax(depth[k], dot(out->edge[k], corner[c]) / length[c]);
+        if (depth[k] <= sin(2 * smallest_cell)) return 0;
     }
+    double gap = fmin(distance_to_triangle(v[0][0], v[0][1], v[0][2]), distance_to_triangle(v[1][0], v[1][1], v[1][2]));
+    if (!(gap > spread)) return 0;
+    out->delta = asin(spread / gap);
+    const double need = sin(fmin(M_PI / 2, 2 * (out->delta + smallest_cell)));
+    for (int k = 0; k < 4; ++k)
+        if (depth[k] <= need) return 0;
     const double ls = norm(sum);
     double cos_min = 1;
     for (int k = 0; k < 4 && ls > 0; ++k) cos_min = fmin(cos_min, dot(sum, corner[k]) / (ls * length[k]));
