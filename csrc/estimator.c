@@ -548,6 +548,11 @@ static void classify_horizon(const pv_estimator *e, pv_worker_state *s, const do
 /* Fewer rays than this at stake, and nothing proven: no fine table (below). */
 #define PV_FINE_MIN_RAYS 512
 #define PV_CLASSIFY_REUSE 4
+/* Fewer rays than this at stake: no quad's proof (pv_occluder_bounds_closed), whose ring queries cost more
+ * than the samples it saves.  On the 1 m well's floor at 2 cm texels (bench/compare_builds.py, 9 runs):
+ * draft (512 at stake) 0.93x as fast with it, though with 20 % fewer samples; final 1.10x; 1024 fixed
+ * samples 0.96x as fast, at 1.6x less variance. */
+#define PV_QUAD_MIN_RAYS 1024
 /* What a sample costs, in work units (30 ns each): 130-170 ns with its ray
  * on the well's floor, 250-320 ns on the district of bench/. */
 #define PV_RAY_WORK 6
@@ -656,7 +661,7 @@ static void classify_point(const pv_estimator *e, pv_worker_state *s, const doub
         for (int i = 0; i < R; ++i) s->closed[i] = ~0ull, s->blocked[i] = 0;
     } else {
         closed = pv_occluder_bounds_closed(e->bounds, e->grid, relative, t, b, n, radius, s->open_clearance, s->closed,
-                                           e->piecewise_uniform ? s->blocked : NULL, &work);
+                                           e->piecewise_uniform ? s->blocked : NULL, rays >= PV_QUAD_MIN_RAYS, &work);
         s->over_budget = work > budget;
         work += classify_suns(e, s, relative, n, radius, budget);
         if (reuse && !s->over_budget) s->ball_work = work > 0 ? work : 1;
@@ -773,7 +778,7 @@ static void choose_reuse(const pv_estimator *e, pv_worker_state *s, const double
     if (!((PV_OWN_WORK_SHARE - 1.0 / PV_CLASSIFY_REUSE) * ball_work < PV_RAY_WORK * (double)sampled)) return;
     uint64_t closed[R], blocked[R], work = PV_CLASSIFY_WORK_PER_RAY * rays;
     pv_occluder_bounds_closed(e->bounds, e->grid, relative, t, b, n, origins->reach, s->open_clearance, closed,
-                              blocked, &work);
+                              blocked, rays >= PV_QUAD_MIN_RAYS, &work);
     if (!s->horizon_valid) {
         classify_horizon(e, s, t, b, n);
         s->horizon_valid = 1;

@@ -863,7 +863,7 @@ static int node_sphere(const node *nd, const double point[3], const double n[3],
 uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_open_grid *grid, const double point[3],
                                    const double t[3], const double b[3], const double n[3], double radius,
                                    double clearance, uint64_t closed[PV_OPEN_RINGS], uint64_t blocked[PV_OPEN_RINGS],
-                                   uint64_t *work)
+                                   int quads, uint64_t *work)
 {
     enum { R = PV_OPEN_RINGS };
     memset(closed, 0, sizeof(uint64_t) * R);
@@ -924,7 +924,7 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
                         spent += mark_cone(grid, axis, alpha, t, b, n, NULL, closed, NULL);
                     /* with its partner, a quad: cells along their shared edge blocked too */
                     const int8_t step = pm->partner[f->first + i];
-                    if (blocked && step && i + step < f->count &&
+                    if (blocked && quads && step && i + step < f->count &&
                         spherical_quad(bounds, f, i, i + step, point, radius + f->pad, grid->smallest_radius, &st,
                                        axis, &alpha)) {
                         spent += WORK_TRIANGLE;

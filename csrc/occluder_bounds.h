@@ -92,7 +92,9 @@ void pv_open_grid_half_space(const pv_open_grid *grid, const double w[3], const 
  * `clearance` over that plane.  (t, b, n) is the point's orthonormal frame.
  * If blocked is not NULL, also marks there cells in which every such ray, from
  * every origin of the ball, hits one near triangle (a subset of closed: rays
- * there are certain to be blocked; only near, wide clusters are looked at).
+ * there are certain to be blocked; only near, wide clusters are looked at),
+ * and if quads is not 0, those in which every such ray hits one of a planar
+ * convex quad's two triangles (a few ring queries more per quad in view).
  * work: on entry, the most work to spend (in ring queries, occluder_bounds.c;
  * UINT64_MAX: no limit); on return, the work spent.  A classification that
  * would cost more stops and closes every cell (nothing proven; the point is
@@ -102,7 +104,7 @@ void pv_open_grid_half_space(const pv_open_grid *grid, const double w[3], const 
 uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_open_grid *grid, const double point[3],
                                    const double t[3], const double b[3], const double n[3], double radius,
                                    double clearance, uint64_t closed[PV_OPEN_RINGS], uint64_t blocked[PV_OPEN_RINGS],
-                                   uint64_t *work);
+                                   int quads, uint64_t *work);
 
 /* Whether no ray that starts within `radius` of `point` and at least
  * `clearance` above the plane through it with normal n, and goes within

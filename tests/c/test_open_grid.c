@@ -132,16 +132,17 @@ static void a_classification_over_its_budget_proves_nothing(void **state)
         b[0] = n[1] * t[2] - n[2] * t[1], b[1] = n[2] * t[0] - n[0] * t[2], b[2] = n[0] * t[1] - n[1] * t[0];
         uint64_t closed[PV_OPEN_RINGS], blocked[PV_OPEN_RINGS], c2[PV_OPEN_RINGS], b2[PV_OPEN_RINGS];
         uint64_t unlimited = UINT64_MAX;
-        uint32_t count = pv_occluder_bounds_closed(bounds, &g, point, t, b, n, 1e-3, 1e-5, closed, blocked, &unlimited);
+        uint32_t count =
+            pv_occluder_bounds_closed(bounds, &g, point, t, b, n, 1e-3, 1e-5, closed, blocked, 1, &unlimited);
         assert_true(unlimited > 100); /* the patch is in view: real work */
         assert_true(count < PV_OPEN_RINGS * PV_OPEN_SECTORS);
         uint64_t enough = unlimited;
-        assert_int_equal(pv_occluder_bounds_closed(bounds, &g, point, t, b, n, 1e-3, 1e-5, c2, b2, &enough), count);
+        assert_int_equal(pv_occluder_bounds_closed(bounds, &g, point, t, b, n, 1e-3, 1e-5, c2, b2, 1, &enough), count);
         assert_memory_equal(closed, c2, sizeof closed);
         assert_memory_equal(blocked, b2, sizeof blocked);
         assert_true(enough == unlimited);
         uint64_t short_of = unlimited / 2;
-        uint32_t all = pv_occluder_bounds_closed(bounds, &g, point, t, b, n, 1e-3, 1e-5, c2, b2, &short_of);
+        uint32_t all = pv_occluder_bounds_closed(bounds, &g, point, t, b, n, 1e-3, 1e-5, c2, b2, 1, &short_of);
         assert_int_equal(all, PV_OPEN_RINGS * PV_OPEN_SECTORS);
         for (int i = 0; i < PV_OPEN_RINGS; ++i) assert_true(c2[i] == ~0ull && b2[i] == 0);
         assert_true(short_of > unlimited / 2 && short_of <= unlimited);
@@ -253,7 +254,7 @@ static void a_cone_proven_clear_is_never_hit(void **state)
         pv_occluder_bounds *bounds = pv_occluder_bounds_build(&mesh, &placement, 1, centre);
         const double point[3] = {0, 0, 0}, n[3] = {0, 0, 1}, t[3] = {1, 0, 0}, b[3] = {0, 1, 0};
         uint64_t work = UINT64_MAX, closed[PV_OPEN_RINGS];
-        pv_occluder_bounds_closed(bounds, &g, point, t, b, n, 0.02, 1e-3, closed, NULL, &work);
+        pv_occluder_bounds_closed(bounds, &g, point, t, b, n, 0.02, 1e-3, closed, NULL, 1, &work);
         const double u = sun[0] * sun[0] + sun[1] * sun[1];
         const int ring = (int)(u * PV_OPEN_RINGS), sector = pv_open_grid_sector(&g, sun[0], sun[1]);
         assert_true((closed[ring] >> sector) & 1); /* the sun's cell is closed either way */
@@ -316,9 +317,13 @@ static void a_quad_proves_its_diagonal_blocked(void **state)
         const double radius = scene % 2 ? 0.1 : 1e-3, clearance = radius / 4;
         uint64_t closed[PV_OPEN_RINGS], blocked[PV_OPEN_RINGS], closed0[PV_OPEN_RINGS], blocked0[PV_OPEN_RINGS];
         uint64_t work = UINT64_MAX;
-        pv_occluder_bounds_closed(with, &g, point, t, b, n, radius, clearance, closed, blocked, &work);
+        pv_occluder_bounds_closed(with, &g, point, t, b, n, radius, clearance, closed, blocked, 1, &work);
         work = UINT64_MAX;
-        pv_occluder_bounds_closed(without, &g, point, t, b, n, radius, clearance, closed0, blocked0, &work);
+        pv_occluder_bounds_closed(without, &g, point, t, b, n, radius, clearance, closed0, blocked0, 1, &work);
+        uint64_t closed_off[PV_OPEN_RINGS], blocked_off[PV_OPEN_RINGS]; /* the quad's proof off: as without it */
+        work = UINT64_MAX;
+        pv_occluder_bounds_closed(with, &g, point, t, b, n, radius, clearance, closed_off, blocked_off, 0, &work);
+        assert_memory_equal(blocked_off, blocked0, sizeof blocked0);
         for (int i = 0; i < PV_OPEN_RINGS; ++i) {
             assert_true((blocked[i] & blocked0[i]) == blocked0[i]); /* the quad only adds */
             assert_true((blocked[i] & ~closed[i]) == 0);
