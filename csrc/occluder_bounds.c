@@ -429,13 +429,11 @@ void pv_open_grid_init(pv_open_grid *grid)
         grid->step_cos[k] = cos(2 * M_PI * k / S);
         grid->step_sin[k] = sin(2 * M_PI * k / S);
     }
-    grid->smallest_radius = M_PI;
     for (int i = 0; i < R; ++i) {
         double lo = grid->ring_theta[i], hi = grid->ring_theta[i + 1], mid = 0.5 * (lo + hi);
         /* from the centre: along the meridian at most half the ring's height,
          * then along the parallel at most sin(theta) times half a sector */
         grid->ring_radius[i] = 0.5 * (hi - lo) + sin(hi) * M_PI / S + 1e-9;
-        grid->smallest_radius = fmin(grid->smallest_radius, grid->ring_radius[i]);
         grid->ring_cos[i] = cos(grid->ring_radius[i]);
         grid->ring_sin[i] = sin(grid->ring_radius[i]);
         grid->ring_mid_cos[i] = cos(mid), grid->ring_mid_sin[i] = sin(mid);
@@ -671,8 +669,8 @@ static int spherical_triangle(const pv_occluder_bounds *bounds, const leaf *f, u
  * watertight there).  Returns 0 when the point is too close to either
  * triangle or the quad, seen from the point, is not clearly convex. */
 static int spherical_quad(const pv_occluder_bounds *bounds, const leaf *f, uint32_t i, uint32_t j,
-                          const double point[3], double spread, double smallest_cell, pv_spherical_triangle *out,
-                          double axis[3], double *alpha)
+                          const double point[3], const double n[3], double spread, const pv_open_grid *grid,
+                          pv_spherical_triangle *out, double axis[3], double *alpha)
 {
     const placed_mesh *pm = &bounds->meshes[bounds->placement_mesh[f->placement]];
     const uint32_t *ta = pm->mesh.triangles + 3 * (size_t)pm->order[f->first + i];
@@ -709,18 +707,21 @@ static int spherical_quad(const pv_occluder_bounds *bounds, const leaf *f, uint3
         length[k] = norm(corner[k]);
         for (int c = 0; c < 3; ++c) sum[c] += corner[k][c] / length[k];
     }
+    /* the cells there: those of the ring that holds the corners' mean direction */
+    const double ls = norm(sum), up = ls > 0 ? dot(sum, n) / ls : 0, u = 1 - up * up;
+    const int ring = u < 1 ? (int)(u * PV_OPEN_RINGS) : PV_OPEN_RINGS - 1;
+    const double cell = grid->ring_radius[ring < 0 ? 0 : ring];
     for (int k = 0; k < 4; ++k) {
         depth[k] = 0;
         for (int c = 0; c < 4; ++c) depth[k] = fmax(depth[k], dot(out->edge[k], corner[c]) / length[c]);
-        if (depth[k] <= sin(2 * smallest_cell)) return 0;
+        if (depth[k] <= sin(fmin(M_PI / 2, 2 * cell))) return 0;
     }
     double gap = fmin(distance_to_triangle(v[0][0], v[0][1], v[0][2]), distance_to_triangle(v[1][0], v[1][1], v[1][2]));
     if (!(gap > spread)) return 0;
     out->delta = asin(spread / gap);
-    const double need = sin(fmin(M_PI / 2, 2 * (out->delta + smallest_cell)));
+    const double need = sin(fmin(M_PI / 2, 2 * (out->delta + cell)));
     for (int k = 0; k < 4; ++k)
         if (depth[k] <= need) return 0;
-    const double ls = norm(sum);
     double cos_min = 1;
     for (int k = 0; k < 4 && ls > 0; ++k) cos_min = fmin(cos_min, dot(sum, corner[k]) / (ls * length[k]));
     if (!(ls > 0) || !(cos_min > 0)) { /* wider than a hemisphere: the half space towards the plane */
@@ -925,8 +926,7 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
                     /* with its partner, a quad: cells along their shared edge blocked too */
                     const int8_t step = pm->partner[f->first + i];
                     if (blocked && quads && step && i + step < f->count &&
-                        spherical_quad(bounds, f, i, i + step, point, radius + f->pad, grid->smallest_radius, &st,
-                                       axis, &alpha)) {
+                        spherical_quad(bounds, f, i, i + step, point, n, radius + f->pad, grid, &st, axis, &alpha)) {
                         spent += WORK_TRIANGLE;
                         spent += mark_cone(grid, axis, alpha, t, b, n, &st, closed, blocked);
                     }

@@ -51,7 +51,6 @@ uint32_t pv_occluder_bounds_leaf_count(const pv_occluder_bounds *bounds);
 typedef struct pv_open_grid {
     double centre[PV_OPEN_RINGS * PV_OPEN_SECTORS][3];
     double ring_radius[PV_OPEN_RINGS];
-    double smallest_radius; /* the least ring_radius */
     double ring_cos[PV_OPEN_RINGS], ring_sin[PV_OPEN_RINGS]; /* of ring_radius */
     double ring_theta[PV_OPEN_RINGS + 1]; /* angle from the normal at each ring edge */
     double ring_mid_cos[PV_OPEN_RINGS], ring_mid_sin[PV_OPEN_RINGS]; /* of the polar angle of the ring's centres */
