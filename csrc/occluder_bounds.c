@@ -545,11 +545,11 @@ void pv_open_grid_half_space(const pv_open_grid *grid, const double w[3], const 
 /* Optional: the cone's directions are also confined to a spherical triangle
  * (within delta of it): its three edge planes' unit inward normals, world
  * space; a cell is then closed only if it meets all three half spaces too. */
-typedef struct pv_spherical_triangle {
+typedef struct pv_spherical_polygon {
     double edge[4][3];
     double delta;
     int edges; /* 3, or 4 for a quad (spherical_quad) */
-} pv_spherical_triangle;
+} pv_spherical_polygon;
 
 /* With a triangle and blocked not NULL, also marks in blocked the cells that
  * lie wholly inside the spherical triangle shrunk by delta: from any origin
@@ -562,7 +562,7 @@ typedef struct pv_spherical_triangle {
  * centre is that far inside. */
 /* Returns the ring queries it made (its work, WORK_* below). */
 static uint32_t mark_cone(const pv_open_grid *grid, const double axis[3], double alpha, const double t[3],
-                          const double b[3], const double n[3], const pv_spherical_triangle *triangle,
+                          const double b[3], const double n[3], const pv_spherical_polygon *triangle,
                           uint64_t closed[PV_OPEN_RINGS], uint64_t blocked[PV_OPEN_RINGS])
 {
     enum { R = PV_OPEN_RINGS };
@@ -637,7 +637,7 @@ static double distance_to_triangle(const double a[3], const double b[3], const d
  * it.  Returns 0 when the point is (nearly) in the triangle's plane or too
  * close to it for delta. */
 static int spherical_triangle(const pv_occluder_bounds *bounds, const leaf *f, uint32_t i, const double point[3],
-                              double spread, pv_spherical_triangle *out)
+                              double spread, pv_spherical_polygon *out)
 {
     double v[3][3];
     for (int k = 0; k < 3; ++k) {
@@ -651,7 +651,7 @@ static int spherical_triangle(const pv_occluder_bounds *bounds, const leaf *f, u
     for (int k = 0; k < 3; ++k) {
         const double *p = v[k], *q = v[(k + 1) % 3], *other = v[(k + 2) % 3];
         double *m = out->edge[k];
-        m[0] = p[1] * q[2] - p[2] * q[1], m[1] = p[2] * q[0] - p[0] * q[2], m[2] = p[0] * q[1] - p[1] * q[0];
+        cross(p, q, m);
         double lm = norm(m), side = dot(m, other);
         /* the third corner must lie clearly on one side (not edge-on) */
         if (!(lm > 0) || !(fabs(side) > 1e-9 * lm * norm(other))) return 0;
@@ -670,7 +670,7 @@ static int spherical_triangle(const pv_occluder_bounds *bounds, const leaf *f, u
  * triangle or the quad, seen from the point, is not clearly convex. */
 static int spherical_quad(const pv_occluder_bounds *bounds, const leaf *f, uint32_t i, uint32_t j,
                           const double point[3], const double n[3], double spread, const pv_open_grid *grid,
-                          pv_spherical_triangle *out, double axis[3], double *alpha)
+                          pv_spherical_polygon *out, double axis[3], double *alpha)
 {
     const placed_mesh *pm = &bounds->meshes[bounds->placement_mesh[f->placement]];
     const uint32_t *ta = pm->mesh.triangles + 3 * (size_t)pm->order[f->first + i];
@@ -691,7 +691,7 @@ static int spherical_quad(const pv_occluder_bounds *bounds, const leaf *f, uint3
     for (int k = 0; k < 4; ++k) {
         const double *p = corner[k], *q = corner[(k + 1) % 4];
         double *m = out->edge[k];
-        m[0] = p[1] * q[2] - p[2] * q[1], m[1] = p[2] * q[0] - p[0] * q[2], m[2] = p[0] * q[1] - p[1] * q[0];
+        cross(p, q, m);
         const double lm = norm(m), side2 = dot(m, corner[(k + 2) % 4]), side3 = dot(m, corner[(k + 3) % 4]);
         /* both other corners clearly on one side: convex, not edge-on */
         if (!(lm > 0) || !(side2 * side3 > 0) || !(fabs(side2) > 1e-9 * lm * norm(corner[(k + 2) % 4])) ||
@@ -918,7 +918,7 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
                         }
                         alpha = M_PI / 2;
                     }
-                    pv_spherical_triangle st;
+                    pv_spherical_polygon st;
                     if (spherical_triangle(bounds, f, i, point, radius + f->pad, &st))
                         spent += mark_cone(grid, axis, alpha, t, b, n, &st, closed, blocked);
                     else
@@ -969,7 +969,7 @@ static int triangle_misses_cone(const pv_occluder_bounds *bounds, const leaf *f,
     double cone_axis[3], alpha, gap;
     int cone = leaf_cone(bounds, f, i, i + 1, point, n, level, rho, cone_axis, &alpha, &gap);
     if (cone < 0 || (cone && angle_between(axis, cone_axis) > alpha + reach)) return 1;
-    pv_spherical_triangle st;
+    pv_spherical_polygon st;
     if (spherical_triangle(bounds, f, i, point, rho + f->pad, &st))
         for (int k = 0; k < 3; ++k)
             if (angle_between(axis, st.edge[k]) > M_PI / 2 + st.delta + reach) return 1;
