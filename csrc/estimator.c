@@ -548,8 +548,9 @@ static void classify_horizon(const pv_estimator *e, pv_worker_state *s, const do
 /* Fewer rays than this at stake, and nothing proven: no fine table (below). */
 #define PV_FINE_MIN_RAYS 512
 #define PV_CLASSIFY_REUSE 4
-/* Fewer rays than this at stake: no quad's proof (pv_occluder_bounds_closed), whose ring queries cost more
- * than the samples it saves.  On the 1 m well's floor at 2 cm texels (bench/compare_builds.py, 9 runs):
+/* Fewer rays than this at stake: no quad's or fold's proof (pv_occluder_bounds_closed), whose ring queries
+ * cost more than the samples they save (measured for the quads, before their proofs skipped the queries that
+ * only close cells).  On the 1 m well's floor at 2 cm texels (bench/compare_builds.py, 9 runs):
  * draft (512 at stake) 0.93x as fast with it, though with 20 % fewer samples; final 1.10x; 1024 fixed
  * samples 0.96x as fast, at 1.6x less variance. */
 #define PV_QUAD_MIN_RAYS 1024

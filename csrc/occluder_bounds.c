@@ -36,6 +36,9 @@ typedef struct placed_mesh {
     uint32_t *order;          /* the mesh's triangles, cluster by cluster */
     int8_t *partner;          /* per place in order: how far on in its cluster the triangle that makes a planar
                                  convex quad with it lies (sharing an edge's two vertices), or 0 */
+    uint8_t (*folds)[3];      /* per place in order: how far on in its cluster each later triangle lies that
+                                 shares one of its edges' two end points (by position: a wall's corner), other
+                                 than its partner, or 0 */
     uint32_t *cluster_first;  /* cluster_count + 1 */
     uint32_t cluster_count;
 } placed_mesh;
@@ -176,6 +179,45 @@ static void pair_quads(placed_mesh *out, uint32_t first, uint32_t end)
     }
 }
 
+/* Whether triangles p and q of a mesh share exactly one edge by the
+ * positions of its two ends (in either direction), each keeping a corner of
+ * its own elsewhere: if so, which of their edges it is (edge k runs from
+ * corner k to corner k + 1). */
+static int shared_edge(const pv_bounds_mesh *m, uint32_t p, uint32_t q, int *kp, int *kq)
+{
+    const float *a[3], *b[3];
+    for (int k = 0; k < 3; ++k) {
+        a[k] = m->vertices + 3 * (size_t)m->triangles[3 * (size_t)p + k];
+        b[k] = m->vertices + 3 * (size_t)m->triangles[3 * (size_t)q + k];
+    }
+    int found = 0;
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) {
+            const float *a0 = a[i], *a1 = a[(i + 1) % 3], *b0 = b[j], *b1 = b[(j + 1) % 3];
+            const int same = !memcmp(a0, b0, 3 * sizeof(float)) && !memcmp(a1, b1, 3 * sizeof(float));
+            const int swapped = !memcmp(a0, b1, 3 * sizeof(float)) && !memcmp(a1, b0, 3 * sizeof(float));
+            if (same || swapped) found++, *kp = i, *kq = j;
+        }
+    return found == 1 && memcmp(a[(*kp + 2) % 3], b[(*kq + 2) % 3], 3 * sizeof(float)) != 0;
+}
+
+/* Finds the folds of one cluster, order[first, end): its pairs of
+ * triangles that share an edge's end points but are not a quad (at most
+ * three per triangle, one per edge). */
+static void pair_folds(placed_mesh *out, uint32_t first, uint32_t end)
+{
+    if (end - first > LEAF_TRIANGLES) return;
+    for (uint32_t i = first; i < end; ++i) {
+        int slot = 0;
+        for (uint32_t j = i + 1; j < end && slot < 3; ++j) {
+            int ki, kj;
+            if (out->partner[i] == (int8_t)(j - i)) continue; /* a quad: proven as one */
+            if (shared_edge(&out->mesh, out->order[i], out->order[j], &ki, &kj))
+                out->folds[i][slot++] = (uint8_t)(j - i);
+        }
+    }
+}
+
 /* Median splits of the triangles' centroids down to clusters of a few. */
 static int cluster_mesh(placed_mesh *out)
 {
@@ -200,9 +242,12 @@ static int cluster_mesh(placed_mesh *out)
     free(centroids);
     if (ok) {
         out->partner = calloc(m->triangle_count, 1);
-        ok = out->partner != NULL;
-        for (uint32_t c = 0; ok && c < out->cluster_count; ++c)
+        out->folds = calloc(m->triangle_count, sizeof *out->folds);
+        ok = out->partner && out->folds;
+        for (uint32_t c = 0; ok && c < out->cluster_count; ++c) {
             pair_quads(out, out->cluster_first[c], out->cluster_first[c + 1]);
+            pair_folds(out, out->cluster_first[c], out->cluster_first[c + 1]);
+        }
     }
     return ok;
 }
@@ -293,6 +338,7 @@ void pv_occluder_bounds_destroy(pv_occluder_bounds *bounds)
     for (uint32_t i = 0; bounds->meshes && i < bounds->mesh_count; ++i) {
         free(bounds->meshes[i].order);
         free(bounds->meshes[i].partner);
+        free(bounds->meshes[i].folds);
         free(bounds->meshes[i].cluster_first);
     }
     free(bounds->meshes);
@@ -407,7 +453,8 @@ size_t pv_occluder_bounds_bytes(const pv_occluder_bounds *bounds)
                    (sizeof(double) * 12 + sizeof(uint32_t)) * (size_t)bounds->placement_count;
     for (uint32_t i = 0; i < bounds->mesh_count; ++i)
         bytes += sizeof(uint32_t) * ((size_t)bounds->meshes[i].mesh.triangle_count + bounds->meshes[i].cluster_count + 1);
-    for (uint32_t i = 0; i < bounds->mesh_count; ++i) bytes += bounds->meshes[i].mesh.triangle_count; /* partners */
+    for (uint32_t i = 0; i < bounds->mesh_count; ++i) /* partners and folds */
+        bytes += (1 + sizeof *bounds->meshes[i].folds) * (size_t)bounds->meshes[i].mesh.triangle_count;
     return bytes;
 }
 
@@ -545,10 +592,12 @@ void pv_open_grid_half_space(const pv_open_grid *grid, const double w[3], const 
 /* Optional: the cone's directions are also confined to a spherical triangle
  * (within delta of it): its three edge planes' unit inward normals, world
  * space; a cell is then closed only if it meets all three half spaces too. */
+/* The most edges a spherical polygon has here. */
+#define PV_POLYGON_EDGES 4
 typedef struct pv_spherical_polygon {
-    double edge[4][3];
+    double edge[PV_POLYGON_EDGES][3];
     double delta;
-    int edges; /* 3, or 4 for a quad (spherical_quad) */
+    int edges; /* 3, or 4 for a quad (spherical_quad) or a fold (spherical_fold) */
 } pv_spherical_polygon;
 
 /* With a triangle and blocked not NULL, also marks in blocked the cells that
@@ -560,17 +609,19 @@ typedef struct pv_spherical_polygon {
  * the axis, and an edge's half space if its centre is within the ring's
  * radius (and delta) of it; it is wholly inside an edge's half space if its
  * centre is that far inside. */
-/* Returns the ring queries it made (its work, WORK_* below). */
+/* closing 0: only proves cells blocked, closing none but those (a quad's or
+ * a fold's triangles have closed, each in its own cone, every cell they can
+ * reach).  Returns the ring queries it made (its work, WORK_* below). */
 static uint32_t mark_cone(const pv_open_grid *grid, const double axis[3], double alpha, const double t[3],
                           const double b[3], const double n[3], const pv_spherical_polygon *triangle,
-                          uint64_t closed[PV_OPEN_RINGS], uint64_t blocked[PV_OPEN_RINGS])
+                          uint64_t closed[PV_OPEN_RINGS], uint64_t blocked[PV_OPEN_RINGS], int closing)
 {
     enum { R = PV_OPEN_RINGS };
     uint32_t queries = 0;
     alpha += DIRECTION_MARGIN;
     const double a[3] = {dot(axis, t), dot(axis, b), dot(axis, n)};
     const ring_plane cone = ring_plane_of(grid, a);
-    ring_plane edge[4];
+    ring_plane edge[PV_POLYGON_EDGES];
     if (triangle)
         for (int k = 0; k < triangle->edges; ++k) {
             const double e[3] = {dot(triangle->edge[k], t), dot(triangle->edge[k], b), dot(triangle->edge[k], n)};
@@ -582,7 +633,7 @@ static uint32_t mark_cone(const pv_open_grid *grid, const double axis[3], double
         /* the angle between two directions is at least the difference of their polar angles */
         if (grid->ring_theta[i] > theta + alpha || grid->ring_theta[i + 1] < theta - alpha) continue;
         if (alpha + grid->ring_radius[i] >= M_PI) {
-            closed[i] = ~0ull;
+            if (closing) closed[i] = ~0ull;
             continue;
         }
         /* cos of alpha + the ring's radius, by the sum formula */
@@ -594,16 +645,18 @@ static uint32_t mark_cone(const pv_open_grid *grid, const double axis[3], double
         const int edges = triangle && grid->ring_radius[i] + triangle->delta + DIRECTION_MARGIN < M_PI / 2;
         if (edges) {
             const double side = -sin(grid->ring_radius[i] + triangle->delta + DIRECTION_MARGIN);
-            for (int k = 0; k < triangle->edges && bits; ++k, ++queries)
+            for (int k = 0; closing && k < triangle->edges && bits; ++k, ++queries)
                 bits &= ring_sectors(grid, i, &edge[k], side, 1);
-            if (blocked) { /* inside every edge's half space by more than the cell's radius and delta */
-                uint64_t inside = bits ? near : 0;
+            if (blocked) { /* inside every edge's half space by more than the cell's radius and delta (and
+                            * not proven yet: those need no second proof) */
+                uint64_t inside = bits & ~blocked[i];
                 for (int k = 0; k < triangle->edges && inside; ++k, ++queries)
                     inside &= ring_sectors(grid, i, &edge[k], -side, 0);
                 blocked[i] |= inside;
+                closed[i] |= inside;
             }
         }
-        closed[i] |= bits;
+        if (closing) closed[i] |= bits;
     }
     return queries;
 }
@@ -660,6 +713,60 @@ static int spherical_triangle(const pv_occluder_bounds *bounds, const leaf *f, u
     return 1;
 }
 
+/* What a polygon seen from the point looks like, for polygon_cone. */
+typedef struct polygon_view {
+    double length[PV_POLYGON_EDGES], depth[PV_POLYGON_EDGES]; /* each corner's distance; how far each edge's
+                                                                 plane reaches into the polygon (a sine) */
+    double sum[3], ls; /* the corners' unit directions summed, and the sum's length */
+    double cell;       /* the radius of the cells where the polygon lies */
+} polygon_view;
+
+/* The view of a polygon whose edge planes (through the point, normals
+ * inwards) are set, from its corners (relative to the point): 0 if it is too
+ * narrow to hold a cell, that is, not deeper from every edge's plane than
+ * twice the ring radius of the cells at its corners' mean direction (a
+ * wall's top seen from afar proves nothing, and costs no distances). */
+static int polygon_view_of(const double *const *corner, int count, const pv_spherical_polygon *polygon,
+                           const double n[3], const pv_open_grid *grid, polygon_view *view)
+{
+    for (int c = 0; c < 3; ++c) view->sum[c] = 0;
+    for (int k = 0; k < count; ++k) {
+        view->length[k] = norm(corner[k]);
+        for (int c = 0; c < 3; ++c) view->sum[c] += corner[k][c] / view->length[k];
+    }
+    /* the cells there: those of the ring that holds the corners' mean direction */
+    view->ls = norm(view->sum);
+    const double up = view->ls > 0 ? dot(view->sum, n) / view->ls : 0, u = 1 - up * up;
+    const int ring = u < 1 ? (int)(u * PV_OPEN_RINGS) : PV_OPEN_RINGS - 1;
+    view->cell = grid->ring_radius[ring < 0 ? 0 : ring];
+    for (int k = 0; k < polygon->edges; ++k) {
+        view->depth[k] = 0;
+        for (int c = 0; c < count; ++c)
+            view->depth[k] = fmax(view->depth[k], dot(polygon->edge[k], corner[c]) / view->length[c]);
+        if (view->depth[k] <= sin(fmin(M_PI / 2, 2 * view->cell))) return 0;
+    }
+    return 1;
+}
+
+/* With delta set (how far an origin within the ball turns a direction to
+ * the polygon): 0 if the polygon is too narrow to hold a cell delta inside
+ * its edges; else the cone around its corners (axis, alpha), or -1 if they
+ * are spread wider than a hemisphere. */
+static int polygon_cone(const double *const *corner, int count, const polygon_view *view,
+                        const pv_spherical_polygon *polygon, double axis[3], double *alpha)
+{
+    const double need = sin(fmin(M_PI / 2, 2 * (polygon->delta + view->cell)));
+    for (int k = 0; k < polygon->edges; ++k)
+        if (view->depth[k] <= need) return 0;
+    double cos_min = 1;
+    for (int k = 0; k < count && view->ls > 0; ++k)
+        cos_min = fmin(cos_min, dot(view->sum, corner[k]) / (view->ls * view->length[k]));
+    if (!(view->ls > 0) || !(cos_min > 0)) return -1;
+    for (int c = 0; c < 3; ++c) axis[c] = view->sum[c] / view->ls;
+    *alpha = acos(fmin(1.0, cos_min)) + polygon->delta;
+    return 1;
+}
+
 /* The spherical quad of directions from the point to the quad that
  * triangle i of a leaf makes with its partner (placed_mesh.partner): its
  * four edge planes through the point, normals inwards, and delta as for
@@ -699,39 +806,70 @@ static int spherical_quad(const pv_occluder_bounds *bounds, const leaf *f, uint3
             return 0;
         for (int c = 0; c < 3; ++c) m[c] = (side2 > 0 ? m[c] : -m[c]) / lm;
     }
-    /* too narrow to hold a cell delta inside its edges (a wall's top seen from afar): nothing to prove.  The
-     * quad reaches from each edge's plane no farther than its farthest corner (sine of the angle); the test
-     * without delta first, before the distances that delta needs. */
-    double sum[3] = {0, 0, 0}, length[4], depth[4];
-    for (int k = 0; k < 4; ++k) {
-        length[k] = norm(corner[k]);
-        for (int c = 0; c < 3; ++c) sum[c] += corner[k][c] / length[k];
-    }
-    /* the cells there: those of the ring that holds the corners' mean direction */
-    const double ls = norm(sum), up = ls > 0 ? dot(sum, n) / ls : 0, u = 1 - up * up;
-    const int ring = u < 1 ? (int)(u * PV_OPEN_RINGS) : PV_OPEN_RINGS - 1;
-    const double cell = grid->ring_radius[ring < 0 ? 0 : ring];
-    for (int k = 0; k < 4; ++k) {
-        depth[k] = 0;
-        for (int c = 0; c < 4; ++c) depth[k] = fmax(depth[k], dot(out->edge[k], corner[c]) / length[c]);
-        if (depth[k] <= sin(fmin(M_PI / 2, 2 * cell))) return 0;
-    }
+    polygon_view view;
+    if (!polygon_view_of(corner, 4, out, n, grid, &view)) return 0;
     double gap = fmin(distance_to_triangle(v[0][0], v[0][1], v[0][2]), distance_to_triangle(v[1][0], v[1][1], v[1][2]));
     if (!(gap > spread)) return 0;
     out->delta = asin(spread / gap);
-    const double need = sin(fmin(M_PI / 2, 2 * (out->delta + cell)));
-    for (int k = 0; k < 4; ++k)
-        if (depth[k] <= need) return 0;
-    double cos_min = 1;
-    for (int k = 0; k < 4 && ls > 0; ++k) cos_min = fmin(cos_min, dot(sum, corner[k]) / (ls * length[k]));
-    if (!(ls > 0) || !(cos_min > 0)) { /* wider than a hemisphere: the half space towards the plane */
-        if (!triangle_side(bounds, f, i, point, spread - f->pad, axis)) return 0;
-        *alpha = M_PI / 2;
-        return 1;
-    }
-    for (int c = 0; c < 3; ++c) axis[c] = sum[c] / ls;
-    *alpha = acos(fmin(1.0, cos_min)) + out->delta;
+    const int cone = polygon_cone(corner, 4, &view, out, axis, alpha);
+    if (cone >= 0) return cone;
+    /* wider than a hemisphere: the half space towards the plane */
+    if (!triangle_side(bounds, f, i, point, spread - f->pad, axis)) return 0;
+    *alpha = M_PI / 2;
     return 1;
+}
+
+/* The directions from the point to a fold: triangle i of a leaf and a
+ * later one j that shares an edge's end points with it (placed_mesh.folds),
+ * in any dihedral (a wall's corner, a roof's ridge).  Seen from an origin
+ * that their planes keep on opposite sides of the shared edge's lone
+ * corners (A of i, B of j), a direction on i's side of the plane through
+ * the origin and that edge and inside i's two other edge planes meets i,
+ * one on the other side and inside j's two other edge planes meets j; so
+ * every direction inside all four outer edge planes meets one of them
+ * (Embree's robust mode is watertight along an edge of the same two float
+ * positions).  That holds from every origin within spread when the point is
+ * farther than spread from both planes and the two lone corners lie on
+ * opposite sides; the four planes turn by at most delta as the origin
+ * moves, as for spherical_triangle.  Returns 0 where this does not hold,
+ * the fold seen from the point is too narrow to hold a cell, or its corners
+ * are spread wider than a hemisphere. */
+static int spherical_fold(const pv_occluder_bounds *bounds, const leaf *f, uint32_t i, uint32_t j,
+                          const double point[3], const double n[3], double spread, const pv_open_grid *grid,
+                          pv_spherical_polygon *out, double axis[3], double *alpha)
+{
+    const placed_mesh *pm = &bounds->meshes[bounds->placement_mesh[f->placement]];
+    int ki, kj;
+    if (!shared_edge(&pm->mesh, pm->order[f->first + i], pm->order[f->first + j], &ki, &kj)) return 0;
+    double v[2][3][3];
+    for (int k = 0; k < 3; ++k) {
+        leaf_vertex(bounds, f, i, k, v[0][k]), leaf_vertex(bounds, f, j, k, v[1][k]);
+        for (int c = 0; c < 3; ++c) v[0][k][c] -= point[c], v[1][k][c] -= point[c];
+    }
+    const double *e1 = v[0][ki], *e2 = v[0][(ki + 1) % 3], *a = v[0][(ki + 2) % 3], *b = v[1][(kj + 2) % 3];
+    double edge[3], to_a[3], to_b[3], na[3], nb[3];
+    for (int c = 0; c < 3; ++c) edge[c] = e2[c] - e1[c], to_a[c] = a[c] - e1[c], to_b[c] = b[c] - e1[c];
+    cross(edge, to_a, na), cross(edge, to_b, nb);
+    /* n_X . (o - e1) for the origin o: the side of X of the plane through o and the edge, negated */
+    const double sa = -dot(na, e1), sb = -dot(nb, e1);
+    if (!(sa * sb < 0) || !(fabs(sa) > spread * norm(na)) || !(fabs(sb) > spread * norm(nb))) return 0;
+    /* the outer edges in turn (a e1, e1 b, b e2, e2 a), each plane's normal towards its own triangle */
+    const double *corner[4] = {a, e1, b, e2}, *towards[4] = {e2, e2, e1, e1};
+    out->edges = 4;
+    for (int k = 0; k < 4; ++k) {
+        double *m = out->edge[k];
+        cross(corner[k], corner[(k + 1) % 4], m);
+        const double lm = norm(m), side = dot(m, towards[k]);
+        if (!(lm > 0) || !(fabs(side) > 1e-9 * lm * norm(towards[k]))) return 0; /* seen edge-on */
+        for (int c = 0; c < 3; ++c) m[c] = (side > 0 ? m[c] : -m[c]) / lm;
+    }
+    polygon_view view;
+    if (!polygon_view_of(corner, 4, out, n, grid, &view)) return 0;
+    const double gap =
+        fmin(distance_to_triangle(v[0][0], v[0][1], v[0][2]), distance_to_triangle(v[1][0], v[1][1], v[1][2]));
+    if (!(gap > spread)) return 0;
+    out->delta = asin(spread / gap);
+    return polygon_cone(corner, 4, &view, out, axis, alpha) > 0;
 }
 
 /* Distance from the origin to triangle abc (Ericson, Real-Time Collision
@@ -888,7 +1026,7 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
             r += radius;
             if (d > r && r < GROUP_SIN * d) { /* far and small: one cone for all of it */
                 double axis[3] = {centre[0] / d, centre[1] / d, centre[2] / d};
-                spent += mark_cone(grid, axis, asin(r / d), t, b, n, NULL, closed, NULL);
+                spent += mark_cone(grid, axis, asin(r / d), t, b, n, NULL, closed, NULL, 1);
                 continue;
             }
             if (nd->child[1] == UINT32_MAX) {
@@ -899,7 +1037,7 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
                 spent += WORK_TRIANGLE * f->count;
                 if (cone < 0) continue; /* nothing of it above the plane */
                 if (cone && alpha < NEAR_ALPHA) {
-                    spent += mark_cone(grid, axis, alpha, t, b, n, NULL, closed, NULL);
+                    spent += mark_cone(grid, axis, alpha, t, b, n, NULL, closed, NULL, 1);
                     continue;
                 }
                 spent += 2 * WORK_TRIANGLE * f->count; /* each triangle again, and its own triangle or side */
@@ -920,15 +1058,23 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
                     }
                     pv_spherical_polygon st;
                     if (spherical_triangle(bounds, f, i, point, radius + f->pad, &st))
-                        spent += mark_cone(grid, axis, alpha, t, b, n, &st, closed, blocked);
+                        spent += mark_cone(grid, axis, alpha, t, b, n, &st, closed, blocked, 1);
                     else
-                        spent += mark_cone(grid, axis, alpha, t, b, n, NULL, closed, NULL);
+                        spent += mark_cone(grid, axis, alpha, t, b, n, NULL, closed, NULL, 1);
                     /* with its partner, a quad: cells along their shared edge blocked too */
                     const int8_t step = pm->partner[f->first + i];
                     if (blocked && quads && step && i + step < f->count &&
                         spherical_quad(bounds, f, i, i + step, point, n, radius + f->pad, grid, &st, axis, &alpha)) {
                         spent += WORK_TRIANGLE;
-                        spent += mark_cone(grid, axis, alpha, t, b, n, &st, closed, blocked);
+                        spent += mark_cone(grid, axis, alpha, t, b, n, &st, closed, blocked, 0);
+                    }
+                    /* with the triangles it shares an edge with at an angle: the cells across that edge */
+                    for (int k = 0; blocked && quads && k < 3 && pm->folds[f->first + i][k]; ++k) {
+                        const uint32_t other = i + pm->folds[f->first + i][k];
+                        if (other >= f->count) break;
+                        spent += WORK_TRIANGLE;
+                        if (spherical_fold(bounds, f, i, other, point, n, radius + f->pad, grid, &st, axis, &alpha))
+                            spent += mark_cone(grid, axis, alpha, t, b, n, &st, closed, blocked, 0);
                     }
                 }
                 if (failed) {

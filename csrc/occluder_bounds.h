@@ -93,7 +93,9 @@ void pv_open_grid_half_space(const pv_open_grid *grid, const double w[3], const 
  * every origin of the ball, hits one near triangle (a subset of closed: rays
  * there are certain to be blocked; only near, wide clusters are looked at),
  * and if quads is not 0, those in which every such ray hits one of a planar
- * convex quad's two triangles (a few ring queries more per quad in view).
+ * convex quad's two triangles or one of two triangles that share an edge's
+ * end points at an angle (a fold: a wall's corner, by position or by
+ * vertex), a few ring queries more per quad and fold in view.
  * work: on entry, the most work to spend (in ring queries, occluder_bounds.c;
  * UINT64_MAX: no limit); on return, the work spent.  A classification that
  * would cost more stops and closes every cell (nothing proven; the point is

@@ -270,7 +270,7 @@ static void a_cone_proven_clear_is_never_hit(void **state)
  * ball through such a cell meets one of them (brute force over random planar
  * convex quads, near and far, placed by an instance's rotation and scale, and
  * balls of 1 mm and 10 cm); the same two triangles with their own vertex
- * copies (no shared edge) prove none of those cells. */
+ * copies a float step apart (no shared edge) prove none of those cells. */
 static void a_quad_proves_its_diagonal_blocked(void **state)
 {
     (void)state;
@@ -298,11 +298,16 @@ static void a_quad_proves_its_diagonal_blocked(void **state)
         const uint32_t shared[6] = {0, 1, 2, 0, 2, 3}, own[6] = {0, 1, 2, 3, 4, 5};
         for (int k = 0; k < 6; ++k)
             for (int m = 0; m < 3; ++m) copies[3 * k + m] = v[3 * shared[k] + m];
+        /* apart: the second triangle's copies of the diagonal's ends a float step off, no edge in common,
+         * not even by position (which would make a fold) */
+        float apart_copies[18];
+        memcpy(apart_copies, copies, sizeof copies);
+        for (int k = 3; k < 5; ++k) apart_copies[3 * k] = nextafterf(apart_copies[3 * k], INFINITY);
         const double turn = 0.1 * scene, scale = 0.9 + 0.005 * scene, centre[3] = {0, 0, 0};
         const double transform[12] = {scale * cos(turn), -scale * sin(turn), 0, 0.002 * scene,
                                       scale * sin(turn), scale * cos(turn), 0, 0, 0, 0, scale, 0};
         const pv_bounds_placement placement = {0, transform, scene % 2};
-        const pv_bounds_mesh quad = {v, shared, 2}, apart = {copies, own, 2};
+        const pv_bounds_mesh quad = {v, shared, 2}, apart = {apart_copies, own, 2};
         pv_occluder_bounds *with = pv_occluder_bounds_build(&quad, &placement, 1, centre);
         pv_occluder_bounds *without = pv_occluder_bounds_build(&apart, &placement, 1, centre);
         assert_non_null(with);
@@ -356,6 +361,106 @@ static void a_quad_proves_its_diagonal_blocked(void **state)
     assert_true(gained > 0 && gained < tested);
 }
 
+/* Two triangles that share an edge at an angle (a fold: a wall's corner, a
+ * ridge), by the positions of its ends or by its two vertices, prove blocked
+ * cells across that edge, which neither proves alone: every ray from the ball
+ * through such a cell meets one of them.  Brute force over random folds of
+ * every dihedral, near and far, placed by an instance's rotation and scale,
+ * seen from both sides and from within the wedge where one hides behind the
+ * other, with balls of 1 mm and 10 cm; the same triangles a float step apart
+ * prove none of those cells. */
+static void a_fold_proves_the_cells_across_its_edge_blocked(void **state)
+{
+    (void)state;
+    enum { RAYS = 64 };
+    pv_open_grid g;
+    pv_open_grid_init(&g);
+    uint64_t rng = 37;
+    long gained = 0, tested = 0, folds = 0;
+    for (int scene = 0; scene < 200; ++scene) {
+        /* the edge through c along e; the lone corners at distance w from it, turned by a dihedral about it */
+        double c[3], e[3], u[3], w3[3];
+        const double dist = 0.3 + 2.7 * unit_random(&rng), az = 2 * M_PI * unit_random(&rng);
+        const double el = 0.2 + 1.3 * unit_random(&rng), size = 0.3 + 2 * unit_random(&rng);
+        c[0] = dist * cos(el) * cos(az), c[1] = dist * cos(el) * sin(az), c[2] = dist * sin(el);
+        for (int m = 0; m < 3; ++m) e[m] = unit_random(&rng) - 0.5, u[m] = unit_random(&rng) - 0.5;
+        double le = sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]), ue = 0;
+        for (int m = 0; m < 3; ++m) e[m] /= le;
+        for (int m = 0; m < 3; ++m) ue += u[m] * e[m];
+        for (int m = 0; m < 3; ++m) u[m] -= ue * e[m];
+        double lu = sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+        for (int m = 0; m < 3; ++m) u[m] /= lu;
+        w3[0] = e[1] * u[2] - e[2] * u[1], w3[1] = e[2] * u[0] - e[0] * u[2], w3[2] = e[0] * u[1] - e[1] * u[0];
+        const double dihedral = (0.1 + 1.8 * unit_random(&rng)) * M_PI, along = unit_random(&rng) - 0.5;
+        float v[12];
+        for (int m = 0; m < 3; ++m) {
+            v[m] = (float)(c[m] - size * e[m]), v[3 + m] = (float)(c[m] + size * e[m]);
+            v[6 + m] = (float)(c[m] + along * size * e[m] + size * u[m]);
+            v[9 + m] = (float)(c[m] - along * size * e[m] + size * (cos(dihedral) * u[m] + sin(dihedral) * w3[m]));
+        }
+        float copies[18], apart_copies[18];
+        const uint32_t shared[6] = {0, 1, 2, 1, 0, 3}, own[6] = {0, 1, 2, 3, 4, 5};
+        for (int k = 0; k < 6; ++k)
+            for (int m = 0; m < 3; ++m) copies[3 * k + m] = v[3 * shared[k] + m];
+        memcpy(apart_copies, copies, sizeof copies);
+        for (int k = 3; k < 5; ++k) apart_copies[3 * k] = nextafterf(apart_copies[3 * k], INFINITY);
+        const double turn = 0.1 * scene, scale = 0.9 + 0.002 * scene, centre[3] = {0, 0, 0};
+        const double transform[12] = {scale * cos(turn), -scale * sin(turn), 0, 0.002 * scene,
+                                      scale * sin(turn), scale * cos(turn), 0, 0, 0, 0, scale, 0};
+        const pv_bounds_placement placement = {0, transform, scene % 2};
+        /* by index (four vertices) or by position (six copies) */
+        const pv_bounds_mesh fold = scene % 3 ? (pv_bounds_mesh){copies, own, 2} : (pv_bounds_mesh){v, shared, 2};
+        const pv_bounds_mesh apart = {apart_copies, own, 2};
+        pv_occluder_bounds *with = pv_occluder_bounds_build(&fold, &placement, 1, centre);
+        pv_occluder_bounds *without = pv_occluder_bounds_build(&apart, &placement, 1, centre);
+        assert_non_null(with);
+        assert_non_null(without);
+        assert_int_equal(without->meshes[0].folds[0][0], 0);
+        folds += with->meshes[0].folds[0][0] != 0;
+        float placed[18];
+        for (int k = 0; k < 6; ++k)
+            for (int m = 0; m < 3; ++m)
+                placed[3 * k + m] = (float)(transform[4 * m] * copies[3 * k] +
+                                            transform[4 * m + 1] * copies[3 * k + 1] +
+                                            transform[4 * m + 2] * copies[3 * k + 2] + transform[4 * m + 3]);
+        const double point[3] = {0, 0, 0}, n[3] = {0, 0, 1}, t[3] = {1, 0, 0}, b[3] = {0, 1, 0};
+        const double radius = scene % 2 ? 0.1 : 1e-3, clearance = radius / 4;
+        uint64_t closed[PV_OPEN_RINGS], blocked[PV_OPEN_RINGS], closed0[PV_OPEN_RINGS], blocked0[PV_OPEN_RINGS];
+        uint64_t work = UINT64_MAX;
+        pv_occluder_bounds_closed(with, &g, point, t, b, n, radius, clearance, closed, blocked, 1, &work);
+        work = UINT64_MAX;
+        pv_occluder_bounds_closed(without, &g, point, t, b, n, radius, clearance, closed0, blocked0, 1, &work);
+        for (int i = 0; i < PV_OPEN_RINGS; ++i) {
+            assert_true((blocked[i] & ~closed[i]) == 0);
+            for (int j = 0; j < PV_OPEN_SECTORS; ++j) {
+                if (!((blocked[i] >> j) & 1)) continue;
+                gained += !((blocked0[i] >> j) & 1);
+                tested++;
+                for (int r = 0; r < RAYS; ++r) {
+                    double o[3];
+                    do {
+                        for (int m = 0; m < 3; ++m) o[m] = radius * (2 * unit_random(&rng) - 1);
+                    } while (o[0] * o[0] + o[1] * o[1] + o[2] * o[2] > radius * radius || o[2] < clearance);
+                    double uu = (i + (r < 4 ? r % 2 : unit_random(&rng))) / PV_OPEN_RINGS;
+                    double ww = (j + (r < 4 ? r / 2 : unit_random(&rng))) / PV_OPEN_SECTORS, local[3], d[3];
+                    pv_cosine_local(uu < 1 ? uu : 1 - 1e-12, ww, local);
+                    pv_to_world(local, t, b, n, d);
+                    if (!ray_hits(o, d, placed, placed + 3, placed + 6) &&
+                        !ray_hits(o, d, placed + 9, placed + 12, placed + 15))
+                        fail_msg("scene %d: cell (%d, %d) proven blocked, yet ray %d misses both triangles", scene, i,
+                                 j, r);
+                }
+            }
+        }
+        pv_occluder_bounds_destroy(with);
+        pv_occluder_bounds_destroy(without);
+    }
+    printf("  %ld folds, %ld cells proven blocked (%ld of them by a fold alone), every ray hits\n", folds, tested,
+           gained);
+    assert_int_equal(folds, 200);
+    assert_true(gained > 0 && gained < tested);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -364,6 +469,7 @@ int main(void)
         cmocka_unit_test(a_classification_over_its_budget_proves_nothing),
         cmocka_unit_test(a_cone_proven_clear_is_never_hit),
         cmocka_unit_test(a_quad_proves_its_diagonal_blocked),
+        cmocka_unit_test(a_fold_proves_the_cells_across_its_edge_blocked),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
