@@ -713,6 +713,42 @@ static int spherical_triangle(const pv_occluder_bounds *bounds, const leaf *f, u
     return 1;
 }
 
+/* In a proof of blocked cells, the edges that lie in or below the point's
+ * plane (a wall's foot on the face: the lowest ring of a well's floor).  A
+ * ray from an origin at least clearance above that plane that leaves above it
+ * (every cell's directions do) never comes down to such an edge's height
+ * again; so, once it meets ahead the plane of a triangle rising from that
+ * edge (its third corner higher than both ends), it can have missed the
+ * triangle only across the triangle's other edges.  Where the edge's own
+ * plane through the point lies within twice the widest cell of the point's
+ * plane, which it then keeps the cells along the horizon out of, it is
+ * replaced by the half space towards the triangle's plane (no origin within
+ * spread of the point crosses that plane).  That half space holds every
+ * direction to the triangle, so the polygon still bounds what the triangle
+ * can block, and close.  corner: the polygon's corners relative to the
+ * point, edge k from corner k to k + 1 (pad: how far the traced triangles may
+ * lie from these); towards[k]: the third corner of the triangle edge k
+ * belongs to. */
+static void ground_edges(pv_spherical_polygon *polygon, const double *const *corner, const double *const *towards,
+                         const double n[3], double clearance, double pad, double spread, const pv_open_grid *grid)
+{
+    double widest = 0;
+    for (int k = 0; k < polygon->edges; ++k) {
+        const double *p = corner[k], *q = corner[(k + 1) % polygon->edges], *c = towards[k];
+        const double top = fmax(dot(n, p), dot(n, q));
+        if (!(top + pad < clearance) || !(dot(n, c) - pad > top + pad)) continue;
+        if (!(widest > 0))
+            for (int i = 0; i < PV_OPEN_RINGS; ++i) widest = fmax(widest, grid->ring_radius[i]);
+        if (!(dot(polygon->edge[k], n) > cos(2 * widest))) continue; /* far below the horizon: it keeps no cell out */
+        double along[3], up[3], m[3];
+        for (int i = 0; i < 3; ++i) along[i] = q[i] - p[i], up[i] = c[i] - p[i];
+        cross(along, up, m);
+        const double lm = norm(m), distance = lm > 0 ? dot(m, p) / lm : 0; /* of the plane, along m */
+        if (!(fabs(distance) > spread)) continue;
+        for (int i = 0; i < 3; ++i) polygon->edge[k][i] = (distance > 0 ? m[i] : -m[i]) / lm;
+    }
+}
+
 /* What a polygon seen from the point looks like, for polygon_cone. */
 typedef struct polygon_view {
     double length[PV_POLYGON_EDGES], depth[PV_POLYGON_EDGES]; /* each corner's distance; how far each edge's
@@ -776,8 +812,8 @@ static int polygon_cone(const double *const *corner, int count, const polygon_vi
  * watertight there).  Returns 0 when the point is too close to either
  * triangle or the quad, seen from the point, is not clearly convex. */
 static int spherical_quad(const pv_occluder_bounds *bounds, const leaf *f, uint32_t i, uint32_t j,
-                          const double point[3], const double n[3], double spread, const pv_open_grid *grid,
-                          pv_spherical_polygon *out, double axis[3], double *alpha)
+                          const double point[3], const double n[3], double spread, double clearance,
+                          const pv_open_grid *grid, pv_spherical_polygon *out, double axis[3], double *alpha)
 {
     const placed_mesh *pm = &bounds->meshes[bounds->placement_mesh[f->placement]];
     const uint32_t *ta = pm->mesh.triangles + 3 * (size_t)pm->order[f->first + i];
@@ -806,6 +842,8 @@ static int spherical_quad(const pv_occluder_bounds *bounds, const leaf *f, uint3
             return 0;
         for (int c = 0; c < 3; ++c) m[c] = (side2 > 0 ? m[c] : -m[c]) / lm;
     }
+    const double *towards[4] = {corner[3], corner[3], corner[1], corner[1]}; /* each edge's triangle's third corner */
+    ground_edges(out, corner, towards, n, clearance, f->pad, spread, grid);
     polygon_view view;
     if (!polygon_view_of(corner, 4, out, n, grid, &view)) return 0;
     double gap = fmin(distance_to_triangle(v[0][0], v[0][1], v[0][2]), distance_to_triangle(v[1][0], v[1][1], v[1][2]));
@@ -835,8 +873,8 @@ static int spherical_quad(const pv_occluder_bounds *bounds, const leaf *f, uint3
  * the fold seen from the point is too narrow to hold a cell, or its corners
  * are spread wider than a hemisphere. */
 static int spherical_fold(const pv_occluder_bounds *bounds, const leaf *f, uint32_t i, uint32_t j,
-                          const double point[3], const double n[3], double spread, const pv_open_grid *grid,
-                          pv_spherical_polygon *out, double axis[3], double *alpha)
+                          const double point[3], const double n[3], double spread, double clearance,
+                          const pv_open_grid *grid, pv_spherical_polygon *out, double axis[3], double *alpha)
 {
     const placed_mesh *pm = &bounds->meshes[bounds->placement_mesh[f->placement]];
     int ki, kj;
@@ -863,6 +901,7 @@ static int spherical_fold(const pv_occluder_bounds *bounds, const leaf *f, uint3
         if (!(lm > 0) || !(fabs(side) > 1e-9 * lm * norm(towards[k]))) return 0; /* seen edge-on */
         for (int c = 0; c < 3; ++c) m[c] = (side > 0 ? m[c] : -m[c]) / lm;
     }
+    ground_edges(out, corner, towards, n, clearance, f->pad, spread, grid);
     polygon_view view;
     if (!polygon_view_of(corner, 4, out, n, grid, &view)) return 0;
     const double gap =
@@ -1057,14 +1096,25 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
                         alpha = M_PI / 2;
                     }
                     pv_spherical_polygon st;
-                    if (spherical_triangle(bounds, f, i, point, radius + f->pad, &st))
+                    if (spherical_triangle(bounds, f, i, point, radius + f->pad, &st)) {
+                        if (blocked) { /* a foot on the face (ground_edges) */
+                            double v[3][3];
+                            for (int k = 0; k < 3; ++k) {
+                                leaf_vertex(bounds, f, i, k, v[k]);
+                                for (int c = 0; c < 3; ++c) v[k][c] -= point[c];
+                            }
+                            const double *corner[3] = {v[0], v[1], v[2]}, *towards[3] = {v[2], v[0], v[1]};
+                            ground_edges(&st, corner, towards, n, clearance_level, f->pad, radius + f->pad, grid);
+                        }
                         spent += mark_cone(grid, axis, alpha, t, b, n, &st, closed, blocked, 1);
-                    else
+                    } else {
                         spent += mark_cone(grid, axis, alpha, t, b, n, NULL, closed, NULL, 1);
+                    }
                     /* with its partner, a quad: cells along their shared edge blocked too */
                     const int8_t step = pm->partner[f->first + i];
                     if (blocked && quads && step && i + step < f->count &&
-                        spherical_quad(bounds, f, i, i + step, point, n, radius + f->pad, grid, &st, axis, &alpha)) {
+                        spherical_quad(bounds, f, i, i + step, point, n, radius + f->pad, clearance_level, grid, &st,
+                                       axis, &alpha)) {
                         spent += WORK_TRIANGLE;
                         spent += mark_cone(grid, axis, alpha, t, b, n, &st, closed, blocked, 0);
                     }
@@ -1073,7 +1123,8 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
                         const uint32_t other = i + pm->folds[f->first + i][k];
                         if (other >= f->count) break;
                         spent += WORK_TRIANGLE;
-                        if (spherical_fold(bounds, f, i, other, point, n, radius + f->pad, grid, &st, axis, &alpha))
+                        if (spherical_fold(bounds, f, i, other, point, n, radius + f->pad, clearance_level, grid, &st,
+                                           axis, &alpha))
                             spent += mark_cone(grid, axis, alpha, t, b, n, &st, closed, blocked, 0);
                     }
                 }

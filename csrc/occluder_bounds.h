@@ -95,7 +95,9 @@ void pv_open_grid_half_space(const pv_open_grid *grid, const double w[3], const 
  * and if quads is not 0, those in which every such ray hits one of a planar
  * convex quad's two triangles or one of two triangles that share an edge's
  * end points at an angle (a fold: a wall's corner, by position or by
- * vertex), a few ring queries more per quad and fold in view.
+ * vertex), a few ring queries more per quad and fold in view.  Proofs of
+ * blocked cells take the ray origins to lie at least `clearance` above the
+ * plane (a wall's foot on the face then blocks the cells along the horizon).
  * work: on entry, the most work to spend (in ring queries, occluder_bounds.c;
  * UINT64_MAX: no limit); on return, the work spent.  A classification that
  * would cost more stops and closes every cell (nothing proven; the point is

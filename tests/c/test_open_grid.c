@@ -461,6 +461,70 @@ static void a_fold_proves_the_cells_across_its_edge_blocked(void **state)
     assert_true(gained > 0 && gained < tested);
 }
 
+/* A wall standing on the face (its foot in or below the point's plane) proves
+ * blocked the cells along the horizon under it, which the plane through the
+ * point and its foot, a hair below the horizon, kept out (ground_edges).
+ * Brute force over random walls of one triangle or a quad, leaning in or
+ * out, their feet on the plane or a little below it, near and far, with
+ * balls of 1 mm, 1 cm and 10 cm and origins at least the clearance above the
+ * plane: every ray from the ball through every cell proven blocked meets the
+ * wall, and cells of the lowest ring are proven. */
+static void a_wall_on_the_face_proves_its_foot_blocked(void **state)
+{
+    (void)state;
+    enum { RAYS = 64 };
+    pv_open_grid g;
+    pv_open_grid_init(&g);
+    uint64_t rng = 41;
+    long tested = 0, lowest = 0;
+    for (int scene = 0; scene < 150; ++scene) {
+        const double dist = 0.05 + 3 * unit_random(&rng), az = 2 * M_PI * unit_random(&rng);
+        const double half = 0.1 + 2 * unit_random(&rng), height = 0.1 + 2 * unit_random(&rng);
+        const double lean = (unit_random(&rng) - 0.5) * 1.2, foot = scene % 3 ? 0 : -0.05 * unit_random(&rng);
+        /* the foot along the tangent of the circle at dist, the top leaning towards or away from the point */
+        const double cx = dist * cos(az), cy = dist * sin(az), tx = -sin(az), ty = cos(az);
+        const double top_x = cx + height * sin(lean) * cos(az), top_y = cy + height * sin(lean) * sin(az);
+        float v[12] = {(float)(cx - half * tx), (float)(cy - half * ty), (float)foot,
+                       (float)(cx + half * tx), (float)(cy + half * ty), (float)foot,
+                       (float)(top_x + half * tx), (float)(top_y + half * ty), (float)(height * cos(lean)),
+                       (float)(top_x - half * tx), (float)(top_y - half * ty), (float)(height * cos(lean))};
+        const int quad = scene % 2;
+        const uint32_t tri[6] = {0, 1, 2, 0, 2, 3};
+        const double identity[12] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0}, centre[3] = {0, 0, 0};
+        const pv_bounds_placement placement = {0, identity, 1};
+        const pv_bounds_mesh mesh = {v, tri, quad ? 2u : 1u};
+        pv_occluder_bounds *bounds = pv_occluder_bounds_build(&mesh, &placement, 1, centre);
+        assert_non_null(bounds);
+        const double point[3] = {0, 0, 0}, n[3] = {0, 0, 1}, t[3] = {1, 0, 0}, b[3] = {0, 1, 0};
+        const double radius = scene % 3 == 0 ? 1e-3 : scene % 3 == 1 ? 1e-2 : 0.1, clearance = radius / 4;
+        uint64_t closed[PV_OPEN_RINGS], blocked[PV_OPEN_RINGS], work = UINT64_MAX;
+        pv_occluder_bounds_closed(bounds, &g, point, t, b, n, radius, clearance, closed, blocked, 1, &work);
+        for (int i = 0; i < PV_OPEN_RINGS; ++i) {
+            assert_true((blocked[i] & ~closed[i]) == 0);
+            for (int j = 0; j < PV_OPEN_SECTORS; ++j) {
+                if (!((blocked[i] >> j) & 1)) continue;
+                tested++;
+                lowest += i == PV_OPEN_RINGS - 1;
+                for (int r = 0; r < RAYS; ++r) {
+                    double o[3];
+                    do {
+                        for (int m = 0; m < 3; ++m) o[m] = radius * (2 * unit_random(&rng) - 1);
+                    } while (o[0] * o[0] + o[1] * o[1] + o[2] * o[2] > radius * radius || o[2] < clearance);
+                    double uu = (i + (r < 4 ? r % 2 : unit_random(&rng))) / PV_OPEN_RINGS;
+                    double ww = (j + (r < 4 ? r / 2 : unit_random(&rng))) / PV_OPEN_SECTORS, local[3], d[3];
+                    pv_cosine_local(uu < 1 ? uu : 1 - 1e-12, ww, local);
+                    pv_to_world(local, t, b, n, d);
+                    if (!ray_hits(o, d, v, v + 3, v + 6) && !(quad && ray_hits(o, d, v, v + 6, v + 9)))
+                        fail_msg("scene %d: cell (%d, %d) proven blocked, yet ray %d misses the wall", scene, i, j, r);
+                }
+            }
+        }
+        pv_occluder_bounds_destroy(bounds);
+    }
+    printf("  %ld cells proven blocked (%ld of them in the lowest ring), every ray hits\n", tested, lowest);
+    assert_true(20 * lowest > tested); /* 6.8 %; without the feet's proof 0.8 % (135 of 16248) */
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -470,6 +534,7 @@ int main(void)
         cmocka_unit_test(a_cone_proven_clear_is_never_hit),
         cmocka_unit_test(a_quad_proves_its_diagonal_blocked),
         cmocka_unit_test(a_fold_proves_the_cells_across_its_edge_blocked),
+        cmocka_unit_test(a_wall_on_the_face_proves_its_foot_blocked),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
