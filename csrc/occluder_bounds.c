@@ -873,8 +873,10 @@ static int spherical_quad(const pv_occluder_bounds *bounds, const leaf *f, uint3
  * the fold seen from the point is too narrow to hold a cell, or its corners
  * are spread wider than a hemisphere. */
 static int spherical_fold(const pv_occluder_bounds *bounds, const leaf *f, uint32_t i, uint32_t j,
-                          const double point[3], const double n[3], double spread, double clearance,
-                          const pv_open_grid *grid, pv_spherical_polygon *out, double axis[3], double *alpha)
+                          const double point[3], const double t[3], const double b[3], const double n[3],
+                          double spread, double clearance, const pv_open_grid *grid,
+                          const uint64_t blocked[PV_OPEN_RINGS], pv_spherical_polygon *out, double axis[3],
+                          double *alpha)
 {
     const placed_mesh *pm = &bounds->meshes[bounds->placement_mesh[f->placement]];
     int ki, kj;
@@ -884,15 +886,23 @@ static int spherical_fold(const pv_occluder_bounds *bounds, const leaf *f, uint3
         leaf_vertex(bounds, f, i, k, v[0][k]), leaf_vertex(bounds, f, j, k, v[1][k]);
         for (int c = 0; c < 3; ++c) v[0][k][c] -= point[c], v[1][k][c] -= point[c];
     }
-    const double *e1 = v[0][ki], *e2 = v[0][(ki + 1) % 3], *a = v[0][(ki + 2) % 3], *b = v[1][(kj + 2) % 3];
+    const double *e1 = v[0][ki], *e2 = v[0][(ki + 1) % 3], *a = v[0][(ki + 2) % 3], *lone = v[1][(kj + 2) % 3];
+    /* the cell of the edge's midpoint already proven (the triangles around it a flat piece of a wall that
+     * other proofs cover): most likely nothing to add, and the ring queries are saved */
+    const double mid[3] = {0.5 * (e1[0] + e2[0]), 0.5 * (e1[1] + e2[1]), 0.5 * (e1[2] + e2[2])}, length = norm(mid);
+    if (length > 0 && dot(mid, n) > 0) {
+        const double x = dot(mid, t) / length, y = dot(mid, b) / length;
+        const int ring = (int)fmin(PV_OPEN_RINGS - 1, (x * x + y * y) * PV_OPEN_RINGS);
+        if ((blocked[ring] >> pv_open_grid_sector(grid, x, y)) & 1) return 0;
+    }
     double edge[3], to_a[3], to_b[3], na[3], nb[3];
-    for (int c = 0; c < 3; ++c) edge[c] = e2[c] - e1[c], to_a[c] = a[c] - e1[c], to_b[c] = b[c] - e1[c];
+    for (int c = 0; c < 3; ++c) edge[c] = e2[c] - e1[c], to_a[c] = a[c] - e1[c], to_b[c] = lone[c] - e1[c];
     cross(edge, to_a, na), cross(edge, to_b, nb);
     /* n_X . (o - e1) for the origin o: the side of X of the plane through o and the edge, negated */
     const double sa = -dot(na, e1), sb = -dot(nb, e1);
     if (!(sa * sb < 0) || !(fabs(sa) > spread * norm(na)) || !(fabs(sb) > spread * norm(nb))) return 0;
     /* the outer edges in turn (a e1, e1 b, b e2, e2 a), each plane's normal towards its own triangle */
-    const double *corner[4] = {a, e1, b, e2}, *towards[4] = {e2, e2, e1, e1};
+    const double *corner[4] = {a, e1, lone, e2}, *towards[4] = {e2, e2, e1, e1};
     out->edges = 4;
     for (int k = 0; k < 4; ++k) {
         double *m = out->edge[k];
@@ -1015,6 +1025,14 @@ static int leaf_cone(const pv_occluder_bounds *bounds, const leaf *f, uint32_t f
 #define WORK_NODE 2
 #define WORK_TRIANGLE 4
 
+/* How many cells are proven blocked. */
+static uint32_t blocked_count(const uint64_t blocked[PV_OPEN_RINGS])
+{
+    uint32_t count = 0;
+    for (int i = 0; i < PV_OPEN_RINGS; ++i) count += (uint32_t)__builtin_popcountll(blocked[i]);
+    return count;
+}
+
 /* Every cell closed and none blocked: nothing proven. */
 static void close_all(uint64_t closed[PV_OPEN_RINGS], uint64_t blocked[PV_OPEN_RINGS])
 {
@@ -1096,6 +1114,7 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
                         alpha = M_PI / 2;
                     }
                     pv_spherical_polygon st;
+                    int proven = 0; /* cells this triangle proved blocked on its own */
                     if (spherical_triangle(bounds, f, i, point, radius + f->pad, &st)) {
                         if (blocked) { /* a foot on the face (ground_edges) */
                             double v[3][3];
@@ -1106,7 +1125,9 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
                             const double *corner[3] = {v[0], v[1], v[2]}, *towards[3] = {v[2], v[0], v[1]};
                             ground_edges(&st, corner, towards, n, clearance_level, f->pad, radius + f->pad, grid);
                         }
+                        const uint32_t before = blocked ? blocked_count(blocked) : 0;
                         spent += mark_cone(grid, axis, alpha, t, b, n, &st, closed, blocked, 1);
+                        proven = blocked && blocked_count(blocked) > before;
                     } else {
                         spent += mark_cone(grid, axis, alpha, t, b, n, NULL, closed, NULL, 1);
                     }
@@ -1118,13 +1139,15 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
                         spent += WORK_TRIANGLE;
                         spent += mark_cone(grid, axis, alpha, t, b, n, &st, closed, blocked, 0);
                     }
-                    /* with the triangles it shares an edge with at an angle: the cells across that edge */
-                    for (int k = 0; blocked && quads && k < 3 && pm->folds[f->first + i][k]; ++k) {
+                    /* with the triangles it shares an edge with at an angle: the cells across that edge (where it
+                     * proved none on its own, it is too small, seen from here, for a fold of it to hold one: on
+                     * the calculator's keys nine tries in ten were of those, and cost a third of the work) */
+                    for (int k = 0; proven && quads && k < 3 && pm->folds[f->first + i][k]; ++k) {
                         const uint32_t other = i + pm->folds[f->first + i][k];
                         if (other >= f->count) break;
                         spent += WORK_TRIANGLE;
-                        if (spherical_fold(bounds, f, i, other, point, n, radius + f->pad, clearance_level, grid, &st,
-                                           axis, &alpha))
+                        if (spherical_fold(bounds, f, i, other, point, t, b, n, radius + f->pad, clearance_level, grid,
+                                           blocked, &st, axis, &alpha))
                             spent += mark_cone(grid, axis, alpha, t, b, n, &st, closed, blocked, 0);
                     }
                 }
