@@ -40,6 +40,8 @@ CASES = {
     "curved, uniform sky, draft": ("curved", None, "uniform", False, "draft", "auto"),
     "curved, uniform sky, final": ("curved", None, "uniform", False, "final", "auto"),
     "dwelling, uniform sky, preview": ("dwelling", 0.05, "uniform", False, "preview", "auto"),
+    # the recess of docs/cycles.md, under the dome its AO bake sees
+    "calculator, uniform sky, preview": ("calculator", None, "uniform", False, "preview", "auto"),
 }
 
 

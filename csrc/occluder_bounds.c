@@ -611,13 +611,15 @@ typedef struct pv_spherical_polygon {
  * centre is that far inside. */
 /* closing 0: only proves cells blocked, closing none but those (a quad's or
  * a fold's triangles have closed, each in its own cone, every cell they can
- * reach).  Returns the ring queries it made (its work, WORK_* below). */
+ * reach).  proved (if not NULL): set to whether it proved any cell not proven
+ * before.  Returns the ring queries it made (its work, WORK_* below). */
 static uint32_t mark_cone(const pv_open_grid *grid, const double axis[3], double alpha, const double t[3],
                           const double b[3], const double n[3], const pv_spherical_polygon *triangle,
-                          uint64_t closed[PV_OPEN_RINGS], uint64_t blocked[PV_OPEN_RINGS], int closing)
+                          uint64_t closed[PV_OPEN_RINGS], uint64_t blocked[PV_OPEN_RINGS], int closing, int *proved)
 {
     enum { R = PV_OPEN_RINGS };
     uint32_t queries = 0;
+    if (proved) *proved = 0;
     alpha += DIRECTION_MARGIN;
     const double a[3] = {dot(axis, t), dot(axis, b), dot(axis, n)};
     const ring_plane cone = ring_plane_of(grid, a);
@@ -654,6 +656,7 @@ static uint32_t mark_cone(const pv_open_grid *grid, const double axis[3], double
                     inside &= ring_sectors(grid, i, &edge[k], -side, 0);
                 blocked[i] |= inside;
                 closed[i] |= inside;
+                if (proved && inside) *proved = 1;
             }
         }
         if (closing) closed[i] |= bits;
@@ -687,12 +690,11 @@ static double distance_to_triangle(const double a[3], const double b[3], const d
 /* The spherical triangle of directions from the point to triangle i of a
  * leaf: its edge planes through the point, normals pointing inwards, and
  * delta, how far an origin within spread of the point turns a direction to
- * it.  Returns 0 when the point is (nearly) in the triangle's plane or too
- * close to it for delta. */
+ * it; v: the triangle's corners relative to the point.  Returns 0 when the
+ * point is (nearly) in the triangle's plane or too close to it for delta. */
 static int spherical_triangle(const pv_occluder_bounds *bounds, const leaf *f, uint32_t i, const double point[3],
-                              double spread, pv_spherical_polygon *out)
+                              double spread, pv_spherical_polygon *out, double v[3][3])
 {
-    double v[3][3];
     for (int k = 0; k < 3; ++k) {
         leaf_vertex(bounds, f, i, k, v[k]);
         for (int c = 0; c < 3; ++c) v[k][c] -= point[c];
@@ -1025,14 +1027,6 @@ static int leaf_cone(const pv_occluder_bounds *bounds, const leaf *f, uint32_t f
 #define WORK_NODE 2
 #define WORK_TRIANGLE 4
 
-/* How many cells are proven blocked. */
-static uint32_t blocked_count(const uint64_t blocked[PV_OPEN_RINGS])
-{
-    uint32_t count = 0;
-    for (int i = 0; i < PV_OPEN_RINGS; ++i) count += (uint32_t)__builtin_popcountll(blocked[i]);
-    return count;
-}
-
 /* Every cell closed and none blocked: nothing proven. */
 static void close_all(uint64_t closed[PV_OPEN_RINGS], uint64_t blocked[PV_OPEN_RINGS])
 {
@@ -1083,7 +1077,7 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
             r += radius;
             if (d > r && r < GROUP_SIN * d) { /* far and small: one cone for all of it */
                 double axis[3] = {centre[0] / d, centre[1] / d, centre[2] / d};
-                spent += mark_cone(grid, axis, asin(r / d), t, b, n, NULL, closed, NULL, 1);
+                spent += mark_cone(grid, axis, asin(r / d), t, b, n, NULL, closed, NULL, 1, NULL);
                 continue;
             }
             if (nd->child[1] == UINT32_MAX) {
@@ -1094,7 +1088,7 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
                 spent += WORK_TRIANGLE * f->count;
                 if (cone < 0) continue; /* nothing of it above the plane */
                 if (cone && alpha < NEAR_ALPHA) {
-                    spent += mark_cone(grid, axis, alpha, t, b, n, NULL, closed, NULL, 1);
+                    spent += mark_cone(grid, axis, alpha, t, b, n, NULL, closed, NULL, 1, NULL);
                     continue;
                 }
                 spent += 2 * WORK_TRIANGLE * f->count; /* each triangle again, and its own triangle or side */
@@ -1115,21 +1109,15 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
                     }
                     pv_spherical_polygon st;
                     int proven = 0; /* cells this triangle proved blocked on its own */
-                    if (spherical_triangle(bounds, f, i, point, radius + f->pad, &st)) {
+                    double v[3][3]; /* its corners, relative to the point */
+                    if (spherical_triangle(bounds, f, i, point, radius + f->pad, &st, v)) {
                         if (blocked) { /* a foot on the face (ground_edges) */
-                            double v[3][3];
-                            for (int k = 0; k < 3; ++k) {
-                                leaf_vertex(bounds, f, i, k, v[k]);
-                                for (int c = 0; c < 3; ++c) v[k][c] -= point[c];
-                            }
                             const double *corner[3] = {v[0], v[1], v[2]}, *towards[3] = {v[2], v[0], v[1]};
                             ground_edges(&st, corner, towards, n, clearance_level, f->pad, radius + f->pad, grid);
                         }
-                        const uint32_t before = blocked ? blocked_count(blocked) : 0;
-                        spent += mark_cone(grid, axis, alpha, t, b, n, &st, closed, blocked, 1);
-                        proven = blocked && blocked_count(blocked) > before;
+                        spent += mark_cone(grid, axis, alpha, t, b, n, &st, closed, blocked, 1, &proven);
                     } else {
-                        spent += mark_cone(grid, axis, alpha, t, b, n, NULL, closed, NULL, 1);
+                        spent += mark_cone(grid, axis, alpha, t, b, n, NULL, closed, NULL, 1, NULL);
                     }
                     /* with its partner, a quad: cells along their shared edge blocked too */
                     const int8_t step = pm->partner[f->first + i];
@@ -1137,7 +1125,7 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
                         spherical_quad(bounds, f, i, i + step, point, n, radius + f->pad, clearance_level, grid, &st,
                                        axis, &alpha)) {
                         spent += WORK_TRIANGLE;
-                        spent += mark_cone(grid, axis, alpha, t, b, n, &st, closed, blocked, 0);
+                        spent += mark_cone(grid, axis, alpha, t, b, n, &st, closed, blocked, 0, NULL);
                     }
                     /* with the triangles it shares an edge with at an angle: the cells across that edge (where it
                      * proved none on its own, it is too small, seen from here, for a fold of it to hold one: on
@@ -1148,7 +1136,7 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
                         spent += WORK_TRIANGLE;
                         if (spherical_fold(bounds, f, i, other, point, t, b, n, radius + f->pad, clearance_level, grid,
                                            blocked, &st, axis, &alpha))
-                            spent += mark_cone(grid, axis, alpha, t, b, n, &st, closed, blocked, 0);
+                            spent += mark_cone(grid, axis, alpha, t, b, n, &st, closed, blocked, 0, NULL);
                     }
                 }
                 if (failed) {
@@ -1190,7 +1178,8 @@ static int triangle_misses_cone(const pv_occluder_bounds *bounds, const leaf *f,
     int cone = leaf_cone(bounds, f, i, i + 1, point, n, level, rho, cone_axis, &alpha, &gap);
     if (cone < 0 || (cone && angle_between(axis, cone_axis) > alpha + reach)) return 1;
     pv_spherical_polygon st;
-    if (spherical_triangle(bounds, f, i, point, rho + f->pad, &st))
+    double v[3][3];
+    if (spherical_triangle(bounds, f, i, point, rho + f->pad, &st, v))
         for (int k = 0; k < 3; ++k)
             if (angle_between(axis, st.edge[k]) > M_PI / 2 + st.delta + reach) return 1;
     double side[3];
