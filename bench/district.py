@@ -427,8 +427,10 @@ def write_report(args, info, n, points, sample, build_on, build_off, sub_on, sub
         "(or, triangle by triangle, the half space towards each plane). The cones are rasterised onto 32 x 64 "
         "cells of the cosine-warped square. Cells left open need no ray; under this piecewise-uniform sky an "
         "open cell's light is exact (pi L / 2048 / E_ref), and that of a cell in which every ray from every "
-        "origin of the texel hits one near triangle, or one of the two triangles of a planar convex quad (the "
-        "wall and roof grids' squares: their shared diagonal), is zero, and the samples, pilot included, go "
+        "origin of the texel hits one near triangle, one of the two triangles of a planar convex quad (the "
+        "wall and roof grids' squares: their shared diagonal), one of two near triangles that share an edge "
+        "(a fold: a grid line, a box's corner), or a wall standing on the texel's plane (down to the horizon "
+        "under its foot: a chimney on the roof), is zero, and the samples, pilot included, go "
         "to the other cells only. `pvacc_scene_set_occluder_bounds(scene, 0)` traces every ray as before.", "",
         "## What the extremes' budget does (csrc/job.c, `pvacc_job_set_extreme_budget`)", "",
         "A cell's min and max are those of its texels' true values: the texels that could hold them (within 3 "

@@ -611,8 +611,8 @@ typedef struct pv_spherical_polygon {
  * centre is that far inside. */
 /* closing 0: only proves cells blocked, closing none but those (a quad's or
  * a fold's triangles have closed, each in its own cone, every cell they can
- * reach).  proved (if not NULL): set to whether it proved any cell not proven
- * before.  Returns the ring queries it made (its work, WORK_* below). */
+ * reach).  proved (if not NULL): set to whether any cell it can reach is
+ * proven blocked, by it or before.  Returns the ring queries it made (its work, WORK_* below). */
 static uint32_t mark_cone(const pv_open_grid *grid, const double axis[3], double alpha, const double t[3],
                           const double b[3], const double n[3], const pv_spherical_polygon *triangle,
                           uint64_t closed[PV_OPEN_RINGS], uint64_t blocked[PV_OPEN_RINGS], int closing, int *proved)
@@ -652,6 +652,7 @@ static uint32_t mark_cone(const pv_open_grid *grid, const double axis[3], double
             if (blocked) { /* inside every edge's half space by more than the cell's radius and delta (and
                             * not proven yet: those need no second proof) */
                 uint64_t inside = bits & ~blocked[i];
+                if (proved && (bits & blocked[i])) *proved = 1;
                 for (int k = 0; k < triangle->edges && inside; ++k, ++queries)
                     inside &= ring_sectors(grid, i, &edge[k], -side, 0);
                 blocked[i] |= inside;
@@ -1108,7 +1109,7 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
                         alpha = M_PI / 2;
                     }
                     pv_spherical_polygon st;
-                    int proven = 0; /* cells this triangle proved blocked on its own */
+                    int proven = 0; /* cells this triangle reaches proven blocked, by it or before */
                     double v[3][3]; /* its corners, relative to the point */
                     if (spherical_triangle(bounds, f, i, point, radius + f->pad, &st, v)) {
                         if (blocked) { /* a foot on the face (ground_edges) */
@@ -1127,8 +1128,8 @@ uint32_t pv_occluder_bounds_closed(const pv_occluder_bounds *bounds, const pv_op
                         spent += WORK_TRIANGLE;
                         spent += mark_cone(grid, axis, alpha, t, b, n, &st, closed, blocked, 0, NULL);
                     }
-                    /* with the triangles it shares an edge with at an angle: the cells across that edge (where it
-                     * proved none on its own, it is too small, seen from here, for a fold of it to hold one: on
+                    /* with the triangles it shares an edge with at an angle: the cells across that edge (where no
+                     * cell it reaches is proven, it is too small, seen from here, for a fold of it to hold one: on
                      * the calculator's keys nine tries in ten were of those, and cost a third of the work) */
                     for (int k = 0; proven && quads && k < 3 && pm->folds[f->first + i][k]; ++k) {
                         const uint32_t other = i + pm->folds[f->first + i][k];
