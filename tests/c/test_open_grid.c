@@ -167,6 +167,43 @@ static int ray_hits(const double o[3], const double d[3], const float *a, const 
     return u >= 0 && v >= 0 && u + v <= 1 && s > 0;
 }
 
+/* Brute force for the proofs of blocked cells, made in the frame x y z at the
+ * origin: every one of PROOF_RAYS rays from random origins throughout the
+ * ball of `radius`, at least `clearance` above the plane, through each cell
+ * proven blocked (its corners among the directions) meets one of `count`
+ * triangles (9 floats each).  Adds to *tested the cells checked and to
+ * *gained those not proven in `before`. */
+enum { PROOF_RAYS = 64 };
+static void every_ray_hits(const uint64_t blocked[PV_OPEN_RINGS], const uint64_t closed[PV_OPEN_RINGS],
+                           const uint64_t before[PV_OPEN_RINGS], const float *triangles, int count, double radius,
+                           double clearance, uint64_t *rng, int scene, long *tested, long *gained)
+{
+    const double t[3] = {1, 0, 0}, b[3] = {0, 1, 0}, n[3] = {0, 0, 1};
+    for (int i = 0; i < PV_OPEN_RINGS; ++i) {
+        assert_true((blocked[i] & ~closed[i]) == 0);
+        for (int j = 0; j < PV_OPEN_SECTORS; ++j) {
+            if (!((blocked[i] >> j) & 1)) continue;
+            *gained += !((before[i] >> j) & 1);
+            (*tested)++;
+            for (int r = 0; r < PROOF_RAYS; ++r) {
+                double o[3];
+                do {
+                    for (int m = 0; m < 3; ++m) o[m] = radius * (2 * unit_random(rng) - 1);
+                } while (o[0] * o[0] + o[1] * o[1] + o[2] * o[2] > radius * radius || o[2] < clearance);
+                double u = (i + (r < 4 ? r % 2 : unit_random(rng))) / PV_OPEN_RINGS;
+                double w = (j + (r < 4 ? r / 2 : unit_random(rng))) / PV_OPEN_SECTORS, local[3], d[3];
+                pv_cosine_local(u < 1 ? u : 1 - 1e-12, w, local);
+                pv_to_world(local, t, b, n, d);
+                int hit = 0;
+                for (int k = 0; k < count && !hit; ++k)
+                    hit = ray_hits(o, d, triangles + 9 * k, triangles + 9 * k + 3, triangles + 9 * k + 6);
+                if (!hit)
+                    fail_msg("scene %d: cell (%d, %d) proven blocked, yet ray %d misses every triangle", scene, i, j, r);
+            }
+        }
+    }
+}
+
 /* pv_occluder_bounds_cone_clear: a cone proven clear is never hit by rays
  * from the ball (brute force over random scenes, placed by an instance's
  * rotation and scale, points, ball sizes and cones of one and five suns), it
@@ -274,7 +311,6 @@ static void a_cone_proven_clear_is_never_hit(void **state)
 static void a_quad_proves_its_diagonal_blocked(void **state)
 {
     (void)state;
-    enum { RAYS = 64 };
     pv_open_grid g;
     pv_open_grid_init(&g);
     uint64_t rng = 29;
@@ -329,31 +365,9 @@ static void a_quad_proves_its_diagonal_blocked(void **state)
         work = UINT64_MAX;
         pv_occluder_bounds_closed(with, &g, point, t, b, n, radius, clearance, closed_off, blocked_off, 0, &work);
         assert_memory_equal(blocked_off, blocked0, sizeof blocked0);
-        for (int i = 0; i < PV_OPEN_RINGS; ++i) {
+        for (int i = 0; i < PV_OPEN_RINGS; ++i)
             assert_true((blocked[i] & blocked0[i]) == blocked0[i]); /* the quad only adds */
-            assert_true((blocked[i] & ~closed[i]) == 0);
-            for (int j = 0; j < PV_OPEN_SECTORS; ++j) {
-                if (!((blocked[i] >> j) & 1)) continue;
-                gained += !((blocked0[i] >> j) & 1);
-                tested++;
-                for (int r = 0; r < RAYS; ++r) {
-                    /* an origin throughout the ball above the clearance, a direction anywhere in the cell (its
-                     * corners among them) */
-                    double o[3];
-                    do {
-                        for (int m = 0; m < 3; ++m) o[m] = radius * (2 * unit_random(&rng) - 1);
-                    } while (o[0] * o[0] + o[1] * o[1] + o[2] * o[2] > radius * radius || o[2] < clearance);
-                    double u = (i + (r < 4 ? r % 2 : unit_random(&rng))) / PV_OPEN_RINGS;
-                    double w = (j + (r < 4 ? r / 2 : unit_random(&rng))) / PV_OPEN_SECTORS, local[3], d[3];
-                    pv_cosine_local(u < 1 ? u : 1 - 1e-12, w, local);
-                    pv_to_world(local, t, b, n, d);
-                    if (!ray_hits(o, d, placed, placed + 3, placed + 6) &&
-                        !ray_hits(o, d, placed + 9, placed + 12, placed + 15))
-                        fail_msg("scene %d: cell (%d, %d) proven blocked, yet ray %d misses both triangles", scene, i,
-                                 j, r);
-                }
-            }
-        }
+        every_ray_hits(blocked, closed, blocked0, placed, 2, radius, clearance, &rng, scene, &tested, &gained);
         pv_occluder_bounds_destroy(with);
         pv_occluder_bounds_destroy(without);
     }
@@ -372,7 +386,6 @@ static void a_quad_proves_its_diagonal_blocked(void **state)
 static void a_fold_proves_the_cells_across_its_edge_blocked(void **state)
 {
     (void)state;
-    enum { RAYS = 64 };
     pv_open_grid g;
     pv_open_grid_init(&g);
     uint64_t rng = 37;
@@ -430,28 +443,7 @@ static void a_fold_proves_the_cells_across_its_edge_blocked(void **state)
         pv_occluder_bounds_closed(with, &g, point, t, b, n, radius, clearance, closed, blocked, 1, &work);
         work = UINT64_MAX;
         pv_occluder_bounds_closed(without, &g, point, t, b, n, radius, clearance, closed0, blocked0, 1, &work);
-        for (int i = 0; i < PV_OPEN_RINGS; ++i) {
-            assert_true((blocked[i] & ~closed[i]) == 0);
-            for (int j = 0; j < PV_OPEN_SECTORS; ++j) {
-                if (!((blocked[i] >> j) & 1)) continue;
-                gained += !((blocked0[i] >> j) & 1);
-                tested++;
-                for (int r = 0; r < RAYS; ++r) {
-                    double o[3];
-                    do {
-                        for (int m = 0; m < 3; ++m) o[m] = radius * (2 * unit_random(&rng) - 1);
-                    } while (o[0] * o[0] + o[1] * o[1] + o[2] * o[2] > radius * radius || o[2] < clearance);
-                    double uu = (i + (r < 4 ? r % 2 : unit_random(&rng))) / PV_OPEN_RINGS;
-                    double ww = (j + (r < 4 ? r / 2 : unit_random(&rng))) / PV_OPEN_SECTORS, local[3], d[3];
-                    pv_cosine_local(uu < 1 ? uu : 1 - 1e-12, ww, local);
-                    pv_to_world(local, t, b, n, d);
-                    if (!ray_hits(o, d, placed, placed + 3, placed + 6) &&
-                        !ray_hits(o, d, placed + 9, placed + 12, placed + 15))
-                        fail_msg("scene %d: cell (%d, %d) proven blocked, yet ray %d misses both triangles", scene, i,
-                                 j, r);
-                }
-            }
-        }
+        every_ray_hits(blocked, closed, blocked0, placed, 2, radius, clearance, &rng, scene, &tested, &gained);
         pv_occluder_bounds_destroy(with);
         pv_occluder_bounds_destroy(without);
     }
@@ -472,7 +464,6 @@ static void a_fold_proves_the_cells_across_its_edge_blocked(void **state)
 static void a_wall_on_the_face_proves_its_foot_blocked(void **state)
 {
     (void)state;
-    enum { RAYS = 64 };
     pv_open_grid g;
     pv_open_grid_init(&g);
     uint64_t rng = 41;
@@ -499,26 +490,12 @@ static void a_wall_on_the_face_proves_its_foot_blocked(void **state)
         const double radius = scene % 3 == 0 ? 1e-3 : scene % 3 == 1 ? 1e-2 : 0.1, clearance = radius / 4;
         uint64_t closed[PV_OPEN_RINGS], blocked[PV_OPEN_RINGS], work = UINT64_MAX;
         pv_occluder_bounds_closed(bounds, &g, point, t, b, n, radius, clearance, closed, blocked, 1, &work);
-        for (int i = 0; i < PV_OPEN_RINGS; ++i) {
-            assert_true((blocked[i] & ~closed[i]) == 0);
-            for (int j = 0; j < PV_OPEN_SECTORS; ++j) {
-                if (!((blocked[i] >> j) & 1)) continue;
-                tested++;
-                lowest += i == PV_OPEN_RINGS - 1;
-                for (int r = 0; r < RAYS; ++r) {
-                    double o[3];
-                    do {
-                        for (int m = 0; m < 3; ++m) o[m] = radius * (2 * unit_random(&rng) - 1);
-                    } while (o[0] * o[0] + o[1] * o[1] + o[2] * o[2] > radius * radius || o[2] < clearance);
-                    double uu = (i + (r < 4 ? r % 2 : unit_random(&rng))) / PV_OPEN_RINGS;
-                    double ww = (j + (r < 4 ? r / 2 : unit_random(&rng))) / PV_OPEN_SECTORS, local[3], d[3];
-                    pv_cosine_local(uu < 1 ? uu : 1 - 1e-12, ww, local);
-                    pv_to_world(local, t, b, n, d);
-                    if (!ray_hits(o, d, v, v + 3, v + 6) && !(quad && ray_hits(o, d, v, v + 6, v + 9)))
-                        fail_msg("scene %d: cell (%d, %d) proven blocked, yet ray %d misses the wall", scene, i, j, r);
-                }
-            }
-        }
+        float placed[18];
+        for (int k = 0; k < 6; ++k) memcpy(placed + 3 * k, v + 3 * tri[k], 3 * sizeof(float));
+        const uint64_t none[PV_OPEN_RINGS] = {0};
+        long ignored = 0;
+        lowest += __builtin_popcountll(blocked[PV_OPEN_RINGS - 1]);
+        every_ray_hits(blocked, closed, none, placed, quad ? 2 : 1, radius, clearance, &rng, scene, &tested, &ignored);
         pv_occluder_bounds_destroy(bounds);
     }
     printf("  %ld cells proven blocked (%ld of them in the lowest ring), every ray hits\n", tested, lowest);
