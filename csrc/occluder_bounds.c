@@ -871,8 +871,11 @@ static int spherical_quad(const pv_occluder_bounds *bounds, const leaf *f, uint3
  * (Embree's robust mode is watertight along an edge of the same two float
  * positions).  That holds from every origin within spread when the point is
  * farther than spread from both planes and the two lone corners lie on
- * opposite sides; the four planes turn by at most delta as the origin
- * moves, as for spherical_triangle.  Returns 0 where this does not hold,
+ * opposite sides.  The directions that meet the fold are then bounded by the
+ * four outer edges' arcs, each of which moves by at most delta as the origin
+ * moves (its segment is at least gap away); a cell that far inside every
+ * arc's great circle is that far inside every arc, so the margins hold even
+ * where the fold, seen from the point, is not convex.  Returns 0 where this does not hold,
  * the fold seen from the point is too narrow to hold a cell, or its corners
  * are spread wider than a hemisphere. */
 static int spherical_fold(const pv_occluder_bounds *bounds, const leaf *f, uint32_t i, uint32_t j,
