@@ -476,6 +476,7 @@ void pv_open_grid_init(pv_open_grid *grid)
         grid->step_cos[k] = cos(2 * M_PI * k / S);
         grid->step_sin[k] = sin(2 * M_PI * k / S);
     }
+    double widest = 0;
     for (int i = 0; i < R; ++i) {
         double lo = grid->ring_theta[i], hi = grid->ring_theta[i + 1], mid = 0.5 * (lo + hi);
         /* from the centre: along the meridian at most half the ring's height,
@@ -484,12 +485,14 @@ void pv_open_grid_init(pv_open_grid *grid)
         grid->ring_cos[i] = cos(grid->ring_radius[i]);
         grid->ring_sin[i] = sin(grid->ring_radius[i]);
         grid->ring_mid_cos[i] = cos(mid), grid->ring_mid_sin[i] = sin(mid);
+        widest = fmax(widest, grid->ring_radius[i]);
         for (int j = 0; j < S; ++j) {
             double phi = 2 * M_PI * (j + 0.5) / S;
             double *c = grid->centre[i * S + j];
             c[0] = sin(mid) * cos(phi), c[1] = sin(mid) * sin(phi), c[2] = cos(mid);
         }
     }
+    grid->widest_cos2 = cos(2 * widest);
 }
 
 /* One half space of directions {d : w . d >= level} (w in the point's frame)
@@ -735,14 +738,11 @@ static int spherical_triangle(const pv_occluder_bounds *bounds, const leaf *f, u
 static void ground_edges(pv_spherical_polygon *polygon, const double *const *corner, const double *const *towards,
                          const double n[3], double clearance, double pad, double spread, const pv_open_grid *grid)
 {
-    double widest = 0;
     for (int k = 0; k < polygon->edges; ++k) {
         const double *p = corner[k], *q = corner[(k + 1) % polygon->edges], *c = towards[k];
         const double top = fmax(dot(n, p), dot(n, q));
         if (!(top + pad < clearance) || !(dot(n, c) - pad > top + pad)) continue;
-        if (!(widest > 0))
-            for (int i = 0; i < PV_OPEN_RINGS; ++i) widest = fmax(widest, grid->ring_radius[i]);
-        if (!(dot(polygon->edge[k], n) > cos(2 * widest))) continue; /* far below the horizon: it keeps no cell out */
+        if (!(dot(polygon->edge[k], n) > grid->widest_cos2)) continue; /* far below the horizon: it keeps no cell out */
         double along[3], up[3], m[3];
         for (int i = 0; i < 3; ++i) along[i] = q[i] - p[i], up[i] = c[i] - p[i];
         cross(along, up, m);

@@ -57,6 +57,7 @@ typedef struct pv_open_grid {
     double sector_tangent[PV_OPEN_SECTORS / 4]; /* [k]: tan of the k-th sector edge in a quadrant, k = 1 .. S/4 - 1 */
     double centre_cos[PV_OPEN_SECTORS], centre_sin[PV_OPEN_SECTORS]; /* of each sector centre's azimuth */
     double step_cos[PV_OPEN_SECTORS / 2], step_sin[PV_OPEN_SECTORS / 2]; /* of k sectors' angle */
+    double widest_cos2; /* cos of twice the widest ring radius */
 } pv_open_grid;
 
 void pv_open_grid_init(pv_open_grid *grid);
