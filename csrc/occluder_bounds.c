@@ -806,6 +806,27 @@ static int polygon_cone(const double *const *corner, int count, const polygon_vi
     return 1;
 }
 
+/* Triangles i and j of a leaf, their corners relative to the point. */
+static void leaf_pair(const pv_occluder_bounds *bounds, const leaf *f, uint32_t i, uint32_t j, const double point[3],
+                      double v[2][3][3])
+{
+    for (int k = 0; k < 3; ++k) {
+        leaf_vertex(bounds, f, i, k, v[0][k]), leaf_vertex(bounds, f, j, k, v[1][k]);
+        for (int c = 0; c < 3; ++c) v[0][k][c] -= point[c], v[1][k][c] -= point[c];
+    }
+}
+
+/* delta for two triangles (leaf_pair) as spherical_triangle's for one, from
+ * the nearer: 0 when the point is within spread of either. */
+static int pair_delta(const double v[2][3][3], double spread, double *delta)
+{
+    const double gap =
+        fmin(distance_to_triangle(v[0][0], v[0][1], v[0][2]), distance_to_triangle(v[1][0], v[1][1], v[1][2]));
+    if (!(gap > spread)) return 0;
+    *delta = asin(spread / gap);
+    return 1;
+}
+
 /* The spherical quad of directions from the point to the quad that
  * triangle i of a leaf makes with its partner (placed_mesh.partner): its
  * four edge planes through the point, normals inwards, and delta as for
@@ -822,10 +843,7 @@ static int spherical_quad(const pv_occluder_bounds *bounds, const leaf *f, uint3
     const uint32_t *ta = pm->mesh.triangles + 3 * (size_t)pm->order[f->first + i];
     const uint32_t *tb = pm->mesh.triangles + 3 * (size_t)pm->order[f->first + j];
     double v[2][3][3];
-    for (int k = 0; k < 3; ++k) {
-        leaf_vertex(bounds, f, i, k, v[0][k]), leaf_vertex(bounds, f, j, k, v[1][k]);
-        for (int c = 0; c < 3; ++c) v[0][k][c] -= point[c], v[1][k][c] -= point[c];
-    }
+    leaf_pair(bounds, f, i, j, point, v);
     /* the corners in turn: i's lone corner, the shared edge's first end, j's lone corner, the other end */
     int lone_a = 0, lone_b = 0;
     for (int k = 0; k < 3; ++k) {
@@ -849,9 +867,7 @@ static int spherical_quad(const pv_occluder_bounds *bounds, const leaf *f, uint3
     ground_edges(out, corner, towards, n, clearance, f->pad, spread, grid);
     polygon_view view;
     if (!polygon_view_of(corner, 4, out, n, grid, &view)) return 0;
-    double gap = fmin(distance_to_triangle(v[0][0], v[0][1], v[0][2]), distance_to_triangle(v[1][0], v[1][1], v[1][2]));
-    if (!(gap > spread)) return 0;
-    out->delta = asin(spread / gap);
+    if (!pair_delta(v, spread, &out->delta)) return 0;
     const int cone = polygon_cone(corner, 4, &view, out, axis, alpha);
     if (cone >= 0) return cone;
     /* wider than a hemisphere: the half space towards the plane */
@@ -888,10 +904,7 @@ static int spherical_fold(const pv_occluder_bounds *bounds, const leaf *f, uint3
     int ki, kj;
     if (!shared_edge(&pm->mesh, pm->order[f->first + i], pm->order[f->first + j], &ki, &kj)) return 0;
     double v[2][3][3];
-    for (int k = 0; k < 3; ++k) {
-        leaf_vertex(bounds, f, i, k, v[0][k]), leaf_vertex(bounds, f, j, k, v[1][k]);
-        for (int c = 0; c < 3; ++c) v[0][k][c] -= point[c], v[1][k][c] -= point[c];
-    }
+    leaf_pair(bounds, f, i, j, point, v);
     const double *e1 = v[0][ki], *e2 = v[0][(ki + 1) % 3], *a = v[0][(ki + 2) % 3], *lone = v[1][(kj + 2) % 3];
     /* the cell of the edge's midpoint already proven (the triangles around it a flat piece of a wall that
      * other proofs cover): most likely nothing to add, and the ring queries are saved */
@@ -920,10 +933,7 @@ static int spherical_fold(const pv_occluder_bounds *bounds, const leaf *f, uint3
     ground_edges(out, corner, towards, n, clearance, f->pad, spread, grid);
     polygon_view view;
     if (!polygon_view_of(corner, 4, out, n, grid, &view)) return 0;
-    const double gap =
-        fmin(distance_to_triangle(v[0][0], v[0][1], v[0][2]), distance_to_triangle(v[1][0], v[1][1], v[1][2]));
-    if (!(gap > spread)) return 0;
-    out->delta = asin(spread / gap);
+    if (!pair_delta(v, spread, &out->delta)) return 0;
     return polygon_cone(corner, 4, &view, out, axis, alpha) > 0;
 }
 
