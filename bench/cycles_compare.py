@@ -933,4 +933,5 @@ def main():
     log("wrote %s and %s (%.0f s)" % (path, os.path.join(args.out, "cycles.png"), time.perf_counter() - t0))
 
 
-main()
+if __name__ == "__main__":   # bench/cycles_scenes.py imports the helpers above
+    main()
