@@ -243,7 +243,7 @@ int main(int argc, char **argv)
      * (uniform sky, black ground: directions below the horizon are not traced;
      * packets fill across the batches of a group of PV_GROUP batches) */
     settings.extreme_refinement = 0; /* the main pass only, on both sides */
-    uint32_t batch = pv_batch_size(samples, 64);
+    uint32_t batch = pv_batch_size(samples, PV_MIN_BATCHES, PV_STRATIFIED_CAP);
     uint32_t batches = (samples + batch - 1) / batch;
     size_t max_packets = point_count * (((size_t)batches * batch + 7) / 8 + (batches + PV_GROUP - 1) / PV_GROUP);
     ray_set rays = {aligned_alloc(32, sizeof(struct RTCRay8) * max_packets),
@@ -355,7 +355,7 @@ int main(int argc, char **argv)
     for (int k = 0; k < 4; ++k) {
         pvacc_settings swept = settings;
         swept.samples = sweep_samples[k];
-        uint32_t sb = pv_batch_size(swept.samples, 64), directions = (swept.samples + sb - 1) / sb * sb;
+        uint32_t sb = pv_batch_size(swept.samples, PV_MIN_BATCHES, PV_STRATIFIED_CAP), directions = (swept.samples + sb - 1) / sb * sb;
         double off[3], on[3];
         engine_run a = {0, 0, 0, 0, 0}, c = a;
         for (int r = 0; r < 3; ++r) {

@@ -18,6 +18,7 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "addon"))
 from pvacc.core import engine  # noqa: E402
+from pvacc.core.quality import batch_count  # noqa: E402
 
 GRID = 8  # points per side on each PV surface
 DENSE_GRID = 64  # ... and on the well whose runs are sized by their neighbours
@@ -182,6 +183,7 @@ def coverage(ctx, scene, sky, pos, nrm, exact, quality, sampler, seeds, pooled=T
         job = engine.Job(ctx, scene, sky, pos, nrm,
                          settings=engine.Settings(quality=quality, seed=seed, sampler=sampler))
         job.set_stderr_pooling(pooled)
+        job.set_batches(batch_count(pooled))   # as the add-on bakes
         job.run()
         r = job.point_results()
         c = job.cell_results()[0]

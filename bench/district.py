@@ -29,7 +29,7 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "addon"))
 from pvacc.core import engine  # noqa: E402
-from pvacc.core.quality import EXTREME_BUDGET, QUALITY_PRESETS, point_targets  # noqa: E402
+from pvacc.core.quality import EXTREME_BUDGET, QUALITY_PRESETS, batch_count, point_targets  # noqa: E402
 
 
 def grid_quads(origin, du, dv, nu, nv):
@@ -211,6 +211,7 @@ def run(ctx, scene, sky, points, index, quality, threads, extreme_budget=EXTREME
     job.set_point_targets(targets)
     job.set_extreme_budget(extreme_budget)
     job.set_stderr_pooling(True)  # as the add-on bakes (BakeOptions.pooled_stderr)
+    job.set_batches(batch_count(True))
     start = time.perf_counter()
     job.run()
     seconds = time.perf_counter() - start

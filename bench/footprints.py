@@ -26,7 +26,7 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path[:0] = [os.path.join(ROOT, "addon"), os.path.join(ROOT, "tests", "python")]
 from pvacc.core import engine, geometry  # noqa: E402
-from pvacc.core.quality import EXTREME_BUDGET, QUALITY_PRESETS, point_targets  # noqa: E402
+from pvacc.core.quality import EXTREME_BUDGET, QUALITY_PRESETS, batch_count, point_targets  # noqa: E402
 import test_footprints as cases  # noqa: E402  (the closed forms and layouts of the tests)
 
 
@@ -85,6 +85,7 @@ def run_footprints(ctx, scene, sky, plan, samples, seed, quality=None, extreme_b
         job.set_point_targets(point_targets(arrays["weights"], arrays["cells"], len(keys), p["target_stderr"],
                                             p["cell_target_stderr"], texel_groups=arrays["texel_groups"]))
     job.set_stderr_pooling(True)
+    job.set_batches(batch_count(True))  # as the add-on bakes
     job.set_extreme_budget(extreme_budget)
     t0 = time.perf_counter()
     job.run()

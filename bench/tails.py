@@ -27,6 +27,7 @@ if ADDON not in sys.path:
     sys.path.insert(0, ADDON)
 
 LEVELS = (3.0, 4.0, 6.0)
+BATCHES = 8   # the add-on's, pooled (pvacc.core.quality.batch_count); set in main()
 SEEDS = (11, 12)
 BATCH_TAIL = {}
 
@@ -36,10 +37,11 @@ def normal_tail(k):
     return math.erfc(k / math.sqrt(2))
 
 
-def batch_tail(k, batches=16, draws=4_000_000):
+def batch_tail(k, batches=None, draws=4_000_000):
     """P(|z| > k) when each of the two error bars is itself estimated from the
-    spread of `batches` Gaussian batch means (what the engine does, 16 batches
-    or more): the heavier tail that honest 16-batch error bars must show."""
+    spread of `batches` Gaussian batch means (what the engine does, the add-on's
+    batch count or more): the heavier tail that honest own error bars must show."""
+    batches = batches or BATCHES
     rng = np.random.default_rng(12345)
     s2 = (rng.chisquare(batches - 1, draws) + rng.chisquare(batches - 1, draws)) / (batches - 1) / batches
     z = rng.normal(0.0, math.sqrt(2.0 / batches), draws) / np.sqrt(s2)
@@ -118,6 +120,7 @@ def bake_once(bpy_context, opts):
 def main():
     import bpy
     from pvacc.core.options import BakeOptions
+    from pvacc.core.quality import batch_count
     argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--presets", default="draft,preview,final")
@@ -133,6 +136,8 @@ def main():
     if len(seeds) != 2 or seeds[0] == seeds[1]:
         ap.error("--seeds: two different seeds, e.g. 11,12")
     t_start = time.perf_counter()
+    global BATCHES
+    BATCHES = batch_count(True)
     BATCH_TAIL.update({k: batch_tail(k) for k in LEVELS})
     runs = [("preset", p) for p in args.presets.split(",") if p] + \
            [("fixed", int(n)) for n in args.fixed.split(",") if n]
@@ -144,7 +149,7 @@ def main():
                 opts = BakeOptions(texel_size=args.texel_size, seed=seed, threads=2, sky=args.sky,
                                    sun_beam=args.sky.startswith("cie") and args.sun_beam > 0,
                                    sun_beam_ratio=args.sun_beam or 4.0, albedo=0.2, write_images=False,
-                                   pooled_stderr=pooled,
+                                   pooled_stderr=pooled, batches=BATCHES,  # the same estimates either way
                                    **({"quality": value} if kind == "preset" else {"samples": value}))
                 into.append(bake_once(bpy.context, opts))
         r = compare(baked[0][0], baked[1][0])
@@ -182,15 +187,18 @@ def write(rows, args, seconds):
              args.seeds[0], args.seeds[1], args.sky, " with a sun beam" if args.sky.startswith("cie") else ""), "",
          "Each bake's error bars are the add-on's, pooled with the neighbours' (`pvacc_job_set_stderr_pooling`, "
          "README.md, Quality presets); *own* is the same pair of bakes with each texel's error bar from its own "
-         "batches only (`--own-stderr`; the estimates are bitwise the same). The expectations in brackets: "
-         "*normal*, for exactly known sigmas, and *16 batches*, for sigmas that are themselves estimated from "
-         "the spread of 16 "
-         "Gaussian batch means as the own error bars are (16 or more per texel; simulated with %d draws): with "
+         "batches only (`--own-stderr --batches %d`; the estimates are bitwise the same; the add-on bakes %d "
+         "batches when it pools, 16 with `--own-stderr` alone). The expectations in brackets: "
+         "*normal*, for exactly known sigmas, and *%d batches*, for sigmas that are themselves estimated from "
+         "the spread of %d "
+         "Gaussian batch means as the own error bars are (%d or more per texel; simulated with %d draws): with "
          "such error bars a 4-sigma excess of about %.1fx the normal rate is the price of the estimate, not a "
-         "missed occluder." % (4_000_000, BATCH_TAIL[4.0] / normal_tail(4.0)), "",
+         "missed occluder." % (BATCHES, BATCHES, BATCHES, BATCHES, BATCHES, 4_000_000,
+                               BATCH_TAIL[4.0] / normal_tail(4.0)), "",
          "| setting | texels | exact (disagreeing) | samples/texel | rays | s per bake | RMS z (own) | "
-         "RMS difference | RMS sigma (own) | beyond 3: pooled, own (normal; 16 batches) "
-         "| beyond 4: pooled, own (normal; 16 batches) | beyond 6: pooled, own (normal; 16 batches) | worst z (own) |",
+         "RMS difference | RMS sigma (own) | beyond 3: pooled, own (normal; %d batches) "
+         "| beyond 4: pooled, own (normal; %d batches) | beyond 6: pooled, own (normal; %d batches) | worst z (own) |"
+         % (BATCHES, BATCHES, BATCHES),
          "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         L.append("| %s | %d | %d (%d) | %.0f | %.3g | %.1f | %.3f (%.3f) | %.5f | %.5f (%.5f) "
@@ -255,7 +263,7 @@ def write(rows, args, seconds):
                                 label=r["setting"] + ("" if key == "z" else " (own error bars)"))
     ax.semilogy(k, [normal_tail(x) for x in k], "k--", lw=1, label="normal (sigma known)")
     ax.semilogy(k[::4], [batch_tail(x, draws=1_000_000) for x in k[::4]], "k:", lw=1,
-                label="sigma from 16 batches")
+                label="sigma from %d batches" % BATCHES)
     ax.set_ylim(0.3 / max(r["noisy"] for r in rows), 1.2)
     ax.set_xlabel("|z| = |a - b| / sqrt(sa^2 + sb^2)")
     ax.set_ylabel("share of texels beyond |z|")

@@ -1155,7 +1155,10 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     const double target_stderr = plan->target_stderr;
     const int adaptive = is_adaptive(e, plan);
     uint32_t first_size = e->batch_size, first_count = adaptive ? e->min_batches : e->max_batches;
-    if (plan->fixed_samples) { /* 16 or more batches, as large as stratification rewards */
+    if (plan->fixed_samples) {
+        /* an extreme's fresh estimate: 16 or more batches, as large as
+         * stratification rewards (its error bar is its own, never pooled:
+         * 15 degrees of freedom whatever the main pass's batches) */
         first_size = e->batch_size;
         while (first_size * 2 <= e->batch_cap && first_size * 2ull * PV_MIN_BATCHES <= plan->fixed_samples)
             first_size *= 2;
@@ -1179,8 +1182,8 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     if (adaptive && s->use_fine) {
         /* The pilot samples only the unknown cells, as densely as it would
          * sample the whole hemisphere: its share of the pilot. */
-        double pilot = fmax(PV_MIN_BATCHES, ceil((double)first_count * first_size * s->share));
-        first_size = pv_batch_size((uint32_t)pilot, e->batch_cap);
+        double pilot = fmax(e->batches, ceil((double)first_count * first_size * s->share));
+        first_size = pv_batch_size((uint32_t)pilot, e->batches, e->batch_cap);
         first_count = (uint32_t)ceil(pilot / first_size);
     }
     batch_stats stats;
@@ -1222,7 +1225,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
          * per-sample variance it saw and mean/N the resolution of N
          * samples (all-equal batches do not prove that a small occluder is
          * absent).  The estimate and its error then come from N fresh samples
-         * alone, in 16 or more batches as large as stratification rewards.
+         * alone, in e->batches (16) or more batches as large as stratification rewards.
          * Under a sun the pilot also splits the rays between the hemisphere
          * and the sun (allocate_sun_rays): the fresh run's variance per
          * direction is then v_h + v_s / r, its parts seen apart. */
@@ -1239,13 +1242,13 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
             needed = fmin(room, samples_needed(&stats, grow * (pass && sun ? v_h + v_s / r : v), t2, r));
             if (pass == 2) break;
             fresh_size = e->batch_size;
-            while (fresh_size * 2 <= e->batch_cap && fresh_size * 2.0 * PV_MIN_BATCHES <= needed) fresh_size *= 2;
+            while (fresh_size * 2 <= e->batch_cap && fresh_size * 2.0 * e->batches <= needed) fresh_size *= 2;
             grow = variance_growth(by_neighbour, stats.size, fresh_size);
             sun_rays = sun ? allocate_sun_rays(e, &stats, fresh_size, grow * v_h, grow * v_s, t2, room)
                            : sun_rays_per_batch(e, fresh_size);
         }
         uint32_t fresh = (uint32_t)fmin(ceil(needed / fresh_size), 4e9);
-        if (fresh < PV_MIN_BATCHES) fresh = PV_MIN_BATCHES;
+        if (fresh < e->batches) fresh = e->batches;
         if ((double)fresh * fresh_size > room) fresh = (uint32_t)(room / fresh_size);
         if (by_neighbour && fresh < 2) fresh = 2; /* the neighbour's batches are not this point's */
         if (fresh >= 2) {

@@ -22,16 +22,20 @@
  * (pv_occluder_bounds_cone_clear): a weather period's thousands are not. */
 #define PV_CLEAR_SUNS 8
 
-/* Batches behind every standard error: 15 degrees of freedom. */
+/* Batches behind every standard error unless pvacc_job_set_batches says
+ * otherwise: 15 degrees of freedom. */
 #define PV_MIN_BATCHES 16
+/* The largest stratified batch at PV_MIN_BATCHES batches; with fewer
+ * batches it grows alike (the same samples in fewer, larger nets). */
+#define PV_STRATIFIED_CAP 64
 /* Batches traced together, so that ray packets stay full even for small batches. */
 #define PV_GROUP 64
 
-/* The batch size for a run of `samples` directions: PV_MIN_BATCHES batches, a
- * power of two, at most cap (beyond which stratification gains level off). */
-static inline uint32_t pv_batch_size(uint32_t samples, uint32_t cap)
+/* The batch size for a run of `samples` directions in `batches` batches: a
+ * power of two, at most cap. */
+static inline uint32_t pv_batch_size(uint32_t samples, uint32_t batches, uint32_t cap)
 {
-    uint32_t target = samples >= PV_MIN_BATCHES ? samples / PV_MIN_BATCHES : 1, size = 1;
+    uint32_t target = samples >= batches ? samples / batches : 1, size = 1;
     while (size <= target / 2 && size * 2 <= cap) size *= 2;
     return size;
 }
@@ -43,7 +47,8 @@ typedef struct pv_estimator {
     double half_extent;
     pvacc_sampler sampler;     /* resolved: never AUTO */
     uint32_t batch_size;       /* hemisphere samples per batch (replicate); the pilot's in adaptive mode */
-    uint32_t batch_cap;        /* largest batch worth having (stratification gains level off) */
+    uint32_t batch_cap;        /* largest batch: PV_STRATIFIED_CAP x PV_MIN_BATCHES / batches (8 unstratified) */
+    uint32_t batches;          /* batches behind every estimate, at least (pvacc_job_set_batches) */
     uint32_t min_batches, max_batches; /* fixed mode: both the batch count; adaptive: pilot batches, and */
     uint32_t max_samples;      /* adaptive: the cap on all samples, pilot included */
     double target_stderr;      /* 0 = fixed number of batches (max_batches) */

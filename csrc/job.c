@@ -163,6 +163,31 @@ static double typical_spacing(const size_t *order, size_t n, const double *norma
     return median;
 }
 
+/* Batches: `batches` of them at the smallest sample count, so that the
+ * standard error has batches - 1 degrees of freedom (16: 2-sigma coverage
+ * 0.94 for one point, more for cell means); the largest stratified batch
+ * grows as they get fewer (the same samples in fewer, larger nets).
+ * Independent sampling needs no larger batches than one ray packet, and
+ * keeps 16: its variance does not depend on how samples are batched. */
+static void plan_batches(pv_estimator *e, const pvacc_settings *s, uint32_t batches)
+{
+    const int adaptive = s->target_stderr != 0;
+    if (e->sampler == PVACC_SAMPLER_COSINE) batches = PV_MIN_BATCHES; /* independent samples gain nothing from size */
+    uint32_t cap = e->sampler == PVACC_SAMPLER_COSINE ? 8 : PV_STRATIFIED_CAP * PV_MIN_BATCHES / batches;
+    uint32_t batch = pv_batch_size(adaptive ? s->min_samples : s->samples, batches, cap);
+    e->batches = batches;
+    e->batch_size = batch;
+    e->batch_cap = cap;
+    e->max_samples = adaptive ? s->max_samples : s->samples;
+    if (adaptive) {
+        e->min_batches = (s->min_samples + batch - 1) / batch;
+        e->max_batches = (s->max_samples + batch - 1) / batch;
+        if (e->min_batches < 2 && e->max_batches >= 2) e->min_batches = 2;
+    } else {
+        e->min_batches = e->max_batches = (s->samples + batch - 1) / batch;
+    }
+}
+
 static pvacc_status configure(pvacc_job *job, const pvacc_scene *scene, const pvacc_sky *sky)
 {
     pvacc_context *ctx = job->context;
@@ -197,23 +222,8 @@ static pvacc_status configure(pvacc_job *job, const pvacc_scene *scene, const pv
     } else if (s->samples < 1) {
         return pv_fail(ctx, PVACC_ERROR_INVALID_ARGUMENT, "settings: samples must be >= 1 (got 0)");
     }
-    /* Batches: 16 of them at the smallest sample count, so that the standard
-     * error has 15 degrees of freedom (2-sigma coverage 0.94 for one point,
-     * more for cell means); independent sampling needs no larger batches than
-     * one ray packet. */
-    uint32_t cap = e->sampler == PVACC_SAMPLER_COSINE ? 8 : 64;
-    uint32_t batch = pv_batch_size(adaptive ? s->min_samples : s->samples, cap);
-    e->batch_size = batch;
-    e->batch_cap = cap;
-    e->max_samples = adaptive ? s->max_samples : s->samples;
-    if (adaptive) {
-        e->min_batches = (s->min_samples + batch - 1) / batch;
-        e->max_batches = (s->max_samples + batch - 1) / batch;
-        if (e->min_batches < 2 && e->max_batches >= 2) e->min_batches = 2;
-        e->target_stderr = s->target_stderr;
-    } else {
-        e->min_batches = e->max_batches = (s->samples + batch - 1) / batch;
-    }
+    plan_batches(e, s, PV_MIN_BATCHES);
+    if (adaptive) e->target_stderr = s->target_stderr;
     const pv_sun_set *suns = pv_sky_suns(sky);
     if (suns->count) {
         if (s->sun_samples_per_batch < 1)
@@ -1060,6 +1070,24 @@ pvacc_status pvacc_job_get_stderr_pooling(const pvacc_job *job, uint64_t *out_po
     if (out_pooled) *out_pooled = job->pool ? job->pool_summary.pooled : 0;
     if (out_kept_own) *out_kept_own = job->pool ? job->pool_summary.kept_own : 0;
     if (out_prior_dof) *out_prior_dof = job->pool ? job->pool_summary.prior_dof : 0;
+    return PVACC_OK;
+}
+
+pvacc_status pvacc_job_set_batches(pvacc_job *job, uint32_t batches)
+{
+    if (!job) return PVACC_ERROR_INVALID_ARGUMENT;
+    if (job->state == JOB_RUNNING) return pv_fail(job->context, PVACC_ERROR_INVALID_STATE, "batches: job running");
+    if (batches < PVACC_MIN_BATCHES || batches > PV_MIN_BATCHES)
+        return pv_fail(job->context, PVACC_ERROR_INVALID_ARGUMENT, "batches: %u is not in %u..%u", batches,
+                       PVACC_MIN_BATCHES, PV_MIN_BATCHES);
+    plan_batches(&job->estimator, &job->settings, batches);
+    return PVACC_OK;
+}
+
+pvacc_status pvacc_job_get_batches(const pvacc_job *job, uint32_t *out_batches)
+{
+    if (!job || !out_batches) return PVACC_ERROR_INVALID_ARGUMENT;
+    *out_batches = job->estimator.batches;
     return PVACC_OK;
 }
 

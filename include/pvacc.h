@@ -318,6 +318,26 @@ PVACC_API pvacc_status pvacc_job_set_stderr_pooling(pvacc_job *job, int enabled)
 PVACC_API pvacc_status pvacc_job_get_stderr_pooling(const pvacc_job *job, uint64_t *out_pooled,
                                                     uint64_t *out_kept_own, double *out_prior_dof);
 
+/* Optional: how many batches (independent replicates, each one scrambled
+ * net of directions and positions) stand behind each point's estimate, at
+ * least: PVACC_MIN_BATCHES..16, default 16.  A point's estimate is their mean
+ * and its error bar their spread, with batches - 1 degrees of freedom.
+ * Fewer, larger batches stratify better: where visibility has edges a net's
+ * variance falls as size^-1.5, so 8 batches of 2N/16 samples have about 0.7x
+ * the variance of 16 of N/16, at the same rays.  But a point's own error bar
+ * then has 7 degrees of freedom, and misses beyond 4 sigma several times as
+ * often as with 15: use fewer than 16 with pvacc_job_set_stderr_pooling,
+ * which lends each point its neighbours' degrees of freedom (the add-on bakes
+ * with 8, pooled; docs/calibration.md and docs/tails.md measure both).
+ * PVACC_SAMPLER_COSINE (independent samples, whose variance does not
+ * depend on how they are batched) keeps 16 whatever is set.
+ * Results for a seed are bitwise the same on any thread count, as always;
+ * they differ from those of another batch count.  Set before
+ * pvacc_job_start. */
+#define PVACC_MIN_BATCHES 4
+PVACC_API pvacc_status pvacc_job_set_batches(pvacc_job *job, uint32_t batches);
+PVACC_API pvacc_status pvacc_job_get_batches(const pvacc_job *job, uint32_t *out_batches);
+
 /* Optional: caps what the extremes cost.  With budget b > 0, each cell's
  * candidates and winners are refined with the largest k <= extreme_refinement
  * (at least 1) at which both passes - k x the main-pass samples of the cell's

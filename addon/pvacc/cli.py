@@ -65,6 +65,9 @@ def build_parser():
     p.add_argument("--own-stderr", action="store_true",
                    help="each texel's error bar from its own batches only, not pooled with its "
                         "neighbours' (docs/accuracy.md)")
+    p.add_argument("--batches", type=int, default=0, metavar="N",
+                   help="batches behind each texel's estimate and error bar, 4..16 (default: 8 with "
+                        "pooled error bars, 16 with --own-stderr; fewer, larger batches stratify better)")
     p.add_argument("--extreme-budget", type=float, default=None, metavar="B",
                    help="a cell's min and max cost at most B x its main pass (default: half, "
                         "pvacc.core.quality.EXTREME_BUDGET; 0: no cap, always 16x samples; README.md)")
@@ -185,7 +188,7 @@ def _main(argv):
                        samples=args.samples or 0, quality=args.quality or "preview",
                        target_stderr=args.target_stderr, texel_size=texel, margin=args.margin,
                        uv_map=args.uv_map, seed=args.seed, threads=args.threads,
-                       sampler=args.sampler, pooled_stderr=not args.own_stderr,
+                       sampler=args.sampler, pooled_stderr=not args.own_stderr, batches=args.batches,
                        **({} if args.extreme_budget is None else {"extreme_budget": args.extreme_budget}),
                        max_image_side=args.max_image_side,
                        excluded=list(args.exclude) + [o.name for o in scene.objects

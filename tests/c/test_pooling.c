@@ -193,9 +193,11 @@ static void the_sizer_is_left_out(void **state)
 /* Through a job: a 0.5 m deep well's floor, 48 x 48 points, 64 samples, two
  * seeds.  z = (a - b) / sqrt(sa^2 + sb^2) beyond 3: the normal rate with
  * pooled error bars, Student's (several times more) with their own. */
-static void a_job_gets_normal_tails(void **state)
+/* Two seeds of a 64-sample job on the well's floor under a CIE sky, in
+ * `batches` batches, with and without pooling: returns the RMS difference
+ * of the two seeds' estimates (their noise) and checks the tails. */
+static double job_tails(uint32_t batches)
 {
-    (void)state;
     enum { S = 48, M = S * S };
     static double pos[3 * M], nrm[3 * M], acc[2][2][M], se[2][2][M], se_threads[M];
     ref_floor_grid(S, pos, nrm);
@@ -211,6 +213,7 @@ static void a_job_gets_normal_tails(void **state)
             pvacc_job *job;
             ASSERT_OK(context, pvacc_job_create(context, well, sky, &points, &settings, &job));
             ASSERT_OK(context, pvacc_job_set_stderr_pooling(job, pooled_on));
+            ASSERT_OK(context, pvacc_job_set_batches(job, batches));
             ASSERT_OK(context, pvacc_job_run(job));
             ASSERT_OK(context, pvacc_job_get_point_results(job, acc[pooled_on][seed], se[pooled_on][seed], NULL, NULL,
                                                            NULL));
@@ -223,16 +226,18 @@ static void a_job_gets_normal_tails(void **state)
         }
     const double normal = M * erfc(3 / sqrt(2.0));
     int beyond[2] = {0, 0};
-    double z2[2] = {0, 0};
+    double z2[2] = {0, 0}, d2 = 0;
     for (int p = 0; p < 2; ++p)
         for (int i = 0; i < M; ++i) {
             double z = (acc[p][0][i] - acc[p][1][i]) / sqrt(se[p][0][i] * se[p][0][i] + se[p][1][i] * se[p][1][i]);
             beyond[p] += fabs(z) > 3;
             z2[p] += z * z;
+            d2 += p ? 0 : (acc[p][0][i] - acc[p][1][i]) * (acc[p][0][i] - acc[p][1][i]);
         }
     assert_memory_equal(acc[0], acc[1], sizeof acc[0]); /* pooling changes error bars, not estimates */
-    printf("  |z| > 3: %d with their own error bars, %d pooled (normal %.1f); RMS z %.3f, %.3f\n", beyond[0],
-           beyond[1], normal, sqrt(z2[0] / M), sqrt(z2[1] / M));
+    printf("  %u batches: |z| > 3: %d with their own error bars, %d pooled (normal %.1f); RMS z %.3f, %.3f; "
+           "RMS difference %.5f\n", batches, beyond[0], beyond[1], normal, sqrt(z2[0] / M), sqrt(z2[1] / M),
+           sqrt(d2 / M));
     assert_true(beyond[1] <= 2 * normal);
     assert_true(sqrt(z2[1] / M) > 0.85 && sqrt(z2[1] / M) < 1.1);
     /* bitwise the same on one thread */
@@ -242,10 +247,57 @@ static void a_job_gets_normal_tails(void **state)
     pvacc_job *job;
     ASSERT_OK(context, pvacc_job_create(context, well, sky, &points, &settings, &job));
     ASSERT_OK(context, pvacc_job_set_stderr_pooling(job, 1));
+    ASSERT_OK(context, pvacc_job_set_batches(job, batches));
     ASSERT_OK(context, pvacc_job_run(job));
     ASSERT_OK(context, pvacc_job_get_point_results(job, NULL, se_threads, NULL, NULL, NULL));
     pvacc_job_destroy(job);
     assert_memory_equal(se_threads, se[1][0], sizeof se_threads);
+    pvacc_scene_destroy(well);
+    pvacc_sky_destroy(sky);
+    return sqrt(d2 / M);
+}
+
+static void a_job_gets_normal_tails(void **state)
+{
+    (void)state;
+    job_tails(16);
+}
+
+/* Fewer, larger batches (pvacc_job_set_batches): the same rays give less
+ * noise where visibility has edges (the well's rim), and the pooled error
+ * bars still have normal tails. */
+static void fewer_larger_batches_stratify_better(void **state)
+{
+    (void)state;
+    const double d16 = job_tails(16), d8 = job_tails(8);
+    printf("  RMS difference of two seeds: 16 batches %.5f, 8 batches %.5f (variance ratio %.2f)\n", d16, d8,
+           d16 * d16 / (d8 * d8));
+    assert_true(d8 < 0.95 * d16);
+}
+
+static void batches_are_checked(void **state)
+{
+    (void)state;
+    pvacc_points points = {1, (const double[]){0, 0, 0}, (const double[]){0, 0, 1}, NULL, NULL, NULL, 1};
+    pvacc_sky *sky;
+    ASSERT_OK(context, pvacc_sky_create_uniform(context, &sky));
+    pvacc_scene *well = ref_well_scene(context, 1, 1, 0.5, 1, NULL);
+    pvacc_settings settings;
+    pvacc_settings_init(&settings);
+    pvacc_job *job;
+    ASSERT_OK(context, pvacc_job_create(context, well, sky, &points, &settings, &job));
+    uint32_t b = 0;
+    ASSERT_OK(context, pvacc_job_get_batches(job, &b));
+    assert_int_equal(b, 16);
+    assert_int_equal(pvacc_job_set_batches(job, PVACC_MIN_BATCHES - 1), PVACC_ERROR_INVALID_ARGUMENT);
+    assert_non_null(strstr(pvacc_context_last_error(context), "batches: 3 is not in 4..16"));
+    assert_int_equal(pvacc_job_set_batches(job, 17), PVACC_ERROR_INVALID_ARGUMENT);
+    assert_int_equal(pvacc_job_set_batches(NULL, 8), PVACC_ERROR_INVALID_ARGUMENT);
+    assert_int_equal(pvacc_job_get_batches(job, NULL), PVACC_ERROR_INVALID_ARGUMENT);
+    ASSERT_OK(context, pvacc_job_set_batches(job, 8));
+    ASSERT_OK(context, pvacc_job_get_batches(job, &b));
+    assert_int_equal(b, 8);
+    pvacc_job_destroy(job);
     pvacc_scene_destroy(well);
     pvacc_sky_destroy(sky);
 }
@@ -303,6 +355,8 @@ int main(void)
         cmocka_unit_test(cells_and_orientations_stay_apart),
         cmocka_unit_test(the_sizer_is_left_out),
         cmocka_unit_test(a_job_gets_normal_tails),
+        cmocka_unit_test(fewer_larger_batches_stratify_better),
+        cmocka_unit_test(batches_are_checked),
         cmocka_unit_test(adaptive_runs_sized_by_neighbours),
     };
     return cmocka_run_group_tests(tests, setup, teardown);

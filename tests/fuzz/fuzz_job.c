@@ -84,6 +84,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         for (uint64_t k = 0; k < 9 * first[count]; ++k) triangles[k] = fuzz_coordinate(&in, raw) / 8 + 0.5;
         pvacc_job_set_point_footprints(job, first, triangles);
     }
+    if (fuzz_u8(&in) & 1) pvacc_job_set_batches(job, fuzz_u8(&in) % 20); /* 4..16 valid, the rest refused */
     /* small enough to run: at most ~64 directions per point, a few refinements */
     uint64_t per_point = settings.target_stderr != 0 ? settings.max_samples : settings.samples;
     if ((mode & 64) || (per_point <= 64 && settings.sun_samples_per_batch <= 16)) {

@@ -536,6 +536,7 @@ class BakeRun:
             self.job.set_point_footprints(arrays["footprint_first"], arrays["footprint_triangles"])
             if opts.pooled_stderr:
                 self.job.set_stderr_pooling(True)
+            self.job.set_batches(opts.batch_count())
             self.job.set_extreme_budget(opts.extreme_budget)
             self.arrays = arrays
             if opts.weather:
@@ -654,6 +655,7 @@ class BakeRun:
                             hemisphere_samples=stats["hemisphere_samples"],
                             mean_per_point=(stats["hemisphere_samples"] / max(stats["points"], 1)),
                             stderr_pooling=dict(self.job.stderr_pooling(), enabled=bool(self.opts.pooled_stderr)),
+                            batches=self.job.batches(),
                             extreme_budget=float(self.opts.extreme_budget)),
             "rays_traced": stats["sky_rays"] + stats["ground_rays"] + stats["sun_rays"],
             "rays": {k: stats[k] for k in ("sky_rays", "ground_rays", "sun_rays",

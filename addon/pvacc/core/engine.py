@@ -28,6 +28,7 @@ ERROR_INVALID_STATE = 4
 ERROR_CANCELLED = 5
 ERROR_THREAD = 6
 
+MIN_BATCHES = 4   # PVACC_MIN_BATCHES
 SAMPLERS = {"auto": 0, "cosine": 1, "cosine-stratified": 2, "sky-importance": 3}
 SAMPLER_NAMES = {v: k for k, v in SAMPLERS.items()}
 
@@ -181,6 +182,8 @@ _PROTOTYPES = {
     "pvacc_job_set_point_targets": (_int, [_vp, _vp]),
     "pvacc_job_set_point_footprints": (_int, [_vp, _vp, _vp]),
     "pvacc_job_set_stderr_pooling": (_int, [_vp, ctypes.c_int]),
+    "pvacc_job_set_batches": (_int, [_vp, ctypes.c_uint32]),
+    "pvacc_job_get_batches": (_int, [_vp, _P(ctypes.c_uint32)]),
     "pvacc_job_get_stderr_pooling": (_int, [_vp, _P(ctypes.c_uint64), _P(ctypes.c_uint64), _P(_dbl)]),
     "pvacc_job_set_extreme_budget": (_int, [_vp, _dbl]),
     "pvacc_job_get_cell_extreme_refinement": (_int, [_vp, _P(ctypes.c_uint32)]),
@@ -692,6 +695,15 @@ class Job(_Handle):
             self.handle, ctypes.byref(pooled), ctypes.byref(kept), ctypes.byref(dof)), "stderr pooling")
         return {"pooled": pooled.value, "kept_own": kept.value,
                 "prior_dof": dof.value if math.isfinite(dof.value) else None}
+
+    def set_batches(self, batches):
+        """The batches behind each point's estimate and error bar (pvacc.h; 16 by default)."""
+        self.ctx.check(self.ctx.lib.pvacc_job_set_batches(self.handle, int(batches)), "batches")
+
+    def batches(self):
+        out = ctypes.c_uint32()
+        self.ctx.check(self.ctx.lib.pvacc_job_get_batches(self.handle, ctypes.byref(out)), "batches")
+        return out.value
 
     def set_extreme_budget(self, budget):
         """Caps each cell's extremes at budget x its main pass (pvacc.h; 0: no cap)."""

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field, asdict
 import os
 
 from . import engine, irradiation
-from .quality import EXTREME_BUDGET
+from .quality import EXTREME_BUDGET, batch_count
 
 MAX_SAMPLES = 1 << 30       # directions per texel: far beyond any preset, well inside 32 bits
 MAX_MARGIN = 4096
@@ -45,7 +45,15 @@ class BakeOptions:
     series_rays: int = 32           # rays per cell and daylight hour for the hourly series
     occluder_bounds: bool = True    # open sky needs no ray (False: trace every ray, as before)
     pooled_stderr: bool = True      # texel error bars pooled with their neighbours' (False: each its own batches')
+    batches: int = 0                # batches behind each texel's estimate: 0 = 8 pooled, 16 with its own error bars
     extreme_budget: float = EXTREME_BUDGET  # a cell's extremes cost at most this x its main pass (0: no cap)
+
+    def batch_count(self):
+        """The batches behind each point's estimate: fewer, larger batches
+        stratify better (pvacc_job_set_batches), and pooled error bars keep
+        their degrees of freedom from the neighbours; each point's own error
+        bar needs 16 for tails a normal error gives (docs/tails.md)."""
+        return batch_count(self.pooled_stderr, self.batches)
 
     def validate(self):
         """Checks every value before any work starts; raises ValueError naming it.
@@ -60,6 +68,8 @@ class BakeOptions:
         _integer("margin", self.margin, 0, MAX_MARGIN)
         _integer("seed", self.seed, 0, 2 ** 64 - 1)
         _integer("threads", self.threads, 0, 1024, "0 = all cores")
+        if self.batches:
+            _integer("batches", self.batches, engine.MIN_BATCHES, 16, "0 = 8 pooled, 16 unpooled")
         _integer("max image side", self.max_image_side, MIN_IMAGE_SIDE, MAX_IMAGE_SIDE)
         if self.sun_beam and not (self.sun_beam_ratio > 0 and math.isfinite(self.sun_beam_ratio)):
             raise ValueError("sun beam ratio %r: must be a finite number > 0 (direct normal / diffuse "

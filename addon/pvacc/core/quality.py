@@ -26,6 +26,18 @@ QUALITY_PRESETS = {
 # texel), which made a district bake 2.7x faster (docs/performance.md).
 EXTREME_BUDGET = 0.5
 
+# Batches behind each texel's estimate when its error bar is pooled with its
+# neighbours' (pvacc_job_set_batches): 8 larger nets instead of 16 cut the
+# variance at the same rays where visibility has edges (docs/calibration.md,
+# docs/tails.md: the pooled error bars keep their coverage and tails).
+POOLED_BATCHES = 8
+
+
+def batch_count(pooled, requested=0):
+    """The batches the add-on bakes with: requested, else 8 when the error
+    bars are pooled and 16 (each texel's own error bar) when not."""
+    return int(requested) or (POOLED_BATCHES if pooled else 16)
+
 
 def point_targets(weights, cells, cell_count, texel_target, cell_target, texel_groups=None):
     """Per-point target standard errors that meet both targets: a cell mean
