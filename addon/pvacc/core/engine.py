@@ -697,10 +697,16 @@ class Job(_Handle):
                 "prior_dof": dof.value if math.isfinite(dof.value) else None}
 
     def set_batches(self, batches):
-        """The batches behind each point's estimate and error bar (pvacc.h; 16 by default)."""
+        """The batches behind each point's estimate and error bar (pvacc.h; 16 by default).  A library
+        from before pvacc_job_set_batches (bench/compare_builds.py's baselines) always bakes 16:
+        batches() then says so."""
+        if not hasattr(self.ctx.lib, "pvacc_job_set_batches"):
+            return
         self.ctx.check(self.ctx.lib.pvacc_job_set_batches(self.handle, int(batches)), "batches")
 
     def batches(self):
+        if not hasattr(self.ctx.lib, "pvacc_job_get_batches"):
+            return 16
         out = ctypes.c_uint32()
         self.ctx.check(self.ctx.lib.pvacc_job_get_batches(self.handle, ctypes.byref(out)), "batches")
         return out.value
