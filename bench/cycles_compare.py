@@ -168,7 +168,7 @@ import pvacc  # noqa: E402
 from pvacc.core import engine
 from pvacc.blender import bake  # noqa: E402
 from pvacc.core.options import BakeOptions  # noqa: E402
-from pvacc.core.quality import QUALITY_PRESETS  # noqa: E402
+from pvacc.core.quality import QUALITY_PRESETS, batch_count  # noqa: E402
 
 
 def log(msg):
@@ -805,12 +805,15 @@ def write(args, results, total_seconds):
                                                                    c["rays"] / c["cpu"], pv["rays"] / pv["cpu"]))
         ind = {r["setting"]: r["rms"] for r in rows if r["fixture"] == name and r["sampler"] == "cosine"}
         st = {r["setting"]: r["rms"] for r in rows if r["fixture"] == name and r["sampler"] == "cosine-stratified"}
-        L += ["", "pvacc's stratified sampler estimates its error bar from the spread of 16 or more independently "
-              "scrambled Sobol batches (csrc/job.c, csrc/estimator.c), so N samples are 16 nets of N/16, not one "
-              "net of N: at %d samples each batch holds %s sample and the stratified RMS is %.2fx the independent "
+        nb = batch_count(True)
+        L += ["", "pvacc's stratified sampler estimates its error bar from the spread of %d or more independently "
+              "scrambled Sobol batches (the add-on's count with pooled error bars; csrc/job.c, csrc/estimator.c), "
+              "so N samples are %d nets of N/%d, not one "
+              "net of N: at %d samples each batch holds %s and the stratified RMS is %.2fx the independent "
               "sampler's; at %d samples it is %.2fx. Cycles' progressive multi-jitter stratifies all N samples of "
               "a texel together." % (
-                  min(SAMPLE_COUNTS), "one" if min(SAMPLE_COUNTS) <= 16 else "%d" % (min(SAMPLE_COUNTS) // 16),
+                  nb, nb, nb,
+                  min(SAMPLE_COUNTS), "one sample" if min(SAMPLE_COUNTS) <= nb else "%d samples" % (min(SAMPLE_COUNTS) // nb),
                   st["%d samples" % min(SAMPLE_COUNTS)] / ind["%d samples" % min(SAMPLE_COUNTS)],
                   max(SAMPLE_COUNTS), st["%d samples" % max(SAMPLE_COUNTS)] / ind["%d samples" % max(SAMPLE_COUNTS)]), ""]
 
