@@ -813,7 +813,8 @@ def write(args, results, total_seconds):
               "sampler's; at %d samples it is %.2fx. Cycles' progressive multi-jitter stratifies all N samples of "
               "a texel together." % (
                   nb, nb, nb,
-                  min(SAMPLE_COUNTS), "one sample" if min(SAMPLE_COUNTS) <= nb else "%d samples" % (min(SAMPLE_COUNTS) // nb),
+                  min(SAMPLE_COUNTS),
+                  "one sample" if min(SAMPLE_COUNTS) <= nb else "%d samples" % (min(SAMPLE_COUNTS) // nb),
                   st["%d samples" % min(SAMPLE_COUNTS)] / ind["%d samples" % min(SAMPLE_COUNTS)],
                   max(SAMPLE_COUNTS), st["%d samples" % max(SAMPLE_COUNTS)] / ind["%d samples" % max(SAMPLE_COUNTS)]), ""]
 

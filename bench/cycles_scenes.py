@@ -259,6 +259,13 @@ def speedups(rows, fixture, err, levels, key="cpu"):
     return out
 
 
+def bias_mark(info, err, level):
+    """" (b)" where a worst cell-mean error level is within twice the largest
+    cell difference between Cycles (1024 samples) and the reference."""
+    floor = max(abs(x) for x in info["check"]["cell"])
+    return " (b)" if err == "cell_worst" and level <= 2 * floor else ""
+
+
 def write(args, results, seconds):
     rows, infos = results["rows"], results["infos"]
     L = ["# pvacc and Cycles' AO bake on buildings: the dwelling's roof and a courtyard", "",
@@ -278,8 +285,8 @@ def write(args, results, seconds):
     for i in infos:
         for err, levels, what in (("rms", RMS_LEVELS, "RMS texel error"), ("cell_worst", CELL_LEVELS,
                                                                             "worst cell-mean error")):
-            parts = ["%s at %.3g" % (cc.fmt(t["speedup"], "%.1fx"), t["level"]) for t in speedups(rows, i["fixture"],
-                                                                                               err, levels)]
+            parts = ["%s at %.3g%s" % (cc.fmt(t["speedup"], "%.1fx"), t["level"], bias_mark(i, err, t["level"]))
+                     for t in speedups(rows, i["fixture"], err, levels)]
             L.append("- %s: pvacc against Cycles at equal %s, by CPU time: %s." % (i["fixture"], what,
                                                                                   ", ".join(parts)))
     for i in infos:
@@ -289,7 +296,9 @@ def write(args, results, seconds):
                      i["fixture"], c["samples"], c["rms"], c["expected"], c["bias"], c["bias_se"],
                      ", ".join("%+.5f" % x for x in c["cell"]), max(c["cell_se"])))
     L += ["", "n/a: the error lies outside one engine's measured range (pvacc's lowest error below Cycles' at "
-          "1024 samples, or the reverse).", "",
+          "1024 samples, or the reverse). (b): a worst cell-mean error within twice the largest difference "
+          "between Cycles' cell means at 1024 samples and the reference's (above): there Cycles' error is "
+          "partly that difference (a definition or a bias of one engine, not noise), so the ratio says less.", "",
           "## Scenes", "",
           "| scene | PV object | texel | image | PV texels | cells | faces in the scene | Cycles texels: extra / "
           "missing | reference s | reference texel sigma | worst reference cell sigma |",
@@ -327,8 +336,9 @@ def write(args, results, seconds):
             L += ["### %s: speed-up at equal %s (CPU time)" % (name, what), "",
                   "| %s | Cycles CPU s | pvacc CPU s | Cycles / pvacc |" % what, "|---:|---:|---:|---:|"]
             for t in speedups(rows, name, err, levels):
-                L.append("| %.3g | %s | %s | %s |" % (t["level"], cc.fmt(t["cycles"], "%.3f"),
-                                                      cc.fmt(t["pvacc"], "%.3f"), cc.fmt(t["speedup"], "%.1fx")))
+                L.append("| %.3g%s | %s | %s | %s |" % (t["level"], bias_mark(i, err, t["level"]),
+                                                        cc.fmt(t["cycles"], "%.3f"), cc.fmt(t["pvacc"], "%.3f"),
+                                                        cc.fmt(t["speedup"], "%.1fx")))
             L.append("")
     L += ["![error against CPU time](cycles_scenes.png)", ""]
     os.makedirs(args.out, exist_ok=True)

@@ -235,7 +235,7 @@ def write(rows, args, seconds):
               "rays of a fixed count of the same RMS difference, 17520 texels, stop 29). Here, at the same "
               "N, a preset's texel variance is 1.25-1.30x a fixed count's (texels binned by the preset's "
               "count, 300-2000 samples; stop 29, before the sun's own test): what sizing from estimates "
-              "costs (a pilot's or a neighbour's variance from 8 or more batches (16 before stop 32), sizes that miss both "
+              "costs (a pilot's or a neighbour's variance from 8 or more batches, sizes that miss both "
               "ways), with the rare-event floors that "
               "the preset pays rays to keep under its target and that an RMS difference does not reward. "
               "Adaptive runs are sized by a pilot for the first point of each chunk of 16 in the job's order "

@@ -74,6 +74,7 @@ def test_cli_well(tmp_path):
     F = hottel_opposed_rectangles(1, 1, 1)
     assert abs(c["acc_mean"] - F) <= 4 * c["acc_mean_stderr"] + 2e-4
     assert report["samples"]["samples"] == 256 and report["samples"]["mode"] == "fixed"
+    assert report["samples"]["batches"] == 8   # pooled error bars: 8 larger nets (README, Quality presets)
     assert report["sky"]["model"] == "uniform"
     # every point (a texel's footprint on one face: one per texel here) traces
     # 256 rays (none below the horizon of a horizontal cell), the candidates for
@@ -150,6 +151,7 @@ def test_cli_dwelling_cie_sky(tmp_path):
     (["--sun-beam", "nan"], "--sun-beam nan: must be a finite ratio > 0"),
     (["--max-image-side", "0"], "max image side 0: must be an integer in 8..65536"),
     (["--extreme-budget", "-1"], "extreme budget -1.0: must be a finite number >= 0 (0 = no cap)"),
+    (["--batches", "3"], "batches 3: must be an integer in 4..16"),
 ], keep={4, 5, 7}))  # under every Blender: a texel size checked against the object, a name, argparse
 def test_cli_errors_are_one_line(tmp_path, args, message):
     out = tmp_path / "x.json"
@@ -158,6 +160,22 @@ def test_cli_errors_are_one_line(tmp_path, args, message):
     err = [line for line in r.stderr.splitlines() if line.startswith("pvacc: error:")]
     assert len(err) == 1 and message in err[0], r.stderr
     assert not out.exists()
+
+
+def test_cli_batches(tmp_path):
+    """--own-stderr bakes 16 batches (each texel's own error bar keeps 15 degrees of
+    freedom), --batches N what it says; the same seed with other batches is another
+    estimate, within its error bars."""
+    out = {}
+    for name, args in (("own", ["--own-stderr"]), ("four", ["--batches", "4"])):
+        path = tmp_path / (name + ".json")
+        r = run_cli(os.path.join(FIXTURES, "well.blend"), "--json", path, "--samples", "64", "--seed", "3", *args)
+        assert r.returncode == 0, r.stderr[-2000:]
+        out[name] = json.loads(path.read_text())
+    assert out["own"]["samples"]["batches"] == 16 and out["four"]["samples"]["batches"] == 4
+    a, b = out["own"]["cells"][0], out["four"]["cells"][0]
+    assert a["acc_mean"] != b["acc_mean"]
+    assert abs(a["acc_mean"] - b["acc_mean"]) <= 4 * math.hypot(a["acc_mean_stderr"], b["acc_mean_stderr"])
 
 
 def test_cli_bad_scene_names_the_object(tmp_path):
