@@ -261,10 +261,9 @@ def write_report(rows, args):
              "DHI + DNI times the disc's mean cos Z." % (args.seeds, args.presets, args.seeds, GRID * GRID,
                                                          DENSE_GRID * DENSE_GRID), "",
              "- *2s cover (points)*: share of per-point estimates within 2 reported sigma of the exact value "
-             "(ideal 0.954), baked as the add-on bakes: 8 batches (`pvacc_job_set_batches`; the cosine sampler "
-             "16), the error bars pooled with the neighbours' (`pvacc_job_set_stderr_pooling`); *own*: as "
-             "`--own-stderr` bakes, 16 batches, each point's error bar from its own, whose 15 or more degrees "
-             "of freedom cover about 0.94.",
+             "(ideal 0.954), the error bars pooled with the neighbours' as the add-on reports them "
+             "(`pvacc_job_set_stderr_pooling`); *own*: the same estimates with each point's error bar from its "
+             "own batches (`--own-stderr`), whose 15 or more degrees of freedom cover about 0.94.",
              "- *rms / sigma*: observed RMS error over the reported RMS sigma (ideal 1; pooled).",
              "- *cell*: the same for the cell mean (area-weighted mean of the points). With %d seeds a cell "
              "share has a binomial standard error of %.3f at the ideal 0.954 (a point share, over %d points, "

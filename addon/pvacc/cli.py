@@ -66,8 +66,9 @@ def build_parser():
                    help="each texel's error bar from its own batches only, not pooled with its "
                         "neighbours' (docs/accuracy.md)")
     p.add_argument("--batches", type=int, default=0, metavar="N",
-                   help="batches behind each texel's estimate and error bar, 4..16 (default: 8 with "
-                        "pooled error bars, 16 with --own-stderr; fewer, larger batches stratify better)")
+                   help="batches behind each texel's estimate and error bar, 4..16 (default 16): fewer, "
+                        "larger batches have less variance at the same rays, but each texel's own error bar "
+                        "fewer degrees of freedom (README, Quality presets)")
     p.add_argument("--extreme-budget", type=float, default=None, metavar="B",
                    help="a cell's min and max cost at most B x its main pass (default: half, "
                         "pvacc.core.quality.EXTREME_BUDGET; 0: no cap, always 16x samples; README.md)")

@@ -74,7 +74,7 @@ def test_cli_well(tmp_path):
     F = hottel_opposed_rectangles(1, 1, 1)
     assert abs(c["acc_mean"] - F) <= 4 * c["acc_mean_stderr"] + 2e-4
     assert report["samples"]["samples"] == 256 and report["samples"]["mode"] == "fixed"
-    assert report["samples"]["batches"] == 8   # pooled error bars: 8 larger nets (README, Quality presets)
+    assert report["samples"]["batches"] == 16   # the default (README, Quality presets)
     assert report["sky"]["model"] == "uniform"
     # every point (a texel's footprint on one face: one per texel here) traces
     # 256 rays (none below the horizon of a horizontal cell), the candidates for
@@ -163,9 +163,8 @@ def test_cli_errors_are_one_line(tmp_path, args, message):
 
 
 def test_cli_batches(tmp_path):
-    """--own-stderr bakes 16 batches (each texel's own error bar keeps 15 degrees of
-    freedom), --batches N what it says; the same seed with other batches is another
-    estimate, within its error bars."""
+    """--batches N bakes N batches (the default 16, with --own-stderr too); the same
+    seed with other batches is another estimate, within its error bars."""
     out = {}
     for name, args in (("own", ["--own-stderr"]), ("four", ["--batches", "4"])):
         path = tmp_path / (name + ".json")

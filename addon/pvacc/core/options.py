@@ -45,14 +45,11 @@ class BakeOptions:
     series_rays: int = 32           # rays per cell and daylight hour for the hourly series
     occluder_bounds: bool = True    # open sky needs no ray (False: trace every ray, as before)
     pooled_stderr: bool = True      # texel error bars pooled with their neighbours' (False: each its own batches')
-    batches: int = 0                # batches behind each texel's estimate: 0 = 8 pooled, 16 with its own error bars
+    batches: int = 0                # batches per estimate: 0 = 16 (quality.batch_count); fewer stratify better
     extreme_budget: float = EXTREME_BUDGET  # a cell's extremes cost at most this x its main pass (0: no cap)
 
     def batch_count(self):
-        """The batches behind each point's estimate: fewer, larger batches
-        stratify better (pvacc_job_set_batches), and pooled error bars keep
-        their degrees of freedom from the neighbours; each point's own error
-        bar needs 16 for tails a normal error gives (docs/tails.md)."""
+        """The batches behind each point's estimate (quality.batch_count)."""
         return batch_count(self.pooled_stderr, self.batches)
 
     def validate(self):

@@ -26,17 +26,25 @@ QUALITY_PRESETS = {
 # texel), which made a district bake 2.7x faster (docs/performance.md).
 EXTREME_BUDGET = 0.5
 
-# Batches behind each texel's estimate when its error bar is pooled with its
-# neighbours' (pvacc_job_set_batches): 8 larger nets instead of 16 cut the
-# variance at the same rays where visibility has edges (docs/calibration.md,
-# docs/tails.md: the pooled error bars keep their coverage and tails).
-POOLED_BATCHES = 8
+# Batches behind each texel's estimate (pvacc_job_set_batches): 16 unless
+# the user asks for fewer.  Fewer, larger nets cut the variance at the same
+# rays where visibility has edges (8 batches: 1.3-1.4x on the well, the
+# dwelling's roof, a courtyard), and on flat faces the pooled error bars keep
+# their tails (the dwelling, 8 batches: 5-9 texels beyond 4 combined sigma,
+# normal 6.0).  But pooling lends a texel its neighbours' degrees of freedom
+# only where their variances agree: on blend_fixtures/curved.blend (final,
+# uniform sky) the prior's weight came out at 0.56 degrees of freedom, and
+# with 8 batches 13 of 12257 texels missed by more than 4 combined sigma
+# (normal 0.8; 16 batches: 2).  So 8 is the user's choice (--batches 8), not
+# the default, until the batch count can follow the pooling.
+DEFAULT_BATCHES = 16
 
 
 def batch_count(pooled, requested=0):
-    """The batches the add-on bakes with: requested, else 8 when the error
-    bars are pooled and 16 (each texel's own error bar) when not."""
-    return int(requested) or (POOLED_BATCHES if pooled else 16)
+    """The batches the add-on bakes with: requested, else DEFAULT_BATCHES
+    (pooled or not: the pooled error bars cannot be relied on to make up
+    the degrees of freedom that fewer batches lose)."""
+    return int(requested) or DEFAULT_BATCHES
 
 
 def point_targets(weights, cells, cell_count, texel_target, cell_target, texel_groups=None):
