@@ -807,8 +807,7 @@ def write(args, results, total_seconds):
         st = {r["setting"]: r["rms"] for r in rows if r["fixture"] == name and r["sampler"] == "cosine-stratified"}
         nb = batch_count(True)
         L += ["", "pvacc's stratified sampler estimates its error bar from the spread of %d or more independently "
-              "scrambled Sobol batches (the add-on's count with pooled error bars; csrc/job.c, csrc/estimator.c), "
-              "so N samples are %d nets of N/%d, not one "
+              "scrambled Sobol batches (csrc/job.c, csrc/estimator.c), so N samples are %d nets of N/%d, not one "
               "net of N: at %d samples each batch holds %s and the stratified RMS is %.2fx the independent "
               "sampler's; at %d samples it is %.2fx. Cycles' progressive multi-jitter stratifies all N samples of "
               "a texel together." % (

@@ -326,9 +326,10 @@ PVACC_API pvacc_status pvacc_job_get_stderr_pooling(const pvacc_job *job, uint64
  * variance falls as size^-1.5, so 8 batches of 2N/16 samples have about 0.7x
  * the variance of 16 of N/16, at the same rays.  But a point's own error bar
  * then has 7 degrees of freedom, and misses beyond 4 sigma several times as
- * often as with 15: use fewer than 16 with pvacc_job_set_stderr_pooling,
- * which lends each point its neighbours' degrees of freedom (the add-on bakes
- * with 8, pooled; docs/calibration.md and docs/tails.md measure both).
+ * often as with 15.  pvacc_job_set_stderr_pooling lends each point its
+ * neighbours' degrees of freedom only where their variances agree: on flat
+ * faces 8 pooled batches kept normal tails, on a curved surface they did not
+ * (README.md, Quality presets; the add-on keeps 16 unless asked).
  * PVACC_SAMPLER_COSINE (independent samples, whose variance does not
  * depend on how they are batched) keeps 16 whatever is set.
  * Results for a seed are bitwise the same on any thread count, as always;

@@ -66,7 +66,7 @@ class BakeOptions:
         _integer("seed", self.seed, 0, 2 ** 64 - 1)
         _integer("threads", self.threads, 0, 1024, "0 = all cores")
         if self.batches:
-            _integer("batches", self.batches, engine.MIN_BATCHES, 16, "0 = 8 pooled, 16 unpooled")
+            _integer("batches", self.batches, engine.MIN_BATCHES, 16, "0 = the default, 16")
         _integer("max image side", self.max_image_side, MIN_IMAGE_SIDE, MAX_IMAGE_SIDE)
         if self.sun_beam and not (self.sun_beam_ratio > 0 and math.isfinite(self.sun_beam_ratio)):
             raise ValueError("sun beam ratio %r: must be a finite number > 0 (direct normal / diffuse "
