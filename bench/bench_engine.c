@@ -355,7 +355,8 @@ int main(int argc, char **argv)
     for (int k = 0; k < 4; ++k) {
         pvacc_settings swept = settings;
         swept.samples = sweep_samples[k];
-        uint32_t sb = pv_batch_size(swept.samples, PV_MIN_BATCHES, PV_STRATIFIED_CAP), directions = (swept.samples + sb - 1) / sb * sb;
+        uint32_t sb = pv_batch_size(swept.samples, PV_MIN_BATCHES, PV_STRATIFIED_CAP);
+        uint32_t directions = (swept.samples + sb - 1) / sb * sb;
         double off[3], on[3];
         engine_run a = {0, 0, 0, 0, 0}, c = a;
         for (int r = 0; r < 3; ++r) {

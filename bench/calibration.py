@@ -183,7 +183,7 @@ def coverage(ctx, scene, sky, pos, nrm, exact, quality, sampler, seeds, pooled=T
         job = engine.Job(ctx, scene, sky, pos, nrm,
                          settings=engine.Settings(quality=quality, seed=seed, sampler=sampler))
         job.set_stderr_pooling(pooled)
-        job.set_batches(batch_count(pooled))   # as the add-on bakes
+        job.set_batches(batch_count())   # as the add-on bakes
         job.run()
         r = job.point_results()
         c = job.cell_results()[0]

@@ -805,7 +805,7 @@ def write(args, results, total_seconds):
                                                                    c["rays"] / c["cpu"], pv["rays"] / pv["cpu"]))
         ind = {r["setting"]: r["rms"] for r in rows if r["fixture"] == name and r["sampler"] == "cosine"}
         st = {r["setting"]: r["rms"] for r in rows if r["fixture"] == name and r["sampler"] == "cosine-stratified"}
-        nb = batch_count(True)
+        nb = batch_count()
         L += ["", "pvacc's stratified sampler estimates its error bar from the spread of %d or more independently "
               "scrambled Sobol batches (csrc/job.c, csrc/estimator.c), so N samples are %d nets of N/%d, not one "
               "net of N: at %d samples each batch holds %s and the stratified RMS is %.2fx the independent "

@@ -151,7 +151,7 @@ def study(name, make, texel, args, results):
     area, cell = texel_cells(plan)
     info = dict(fixture=name, object=obj_name, texel=texel, width=plan.width, height=plan.height,
                 texels=len(covered), cells=int(len(np.unique(cell))),
-                triangles=sum(len(o.data.polygons) for o in bpy.data.objects if o.type == 'MESH'))
+                faces=sum(len(o.data.polygons) for o in bpy.data.objects if o.type == 'MESH'))
     cc.log("%s: %s, %dx%d image, %d PV texels in %d cells" % (name, obj_name, plan.width, plan.height,
                                                               len(covered), info["cells"]))
 
@@ -306,7 +306,7 @@ def write(args, results, seconds):
     for i in infos:
         r = i["reference"]
         L.append("| %s | %s | %g m | %dx%d | %d | %d | %d | %d / %d | %.0f | %.5f | %.6f |" % (
-            i["fixture"], i["object"], i["texel"], i["width"], i["height"], i["texels"], i["cells"], i["triangles"],
+            i["fixture"], i["object"], i["texel"], i["width"], i["height"], i["texels"], i["cells"], i["faces"],
             i["cycles_only"], i["pvacc_not_cycles"], r["seconds"], r["sigma"], r["cell_sigma"]))
     L += ["", "- dwelling: blend_fixtures/dwelling.blend (walls, a 35 deg roof with an overhang, a tree) and a "
           "%g x %g km ground plane added for both engines, so that Cycles' AO sees the ground as pvacc's black "

@@ -211,7 +211,7 @@ def run(ctx, scene, sky, points, index, quality, threads, extreme_budget=EXTREME
     job.set_point_targets(targets)
     job.set_extreme_budget(extreme_budget)
     job.set_stderr_pooling(True)  # as the add-on bakes (BakeOptions.pooled_stderr)
-    job.set_batches(batch_count(True))
+    job.set_batches(batch_count())
     start = time.perf_counter()
     job.run()
     seconds = time.perf_counter() - start

@@ -85,7 +85,7 @@ def run_footprints(ctx, scene, sky, plan, samples, seed, quality=None, extreme_b
         job.set_point_targets(point_targets(arrays["weights"], arrays["cells"], len(keys), p["target_stderr"],
                                             p["cell_target_stderr"], texel_groups=arrays["texel_groups"]))
     job.set_stderr_pooling(True)
-    job.set_batches(batch_count(True))  # as the add-on bakes
+    job.set_batches(batch_count())  # as the add-on bakes
     job.set_extreme_budget(extreme_budget)
     t0 = time.perf_counter()
     job.run()

@@ -27,7 +27,7 @@ if ADDON not in sys.path:
     sys.path.insert(0, ADDON)
 
 LEVELS = (3.0, 4.0, 6.0)
-BATCHES = 8   # the add-on's, pooled (pvacc.core.quality.batch_count); set in main()
+BATCHES = 16  # the add-on's (pvacc.core.quality.batch_count); set in main()
 SEEDS = (11, 12)
 BATCH_TAIL = {}
 
@@ -137,7 +137,7 @@ def main():
         ap.error("--seeds: two different seeds, e.g. 11,12")
     t_start = time.perf_counter()
     global BATCHES
-    BATCHES = batch_count(True)
+    BATCHES = batch_count()
     BATCH_TAIL.update({k: batch_tail(k) for k in LEVELS})
     runs = [("preset", p) for p in args.presets.split(",") if p] + \
            [("fixed", int(n)) for n in args.fixed.split(",") if n]
@@ -187,13 +187,13 @@ def write(rows, args, seconds):
              args.seeds[0], args.seeds[1], args.sky, " with a sun beam" if args.sky.startswith("cie") else ""), "",
          "Each bake's error bars are the add-on's, pooled with the neighbours' (`pvacc_job_set_stderr_pooling`, "
          "README.md, Quality presets); *own* is the same pair of bakes with each texel's error bar from its own "
-         "batches only (`--own-stderr --batches %d`; the estimates are bitwise the same; the add-on bakes %d "
-         "batches when it pools, 16 with `--own-stderr` alone). The expectations in brackets: "
+         "batches only (`--own-stderr`; the estimates are bitwise the same, %d batches either way). The "
+         "expectations in brackets: "
          "*normal*, for exactly known sigmas, and *%d batches*, for sigmas that are themselves estimated from "
          "the spread of %d "
          "Gaussian batch means as the own error bars are (%d or more per texel; simulated with %d draws): with "
          "such error bars a 4-sigma excess of about %.1fx the normal rate is the price of the estimate, not a "
-         "missed occluder." % (BATCHES, BATCHES, BATCHES, BATCHES, BATCHES, 4_000_000,
+         "missed occluder." % (BATCHES, BATCHES, BATCHES, BATCHES, 4_000_000,
                                BATCH_TAIL[4.0] / normal_tail(4.0)), "",
          "| setting | texels | exact (disagreeing) | samples/texel | rays | s per bake | RMS z (own) | "
          "RMS difference | RMS sigma (own) | beyond 3: pooled, own (normal; %d batches) "
@@ -235,7 +235,7 @@ def write(rows, args, seconds):
               "rays of a fixed count of the same RMS difference, 17520 texels, stop 29). Here, at the same "
               "N, a preset's texel variance is 1.25-1.30x a fixed count's (texels binned by the preset's "
               "count, 300-2000 samples; stop 29, before the sun's own test): what sizing from estimates "
-              "costs (a pilot's or a neighbour's variance from 8 or more batches, sizes that miss both "
+              "costs (a pilot's or a neighbour's variance from 16 or more batches, sizes that miss both "
               "ways), with the rare-event floors that "
               "the preset pays rays to keep under its target and that an RMS difference does not reward. "
               "Adaptive runs are sized by a pilot for the first point of each chunk of 16 in the job's order "

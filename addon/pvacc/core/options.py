@@ -50,7 +50,7 @@ class BakeOptions:
 
     def batch_count(self):
         """The batches behind each point's estimate (quality.batch_count)."""
-        return batch_count(self.pooled_stderr, self.batches)
+        return batch_count(self.batches)
 
     def validate(self):
         """Checks every value before any work starts; raises ValueError naming it.

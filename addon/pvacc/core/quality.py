@@ -40,10 +40,10 @@ EXTREME_BUDGET = 0.5
 DEFAULT_BATCHES = 16
 
 
-def batch_count(pooled, requested=0):
+def batch_count(requested=0):
     """The batches the add-on bakes with: requested, else DEFAULT_BATCHES
-    (pooled or not: the pooled error bars cannot be relied on to make up
-    the degrees of freedom that fewer batches lose)."""
+    (pooled error bars or not: the pooling cannot be relied on to make up the
+    degrees of freedom that fewer batches lose)."""
     return int(requested) or DEFAULT_BATCHES
 
 
