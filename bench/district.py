@@ -191,8 +191,15 @@ def run(ctx, scene, sky, points, index, quality, threads, extreme_budget=EXTREME
     whole job (so that a sample of the points costs what it costs there), the
     extremes capped as the add-on caps them (extreme_budget 0: no cap) and
     the error bars pooled with the neighbours' as the add-on pools them."""
+    preset = QUALITY_PRESETS[quality]
+    targets = point_targets(points["weights"], points["cells"], points["cell_count"], preset["target_stderr"],
+                            preset["cell_target_stderr"])[index]
+    settings = engine.Settings(quality=quality, threads=threads, seed=1)
+    p = {k: (v[index] if isinstance(v, np.ndarray) else v) for k, v in points.items()}
+    # the job's memory: the resident peak while it exists, less the resident memory just before (the
+    # caller's arrays, these copies of them included, are already there: what is measured is the job's)
     release_freed_memory()   # so that what the job allocates shows as resident growth
-    before = resident_mb()   # the job's memory: the resident peak while it exists, less this
+    before = resident_mb()
     highest = [before]
     done = threading.Event()
 
@@ -201,11 +208,6 @@ def run(ctx, scene, sky, points, index, quality, threads, extreme_budget=EXTREME
             highest[0] = max(highest[0], resident_mb())
     watcher = threading.Thread(target=watch, daemon=True)
     watcher.start()
-    preset = QUALITY_PRESETS[quality]
-    targets = point_targets(points["weights"], points["cells"], points["cell_count"], preset["target_stderr"],
-                            preset["cell_target_stderr"])[index]
-    settings = engine.Settings(quality=quality, threads=threads, seed=1)
-    p = {k: (v[index] if isinstance(v, np.ndarray) else v) for k, v in points.items()}
     job = engine.Job(ctx, scene, sky, p["positions"], p["normals"], p["weights"], p["cells"], p["cell_count"],
                      p["sizes"], settings)
     job.set_point_targets(targets)

@@ -33,12 +33,22 @@ static double weighted_abs_difference_sum(weighted_value *values, size_t n)
     return 2 * sum;
 }
 
+double pv_point_sf(const double *acc, const double *open, size_t i)
+{
+    return open[i] > 0 ? acc[i] / open[i] : 1; /* no light even unobstructed: nothing to lose */
+}
+
+double pv_point_sf_stderr(const double *acc_stderr, const double *open, size_t i)
+{
+    return open[i] > 0 ? acc_stderr[i] / open[i] : 0;
+}
+
 int pv_cell_statistics(size_t count, const double *acc, const double *acc_stderr, const double *sf,
                        const double *sf_stderr, const double *weights, const uint32_t *cells,
-                       uint32_t cell_count, const double *extreme_acc, const double *extreme_stderr,
-                       const double *open, int pooled, pvacc_cell_result *out_cells)
+                       uint32_t cell_count, const pv_point_values *extremes, const double *open, int pooled,
+                       pvacc_cell_result *out_cells)
 {
-    if (!extreme_acc) extreme_acc = acc, extreme_stderr = acc_stderr;
+    size_t next_extreme = 0; /* the cursor in extremes: cells, and their points, come in its order */
     /* Group the points of each cell (counting sort). */
     size_t *start = calloc((size_t)cell_count + 1, sizeof *start);
     size_t *order = malloc(sizeof *order * (count ? count : 1));
@@ -76,14 +86,22 @@ int pv_cell_statistics(size_t count, const double *acc, const double *acc_stderr
             acc_sum += w * acc[i];
             if (acc_stderr) acc_var += w * w * acc_stderr[i] * acc_stderr[i];
             if (sf) sf_sum += w * sf[i];
+            else if (open) sf_sum += w * pv_point_sf(acc, open, i);
             if (sf_stderr) sf_var += w * w * sf_stderr[i] * sf_stderr[i];
-            double x = extreme_acc[i], y = acc[i];
+            else if (open && acc_stderr) {
+                const double e = pv_point_sf_stderr(acc_stderr, open, i);
+                sf_var += w * w * e * e;
+            }
+            /* NaN: no fresh value for this point's extremes */
+            double x = extremes ? NAN : acc[i], x_se = extremes || !acc_stderr ? 0 : acc_stderr[i], y = acc[i];
+            if (extremes && next_extreme < extremes->count && extremes->points[next_extreme] == i)
+                x = extremes->value[next_extreme], x_se = extremes->error[next_extreme++];
             if (open) { /* NaN stays NaN */
                 x = x > open[i] ? open[i] : x < 0 ? 0 : x;
                 y = y > open[i] ? open[i] : y < 0 ? 0 : y;
             }
-            if (x < lo) lo = x, lo_se = extreme_stderr ? extreme_stderr[i] : 0;
-            if (x > hi) hi = x, hi_se = extreme_stderr ? extreme_stderr[i] : 0;
+            if (x < lo) lo = x, lo_se = x_se;
+            if (x > hi) hi = x, hi_se = x_se;
             if (y < plain_lo) plain_lo = y, plain_lo_se = acc_stderr ? acc_stderr[i] : 0;
             if (y > plain_hi) plain_hi = y, plain_hi_se = acc_stderr ? acc_stderr[i] : 0;
             scratch[k].value = acc[i];
@@ -107,7 +125,7 @@ int pv_cell_statistics(size_t count, const double *acc, const double *acc_stderr
                 for (size_t k = 0; k < n; ++k) {
                     size_t i = order[start[c] + k];
                     double w = weights ? weights[i] : 1.0, d = acc[i] - r->acc_mean;
-                    double dsf = sf ? sf[i] - r->sf_mean : 0;
+                    double dsf = sf ? sf[i] - r->sf_mean : open ? pv_point_sf(acc, open, i) - r->sf_mean : 0;
                     spread += w * w * d * d, spread_sf += w * w * dsf * dsf;
                 }
                 double correction = (double)n / (n - 1);
@@ -148,7 +166,7 @@ pvacc_status pvacc_cell_statistics(pvacc_context *context, size_t count, const d
             return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT,
                            "cell statistics: point %zu has cell %u but cell_count is %u", i, cells[i], cell_count);
     }
-    if (!pv_cell_statistics(count, acc, acc_stderr, sf, sf_stderr, weights, cells, cell_count, NULL, NULL, NULL, 0,
+    if (!pv_cell_statistics(count, acc, acc_stderr, sf, sf_stderr, weights, cells, cell_count, NULL, NULL, 0,
                             out_cells))
         return pv_fail(context, PVACC_ERROR_OUT_OF_MEMORY, "cell statistics: out of memory");
     return PVACC_OK;

@@ -6,35 +6,62 @@
 #include <stdlib.h>
 #include <string.h>
 
+/* A candidate in its cell's list for one extreme: smaller key is more
+ * extreme (the estimate for the minimum, its negation for the maximum), ties
+ * broken by the point's index. */
 typedef struct candidate {
-    uint32_t cell;
-    double key; /* the estimate (min) or its negation (max): smaller is more extreme */
+    double key;
     size_t point;
 } candidate;
 
-static int by_cell_then_key(const void *a, const void *b)
+static int before(candidate a, candidate b)
 {
-    const candidate *x = a, *y = b;
-    if (x->cell != y->cell) return x->cell < y->cell ? -1 : 1;
-    if (x->key != y->key) return x->key < y->key ? -1 : 1;
-    return x->point < y->point ? -1 : (x->point > y->point);
+    if (a.key != b.key) return a.key < b.key;
+    return a.point < b.point;
 }
 
+static int by_key(const void *a, const void *b)
+{
+    const candidate *x = a, *y = b;
+    return before(*x, *y) ? -1 : before(*y, *x);
+}
+
+/* Keeps the `capacity` most extreme candidates offered to a list: a max-heap
+ * on (key, point), its root the least extreme kept. */
+static void offer(candidate *heap, size_t *size, size_t capacity, candidate c)
+{
+    size_t k;
+    if (*size < capacity) {
+        k = (*size)++;
+        while (k > 0 && before(heap[(k - 1) / 2], c)) heap[k] = heap[(k - 1) / 2], k = (k - 1) / 2;
+        heap[k] = c;
+        return;
+    }
+    if (!capacity || !before(c, heap[0])) return;
+    k = 0;
+    for (;;) { /* sift the new root down */
+        size_t child = 2 * k + 1;
+        if (child >= *size) break;
+        if (child + 1 < *size && before(heap[child], heap[child + 1])) child++;
+        if (!before(c, heap[child])) break;
+        heap[k] = heap[child], k = child;
+    }
+    heap[k] = c;
+}
+
+/* Memory: per cell and extreme a list of at most `limit` candidates (not one
+ * entry per point), so that a million points cost their cells' lists only. */
 size_t pv_extreme_candidates(size_t count, const double *acc, const double *acc_stderr, const uint32_t *cells,
                              uint32_t cell_count, double z, uint32_t limit, size_t *out, unsigned char *ends)
 {
     double *lowest_upper = malloc(sizeof(double) * cell_count), *highest_lower = malloc(sizeof(double) * cell_count);
-    candidate *list = malloc(sizeof(candidate) * (2 * count + 1));
-    size_t *taken = calloc(count + 1, sizeof(size_t)); /* 1 + where a point is listed, 0: not yet */
-    if (!lowest_upper || !highest_lower || !list || !taken) {
-        free(lowest_upper), free(highest_lower), free(list), free(taken);
-        return SIZE_MAX;
-    }
     size_t *members = calloc(cell_count, sizeof(size_t));
-    if (!members) {
-        free(lowest_upper), free(highest_lower), free(list), free(taken);
-        return SIZE_MAX;
-    }
+    /* per list (cell c's minimum: 2c, its maximum: 2c + 1) where it starts and how full it is */
+    size_t *first = malloc(sizeof(size_t) * (2 * (size_t)cell_count + 1));
+    size_t *size = calloc(2 * (size_t)cell_count, sizeof(size_t));
+    candidate *lists = NULL;
+    size_t written = SIZE_MAX;
+    if (!lowest_upper || !highest_lower || !members || !first || !size) goto done;
     for (uint32_t c = 0; c < cell_count; ++c) lowest_upper[c] = INFINITY, highest_lower[c] = -INFINITY;
     for (size_t i = 0; i < count; ++i) {
         uint32_t c = cells[i];
@@ -42,36 +69,51 @@ size_t pv_extreme_candidates(size_t count, const double *acc, const double *acc_
         lowest_upper[c] = fmin(lowest_upper[c], acc[i] + z * acc_stderr[i]);
         highest_lower[c] = fmax(highest_lower[c], acc[i] - z * acc_stderr[i]);
     }
-    size_t n = 0;
+    first[0] = 0;
+    for (size_t l = 0; l < 2 * (size_t)cell_count; ++l) {
+        size_t m = members[l / 2];
+        first[l + 1] = first[l] + (m < 2 ? 0 : m < limit ? m : limit); /* one point is its own extreme */
+    }
+    lists = malloc(sizeof *lists * (first[2 * (size_t)cell_count] ? first[2 * (size_t)cell_count] : 1));
+    if (!lists) goto done;
     for (size_t i = 0; i < count; ++i) {
         uint32_t c = cells[i];
-        if (members[c] < 2) continue; /* one point is its own extreme: nothing to select */
+        if (members[c] < 2) continue;
         double lower = acc[i] - z * acc_stderr[i], upper = acc[i] + z * acc_stderr[i];
         /* Eligible: the interval reaches past the best bound of the others.
          * Ranked by the estimate itself: ranking by the interval's end would
          * favour the noisiest points over precise ones that sit lower. */
-        if (lower <= lowest_upper[c]) list[n++] = (candidate){c, acc[i], i};
-        if (upper >= highest_lower[c]) list[n++] = (candidate){c + cell_count, -acc[i], i};
+        const size_t lo = 2 * (size_t)c, hi = lo + 1;
+        if (lower <= lowest_upper[c])
+            offer(lists + first[lo], &size[lo], first[lo + 1] - first[lo], (candidate){acc[i], i});
+        if (upper >= highest_lower[c])
+            offer(lists + first[hi], &size[hi], first[hi + 1] - first[hi], (candidate){-acc[i], i});
     }
-    /* min candidates sort under cells 0..C-1, max candidates under C..2C-1 */
-    qsort(list, n, sizeof *list, by_cell_then_key);
-    size_t written = 0;
-    for (size_t k = 0; k < n;) {
-        size_t end = k;
-        while (end < n && list[end].cell == list[k].cell) end++;
-        const unsigned char end_bit = list[k].cell < cell_count ? PV_EXTREME_LOW : PV_EXTREME_HIGH;
-        for (size_t j = k; j < end && j - k < limit; ++j) {
-            size_t point = list[j].point;
-            if (!taken[point]) {
-                taken[point] = ++written;
-                out[written - 1] = point;
-                if (ends) ends[written - 1] = 0;
+    /* Listed as before: every cell's minimum candidates, most extreme first,
+     * then the maximum candidates, a point that is both listed once. */
+    written = 0;
+    for (int end = 0; end < 2; ++end)
+        for (uint32_t c = 0; c < cell_count; ++c) {
+            const size_t l = 2 * (size_t)c + end;
+            candidate *list = lists + first[l];
+            qsort(list, size[l], sizeof *list, by_key);
+            /* where this cell's minimum candidates were written (searched for a point that is both) */
+            const size_t own_low = end ? members[c] : 0, low_count = end ? size[l - 1] : 0;
+            for (size_t j = 0; j < size[l]; ++j) {
+                size_t point = list[j].point, at = SIZE_MAX;
+                for (size_t k = 0; k < low_count; ++k)
+                    if (out[own_low + k] == point) at = own_low + k;
+                if (at == SIZE_MAX) {
+                    at = written++;
+                    out[at] = point;
+                    if (ends) ends[at] = 0;
+                }
+                if (ends) ends[at] |= end ? PV_EXTREME_HIGH : PV_EXTREME_LOW;
             }
-            if (ends) ends[taken[point] - 1] |= end_bit;
+            if (!end) members[c] = written - size[l]; /* from here on: where its minimum list starts in out */
         }
-        k = end;
-    }
-    free(lowest_upper), free(highest_lower), free(list), free(taken), free(members);
+done:
+    free(lowest_upper), free(highest_lower), free(members), free(first), free(size), free(lists);
     return written;
 }
 

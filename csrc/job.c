@@ -52,7 +52,7 @@ struct pvacc_job {
                         random numbers are keyed by point, so the order changes no result */
     uint32_t *cells;
     /* results, written by the workers, visible only after success */
-    double *acc, *acc_stderr, *sf, *sf_stderr, *open;
+    double *acc, *acc_stderr, *open; /* the shading factor is derived: Acc / open (pv_point_sf) */
     uint32_t *samples;
     /* the parts of each main-pass error bar, kept when they are pooled with
      * the neighbours' (pvacc_job_set_stderr_pooling; NULL: not pooled) */
@@ -64,14 +64,14 @@ struct pvacc_job {
     pv_pool_summary pool_summary;
     double pool_spacing; /* the typical distance between neighbours of one orientation */
     /* second pass: fresh estimates of the candidates for each cell's extremes */
-    size_t *refine, refine_count;
-    double *extreme_acc, *extreme_stderr; /* per point: fresh where refined (then combined with the main
-                                             pass's: the key the winners are chosen by), else NaN */
+    size_t *refine, refine_count; /* room for 2 x PV_EXTREME_CANDIDATES per cell, or count if fewer */
+    double *extreme_acc, *extreme_stderr; /* per candidate: its fresh estimate, then combined with the main
+                                             pass's (the key the winners are chosen by) */
     /* third pass: each cell's winning candidates (min and max) once more,
      * independently, so the reported extreme is not the minimum of noisy
      * values (biased low) but an unbiased estimate of the chosen point */
-    size_t *winners, winner_count;
-    double *winner_acc, *winner_stderr; /* per point: NaN unless a winner; the error, the shortfall's included */
+    size_t *winners, winner_count; /* the list (2 x cell_count), then per cell its low and high winner's slot */
+    double *winner_acc, *winner_stderr; /* per slot of the list; the error, the shortfall's included */
     /* what choosing a cell's extremes may cost (shortfall_pass): the
      * candidates' keys and errors grouped by cell, then per cell (low, high) */
     unsigned char *refine_ends; /* per candidate: which extremes it stands for (PV_EXTREME_LOW | HIGH) */
@@ -364,28 +364,29 @@ static pvacc_status copy_points(pvacc_job *job, const pvacc_points *p)
     job->cells = malloc(sizeof(uint32_t) * m);
     job->acc = malloc(sizeof(double) * m);
     job->acc_stderr = malloc(sizeof(double) * m);
-    job->sf = malloc(sizeof(double) * m);
-    job->sf_stderr = malloc(sizeof(double) * m);
     job->samples = malloc(sizeof(uint32_t) * m);
     job->open = malloc(sizeof(double) * m);
     job->cell_results = malloc(sizeof(pvacc_cell_result) * job->cell_count);
-    job->refine = malloc(sizeof(size_t) * m);
-    job->winners = malloc(sizeof(size_t) * 4 * job->cell_count); /* the list, then per-cell low and high */
-    job->winner_acc = malloc(sizeof(double) * m);
-    job->winner_stderr = malloc(sizeof(double) * m);
-    job->order = malloc(sizeof(size_t) * m);
-    job->extreme_acc = malloc(sizeof(double) * m);
-    job->extreme_stderr = malloc(sizeof(double) * m);
+    /* the extremes' arrays are per candidate, not per point: at most
+     * 2 x PV_EXTREME_CANDIDATES of them per cell */
     const size_t cells1 = job->cell_count ? job->cell_count : 1;
+    const size_t r = 2 * (size_t)PV_EXTREME_CANDIDATES * cells1 < m ? 2 * (size_t)PV_EXTREME_CANDIDATES * cells1 : m;
+    job->refine = malloc(sizeof(size_t) * r);
+    job->winners = malloc(sizeof(size_t) * 4 * cells1);
+    job->winner_acc = malloc(sizeof(double) * 2 * cells1);
+    job->winner_stderr = malloc(sizeof(double) * 2 * cells1);
+    job->order = malloc(sizeof(size_t) * m);
+    job->extreme_acc = malloc(sizeof(double) * r);
+    job->extreme_stderr = malloc(sizeof(double) * r);
     job->cell_refinement = malloc(sizeof(uint32_t) * cells1);
-    job->refine_ends = malloc(m);
+    job->refine_ends = malloc(r);
     job->group_first = malloc(sizeof(size_t) * (cells1 + 1));
-    job->group_keys = malloc(sizeof(double) * m), job->group_sigmas = malloc(sizeof(double) * m);
-    job->group_ends = malloc(m);
+    job->group_keys = malloc(sizeof(double) * r), job->group_sigmas = malloc(sizeof(double) * r);
+    job->group_ends = malloc(r);
     job->cell_shortfall = malloc(sizeof(double) * 2 * cells1);
     if (!job->cell_refinement || !job->refine_ends || !job->group_first || !job->group_keys || !job->group_sigmas ||
         !job->group_ends || !job->cell_shortfall || !job->positions || !job->normals || !job->weights || !job->sizes ||
-        !job->cells || !job->acc || !job->acc_stderr || !job->sf || !job->sf_stderr || !job->samples ||
+        !job->cells || !job->acc || !job->acc_stderr || !job->samples ||
         !job->cell_results || !job->refine || !job->extreme_acc || !job->extreme_stderr || !job->order || !job->open ||
         !job->winners || !job->winner_acc || !job->winner_stderr)
         return pv_fail(ctx, PVACC_ERROR_OUT_OF_MEMORY, "points: out of memory for %zu points", n);
@@ -483,6 +484,30 @@ static int same_normal(const pvacc_job *job, size_t i, size_t j)
     return !memcmp(job->normals + 3 * i, job->normals + 3 * j, 3 * sizeof job->normals[0]);
 }
 
+/* The pooling's parts of every error bar exist from the start of a run
+ * until they are pooled (pool_stderr), not while the extremes are refined. */
+static int pool_arrays_alloc(struct pool_parts *q, size_t count)
+{
+    const size_t m = count ? count : 1; /* zeros: a point a failed main pass never reached is never pooled */
+    q->variance = calloc(m, sizeof(double)), q->rare_add = calloc(m, sizeof(double));
+    q->rare_floor = calloc(m, sizeof(double)), q->batches = calloc(m, sizeof(uint32_t));
+    q->samples = calloc(m, sizeof(uint32_t)), q->sizer = calloc(m, sizeof(size_t));
+    return q->variance && q->rare_add && q->rare_floor && q->batches && q->samples && q->sizer;
+}
+
+static void pool_arrays_free(struct pool_parts *q)
+{
+    free(q->variance), free(q->rare_add), free(q->rare_floor), free(q->batches), free(q->samples), free(q->sizer);
+    q->variance = q->rare_add = q->rare_floor = NULL, q->batches = q->samples = NULL, q->sizer = NULL;
+}
+
+static void pool_free(struct pool_parts *q)
+{
+    if (!q) return;
+    pool_arrays_free(q);
+    free(q);
+}
+
 static void main_pass(pvacc_job *job, pv_worker_state *state)
 {
     for (;;) {
@@ -507,8 +532,6 @@ static void main_pass(pvacc_job *job, pv_worker_state *state)
             job->open[i] = r.open;
             job->acc[i] = r.acc;
             job->acc_stderr[i] = r.acc_stderr;
-            job->sf[i] = r.sf;
-            job->sf_stderr[i] = r.sf_stderr;
             job->samples[i] = r.samples;
             if (job->pool) {
                 struct pool_parts *q = job->pool;
@@ -540,9 +563,9 @@ static void pool_stderr(pvacc_job *job)
         if (pooled[i] == q->variance[i]) continue; /* its own: the estimator's error bar as it was */
         double se = pv_stderr_from_parts(pooled[i], q->rare_add[i], q->rare_floor[i]);
         job->acc_stderr[i] = se;
-        job->sf_stderr[i] = job->open[i] > 0 ? se / job->open[i] : 0;
     }
     free(pooled);
+    pool_arrays_free(q);
 }
 
 /* Each cell's refinement multiplier: extreme_refinement, or under a budget
@@ -588,9 +611,8 @@ static void select_candidates(pvacc_job *job)
     if (job->pool && !atomic_load(&job->cancel)) pool_stderr(job);
     job->refine_count = 0;
     for (uint32_t c = 0; c < job->cell_count; ++c) job->cell_refinement[c] = 0; /* 0: no candidate */
-    /* NaN: not a candidate; a cell's extremes come from its candidates only
-     * (the main pass's noisy values would win the contest otherwise) */
-    for (size_t i = 0; i < job->count; ++i) job->extreme_acc[i] = job->extreme_stderr[i] = NAN;
+    /* a cell's extremes come from its candidates only (the main pass's
+     * noisy values would win the contest otherwise) */
     if (!job->settings.extreme_refinement || atomic_load(&job->cancel) || !job->count) return;
     size_t n = pv_extreme_candidates(job->count, job->acc, job->acc_stderr, job->cells, job->cell_count,
                                      PV_EXTREME_Z, PV_EXTREME_CANDIDATES, job->refine, job->refine_ends);
@@ -648,8 +670,8 @@ static void refine_pass(pvacc_job *job, pv_worker_state *state, uint64_t stream)
             if (!pv_estimate_point(&job->estimator, state, &plan, job->positions + 3 * i, job->normals + 3 * i,
                                    job->sizes[i], footprint_of(job, i, &fp), &job->cancel, &r))
                 return;
-            acc[i] = r.acc;
-            stderr_out[i] = r.acc_stderr; /* a winner's: what its choice may cost is added after (add_shortfalls) */
+            acc[k] = r.acc;
+            stderr_out[k] = r.acc_stderr; /* a winner's: what its choice may cost is added after (add_shortfalls) */
         }
     }
 }
@@ -664,8 +686,8 @@ static void group_candidates(pvacc_job *job)
     for (uint32_t c = 0; c < job->cell_count; ++c) first[c + 1] += first[c];
     for (size_t k = 0; k < job->refine_count; ++k) {
         size_t i = job->refine[k], slot = first[job->cells[i]]++;
-        job->group_keys[slot] = job->extreme_acc[i];
-        job->group_sigmas[slot] = job->extreme_stderr[i];
+        job->group_keys[slot] = job->extreme_acc[k];
+        job->group_sigmas[slot] = job->extreme_stderr[k];
         job->group_ends[slot] = job->refine_ends[k];
     }
     for (uint32_t c = job->cell_count; c > 0; --c) first[c] = first[c - 1]; /* back to each cell's start */
@@ -711,7 +733,7 @@ static void add_shortfalls(pvacc_job *job)
         const double low_short = job->cell_shortfall[2 * (size_t)c];
         const double high_short = job->cell_shortfall[2 * (size_t)c + 1];
         if (low[c] == none || high[c] == none) continue;
-        size_t a = low[c], b = high[c];
+        size_t a = low[c], b = high[c]; /* slots in the winners' list */
         if (a != b && job->winner_acc[a] <= job->winner_acc[b]) {
             job->winner_stderr[a] = hypot(job->winner_stderr[a], low_short);
             job->winner_stderr[b] = hypot(job->winner_stderr[b], high_short);
@@ -728,10 +750,9 @@ static void add_shortfalls(pvacc_job *job)
 static void select_winners(pvacc_job *job)
 {
     job->winner_count = 0;
-    for (size_t i = 0; i < job->count; ++i) job->winner_acc[i] = job->winner_stderr[i] = NAN;
     if (!job->refine_count || atomic_load(&job->cancel)) return;
     const size_t none = SIZE_MAX;
-    size_t *low = job->winners + 2 * (size_t)job->cell_count, *high = low + job->cell_count;
+    size_t *low = job->winners + 2 * (size_t)job->cell_count, *high = low + job->cell_count; /* candidates */
     for (uint32_t c = 0; c < job->cell_count; ++c) low[c] = high[c] = none;
     /* Chosen by the fresh estimate and the main pass's combined (inverse-
      * variance weights), in place with the combination's error: the main
@@ -740,30 +761,60 @@ static void select_winners(pvacc_job *job)
     double *key = job->extreme_acc, *key_stderr = job->extreme_stderr;
     for (size_t k = 0; k < job->refine_count; ++k) {
         size_t i = job->refine[k];
-        double fresh = key_stderr[i], main = job->acc_stderr[i];
+        double fresh = key_stderr[k], main = job->acc_stderr[i];
         if (fresh > 0 && main > 0) {
             double wf = 1 / (fresh * fresh), wm = 1 / (main * main);
-            key[i] = (wf * key[i] + wm * job->acc[i]) / (wf + wm);
-            key_stderr[i] = 1 / sqrt(wf + wm);
+            key[k] = (wf * key[k] + wm * job->acc[i]) / (wf + wm);
+            key_stderr[k] = 1 / sqrt(wf + wm);
         } else if (main == 0 && !(fresh == 0)) {
-            key[i] = job->acc[i], key_stderr[i] = 0; /* the main pass solved it exactly */
+            key[k] = job->acc[i], key_stderr[k] = 0; /* the main pass solved it exactly */
         } else {
-            key_stderr[i] = 0; /* the fresh estimate solved it exactly (or neither is known: NaN keys) */
+            key_stderr[k] = 0; /* the fresh estimate solved it exactly (or neither is known: NaN keys) */
         }
     }
     for (size_t k = 0; k < job->refine_count; ++k) {
-        size_t i = job->refine[k];
-        uint32_t c = job->cells[i];
-        if (low[c] == none || key[i] < key[low[c]]) low[c] = i;
-        if (high[c] == none || key[i] > key[high[c]]) high[c] = i;
+        uint32_t c = job->cells[job->refine[k]];
+        if (low[c] == none || key[k] < key[low[c]]) low[c] = k;
+        if (high[c] == none || key[k] > key[high[c]]) high[c] = k;
     }
     group_candidates(job);
-    size_t n = 0;
+    size_t n = 0; /* the winners listed; low and high become their slots in the list */
     for (uint32_t c = 0; c < job->cell_count; ++c) {
-        if (low[c] != none) job->winners[n++] = low[c];
-        if (high[c] != none && high[c] != low[c]) job->winners[n++] = high[c];
+        if (low[c] == none) continue; /* then high[c] is none too */
+        const size_t lowest = low[c], highest = high[c];
+        job->winners[n] = job->refine[lowest], low[c] = n++;
+        if (highest != lowest) job->winners[n] = job->refine[highest], high[c] = n++;
+        else high[c] = low[c];
     }
     job->winner_count = n;
+}
+
+/* After the passes: the cell results, each cell's extremes from its winners'
+ * fresh estimates (listed by cell, then point, as pv_cell_statistics reads them). */
+static int cell_statistics(pvacc_job *job)
+{
+    const size_t none = SIZE_MAX, *low = job->winners + 2 * (size_t)job->cell_count, *high = low + job->cell_count;
+    const size_t n = job->winner_count;
+    size_t *points = malloc(sizeof *points * (n ? n : 1));
+    double *acc = malloc(sizeof *acc * (n ? n : 1)), *error = malloc(sizeof *error * (n ? n : 1));
+    int ok = points && acc && error;
+    if (ok) {
+        size_t m = 0;
+        for (uint32_t c = 0; n && c < job->cell_count; ++c) {
+            if (low[c] == none) continue;
+            size_t slots[2] = {low[c], high[c]};
+            if (job->winners[slots[1]] < job->winners[slots[0]]) slots[0] = high[c], slots[1] = low[c];
+            for (int e = 0; e < (slots[0] == slots[1] ? 1 : 2); ++e)
+                points[m] = job->winners[slots[e]], acc[m] = job->winner_acc[slots[e]],
+                error[m++] = job->winner_stderr[slots[e]];
+        }
+        const pv_point_values extremes = {m, points, acc, error};
+        ok = pv_cell_statistics(job->count, job->acc, job->acc_stderr, NULL, NULL, job->weights, job->cells,
+                                job->cell_count, &extremes, job->open, job->estimator.max_batches < 2,
+                                job->cell_results);
+    }
+    free(points), free(acc), free(error);
+    return ok;
 }
 
 static void *worker(void *argument)
@@ -811,6 +862,13 @@ pvacc_status pvacc_job_start(pvacc_job *job)
 {
     if (!job) return PVACC_ERROR_INVALID_ARGUMENT;
     if (job->state == JOB_RUNNING) return pv_fail(job->context, PVACC_ERROR_INVALID_STATE, "job: already running");
+    if (job->pool && !job->pool->variance) { /* a run before pooled and freed them */
+        if (!pool_arrays_alloc(job->pool, job->count)) {
+            pool_arrays_free(job->pool);
+            return pv_fail(job->context, PVACC_ERROR_OUT_OF_MEMORY, "job: out of memory for the pooling's %zu points",
+                           job->count);
+        }
+    }
     memset(&job->stats, 0, sizeof job->stats);
     atomic_store(&job->cancel, 0);
     atomic_store(&job->next_point, 0);
@@ -880,9 +938,7 @@ pvacc_status pvacc_job_wait(pvacc_job *job)
                        (unsigned long long)atomic_load(&job->points_done), job->count);
     }
     add_shortfalls(job);
-    if (!pv_cell_statistics(job->count, job->acc, job->acc_stderr, job->sf, job->sf_stderr, job->weights, job->cells,
-                            job->cell_count, job->winner_acc, job->winner_stderr, job->open,
-                            job->estimator.max_batches < 2, job->cell_results)) {
+    if (!cell_statistics(job)) {
         job->state = JOB_CANCELLED;
         return pv_fail(job->context, PVACC_ERROR_OUT_OF_MEMORY, "job: out of memory for cell statistics");
     }
@@ -997,8 +1053,10 @@ pvacc_status pvacc_job_get_point_results(const pvacc_job *job, double *acc, doub
     size_t n = job->count;
     if (acc) memcpy(acc, job->acc, sizeof(double) * n);
     if (acc_stderr) memcpy(acc_stderr, job->acc_stderr, sizeof(double) * n);
-    if (sf) memcpy(sf, job->sf, sizeof(double) * n);
-    if (sf_stderr) memcpy(sf_stderr, job->sf_stderr, sizeof(double) * n);
+    if (sf)
+        for (size_t i = 0; i < n; ++i) sf[i] = pv_point_sf(job->acc, job->open, i);
+    if (sf_stderr)
+        for (size_t i = 0; i < n; ++i) sf_stderr[i] = pv_point_sf_stderr(job->acc_stderr, job->open, i);
     if (samples) memcpy(samples, job->samples, sizeof(uint32_t) * n);
     return PVACC_OK;
 }
@@ -1030,13 +1088,6 @@ pvacc_status pvacc_job_get_stats(const pvacc_job *job, pvacc_job_stats *out_stat
     return PVACC_OK;
 }
 
-static void pool_free(struct pool_parts *q)
-{
-    if (!q) return;
-    free(q->variance), free(q->rare_add), free(q->rare_floor), free(q->batches), free(q->samples), free(q->sizer);
-    free(q);
-}
-
 pvacc_status pvacc_job_set_stderr_pooling(pvacc_job *job, int enabled)
 {
     if (!job) return PVACC_ERROR_INVALID_ARGUMENT;
@@ -1044,14 +1095,8 @@ pvacc_status pvacc_job_set_stderr_pooling(pvacc_job *job, int enabled)
     pool_free(job->pool);
     job->pool = NULL;
     if (!enabled) return PVACC_OK;
-    const size_t m = job->count ? job->count : 1;
     struct pool_parts *q = calloc(1, sizeof *q);
-    if (q) { /* zeros: a point a failed main pass never reached has no batches, so it is never pooled */
-        q->variance = calloc(m, sizeof(double)), q->rare_add = calloc(m, sizeof(double));
-        q->rare_floor = calloc(m, sizeof(double)), q->batches = calloc(m, sizeof(uint32_t));
-        q->samples = calloc(m, sizeof(uint32_t)), q->sizer = calloc(m, sizeof(size_t));
-    }
-    if (!q || !q->variance || !q->rare_add || !q->rare_floor || !q->batches || !q->samples || !q->sizer) {
+    if (!q || !pool_arrays_alloc(q, job->count)) {
         pool_free(q);
         return pv_fail(job->context, PVACC_ERROR_OUT_OF_MEMORY, "stderr pooling: out of memory for %zu points",
                        job->count);
@@ -1123,7 +1168,7 @@ void pvacc_job_destroy(pvacc_job *job)
     free(job->order), free(job->footprint_first), free(job->footprint_triangles), free(job->footprint_cumulative);
     free(job->open_grid);
     free(job->open);
-    free(job->acc), free(job->acc_stderr), free(job->sf), free(job->sf_stderr), free(job->samples);
+    free(job->acc), free(job->acc_stderr), free(job->samples);
     free(job->cell_results), free(job->threads), free(job->refine), free(job->extreme_acc), free(job->extreme_stderr);
     free(job->winners), free(job->winner_acc), free(job->winner_stderr), free(job->cell_refinement);
     free(job->refine_ends), free(job->group_first), free(job->group_keys), free(job->group_sigmas);

@@ -61,10 +61,9 @@ static double f_quantile_995(double d1, double d2)
     return x * x * x;
 }
 
-typedef struct grid_entry {
+typedef struct grid_entry { /* 16 bytes a point: the positions are read where they are */
     uint64_t key;
     size_t index;
-    double position[3]; /* a copy: the scan over a cell's neighbours reads them in order */
 } grid_entry;
 
 static int by_key(const void *a, const void *b)
@@ -112,9 +111,10 @@ int pv_pool_variances(const pv_pool_input *in, double *out, pv_pool_summary *sum
     pv_pool_summary none = {0, 0, INFINITY};
     if (summary) *summary = none;
     grid_entry *entries = malloc(sizeof *entries * (n ? n : 1));
-    double *prior = malloc(sizeof *prior * (n ? n : 1)), *prior_dof = malloc(sizeof *prior_dof * (n ? n : 1));
-    if (!entries || !prior || !prior_dof) {
-        free(entries), free(prior), free(prior_dof);
+    double *prior_dof = malloc(sizeof *prior_dof * (n ? n : 1));
+    double *prior = out; /* each point's prior, until its pooled (or own) variance replaces it */
+    if (!entries || !prior_dof) {
+        free(entries), free(prior_dof);
         return 0;
     }
     for (size_t i = 0; i < n; ++i) out[i] = in->batch_variance[i], prior_dof[i] = 0;
@@ -128,13 +128,12 @@ int pv_pool_variances(const pv_pool_input *in, double *out, pv_pool_summary *sum
     double cell = in->radius;
     for (int k = 0; k < 3; ++k)
         if (hi[k] > lo[k]) cell = fmax(cell, (hi[k] - lo[k]) / (PV_GRID_MAX - 2));
-    if (!(cell > 0) || !isfinite(cell)) goto done;
+    if (!(cell > 0) || !isfinite(cell)) goto own;
     for (size_t i = 0; i < n; ++i) {
         if (!usable(in, i)) continue;
         uint64_t c[3];
         for (int k = 0; k < 3; ++k) c[k] = (uint64_t)((in->positions[3 * i + k] - lo[k]) / cell) + 1;
         entries[m].key = grid_key(c[0], c[1], c[2]), entries[m].index = i;
-        for (int k = 0; k < 3; ++k) entries[m].position[k] = in->positions[3 * i + k];
         m++;
     }
     qsort(entries, m, sizeof *entries, by_key);
@@ -143,7 +142,7 @@ int pv_pool_variances(const pv_pool_input *in, double *out, pv_pool_summary *sum
     size_t run_begin[9] = {0}, run_end[9] = {0}; /* the 9 runs of keys around the current grid cell */
     for (size_t a = 0; a < m; ++a) {
         const size_t i = entries[a].index;
-        const double *p = entries[a].position, *nn = in->normals + 3 * i;
+        const double *p = in->positions + 3 * i, *nn = in->normals + 3 * i;
         const uint64_t key = entries[a].key, mask = PV_GRID_MAX;
         const uint64_t cx = key >> (2 * PV_GRID_BITS), cy = key >> PV_GRID_BITS & mask, cz = key & mask;
         if (a == 0 || key != entries[a - 1].key) /* a new grid cell: its neighbours' runs, z - 1 .. z + 1 each */
@@ -156,10 +155,10 @@ int pv_pool_variances(const pv_pool_input *in, double *out, pv_pool_summary *sum
         size_t looked = 0, taken = 0; /* bounded, for points heaped on one spot */
         for (int r = 0; r < 9 && looked < PV_POOL_MAX_LOOKED && taken < PV_POOL_MAX_TAKEN; ++r) {
             for (size_t b = run_begin[r]; b < run_end[r] && ++looked <= PV_POOL_MAX_LOOKED; ++b) {
-                const double *q = entries[b].position;
+                const size_t j = entries[b].index;
+                const double *q = in->positions + 3 * j;
                 const double d2 = (q[0] - p[0]) * (q[0] - p[0]) + (q[1] - p[1]) * (q[1] - p[1]) +
                                   (q[2] - p[2]) * (q[2] - p[2]);
-                const size_t j = entries[b].index;
                 if (d2 > r2 || j == i || j == in->sizer[i] || in->cells[j] != in->cells[i]) continue;
                 /* batches of one size only: a batch's stratification sets its variance per sample */
                 if ((uint64_t)in->samples[j] * in->batches[i] != (uint64_t)in->samples[i] * in->batches[j]) continue;
@@ -189,16 +188,20 @@ int pv_pool_variances(const pv_pool_input *in, double *out, pv_pool_summary *sum
         square += delta * (e - mean);
         chance += trigamma(d / 2) + trigamma(prior_dof[i] / 2);
     }
-    if (used < 3) goto done;
+    if (used < 3) goto own;
     const double excess = square / (used - 1) - chance / used;
-    if (isnan(excess)) goto done;
+    if (isnan(excess)) goto own;
     const double d0 = excess > 0 ? 2 * trigamma_inverse(excess) : INFINITY;
     if (summary) summary->prior_dof = d0;
     for (size_t a = 0; a < m; ++a) {
         const size_t i = entries[a].index;
-        if (!(prior_dof[i] > 0)) continue;
+        if (!(prior_dof[i] > 0)) {
+            out[i] = in->batch_variance[i];
+            continue;
+        }
         const double d = in->batches[i] - 1.0, u = in->batch_variance[i] * in->samples[i];
         if (u > f_quantile_995(d, prior_dof[i]) * prior[i]) { /* noisier than its neighbours beyond chance */
+            out[i] = in->batch_variance[i];
             if (summary) summary->kept_own++;
             continue;
         }
@@ -206,7 +209,10 @@ int pv_pool_variances(const pv_pool_input *in, double *out, pv_pool_summary *sum
         out[i] = (w * prior[i] + d * u) / (w + d) / in->samples[i];
         if (summary) summary->pooled++;
     }
-done:
-    free(entries), free(prior), free(prior_dof);
+    free(entries), free(prior_dof);
+    return 1;
+own: /* nothing pooled: every point keeps its own */
+    for (size_t i = 0; i < n; ++i) out[i] = in->batch_variance[i];
+    free(entries), free(prior_dof);
     return 1;
 }

@@ -42,7 +42,8 @@ typedef struct pv_pool_summary {
 
 /* Each point's pooled batch variance into out (its own where it has none or
  * no neighbour).  Deterministic: one thread, a fixed order.  Returns 0 if
- * out of memory (out untouched). */
+ * out of memory (out untouched).  out, which holds the priors meanwhile, must
+ * not be batch_variance. */
 int pv_pool_variances(const pv_pool_input *in, double *out, pv_pool_summary *summary);
 
 #endif

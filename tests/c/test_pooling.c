@@ -257,6 +257,42 @@ static double job_tails(uint32_t batches)
     return sqrt(d2 / M);
 }
 
+/* The pooling's per-point parts are freed once pooled (they are not kept
+ * while the extremes are refined): a second run of the same job allocates
+ * them again and gives the same results, bitwise. */
+static void a_second_run_pools_again(void **state)
+{
+    (void)state;
+    enum { S = 24, M = S * S };
+    static double pos[3 * M], nrm[3 * M], acc[2][M], se[2][M];
+    ref_floor_grid(S, pos, nrm);
+    pvacc_points points = {M, pos, nrm, NULL, NULL, NULL, 1};
+    pvacc_sky *sky;
+    ASSERT_OK(context, pvacc_sky_create_cie(context, 12, 30, 180, &sky));
+    pvacc_scene *well = ref_well_scene(context, 1, 1, 0.5, 1, NULL);
+    pvacc_settings settings;
+    pvacc_settings_init(&settings);
+    settings.samples = 64, settings.seed = 3, settings.threads = 2;
+    pvacc_job *job;
+    ASSERT_OK(context, pvacc_job_create(context, well, sky, &points, &settings, &job));
+    ASSERT_OK(context, pvacc_job_set_stderr_pooling(job, 1));
+    pvacc_cell_result cell[2];
+    for (int run = 0; run < 2; ++run) {
+        ASSERT_OK(context, pvacc_job_run(job));
+        ASSERT_OK(context, pvacc_job_get_point_results(job, acc[run], se[run], NULL, NULL, NULL));
+        ASSERT_OK(context, pvacc_job_get_cell_results(job, &cell[run]));
+        uint64_t pooled = 0;
+        ASSERT_OK(context, pvacc_job_get_stderr_pooling(job, &pooled, NULL, NULL));
+        assert_true(pooled > M / 2);
+    }
+    assert_memory_equal(acc[0], acc[1], sizeof acc[0]);
+    assert_memory_equal(se[0], se[1], sizeof se[0]);
+    assert_memory_equal(&cell[0], &cell[1], sizeof cell[0]);
+    pvacc_job_destroy(job);
+    pvacc_scene_destroy(well);
+    pvacc_sky_destroy(sky);
+}
+
 static void a_job_gets_normal_tails(void **state)
 {
     (void)state;
@@ -354,6 +390,7 @@ int main(void)
         cmocka_unit_test(outlier_keeps_its_own),
         cmocka_unit_test(cells_and_orientations_stay_apart),
         cmocka_unit_test(the_sizer_is_left_out),
+        cmocka_unit_test(a_second_run_pools_again),
         cmocka_unit_test(a_job_gets_normal_tails),
         cmocka_unit_test(fewer_larger_batches_stratify_better),
         cmocka_unit_test(batches_are_checked),

@@ -105,12 +105,86 @@ static void candidates_name_their_extreme(void **state)
     assert_true(pv_selection_shortfall(plateau, s3, 3, 1, 256, 3, scratch) == 0);
 }
 
+/* The candidates kept per cell are its `limit` most extreme eligible points
+ * (ties by index), as sorting all eligible points would give, however many
+ * points a cell has: checked against that sort on cells of 1 to 3000 points,
+ * plateaus of exact ties included. */
+static int by_key_point(const void *a, const void *b)
+{
+    const double *x = a, *y = b; /* (key, point) */
+    if (x[0] != y[0]) return x[0] < y[0] ? -1 : 1;
+    return (x[1] > y[1]) - (x[1] < y[1]);
+}
+
+static void candidates_are_the_most_extreme_of_each_cell(void **state)
+{
+    (void)state;
+    enum { C = 6, N = 1 + 2 + 40 + 300 + 3000 + 64 };
+    const size_t sizes[C] = {1, 2, 40, 300, 3000, 64};
+    static double acc[N], se[N], list[2 * N];
+    static uint32_t cells[N];
+    static size_t out[N];
+    static unsigned char ends[N], want[N];
+    size_t i = 0;
+    for (uint32_t c = 0; c < C; ++c)
+        for (size_t k = 0; k < sizes[c]; ++k, ++i) {
+            cells[i] = c;
+            const double u = 0.5 + 0.5 * pv_standard_normal(pv_hash3(5, i, 1)) * 0.1;
+            acc[i] = c == 5 ? 0.25 : u;                  /* cell 5: an exact plateau (ties) */
+            se[i] = 0.002 + 0.01 * fabs(pv_standard_normal(pv_hash3(5, i, 2)));
+        }
+    /* interleave the cells' points, so a cell's points are not contiguous */
+    for (size_t k = 0; k + 1 < N; k += 2) {
+        double a = acc[k], s2 = se[k];
+        uint32_t c = cells[k];
+        size_t j = N - 1 - k;
+        acc[k] = acc[j], se[k] = se[j], cells[k] = cells[j];
+        acc[j] = a, se[j] = s2, cells[j] = c;
+    }
+    const double z = 3;
+    const uint32_t limit = 32;
+    size_t n = pv_extreme_candidates(N, acc, se, cells, C, z, limit, out, ends);
+    memset(want, 0, sizeof want);
+    size_t expected = 0;
+    for (uint32_t c = 0; c < C; ++c) {
+        double lowest_upper = INFINITY, highest_lower = -INFINITY;
+        size_t members = 0;
+        for (size_t j = 0; j < N; ++j)
+            if (cells[j] == c)
+                members++, lowest_upper = fmin(lowest_upper, acc[j] + z * se[j]),
+                           highest_lower = fmax(highest_lower, acc[j] - z * se[j]);
+        if (members < 2) continue;
+        for (int end = 0; end < 2; ++end) {
+            size_t m = 0;
+            for (size_t j = 0; j < N; ++j) {
+                if (cells[j] != c) continue;
+                if (!end && acc[j] - z * se[j] <= lowest_upper) list[2 * m] = acc[j], list[2 * m++ + 1] = (double)j;
+                if (end && acc[j] + z * se[j] >= highest_lower) list[2 * m] = -acc[j], list[2 * m++ + 1] = (double)j;
+            }
+            qsort(list, m, 2 * sizeof(double), by_key_point);
+            for (size_t k = 0; k < m && k < limit; ++k)
+                want[(size_t)list[2 * k + 1]] |= end ? PV_EXTREME_HIGH : PV_EXTREME_LOW;
+        }
+    }
+    for (size_t j = 0; j < N; ++j) expected += want[j] != 0;
+    assert_int_equal(n, expected);
+    for (size_t k = 0; k < n; ++k) {
+        assert_int_equal(ends[k], want[out[k]]);
+        want[out[k]] = 0; /* listed once */
+    }
+    /* the plateau: its first 32 points by index, for both extremes */
+    size_t plateau = 0;
+    for (size_t k = 0; k < n; ++k) plateau += cells[out[k]] == 5;
+    assert_int_equal(plateau, limit);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(clear_winners_cost_nothing),
         cmocka_unit_test(flat_tops_widen_the_winner_error_bar),
         cmocka_unit_test(candidates_name_their_extreme),
+        cmocka_unit_test(candidates_are_the_most_extreme_of_each_cell),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
