@@ -249,3 +249,48 @@ def test_image_too_large_because_of_a_nearly_empty_uv_layout_says_so():
                        match=r"use only 0\.026 % of the UV square: this is a UV layout problem.*"
                              r"shrinks about 52x"):
         geometry.check_image_fits("Roof", "UVMap", 40.0, 0.00026, 0.01, 8192)
+
+
+def _wavy_plan(chunk, monkeypatch):
+    """A curved 40 x 30 quad grid, its UVs rotated, planned at a texel much
+    smaller than its faces, with fragments made `chunk` at a time."""
+    verts, tv, tl, tp, uv, nq = quad_grid(40, 30, sx=2.0, sy=1.5, uv_scale=0.7, uv_offset=(0.15, 0.15))
+    verts[:, 2] = 0.2 * np.sin(3 * verts[:, 0]) * np.cos(2 * verts[:, 1])
+    c, s = math.cos(0.3), math.sin(0.3)
+    uv = (uv - 0.5) @ np.array([[c, -s], [s, c]]) * 0.9 + 0.5
+    cells = 1 + np.arange(nq) * 5 // nq
+    monkeypatch.setattr(geometry, "FRAGMENT_CHUNK", chunk)
+    return geometry.plan_object("Wavy", verts, tv, tl, tp, cells, uv, "UVMap", texel_size=0.004)
+
+
+def test_fragment_chunks_change_nothing(monkeypatch):
+    """Fragments are turned into points a chunk at a time (FRAGMENT_CHUNK);
+    chunks that end inside a point's fragments or a fragment's fan give the
+    same points, footprints and weights, bitwise, as one chunk."""
+    whole = _wavy_plan(1 << 30, monkeypatch)
+    chunked = _wavy_plan(7, monkeypatch)
+    assert len(whole.positions) > 100000
+    for name in ("positions", "normals", "weights", "sizes", "footprint_first", "footprint_triangles",
+                 "cell_values", "texel", "face_of_point", "fragment_face", "fragment_weight"):
+        a, b = getattr(whole, name), getattr(chunked, name)
+        assert a.dtype == b.dtype and np.array_equal(a, b), name
+
+
+def test_planning_peak_memory_per_point(monkeypatch):
+    """Planning a PV object's points costs about what its results weigh: the
+    per-vertex arrays exist for one chunk of fragments at a time.  Its traced
+    peak (numpy's allocations) stays under 900 bytes per point (650 measured
+    with numpy 1.24; 1660 before the chunks; the plan itself keeps about 260)."""
+    import tracemalloc
+    verts, tv, tl, tp, uv, nq = quad_grid(40, 30, sx=2.0, sy=1.5, uv_scale=0.7, uv_offset=(0.15, 0.15))
+    cells = 1 + np.arange(nq) * 5 // nq
+    tracemalloc.start()
+    try:
+        before = tracemalloc.get_traced_memory()[0]
+        plan = geometry.plan_object("Grid", verts, tv, tl, tp, cells, uv, "UVMap", texel_size=0.003)
+        peak = tracemalloc.get_traced_memory()[1] - before
+    finally:
+        tracemalloc.stop()
+    points = len(plan.positions)
+    assert points > 200000
+    assert peak / points < 900, "planning peak %.0f bytes per point" % (peak / points)

@@ -501,9 +501,13 @@ def forget_weather_sky():
 # -------------------------------------------------------------------- running
 
 class BakeRun:
-    """One bake: the native scene, sky and job built from a Prepared scene."""
+    """One bake: the native scene, sky and job built from a Prepared scene.
+    release_job_inputs: the plans' arrays that only the job needs
+    (ObjectPlan.JOB_INPUTS) are handed over: freed from the plans as they are
+    assembled, and from the bake once the job has copied them.  The add-on's
+    own bakes, whose prepared scene serves one run."""
 
-    def __init__(self, prepared, opts):
+    def __init__(self, prepared, opts, release_job_inputs=False):
         self.prepared, self.opts = prepared, opts
         self.t0 = time.perf_counter()
         try:
@@ -528,17 +532,18 @@ class BakeRun:
                 self.sky = engine.Sky(self.ctx, kind, opts.sun_altitude, opts.sun_azimuth,
                                       opts.albedo, opts.sun_beam_ratio if opts.sun_beam else 0.0,
                                       radiance_map=radiance_map)
-            arrays, self.keys = geometry.assemble_points(prepared.plans)
+            arrays, self.keys = geometry.assemble_points(prepared.plans, release_job_inputs)
             self.settings = opts.settings()
             self.job = engine.Job(self.ctx, self.scene, self.sky, arrays["positions"],
                                   arrays["normals"], arrays["weights"], arrays["cells"],
                                   len(self.keys), arrays["sizes"], self.settings)
             self.job.set_point_footprints(arrays["footprint_first"], arrays["footprint_triangles"])
+            # the job has its own copies: what the results need is kept, the rest freed for the bake
+            self.arrays = arrays = {k: arrays[k] for k in ("weights", "cells", "texel_groups")}
             if opts.pooled_stderr:
                 self.job.set_stderr_pooling(True)
             self.job.set_batches(opts.batch_count())
             self.job.set_extreme_budget(opts.extreme_budget)
-            self.arrays = arrays
             if opts.weather:
                 self.job.enable_cell_tallies()
             s = self.settings.struct
@@ -639,7 +644,7 @@ class BakeRun:
         images = []
         offset = 0
         for plan in prep.plans:
-            n = len(plan.positions)
+            n = len(plan.texel)
             acc = pts["acc"][offset:offset + n]
             offset += n
             img, written = geometry.texel_image(plan, acc)
@@ -767,7 +772,7 @@ def run_sync(context, opts, progress=None, poll_seconds=0.25):
     opts.validate()
     prefetch_weather_sky(opts)   # builds while the scene is read
     prepared = gather(context, opts)
-    run = BakeRun(prepared, opts)
+    run = BakeRun(prepared, opts, release_job_inputs=True)
     try:
         run.start()
         started = time.perf_counter()

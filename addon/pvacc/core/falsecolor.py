@@ -29,7 +29,8 @@ def false_colour(acc_rgba, vmin=0.0, vmax=1.0):
     acc = acc_rgba[..., 0]
     written = acc_rgba[..., 3] > 0.5
     out = np.empty(acc.shape + (4,), dtype=np.float32)
-    out[..., :3] = np.where(written[..., None], colormap(acc, vmin, vmax), NO_DATA)
+    out[..., :3] = NO_DATA
+    out[written, :3] = colormap(acc[written], vmin, vmax)  # only the written texels: a fraction of the image
     out[..., 3] = 1.0
     return out
 

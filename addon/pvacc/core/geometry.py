@@ -23,8 +23,17 @@ class BakeInputError(ValueError):
 class ObjectPlan:
     """What one PV object contributes: its image grid and its sample points."""
 
+    # what only the native job needs: it copies them (release_job_inputs)
+    JOB_INPUTS = ("positions", "normals", "sizes", "footprint_first", "footprint_triangles", "face_of_point")
+
     def __init__(self, **kw):
         self.__dict__.update(kw)
+
+    def release_job_inputs(self):
+        """Once the job has its copies: frees the arrays that only it needs
+        (about 200 bytes a point), for the rest of the bake."""
+        for name in self.JOB_INPUTS:
+            setattr(self, name, None)
 
 
 def triangle_areas_normals(vertices, tri_verts):
@@ -203,6 +212,12 @@ def sliver_area(side):
     return max(1e-6, 8.0 * side * 2.0 ** -23)
 
 
+# Fragments whose polygons are made at a time: the per-vertex arrays (world
+# corners, fan triangles) exist for one chunk only, so planning costs about
+# what its results weigh (docs/addon.md, "Memory").
+FRAGMENT_CHUNK = 1 << 16
+
+
 def fragment_points(frags, vertices, tri_verts, cross, world_area, uv_texels, tri_cell, texel_size,
                     side):
     """Sample points from fragments: the fragments of one texel that lie in one
@@ -221,63 +236,97 @@ def fragment_points(frags, vertices, tri_verts, cross, world_area, uv_texels, tr
     order = np.lexsort((texel_area, ftri))
     largest = np.full(len(world_area), -1, dtype=np.int64)
     largest[ftri[order]] = order
+    del order
     sliver = (texel_area < sliver_area(side)) & (np.arange(len(ftri)) != largest[ftri])
     if sliver.any():
         np.add.at(weight, largest[ftri[sliver]], weight[sliver])
-    keep = ~sliver & (weight > 0)      # zero-area triangles stand for no surface
-    kept = np.flatnonzero(keep)
-    # world polygon vertices, relative to the triangle's first corner (the
-    # rounding then scales with the triangle, not its distance from the origin)
-    vpoint = np.repeat(np.arange(len(ftri)), nverts)
-    corners = vertices[tri_verts[ftri[vpoint]]]                    # (V, 3, 3)
-    bary = frags["bary"]
-    poly = corners[:, 0] + np.einsum("vk,vkc->vc", bary[:, 1:], corners[:, 1:] - corners[:, :1])
-    # group: texel, cell, plane (normal to ~1e-9)
+    kept = np.flatnonzero(~sliver & (weight > 0))      # zero-area triangles stand for no surface
+    del sliver, texel_area, largest
+    # group: texel, cell, plane (normal to ~1e-9), numbered in the order of
+    # those keys (lexicographic, as np.unique over the rows would number them)
     unit = cross[ftri[kept]] / np.linalg.norm(cross[ftri[kept]], axis=1)[:, None]
-    key = np.column_stack([frags["texel"][kept].astype(np.int64), tri_cell[ftri[kept]],
-                           np.round(unit * 2.0 ** 30).astype(np.int64)])
-    _, group = np.unique(key, axis=0, return_inverse=True)
-    group = group.reshape(-1)
+    rounded = np.round(unit * 2.0 ** 30).astype(np.int64)
+    columns = (frags["texel"][kept].astype(np.int64), tri_cell[ftri[kept]].astype(np.int64),
+               rounded[:, 0], rounded[:, 1], rounded[:, 2])
+    by_key = np.lexsort(columns[::-1])
+    new_group = np.zeros(len(kept), dtype=bool)
+    if len(kept):
+        new_group[0] = True
+        for col in columns:
+            new_group[1:] |= col[by_key[1:]] != col[by_key[:-1]]
+    group = np.empty(len(kept), dtype=np.int64)
+    group[by_key] = np.cumsum(new_group) - 1
+    del columns, rounded, by_key, new_group
     n = int(group.max()) + 1 if len(group) else 0
     w = weight[kept]
     gw = np.bincount(group, weights=w, minlength=n)
     normal = np.stack([np.bincount(group, weights=w * unit[:, k], minlength=n) for k in range(3)], 1)
     normal /= np.linalg.norm(normal, axis=1)[:, None]
-    centroid = np.zeros((len(ftri), 3))
-    np.add.at(centroid, vpoint, poly)
-    centroid /= np.maximum(nverts, 1)[:, None]
-    position = np.stack([np.bincount(group, weights=w * centroid[kept, k], minlength=n)
+    del unit
+    # per triangle: its first corner, its two edges from there, its longest edge
+    corners = vertices[tri_verts]                                   # (T, 3, 3)
+    spans = corners[:, 1:] - corners[:, :1]
+    edges = np.stack([corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 1],
+                      corners[:, 0] - corners[:, 2]], axis=1)
+    tri_size = np.linalg.norm(edges, axis=2).max(axis=1)
+    del edges
+    # footprint triangles: each kept fragment fanned from its first vertex,
+    # grouped by point (a point's fragments in their order): where each
+    # fragment's fan starts in the output
+    fan = nverts[kept] - 2
+    by_point = np.argsort(group, kind="stable")
+    counts = np.bincount(group, weights=fan, minlength=n).astype(np.int64)
+    fan_start = np.empty(len(kept), dtype=np.int64)
+    fan_start[by_point] = np.cumsum(fan[by_point]) - fan[by_point]
+    del by_point
+    triangles = np.empty((int(fan.sum()), 9))
+    # world polygon vertices, relative to the triangle's first corner (the
+    # rounding then scales with the triangle, not its distance from the
+    # origin), one chunk of fragments at a time
+    centroid = np.zeros((len(kept), 3))
+    bary = frags["bary"]
+    for a in range(0, len(kept), FRAGMENT_CHUNK):
+        frag = kept[a:a + FRAGMENT_CHUNK]
+        nv = nverts[frag]
+        vertex = np.repeat(first[frag], nv) + (np.arange(int(nv.sum())) - np.repeat(np.cumsum(nv) - nv, nv))
+        t = np.repeat(ftri[frag], nv)
+        poly = corners[t, 0] + np.einsum("vk,vkc->vc", bary[vertex, 1:], spans[t])
+        local = np.repeat(np.arange(len(frag)), nv)
+        np.add.at(centroid, a + local, poly)
+        f_fan = fan[a:a + len(frag)]
+        tfrag = np.repeat(np.arange(len(frag)), f_fan)
+        k = np.arange(len(tfrag)) - np.repeat(np.cumsum(f_fan) - f_fan, f_fan) + 1
+        base = (np.cumsum(nv) - nv)[tfrag]
+        dest = fan_start[a + tfrag] + k - 1
+        triangles[dest, 0:3] = poly[base]
+        triangles[dest, 3:6] = poly[base + k]
+        triangles[dest, 6:9] = poly[base + k + 1]
+    centroid /= np.maximum(nverts[kept], 1)[:, None]
+    position = np.stack([np.bincount(group, weights=w * centroid[:, k], minlength=n)
                          for k in range(3)], 1) / gw[:, None]
-    c = corners[first[kept]]                                       # the fragments' triangles
-    edges = np.stack([c[:, 1] - c[:, 0], c[:, 2] - c[:, 1], c[:, 0] - c[:, 2]], axis=1)
-    fsize = np.linalg.norm(edges, axis=2).max(axis=1)
+    del centroid
     size = np.zeros(n)
-    np.maximum.at(size, group, fsize)
+    np.maximum.at(size, group, tri_size[ftri[kept]])
     size = np.where(size > 0, size, texel_size)
     big = np.zeros(n, dtype=np.int64)   # the largest fragment of each point names its triangle
     o = np.lexsort((w, group))
     big[group[o]] = kept[o]
-    # footprint triangles: each kept fragment fanned from its first vertex, grouped by point
-    fan = nverts[kept] - 2
-    tfrag = np.repeat(np.arange(len(kept)), fan)
-    k = np.arange(len(tfrag)) - np.repeat(np.cumsum(fan) - fan, fan) + 1
-    base = first[kept][tfrag]
-    tri = np.stack([poly[base], poly[base + k], poly[base + k + 1]], 1)   # (K, 3, 3)
-    by_point = np.argsort(group[tfrag], kind="stable")
-    counts = np.bincount(group[tfrag], minlength=n)
     return {
         "weight": gw, "normal": normal, "position": position, "size": size,
         "texel": frags["texel"][big].astype(np.int64),
         "cell_value": tri_cell[ftri[big]], "triangle": ftri[big],
         "first_triangle": np.concatenate([[0], np.cumsum(counts)]).astype(np.uint64),
-        "triangles": np.ascontiguousarray(tri[by_point].reshape(-1, 9)),
+        "triangles": triangles,
         "fragment_triangle": ftri[kept], "fragment_weight": w,
     }
 
 
-def assemble_points(plans):
+def assemble_points(plans, release_job_inputs=False):
     """Concatenates the points of several objects; cells are numbered globally
-    over (object, pv_cell value).  Returns (arrays dict, cell keys list)."""
+    over (object, pv_cell value).  Returns (arrays dict, cell keys list).
+    release_job_inputs: each plan's arrays that only the job needs are freed
+    as soon as they are concatenated (ObjectPlan.release_job_inputs), so
+    that they do not exist twice."""
     keys = []
     index = {}
     cells = []
@@ -288,13 +337,16 @@ def assemble_points(plans):
             keys.append((p.name, int(v)))
         lut = np.array([index[(p.name, int(v))] for v in vals], dtype=np.uint32)
         cells.append(lut[np.searchsorted(vals, p.cell_values)])
-    cat = (lambda attr: np.concatenate([getattr(p, attr) for p in plans])) if plans else None
     if not plans:
         return None, keys
-    arrays = {"positions": cat("positions"), "normals": cat("normals"),
-              "weights": cat("weights"), "sizes": cat("sizes"),
-              "cells": np.concatenate(cells).astype(np.uint32),
-              "footprint_triangles": cat("footprint_triangles")}
+
+    def cat(attr):  # one object: its arrays as they are (the job copies them)
+        joined = getattr(plans[0], attr) if len(plans) == 1 else np.concatenate([getattr(p, attr) for p in plans])
+        if release_job_inputs and attr in ObjectPlan.JOB_INPUTS:
+            for p in plans:
+                setattr(p, attr, None)
+        return joined
+    arrays = {"weights": cat("weights"), "cells": np.concatenate(cells).astype(np.uint32)}
     # footprint offsets run on over the objects; texel groups are global too
     firsts, groups, vertex_base, texel_base = [np.zeros(1, dtype=np.uint64)], [], 0, 0
     for p in plans:
@@ -304,6 +356,14 @@ def assemble_points(plans):
         texel_base += p.width * p.height
     arrays["footprint_first"] = np.concatenate(firsts)
     arrays["texel_groups"] = np.concatenate(groups)
+    if release_job_inputs:
+        for p in plans:
+            p.footprint_first = None
+    for attr in ("positions", "normals", "sizes", "footprint_triangles"):
+        arrays[attr] = cat(attr)
+    if release_job_inputs:
+        for p in plans:
+            p.release_job_inputs()
     return arrays, keys
 
 

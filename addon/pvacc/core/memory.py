@@ -8,11 +8,14 @@ points and the result images, per texel.
 import math
 import os
 
-# Peak bytes per sample point (a covered texel): footprint planning in numpy,
-# the job's own arrays and the per-point results.  Measured: 1.39 kB per
-# texel in a headless bake of 250 000 texels (max RSS), 1.38-1.55 kB for the
-# planning alone (tracemalloc); rounded up.
-BYTES_PER_POINT = 1600
+# Peak bytes per sample point (a covered texel): footprint planning in numpy
+# and the native fragments, then the job's own arrays and the per-point
+# results.  Measured: planning's traced peak 650 bytes per point
+# (tests/python/test_geometry.py, made a chunk of fragments at a time), a
+# whole headless bake 200 bytes per point beyond its images (docs/memory.md;
+# 920 before the chunks and the hand-over of the job's inputs); rounded up
+# to cover the planning of one large object.
+BYTES_PER_POINT = 900
 # Per texel of an image, covered or not: float RGBA Acc and colour images, the
 # dilation's copy and Blender's own pixel buffers.
 BYTES_PER_IMAGE_TEXEL = 96
