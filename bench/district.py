@@ -407,11 +407,15 @@ def write_report(args, info, n, points, sample, build_on, build_off, sub_on, sub
         "- Peak resident memory of the whole run (both scenes, numpy arrays of the generator and of the "
         "results included): %.0f MB." % peak] + ([
         "- Memory of the job over all texels (the process's resident peak while the job exists, sampled every 10 "
-        "ms, less its resident memory just before, per texel: the job's own arrays, the copies of its inputs "
-        "and the results read back, together): **%.0f bytes per texel**, against the goal of 32 (issue 12); the "
-        "Embree scene and the bounds are the %.0f and "
-        "%.1f MB above." % (full_on["bytes_per_texel"], info["embree_bytes"] / 1e6,
-                            info["occluder_bounds_bytes"] / 1e6)]
+        "ms, less its resident memory just before, per texel: the job's own arrays, its copies of the inputs "
+        "and the results read back, together; the caller's arrays exist before and are not counted): "
+        "**%.0f bytes per texel**, against the goal of 32 (issue 12); the Embree scene and the bounds are the "
+        "%.0f and %.1f MB above. What the job holds per point (csrc/job.c): its copies of the position and "
+        "normal (48 bytes), weight and size (16), cell (4), its order (8) and target (8); Acc, its error and the "
+        "open value (24) and the samples (4); while the main pass runs, the parts of each error bar that the "
+        "pooling reads (40), and while it pools, its grid and prior (24) and the pooled variance (8). The "
+        "extremes' arrays are per candidate (at most 64 a cell), the shading factor is derived." % (
+            full_on["bytes_per_texel"], info["embree_bytes"] / 1e6, info["occluder_bounds_bytes"] / 1e6)]
         if full_on is not None and full_on.get("bytes_per_texel") else []) + ["",
         "## The answers agree", "",
         "On the roofs of the comparison, the two runs are independent estimates of the same values (different "
