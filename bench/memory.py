@@ -81,7 +81,7 @@ def main():
     if args.baseline_tree:
         runs.append(("baseline (%s)" % os.path.basename(os.path.normpath(args.baseline_tree)),
                      args.baseline_tree, args.baseline_library or args.library))
-    idle = idle_mb(args.blender, args.scene, args.library)
+    idle = sorted(idle_mb(args.blender, args.scene, args.library) for _ in range(3))[1]  # the median of 3
     print("Blender with the scene loaded, nothing baked: %.0f MB" % idle, flush=True)
     rows = []
     for label, tree, lib in runs:
@@ -109,7 +109,8 @@ def write_report(args, idle, rows):
             " --baseline-tree ..." if args.baseline_tree else "",
             datetime.datetime.now().strftime("%Y-%m-%d %H:%M"), os.path.relpath(args.scene, ROOT), args.quality),
         "",
-        "- The same Blender with the scene loaded and nothing baked: **%.0f MB** (subtracted below)." % idle,
+        "- The same Blender with the scene loaded and nothing baked: **%.0f MB** (the median of 3 runs; "
+        "subtracted below)." % idle,
         "",
         "| code | texel m | sample points | image texels | peak MB | beyond idle MB | bytes per point | "
         "this tree's guard's estimate MB |",
@@ -129,9 +130,8 @@ def write_report(args, idle, rows):
         a, b = mine[-2], mine[-1]
         dp, di = b["points"] - a["points"], b["image_texels"] - a["image_texels"]
         slope = (b["mb"] - a["mb"]) * 2 ** 20 / max(dp, 1)
-        net = ((b["mb"] - a["mb"]) * 2 ** 20 - memory.BYTES_PER_IMAGE_TEXEL * di) / max(dp, 1)
-        lines.append("- %s: %.0f bytes per point, images included; %.0f without the images (at the guard's "
-                     "%d bytes per image texel)." % (label, slope, net, memory.BYTES_PER_IMAGE_TEXEL))
+        lines.append("- %s: %.0f bytes per added point (and its %.1f image texels)." % (
+            label, slope, di / max(dp, 1)))
     lines += ["", "The guard (`addon/pvacc/core/memory.py`) refuses, before planning, a bake whose estimate "
               "(%d bytes per point, %d per image texel) exceeds the memory available; its estimate must stay "
               "above the measured peak beyond idle." % (memory.BYTES_PER_POINT, memory.BYTES_PER_IMAGE_TEXEL), ""]

@@ -351,3 +351,31 @@ def test_curved_element_adaptive_quality_errors_are_honest():
         err = math.sqrt(float(np.sum(pts["acc_stderr"][s] ** 2))) / s.sum()
         z.append((pts["acc"][s].mean() - expected[s][0]) / max(err, 1e-12))
     assert np.max(np.abs(z)) <= 5.0
+
+
+def test_a_one_shot_bake_frees_as_it_goes_and_gives_the_same_results():
+    """The add-on's own bakes (run_sync, the operator) hand the plans' job
+    inputs over to the job and free the job and the scene once their results
+    are read, before the images are made: nothing of that may change a
+    result, and each freed array must really be gone."""
+    open_fixture("dwelling")
+    opts = BakeOptions(quality="draft", texel_size=0.05, seed=5, sky="cie:12", sun_beam=True).validate()
+    outcomes = []
+    for one_shot in (False, True):
+        prepared = bake.gather(bpy.context, opts)
+        run = bake.BakeRun(prepared, opts, one_shot=one_shot)
+        try:
+            run.start()
+            run.wait()
+            report, images = run.results()
+            freed = (run.job is None, run.scene is None,
+                     all(getattr(p, name) is None for p in prepared.plans for name in p.JOB_INPUTS))
+        finally:
+            run.close()
+        outcomes.append((report, images, freed))
+    (kept, kept_images, kept_freed), (lean, lean_images, lean_freed) = outcomes
+    assert kept_freed == (False, False, False) and lean_freed == (True, True, True)
+    assert lean["cells"] == kept["cells"] and lean["rays"] == kept["rays"]
+    assert lean["modelled"]["scene"] == kept["modelled"]["scene"]
+    for a, b in zip(kept_images, lean_images):
+        assert np.array_equal(a["acc"], b["acc"]) and np.array_equal(a["colour"], b["colour"])

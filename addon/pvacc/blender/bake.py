@@ -502,13 +502,14 @@ def forget_weather_sky():
 
 class BakeRun:
     """One bake: the native scene, sky and job built from a Prepared scene.
-    release_job_inputs: the plans' arrays that only the job needs
-    (ObjectPlan.JOB_INPUTS) are handed over: freed from the plans as they are
-    assembled, and from the bake once the job has copied them.  The add-on's
-    own bakes, whose prepared scene serves one run."""
+    one_shot: the add-on's own bakes, whose prepared scene serves this run
+    only, free what they no longer need as they go: the plans' arrays that
+    only the job needs (ObjectPlan.JOB_INPUTS) as they are assembled (the job
+    copies them), and the native job and scene once results() has read them,
+    before the images are made."""
 
-    def __init__(self, prepared, opts, release_job_inputs=False):
-        self.prepared, self.opts = prepared, opts
+    def __init__(self, prepared, opts, one_shot=False):
+        self.prepared, self.opts, self.one_shot = prepared, opts, one_shot
         self.t0 = time.perf_counter()
         try:
             self.ctx = engine.Context()
@@ -532,7 +533,7 @@ class BakeRun:
                 self.sky = engine.Sky(self.ctx, kind, opts.sun_altitude, opts.sun_azimuth,
                                       opts.albedo, opts.sun_beam_ratio if opts.sun_beam else 0.0,
                                       radiance_map=radiance_map)
-            arrays, self.keys = geometry.assemble_points(prepared.plans, release_job_inputs)
+            arrays, self.keys = geometry.assemble_points(prepared.plans, release_job_inputs=one_shot)
             self.settings = opts.settings()
             self.job = engine.Job(self.ctx, self.scene, self.sky, arrays["positions"],
                                   arrays["normals"], arrays["weights"], arrays["cells"],
@@ -622,12 +623,16 @@ class BakeRun:
         pts = self.job.point_results()
         cells = self.job.cell_results()
         stats = self.job.stats()
+        refinement = self.job.cell_extreme_refinement()
+        pooling, batches, scene_info = self.job.stderr_pooling(), self.job.batches(), self._scene_info()
+        weather = self._weather_job_data() if self.opts.weather else None
+        if self.one_shot:  # all read: the job's and the scene's memory is not needed for the images
+            self._close_native()
         faces, area = geometry.cell_geometry(prep.plans, self.keys)
         centres = geometry.cell_centres(prep.plans, self.keys)
         mad_corrected = mismatch.mad_g_noise_corrected(
             [c["mad_g"] for c in cells], pts["acc_stderr"], self.arrays["weights"], self.arrays["cells"],
             len(self.keys), [c["acc_mean"] for c in cells])
-        refinement = self.job.cell_extreme_refinement()
         rows = []
         for i, (obj, cell) in enumerate(self.keys):
             c = cells[i]
@@ -659,8 +664,8 @@ class BakeRun:
             "samples": dict(self.settings.describe(),
                             hemisphere_samples=stats["hemisphere_samples"],
                             mean_per_point=(stats["hemisphere_samples"] / max(stats["points"], 1)),
-                            stderr_pooling=dict(self.job.stderr_pooling(), enabled=bool(self.opts.pooled_stderr)),
-                            batches=self.job.batches(),
+                            stderr_pooling=dict(pooling, enabled=bool(self.opts.pooled_stderr)),
+                            batches=batches,
                             extreme_budget=float(self.opts.extreme_budget)),
             "rays_traced": stats["sky_rays"] + stats["ground_rays"] + stats["sun_rays"],
             "rays": {k: stats[k] for k in ("sky_rays", "ground_rays", "sun_rays",
@@ -681,38 +686,55 @@ class BakeRun:
                 "points": int(stats["points"]),
                 "images": [{"object": im["object"], "uv_map": im["uv_map"],
                             "width": im["width"], "height": im["height"]} for im in images],
-                "scene": self._scene_info(),
+                "scene": scene_info,
             },
             "library": engine.version(),
             "embree_runtime": self.ctx.embree_version(),
             "cells": rows,
         }
-        if self.opts.weather:
-            self._add_irradiation(report, images, cells, stats)
+        if weather is not None:
+            self._add_irradiation(report, images, cells, weather)
         return report, images
 
-    def _add_irradiation(self, report, images, cells, stats):
-        """Weather bakes: the period's irradiation per texel (images) and per
-        cell (period, monthly, hourly), DESIGN.md 6.1."""
-        opts, sky, hours = self.opts, self.sky, self.weather_hours
-        first, count = self.period
-        href = sky.info["reference_wh_m2"]
+    def _close_native(self):
+        """Frees the native job and scene (and the sky, unless it is the shared
+        weather sky); close() then has nothing left to free of them."""
+        self._join_series()
+        for name in ("job", "scene") if getattr(self, "sky_is_shared", False) else ("job", "sky", "scene"):
+            obj = getattr(self, name, None)
+            if obj is not None:
+                obj.close()
+                setattr(self, name, None)
+
+    def _weather_job_data(self):
+        """Weather bakes: what the irradiation needs from the job: the hourly
+        sun pass (run here unless it ran in a thread), the cell tallies and
+        the points' open values."""
         if getattr(self, "_series_thread", None) is None:  # not run in a thread (CLI): run it here
             t0 = time.perf_counter()
-            sun_mean, sun_err = self.job.cell_suns(opts.series_rays)
+            sun_mean, sun_err = self.job.cell_suns(self.opts.series_rays)
             series_seconds = time.perf_counter() - t0
         else:
             self._join_series()
             if self._series_error is not None:
                 raise self._series_error
             (sun_mean, sun_err), series_seconds = self._series, self._series_seconds
-        hourly = irradiation.hourly_irradiance(self.job.cell_tallies(), sky.patch_shares(),
+        return {"sun_mean": sun_mean, "sun_err": sun_err, "series_seconds": series_seconds,
+                "tallies": self.job.cell_tallies(), "open": self.job.point_open_accessibility()}
+
+    def _add_irradiation(self, report, images, cells, weather):
+        """Weather bakes: the period's irradiation per texel (images) and per
+        cell (period, monthly, hourly), DESIGN.md 6.1."""
+        opts, sky, hours = self.opts, self.sky, self.weather_hours
+        first, count = self.period
+        href = sky.info["reference_wh_m2"]
+        sun_mean, sun_err, series_seconds = weather["sun_mean"], weather["sun_err"], weather["series_seconds"]
+        hourly = irradiation.hourly_irradiance(weather["tallies"], sky.patch_shares(),
                                                sky.sun_hours(), href, sun_mean)
         months = hours["month"][first:first + count]
         monthly = irradiation.monthly_kwh(hourly, months)
         a = self.arrays
-        open_acc = irradiation.cell_open(self.job.point_open_accessibility(), a["weights"], a["cells"],
-                                         len(self.keys))
+        open_acc = irradiation.cell_open(weather["open"], a["weights"], a["cells"], len(self.keys))
         sel = slice(first, first + count)
         info = self.weather_info
         report["weather"] = {
@@ -772,7 +794,7 @@ def run_sync(context, opts, progress=None, poll_seconds=0.25):
     opts.validate()
     prefetch_weather_sky(opts)   # builds while the scene is read
     prepared = gather(context, opts)
-    run = BakeRun(prepared, opts, release_job_inputs=True)
+    run = BakeRun(prepared, opts, one_shot=True)
     try:
         run.start()
         started = time.perf_counter()

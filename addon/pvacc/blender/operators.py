@@ -278,7 +278,7 @@ class PVACC_OT_bake(bpy.types.Operator):
             opts = self._prepare(context)
             bake.prefetch_weather_sky(opts)   # builds while the scene is read
             prepared = bake.gather(context, opts)
-            self._run = bake.BakeRun(prepared, opts, release_job_inputs=True)
+            self._run = bake.BakeRun(prepared, opts, one_shot=True)
             self._run.start()
         except Exception as e:  # noqa: BLE001
             if self._run is not None:

@@ -11,10 +11,11 @@ import os
 # Peak bytes per sample point (a covered texel): footprint planning in numpy
 # and the native fragments, then the job's own arrays and the per-point
 # results.  Measured: planning's traced peak 650 bytes per point
-# (tests/python/test_geometry.py, made a chunk of fragments at a time), a
-# whole headless bake 200 bytes per point beyond its images (docs/memory.md;
-# 920 before the chunks and the hand-over of the job's inputs); rounded up
-# to cover the planning of one large object.
+# (tests/python/test_geometry.py, made a chunk of fragments at a time); a
+# whole headless bake of the dwelling at 1 cm texels, its images included,
+# about 630 bytes per point beyond Blender's idle (docs/memory.md; 1500
+# before the chunks and the hand-over of the job's inputs).  Rounded up to
+# cover the planning of one large object.
 BYTES_PER_POINT = 900
 # Per texel of an image, covered or not: float RGBA Acc and colour images, the
 # dilation's copy and Blender's own pixel buffers.
