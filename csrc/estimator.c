@@ -1175,8 +1175,6 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
         out->sizer = UINT64_MAX;
         out->tally_scale = 1;
         out->open = s->cached_open;
-        out->sf = s->cached_open > 0 ? out->acc / s->cached_open : 1;
-        out->sf_stderr = 0;
         return 1;
     }
     if (adaptive && s->use_fine) {
@@ -1299,13 +1297,6 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     out->batch_samples = n_samples > UINT32_MAX ? UINT32_MAX : (uint32_t)n_samples;
     out->sizer = sizer;
     out->open = s->cached_open;
-    if (s->cached_open > 0) {
-        out->sf = mean / s->cached_open;
-        out->sf_stderr = stderr_acc / s->cached_open;
-    } else { /* no light reaches this orientation even unobstructed: nothing to lose */
-        out->sf = 1;
-        out->sf_stderr = 0;
-    }
     return 1;
 }
 

@@ -148,8 +148,9 @@ typedef struct pv_worker_state {
 void pv_worker_state_free(pv_worker_state *state);
 
 typedef struct pv_point_estimate {
-    double acc, acc_stderr, sf, sf_stderr;
-    double open;           /* E_open(n) / E_ref: the most any point of this orientation can reach */
+    double acc, acc_stderr;
+    double open;           /* E_open(n) / E_ref: the most any point of this orientation can reach (the
+                              shading factor is Acc / open, derived where it is read: pv_point_sf) */
     uint32_t samples;
     double tally_scale;    /* the worker's tally values times this sum to acc */
     /* acc_stderr's parts, for pooling with the neighbours' (stderr_pooling.h):

@@ -193,6 +193,21 @@ static void the_sizer_is_left_out(void **state)
 /* Through a job: a 0.5 m deep well's floor, 48 x 48 points, 64 samples, two
  * seeds.  z = (a - b) / sqrt(sa^2 + sb^2) beyond 3: the normal rate with
  * pooled error bars, Student's (several times more) with their own. */
+/* A 64-sample job on the well's floor, its error bars pooled or not, in
+ * `batches` batches. */
+static pvacc_job *floor_job(const pvacc_scene *well, const pvacc_sky *sky, const pvacc_points *points, uint64_t seed,
+                            uint32_t threads, int pooled, uint32_t batches)
+{
+    pvacc_settings settings;
+    pvacc_settings_init(&settings);
+    settings.samples = 64, settings.seed = seed, settings.threads = threads;
+    pvacc_job *job;
+    ASSERT_OK(context, pvacc_job_create(context, well, sky, points, &settings, &job));
+    ASSERT_OK(context, pvacc_job_set_stderr_pooling(job, pooled));
+    ASSERT_OK(context, pvacc_job_set_batches(job, batches));
+    return job;
+}
+
 /* Two seeds of a 64-sample job on the well's floor under a CIE sky, in
  * `batches` batches, with and without pooling: returns the RMS difference
  * of the two seeds' estimates (their noise) and checks the tails. */
@@ -207,13 +222,7 @@ static double job_tails(uint32_t batches)
     pvacc_scene *well = ref_well_scene(context, 1, 1, 0.5, 1, NULL);
     for (int pooled_on = 0; pooled_on < 2; ++pooled_on)
         for (int seed = 0; seed < 2; ++seed) {
-            pvacc_settings settings;
-            pvacc_settings_init(&settings);
-            settings.samples = 64, settings.seed = 21 + seed, settings.threads = 2;
-            pvacc_job *job;
-            ASSERT_OK(context, pvacc_job_create(context, well, sky, &points, &settings, &job));
-            ASSERT_OK(context, pvacc_job_set_stderr_pooling(job, pooled_on));
-            ASSERT_OK(context, pvacc_job_set_batches(job, batches));
+            pvacc_job *job = floor_job(well, sky, &points, 21 + seed, 2, pooled_on, batches);
             ASSERT_OK(context, pvacc_job_run(job));
             ASSERT_OK(context, pvacc_job_get_point_results(job, acc[pooled_on][seed], se[pooled_on][seed], NULL, NULL,
                                                            NULL));
@@ -241,13 +250,7 @@ static double job_tails(uint32_t batches)
     assert_true(beyond[1] <= 2 * normal);
     assert_true(sqrt(z2[1] / M) > 0.85 && sqrt(z2[1] / M) < 1.1);
     /* bitwise the same on one thread */
-    pvacc_settings settings;
-    pvacc_settings_init(&settings);
-    settings.samples = 64, settings.seed = 21, settings.threads = 1;
-    pvacc_job *job;
-    ASSERT_OK(context, pvacc_job_create(context, well, sky, &points, &settings, &job));
-    ASSERT_OK(context, pvacc_job_set_stderr_pooling(job, 1));
-    ASSERT_OK(context, pvacc_job_set_batches(job, batches));
+    pvacc_job *job = floor_job(well, sky, &points, 21, 1, 1, batches);
     ASSERT_OK(context, pvacc_job_run(job));
     ASSERT_OK(context, pvacc_job_get_point_results(job, NULL, se_threads, NULL, NULL, NULL));
     pvacc_job_destroy(job);
@@ -270,12 +273,7 @@ static void a_second_run_pools_again(void **state)
     pvacc_sky *sky;
     ASSERT_OK(context, pvacc_sky_create_cie(context, 12, 30, 180, &sky));
     pvacc_scene *well = ref_well_scene(context, 1, 1, 0.5, 1, NULL);
-    pvacc_settings settings;
-    pvacc_settings_init(&settings);
-    settings.samples = 64, settings.seed = 3, settings.threads = 2;
-    pvacc_job *job;
-    ASSERT_OK(context, pvacc_job_create(context, well, sky, &points, &settings, &job));
-    ASSERT_OK(context, pvacc_job_set_stderr_pooling(job, 1));
+    pvacc_job *job = floor_job(well, sky, &points, 3, 2, 1, 16);
     pvacc_cell_result cell[2];
     for (int run = 0; run < 2; ++run) {
         ASSERT_OK(context, pvacc_job_run(job));

@@ -609,12 +609,10 @@ class BakeRun:
             t.join()
 
     def close(self):
-        self._join_series()  # a cancelled sun pass stops within a batch of rays
-        names = ("job", "scene", "ctx") if getattr(self, "sky_is_shared", False) else ("job", "sky", "scene", "ctx")
-        for name in names:
-            obj = getattr(self, name, None)
-            if obj is not None:
-                obj.close()
+        self._close_native()  # joins a cancelled sun pass first: it stops within a batch of rays
+        ctx = getattr(self, "ctx", None)
+        if ctx is not None:
+            ctx.close()
 
     def results(self):
         """After a successful wait: the report and the image arrays (nothing is
@@ -698,7 +696,7 @@ class BakeRun:
 
     def _close_native(self):
         """Frees the native job and scene (and the sky, unless it is the shared
-        weather sky); close() then has nothing left to free of them."""
+        weather sky), after the sun pass's thread; each only once."""
         self._join_series()
         for name in ("job", "scene") if getattr(self, "sky_is_shared", False) else ("job", "sky", "scene"):
             obj = getattr(self, name, None)
