@@ -233,6 +233,50 @@ def run(ctx, scene, sky, points, index, quality, threads, extreme_budget=EXTREME
                                                         for c in used]))
 
 
+def run_fixed(ctx, scene, sky, points, index, samples, seed, factor, threads):
+    """points[index] at a fixed sample count, paired tiles of reference factor `factor` (0: off): texel and
+    cell results (the job's cell means and their error bars, which count the tiles' covariance)."""
+    p = {k: (v[index] if isinstance(v, np.ndarray) else v) for k, v in points.items()}
+    settings = engine.Settings(samples=samples, threads=threads, seed=seed)
+    job = engine.Job(ctx, scene, sky, p["positions"], p["normals"], p["weights"], p["cells"], p["cell_count"],
+                     p["sizes"], settings)
+    job.set_batches(batch_count())
+    if factor:
+        job.set_paired_tiles(factor)
+    start = time.perf_counter()
+    job.run()
+    seconds = time.perf_counter() - start
+    r, cells = job.point_results(), job.cell_results()
+    used = np.unique(p["cells"])
+    out = dict(seconds=seconds, rays=rays(job.stats()), acc=r["acc"], se=r["acc_stderr"],
+               cell=np.array([cells[c]["acc_mean"] for c in used]),
+               cell_se=np.array([cells[c]["acc_mean_stderr"] for c in used]))
+    job.close()
+    return out
+
+
+def paired_study(ctx, scene, sky, points, index, counts, factor, threads):
+    """Paired tiles against every point on its own, at fixed sample counts: two seeds of each, whose
+    difference measures the error of one (RMS difference / sqrt 2) and checks the error bars (RMS z)."""
+    rows = []
+    for samples in counts:
+        for f in (0, factor):
+            a, b = (run_fixed(ctx, scene, sky, points, index, samples, seed, f, threads) for seed in (1, 2))
+            texel_z = (a["acc"] - b["acc"]) / np.sqrt(a["se"] ** 2 + b["se"] ** 2 + 1e-300)
+            cell_z = (a["cell"] - b["cell"]) / np.sqrt(a["cell_se"] ** 2 + b["cell_se"] ** 2 + 1e-300)
+            rows.append(dict(samples=samples, factor=f, seconds=(a["seconds"] + b["seconds"]) / 2,
+                             rays=(a["rays"] + b["rays"]) / 2,
+                             texel_error=float(np.sqrt(np.mean((a["acc"] - b["acc"]) ** 2) / 2)),
+                             cell_error=float(np.sqrt(np.mean((a["cell"] - b["cell"]) ** 2) / 2)),
+                             texel_se=float(np.sqrt(np.mean(a["se"] ** 2))),
+                             cell_se=float(np.sqrt(np.mean(a["cell_se"] ** 2))),
+                             texel_z=float(np.sqrt(np.mean(texel_z ** 2))),
+                             cell_z=float(np.sqrt(np.mean(cell_z ** 2)))))
+            print("paired tiles: %d samples, factor %d: %.2f s, texel error %.5f, cell error %.6f" % (
+                samples, f, rows[-1]["seconds"], rows[-1]["texel_error"], rows[-1]["cell_error"]), flush=True)
+    return rows
+
+
 def cell_means(r, points, index):
     w, c = points["weights"][index], points["cells"][index]
     total = np.bincount(c, weights=w, minlength=points["cell_count"])
@@ -258,6 +302,9 @@ def main():
     ap.add_argument("--sample-only", action="store_true",
                     help="only the comparison on the sampled roofs (the whole job's time is extrapolated)")
     ap.add_argument("--texel", type=float, default=0.05)
+    ap.add_argument("--paired-samples", default="256,1024",
+                    help="fixed sample counts of the paired-tiles study on the sampled roofs ('' skips it)")
+    ap.add_argument("--pair-factor", type=int, default=4, help="the paired tiles' reference factor")
     args = ap.parse_args()
     started = time.perf_counter()
     meshes, placements, points = make_district(texel=args.texel)
@@ -280,6 +327,8 @@ def main():
           "%.2f s with bounds, %.2f s tracing every ray" % (
               len(sample), args.baseline_every, sub_on["seconds"], sub_off["seconds"], sub_uncapped["seconds"],
               sub_neither["seconds"]), flush=True)
+    counts = [int(c) for c in args.paired_samples.split(",") if c.strip()]
+    paired = paired_study(ctx, with_bounds, sky, points, sample, counts, args.pair_factor, args.threads)
     full_on = None
     if not args.sample_only:
         full_on = run(ctx, with_bounds, sky, points, np.arange(n), args.quality, args.threads)
@@ -298,7 +347,7 @@ def main():
     both = np.sqrt(sub_on["se"] ** 2 + sub_off["se"] ** 2)
     z_texels = d[both > 0] / both[both > 0]
     write_report(args, info_on, n, points, sample, build_on, build_off, sub_on, sub_off, full_on, full_off, peak,
-                 z_cells, z_texels, time.perf_counter() - started, sub_uncapped, sub_neither)
+                 z_cells, z_texels, time.perf_counter() - started, sub_uncapped, sub_neither, paired)
 
 
 def release_freed_memory():
@@ -325,8 +374,40 @@ def extremes_agreement(a, b):
     return np.concatenate(z)
 
 
+def paired_lines(args, rows, texels):
+    """The paired-tiles study as a table and, per sample count, the ratios at equal error."""
+    if not rows:
+        return []
+    lines = ["## Paired tiles (`pvacc_job_set_paired_tiles`, fixed sample counts)", "",
+             "The same %d texels at fixed sample counts (%d batches), each setting baked with seeds 1 and 2: the "
+             "RMS of their difference / sqrt 2 is one bake's error, RMS z checks the error bars. Tiles of at most "
+             "16 neighbours of one normal; the reference takes (1 + %d) x the samples, the others pair with it "
+             "(include/pvacc.h)." % (texels, batch_count(), args.pair_factor), "",
+             "| samples | tiles | wall s | rays | texel error | texel sigma | texel RMS z | cell error | "
+             "cell sigma | cell RMS z |", "|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        lines.append("| %d | %s | %.2f | %.3g | %.5f | %.5f | %.2f | %.6f | %.6f | %.2f |" % (
+            r["samples"], "factor %d" % r["factor"] if r["factor"] else "off", r["seconds"], r["rays"],
+            r["texel_error"], r["texel_se"], r["texel_z"], r["cell_error"], r["cell_se"], r["cell_z"]))
+    lines.append("")
+    for plain, tiled in zip(rows[0::2], rows[1::2]):
+        # error^2 x cost is what a fixed count keeps (error falls as 1 / sqrt(rays)): its ratio is the speed-up
+        texel = (plain["texel_error"] ** 2 * plain["rays"]) / (tiled["texel_error"] ** 2 * tiled["rays"])
+        texel_wall = (plain["texel_error"] ** 2 * plain["seconds"]) / (tiled["texel_error"] ** 2 * tiled["seconds"])
+        cell = (plain["cell_error"] ** 2 * plain["rays"]) / (tiled["cell_error"] ** 2 * tiled["rays"])
+        lines.append("- %d samples: at equal texel error, paired tiles need %.2fx fewer rays (%.2fx less wall "
+                     "time); at equal cell-mean error, %.2fx %s rays." % (
+                         plain["samples"], texel, texel_wall, cell if cell >= 1 else 1 / cell,
+                         "fewer" if cell >= 1 else "more"))
+    lines += ["- So paired tiles serve texel images (a texel's error falls; cell means lose: what neighbours "
+              "share is known only to the reference's precision, and a cell's texels no longer average it "
+              "away). Not in the presets or the add-on yet: their texel sizing, point targets and MAD/G noise "
+              "correction take the points as independent.", ""]
+    return lines
+
+
 def write_report(args, info, n, points, sample, build_on, build_off, sub_on, sub_off, full_on, full_off, peak,
-                 z_cells, z_texels, seconds, sub_uncapped, sub_neither):
+                 z_cells, z_texels, seconds, sub_uncapped, sub_neither, paired=()):
     ratio = sub_off["seconds"] / sub_on["seconds"]
     lines = [
         "# Performance on a district: 2 M occluder triangles, 1 M PV texels", "",
@@ -450,7 +531,7 @@ def write_report(args, info, n, points, sample, build_on, build_off, sub_on, sub
         "k = 16 for cells of thousands of texels; a module of 0.1 m texels (170) gets 1, of 0.05 m texels "
         "(680) 1-16 by how many of its texels are candidates (the list above). Their extremes' error bars are "
         "then sqrt(16 / k) x wider, up to a texel's own, as reported; their coverage of the exact extreme texel "
-        "over seeds is in `docs/footprints.md`." % EXTREME_BUDGET, ""]
+        "over seeds is in `docs/footprints.md`." % EXTREME_BUDGET, ""] + paired_lines(args, paired, len(sample))
     os.makedirs(args.out, exist_ok=True)
     with open(os.path.join(args.out, "performance.md"), "w") as f:
         f.write("\n".join(lines) + "\n")

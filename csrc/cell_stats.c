@@ -46,7 +46,7 @@ double pv_point_sf_stderr(const double *acc_stderr, const double *open, size_t i
 int pv_cell_statistics(size_t count, const double *acc, const double *acc_stderr, const double *sf,
                        const double *sf_stderr, const double *weights, const uint32_t *cells,
                        uint32_t cell_count, const pv_point_values *extremes, const double *open, int pooled,
-                       pvacc_cell_result *out_cells)
+                       const double *cov_excess, pvacc_cell_result *out_cells)
 {
     size_t next_extreme = 0; /* the cursor in extremes: cells, and their points, come in its order */
     /* Group the points of each cell (counting sort). */
@@ -85,6 +85,10 @@ int pv_cell_statistics(size_t count, const double *acc, const double *acc_stderr
             w_sum += w;
             acc_sum += w * acc[i];
             if (acc_stderr) acc_var += w * w * acc_stderr[i] * acc_stderr[i];
+            if (cov_excess && cov_excess[i] != 0) {
+                acc_var += cov_excess[i];
+                if (open && !sf_stderr && open[i] > 0) sf_var += cov_excess[i] / (open[i] * open[i]);
+            }
             if (sf) sf_sum += w * sf[i];
             else if (open) sf_sum += w * pv_point_sf(acc, open, i);
             if (sf_stderr) sf_var += w * w * sf_stderr[i] * sf_stderr[i];
@@ -117,9 +121,9 @@ int pv_cell_statistics(size_t count, const double *acc, const double *acc_stderr
         r->acc_max_stderr = hi_se;
         if (w_sum > 0) {
             r->acc_mean = acc_sum / w_sum;
-            r->acc_mean_stderr = sqrt(acc_var) / w_sum;
+            r->acc_mean_stderr = sqrt(fmax(0.0, acc_var)) / w_sum; /* an estimated covariance may be negative */
             r->sf_mean = sf_sum / w_sum;
-            r->sf_mean_stderr = sqrt(sf_var) / w_sum;
+            r->sf_mean_stderr = sqrt(fmax(0.0, sf_var)) / w_sum;
             if (pooled && n > 1) {
                 double spread = 0, spread_sf = 0;
                 for (size_t k = 0; k < n; ++k) {
@@ -166,7 +170,7 @@ pvacc_status pvacc_cell_statistics(pvacc_context *context, size_t count, const d
             return pv_fail(context, PVACC_ERROR_INVALID_ARGUMENT,
                            "cell statistics: point %zu has cell %u but cell_count is %u", i, cells[i], cell_count);
     }
-    if (!pv_cell_statistics(count, acc, acc_stderr, sf, sf_stderr, weights, cells, cell_count, NULL, NULL, 0,
+    if (!pv_cell_statistics(count, acc, acc_stderr, sf, sf_stderr, weights, cells, cell_count, NULL, NULL, 0, NULL,
                             out_cells))
         return pv_fail(context, PVACC_ERROR_OUT_OF_MEMORY, "cell statistics: out of memory");
     return PVACC_OK;

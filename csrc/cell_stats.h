@@ -24,10 +24,13 @@ typedef struct pv_point_values {
  * sf_stderr NULL with open given: each point's derived (pv_point_sf).
  * pooled: the per-point errors are mere bounds (one batch per point), so the
  * error of a cell mean comes from the spread of its points instead, which
- * also counts their true differences: an upper bound, but a usable one. */
+ * also counts their true differences: an upper bound, but a usable one.
+ * cov_excess (NULL: none): per point, a covariance term of its cell's
+ * weighted sum (correlated points: paired tiles, estimator.h), added to the
+ * sum of w^2 sigma^2 (and divided by open^2 for the shading factor's). */
 int pv_cell_statistics(size_t count, const double *acc, const double *acc_stderr, const double *sf,
                        const double *sf_stderr, const double *weights, const uint32_t *cells,
                        uint32_t cell_count, const pv_point_values *extremes, const double *open, int pooled,
-                       pvacc_cell_result *out_cells);
+                       const double *cov_excess, pvacc_cell_result *out_cells);
 
 #endif

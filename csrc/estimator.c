@@ -111,7 +111,11 @@ void pv_worker_state_free(pv_worker_state *state)
     free(state->sun_cdf);
     free(state->tally_bin);
     free(state->tally_value);
+    free(state->tile_shift);
+    free(state->tile_values);
     state->sun_cdf = NULL, state->tally_bin = NULL, state->tally_value = NULL;
+    state->tile_shift = state->tile_values = NULL;
+    state->tile_capacity = 0;
 }
 
 /* Traces the packet and adds the values of unoccluded rays to their batches. */
@@ -1017,7 +1021,7 @@ static double samples_needed(const batch_stats *stats, double v, double t2, doub
 static int run_batches(const pv_estimator *e, pv_worker_state *s, pv_packet *packet, uint64_t point_seed,
                        uint32_t first, uint32_t count, uint32_t size, uint32_t sun_rays, const double t[3],
                        const double b[3], const double n[3], const pv_origins *origins, const atomic_int *cancel,
-                       batch_stats *out)
+                       batch_stats *out, double *batch_values)
 {
     memset(out, 0, sizeof *out);
     out->size = size;
@@ -1036,6 +1040,7 @@ static int run_batches(const pv_estimator *e, pv_worker_state *s, pv_packet *pac
             out->unblocked[part] += (unblocked[part] - in_group * out->unblocked[part]) / (out->count + in_group);
         for (uint32_t k = 0; k < in_group; ++k) {
             double x = sums[SUM_ALL + k];
+            if (batch_values) batch_values[group + k] = x;
             out->count++;
             double delta = x - out->mean;
             out->mean += delta / out->count;
@@ -1052,6 +1057,124 @@ static int run_batches(const pv_estimator *e, pv_worker_state *s, pv_packet *pac
     }
     out->traced[0] = s->sky_rays + s->ground_rays - hemisphere_before;
     out->traced[1] = s->sun_rays - sun_before;
+    return 1;
+}
+
+/* Room for a tile's batch values at count batches. */
+static int tile_reserve(pv_worker_state *s, uint32_t count)
+{
+    if (count <= s->tile_capacity) return 1;
+    double *shift = realloc(s->tile_shift, sizeof *shift * count);
+    if (shift) s->tile_shift = shift;
+    double *values = realloc(s->tile_values, sizeof *values * count * PV_TILE_MEMBERS);
+    if (values) s->tile_values = values;
+    if (!shift || !values) return 0;
+    s->tile_capacity = count;
+    return 1;
+}
+
+void pv_tile_finish(const pv_estimator *e, pv_worker_state *s)
+{
+    (void)e;
+    if (!s->tile_valid) return;
+    s->tile_valid = 0;
+    const uint32_t members = s->tile_members, count = s->tile_batches;
+    if (members < 2 || count < 2) return;
+    int done[PV_TILE_MEMBERS] = {0};
+    for (uint32_t a = 0; a < members; ++a) {
+        if (done[a]) continue;
+        /* the members of a's cell: the spread of their weighted sum over the
+         * batches, less that of each alone (Welford, in a fixed order) */
+        double own = 0, mean = 0, m2 = 0;
+        uint32_t in_cell = 0;
+        for (uint32_t i = a; i < members; ++i) {
+            if (s->tile_cell[i] != s->tile_cell[a]) continue;
+            done[i] = 1, in_cell++;
+            const double *x = s->tile_values + (size_t)i * count;
+            double mi = 0, m2i = 0;
+            for (uint32_t k = 0; k < count; ++k) {
+                double d = x[k] - mi;
+                mi += d / (k + 1);
+                m2i += d * (x[k] - mi);
+            }
+            own += s->tile_weight[i] * s->tile_weight[i] * m2i;
+        }
+        if (in_cell < 2) continue;
+        for (uint32_t k = 0; k < count; ++k) {
+            double sum = 0;
+            for (uint32_t i = a; i < members; ++i)
+                if (s->tile_cell[i] == s->tile_cell[a])
+                    sum += s->tile_weight[i] * s->tile_values[(size_t)i * count + k];
+            double d = sum - mean;
+            mean += d / (k + 1);
+            m2 += d * (sum - mean);
+        }
+        s->excess_index[s->excess_count] = s->tile_index[a];
+        s->excess_value[s->excess_count++] = (m2 - own) / ((double)count * (count - 1));
+    }
+}
+
+/* A point of a paired tile (pv_tile_finish, estimator.h): count batches of
+ * size samples; the first point of a tile (or one that cannot join it)
+ * starts a new one as its reference, with pair_factor x size more per batch
+ * under the next count batch indices.  stats: the point's batches as
+ * run_batches gives them, mean and spread from its paired batch values. */
+static int run_paired(const pv_estimator *e, pv_worker_state *s, pv_packet *packet, const pv_point_plan *plan,
+                      uint64_t point_seed, uint32_t count, uint32_t size, const double t[3],
+                      const double b[3], const double n[3], const pv_origins *origins, const atomic_int *cancel,
+                      batch_stats *stats, uint64_t *traced)
+{
+    if (!tile_reserve(s, count)) {
+        s->out_of_memory = 1;
+        return 0;
+    }
+    const int member = !plan->tile_start && s->tile_valid && s->tile_members < PV_TILE_MEMBERS &&
+                       s->tile_batches == count && s->tile_size == size &&
+                       !memcmp(n, s->tile_normal, sizeof s->tile_normal);
+    const uint32_t sun = sun_rays_per_batch(e, size);
+    double *values;
+    if (member) {
+        values = s->tile_values + (size_t)s->tile_members * count;
+        if (!run_batches(e, s, packet, s->tile_seed, 0, count, size, sun, t, b, n, origins, cancel, stats, values))
+            return 0;
+        for (uint32_t k = 0; k < count; ++k) values[k] += s->tile_shift[k];
+        *traced = (uint64_t)count * size;
+    } else {
+        pv_tile_finish(e, s);
+        values = s->tile_values;
+        const uint32_t extra_size = e->pair_factor * size, extra_sun = sun_rays_per_batch(e, extra_size);
+        batch_stats extra;
+        if (!run_batches(e, s, packet, point_seed, 0, count, size, sun, t, b, n, origins, cancel, stats, values) ||
+            !run_batches(e, s, packet, point_seed, count, count, extra_size, extra_sun, t, b, n, origins, cancel,
+                         &extra, s->tile_shift))
+            return 0;
+        /* its batch values over all its samples; the shift the others add */
+        const double w = (double)extra_size / (size + extra_size);
+        for (uint32_t k = 0; k < count; ++k) {
+            double all = values[k] + w * (s->tile_shift[k] - values[k]);
+            s->tile_shift[k] = all - values[k];
+            values[k] = all;
+        }
+        for (int part = 0; part < 2; ++part) {
+            stats->seen[part] += w * (extra.seen[part] - stats->seen[part]);
+            stats->unblocked[part] += w * (extra.unblocked[part] - stats->unblocked[part]);
+        }
+        stats->size = size + extra_size;
+        stats->sun_rays = sun + extra_sun;
+        *traced = (uint64_t)count * (size + extra_size);
+        s->tile_valid = 1;
+        s->tile_seed = point_seed;
+        s->tile_batches = count, s->tile_size = size, s->tile_members = 0;
+        memcpy(s->tile_normal, n, sizeof s->tile_normal);
+    }
+    stats->mean = stats->m2 = 0;
+    for (uint32_t k = 0; k < count; ++k) {
+        double d = values[k] - stats->mean;
+        stats->mean += d / (k + 1);
+        stats->m2 += d * (values[k] - stats->mean);
+    }
+    const uint32_t m = s->tile_members++;
+    s->tile_weight[m] = plan->weight, s->tile_cell[m] = plan->cell, s->tile_index[m] = plan->index;
     return 1;
 }
 
@@ -1200,15 +1323,20 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
                              s->neighbour_sun_clear == s->sun_clear && gap2 <= e->neighbourhood * e->neighbourhood;
     uint64_t traced = 0, pilot_traced = 0; /* samples drawn, pilot included; the pilot's */
     const uint64_t sizer = by_neighbour ? s->neighbour_index : UINT64_MAX;
+    const int paired = e->pair_factor && !adaptive && plan->stream == 0 && !plan->fixed_samples && !e->tally;
     if (by_neighbour) {
         stats = s->neighbour;
+    } else if (paired) {
+        if (!run_paired(e, s, &packet, plan, point_seed, first_count, first_size, t, b, n, &origins, cancel, &stats,
+                        &traced))
+            return 0;
     } else {
         /* An adaptive pilot needs the sun's part only to see its spread and
          * its floors: a few rays per batch (the run after it picks its own count). */
         uint32_t first_sun = sun_rays_per_batch(e, first_size);
         if (adaptive && first_sun > PV_PILOT_SUN_RAYS) first_sun = PV_PILOT_SUN_RAYS;
         if (!run_batches(e, s, &packet, point_seed, 0, first_count, first_size, first_sun, t, b, n, &origins, cancel,
-                         &stats))
+                         &stats, NULL))
             return 0;
         traced = (uint64_t)stats.count * stats.size;
         if (adaptive) pilot_traced = traced;
@@ -1252,7 +1380,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
         if (fresh >= 2) {
             s->tally_count = 0; /* the pilot only sized the run */
             if (!run_batches(e, s, &packet, point_seed, first_count, fresh, fresh_size, sun_rays, t, b, n, &origins,
-                             cancel, &stats))
+                             cancel, &stats, NULL))
                 return 0;
             traced += (uint64_t)fresh * fresh_size;
             if (plan->stream == 0) { /* it sizes the next point's run */

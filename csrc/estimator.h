@@ -40,6 +40,9 @@ static inline uint32_t pv_batch_size(uint32_t samples, uint32_t batches, uint32_
     return size;
 }
 
+/* The most points a paired tile holds (the job's chunks of paired tiles are no longer). */
+#define PV_TILE_MEMBERS 64
+
 typedef struct pv_estimator {
     RTCScene scene;
     const pvacc_sky *sky;
@@ -68,6 +71,8 @@ typedef struct pv_estimator {
     const pv_open_grid *grid;
     double neighbourhood;      /* how far a point's open-sky classification is reused: a few
                                   times the typical distance between neighbouring points */
+    uint32_t pair_factor;      /* > 0: paired tiles (pvacc_job_set_paired_tiles), the reference's extra
+                                  samples per batch as a multiple of the others' */
 } pv_estimator;
 
 /* One run's batches (pv_estimate_point). */
@@ -142,6 +147,27 @@ typedef struct pv_worker_state {
     double neighbour_position[3], neighbour_share;
     uint32_t neighbour_sun_clear; /* its suns proven clear: a run sizes only runs that share them */
     uint64_t neighbour_index; /* the plan index of the point whose run that is */
+    /* Paired tiles (estimator->pair_factor): the tile's reference point and,
+     * per batch, how much its mean over all its samples exceeds its mean over
+     * the first tile_size, which the tile's other points pair with (the same
+     * random numbers); each member's batch values, weight, cell and index,
+     * for the covariance of the tile's points (pv_tile_finish).  The caller
+     * clears tile_valid where the order of points restarts (chunks). */
+    int tile_valid;
+    uint64_t tile_seed;
+    uint32_t tile_batches, tile_size, tile_members, tile_capacity;
+    double tile_normal[3];
+    double *tile_shift;     /* tile_batches */
+    double *tile_values;    /* PV_TILE_MEMBERS x tile_batches */
+    double tile_weight[PV_TILE_MEMBERS];
+    uint32_t tile_cell[PV_TILE_MEMBERS];
+    uint64_t tile_index[PV_TILE_MEMBERS];
+    /* what pv_tile_finish found: per cell of the tile with two or more
+     * members, its first member and the covariance part of the variance of
+     * their weighted sum (to add to the cell's sum of w^2 sigma^2) */
+    uint32_t excess_count;
+    uint64_t excess_index[PV_TILE_MEMBERS];
+    double excess_value[PV_TILE_MEMBERS];
 } pv_worker_state;
 
 /* Frees the buffers of a worker state. */
@@ -186,6 +212,9 @@ typedef struct pv_point_plan {
     uint64_t fixed_samples; /* > 0: exactly this many samples, whatever the mode */
     int next_shares_normal; /* 1: the next point estimated on this state has the same normal, and may reuse
                                this one's open-sky classification (classified for a ball around both) */
+    double weight;          /* paired tiles: the point's weight and cell (the tile's covariance), */
+    uint32_t cell;
+    int tile_start;         /* and 1 if it starts a tile (its reference), 0 if it joins the current one */
 } pv_point_plan;
 
 /* Estimates one point.  Returns 0 if cancel became non-zero before the point
@@ -197,6 +226,24 @@ typedef struct pv_point_plan {
 int pv_estimate_point(const pv_estimator *estimator, pv_worker_state *state, const pv_point_plan *plan,
                       const double position[3], const double normal[3], double size, const pv_footprint *footprint,
                       const atomic_int *cancel, pv_point_estimate *out);
+
+/* Paired tiles (estimator->pair_factor > 0; fixed sample counts, the main
+ * pass): a run of points estimated one after the other on one state, of one
+ * normal, the first with plan->tile_start set (the caller groups them: the
+ * job's chunks, split into compact parts), form a tile.  The first, its
+ * reference, is estimated with (1 + pair_factor) x the samples (the extra
+ * ones under the next batch indices); every other point with the
+ * reference's random numbers for its own samples plus, per batch, the
+ * reference's full mean less its mean over its first samples: a control
+ * variate whose mean is 0,
+ * so that each estimate stays unbiased and its error bar, from its batches,
+ * honest, while the part of the variance the neighbours share falls by the
+ * reference's extra samples.  The points of a tile are then correlated:
+ * pv_tile_finish closes the tile (pv_estimate_point does when a point starts
+ * a new one) and lists, per cell of the tile, the covariance part of the
+ * variance of its weighted sum in state->excess_*; the caller reads them
+ * after each point (and after pv_tile_finish) and sets excess_count to 0. */
+void pv_tile_finish(const pv_estimator *estimator, pv_worker_state *state);
 
 /* The points of one cell for the per-hour sun pass (pv_estimate_cell_sun):
  * indices into the job's arrays, with the running share of their weight. */

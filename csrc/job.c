@@ -32,6 +32,9 @@
 /* Points are handed out in chunks; small enough to balance two cores on a
  * few hundred points, large enough that the shared counter is not contended. */
 #define PV_CHUNK 16
+/* With paired tiles: a tile lies within one chunk (pv_tile_finish), and
+ * larger chunks hold larger tiles (at most PV_TILE_MEMBERS). */
+#define PV_PAIRED_CHUNK 64
 
 typedef enum job_state { JOB_READY, JOB_RUNNING, JOB_DONE, JOB_CANCELLED } job_state;
 
@@ -53,6 +56,10 @@ struct pvacc_job {
     uint32_t *cells;
     /* results, written by the workers, visible only after success */
     double *acc, *acc_stderr, *open; /* the shading factor is derived: Acc / open (pv_point_sf) */
+    /* paired tiles (pvacc_job_set_paired_tiles): per point, the covariance
+     * part of its tile's cell sum's variance that it carries (pv_tile_finish;
+     * 0 for most points), added to its cell's; NULL when tiles are off */
+    double *cov_excess;
     uint32_t *samples;
     /* the parts of each main-pass error bar, kept when they are pooled with
      * the neighbours' (pvacc_job_set_stderr_pooling; NULL: not pooled) */
@@ -508,22 +515,103 @@ static void pool_free(struct pool_parts *q)
     free(q);
 }
 
+/* The covariances of the tiles that pv_estimate_point or pv_tile_finish
+ * just closed (paired tiles), onto the points that carry them. */
+static void take_excess(pvacc_job *job, pv_worker_state *state)
+{
+    for (uint32_t k = 0; k < state->excess_count && job->cov_excess; ++k)
+        job->cov_excess[state->excess_index[k]] = state->excess_value[k];
+    state->excess_count = 0;
+}
+
+/* Paired tiles: the points chunk[a .. end) (one normal) split at the
+ * median of their widest coordinate until a part holds at most
+ * PV_TILE_POINTS; each part, a tile, then starts with its point nearest its
+ * centroid, its reference (tile_start marks it). */
+#define PV_TILE_POINTS 16
+static int by_axis(const void *a, const void *b, const double *positions, int axis)
+{
+    double x = positions[3 * *(const size_t *)a + axis], y = positions[3 * *(const size_t *)b + axis];
+    if (x != y) return x < y ? -1 : 1;
+    size_t i = *(const size_t *)a, j = *(const size_t *)b; /* ties by index: the same order everywhere */
+    return i < j ? -1 : i > j;
+}
+
+static void split_tiles(const pvacc_job *job, size_t *chunk, size_t a, size_t end, unsigned char *tile_start)
+{
+    const size_t n = end - a;
+    if (n > PV_TILE_POINTS) {
+        double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+        for (size_t k = a; k < end; ++k)
+            for (int c = 0; c < 3; ++c) {
+                lo[c] = fmin(lo[c], job->positions[3 * chunk[k] + c]);
+                hi[c] = fmax(hi[c], job->positions[3 * chunk[k] + c]);
+            }
+        int axis = 0;
+        for (int c = 1; c < 3; ++c)
+            if (hi[c] - lo[c] > hi[axis] - lo[axis]) axis = c;
+        for (size_t k = a + 1; k < end; ++k) /* insertion sort along the axis: a chunk is small */
+            for (size_t m = k; m > a && by_axis(&chunk[m], &chunk[m - 1], job->positions, axis) < 0; --m) {
+                size_t t = chunk[m];
+                chunk[m] = chunk[m - 1], chunk[m - 1] = t;
+            }
+        split_tiles(job, chunk, a, a + n / 2, tile_start);
+        split_tiles(job, chunk, a + n / 2, end, tile_start);
+        return;
+    }
+    double centroid[3] = {0, 0, 0};
+    for (size_t k = a; k < end; ++k)
+        for (int c = 0; c < 3; ++c) centroid[c] += job->positions[3 * chunk[k] + c] / (double)n;
+    size_t best = a;
+    double best_d2 = INFINITY;
+    for (size_t k = a; k < end; ++k) {
+        double d2 = 0;
+        for (int c = 0; c < 3; ++c) {
+            double g = job->positions[3 * chunk[k] + c] - centroid[c];
+            d2 += g * g;
+        }
+        if (d2 < best_d2) best_d2 = d2, best = k;
+    }
+    size_t ref = chunk[best];
+    memmove(chunk + a + 1, chunk + a, (best - a) * sizeof *chunk);
+    chunk[a] = ref;
+    tile_start[a] = 1;
+}
+
+/* The chunk's points reordered tile by tile, each run of one normal apart. */
+static void order_tiles(const pvacc_job *job, size_t *chunk, size_t n, unsigned char *tile_start)
+{
+    memset(tile_start, 0, n);
+    for (size_t a = 0, end; a < n; a = end) {
+        for (end = a + 1; end < n && same_normal(job, chunk[a], chunk[end]); ++end) {
+        }
+        split_tiles(job, chunk, a, end, tile_start);
+    }
+}
+
 static void main_pass(pvacc_job *job, pv_worker_state *state)
 {
     for (;;) {
-        uint64_t first = atomic_fetch_add(&job->next_point, PV_CHUNK);
+        const uint64_t chunk_size = job->estimator.pair_factor ? PV_PAIRED_CHUNK : PV_CHUNK;
+        uint64_t first = atomic_fetch_add(&job->next_point, chunk_size);
         if (first >= job->count || atomic_load(&job->cancel)) return;
-        uint64_t last = first + PV_CHUNK < job->count ? first + PV_CHUNK : job->count;
+        uint64_t last = first + chunk_size < job->count ? first + chunk_size : job->count;
         /* a chunk's points share open-sky classifications among themselves
          * only: which thread took which chunk before must change nothing */
         state->open_valid = 0;
         state->over_budget = 0;
         state->reuse_choice = PV_REUSE_UNDECIDED;
         state->neighbour_valid = 0; /* nor do they size each other's runs across chunks */
+        state->tile_valid = 0;      /* nor pair with each other (paired tiles) */
+        size_t chunk[PV_PAIRED_CHUNK];
+        unsigned char tile_start[PV_PAIRED_CHUNK] = {0};
+        for (uint64_t slot = first; slot < last; ++slot) chunk[slot - first] = job->order[slot];
+        if (job->estimator.pair_factor) order_tiles(job, chunk, (size_t)(last - first), tile_start);
         for (uint64_t slot = first; slot < last; ++slot) {
-            size_t i = job->order[slot];
-            pv_point_plan plan = {i, 0, job->targets ? job->targets[i] : job->estimator.target_stderr, 0, 0};
-            plan.next_shares_normal = slot + 1 < last && same_normal(job, i, job->order[slot + 1]);
+            size_t i = chunk[slot - first];
+            pv_point_plan plan = {i, 0, job->targets ? job->targets[i] : job->estimator.target_stderr, 0, 0,
+                                  job->weights[i], job->cells[i], tile_start[slot - first]};
+            plan.next_shares_normal = slot + 1 < last && same_normal(job, i, chunk[slot + 1 - first]);
             pv_point_estimate r;
             pv_footprint fp;
             if (!pv_estimate_point(&job->estimator, state, &plan, job->positions + 3 * i, job->normals + 3 * i,
@@ -540,7 +628,10 @@ static void main_pass(pvacc_job *job, pv_worker_state *state)
                 q->sizer[i] = r.sizer == UINT64_MAX ? SIZE_MAX : (size_t)r.sizer;
             }
             if (job->tallies) commit_tallies(job, state, i, r.tally_scale);
+            take_excess(job, state);
         }
+        pv_tile_finish(&job->estimator, state); /* a tile ends with its chunk */
+        take_excess(job, state);
         atomic_fetch_add_explicit(&job->points_done, last - first, memory_order_relaxed);
     }
 }
@@ -663,7 +754,7 @@ static void refine_pass(pvacc_job *job, pv_worker_state *state, uint64_t stream)
             size_t i = list[k];
             uint64_t samples = (uint64_t)job->samples[i] * job->cell_refinement[job->cells[i]];
             if (samples > (1ull << 20)) samples = 1ull << 20;
-            pv_point_plan plan = {i, stream, 0, samples, 0}; /* fixed samples, sized by nothing */
+            pv_point_plan plan = {i, stream, 0, samples, 0, 0, 0, 0}; /* fixed samples, sized by nothing */
             plan.next_shares_normal = k + 1 < last && same_normal(job, i, list[k + 1]);
             pv_point_estimate r;
             pv_footprint fp;
@@ -811,7 +902,7 @@ static int cell_statistics(pvacc_job *job)
         const pv_point_values extremes = {m, points, acc, error};
         ok = pv_cell_statistics(job->count, job->acc, job->acc_stderr, NULL, NULL, job->weights, job->cells,
                                 job->cell_count, &extremes, job->open, job->estimator.max_batches < 2,
-                                job->cell_results);
+                                job->cov_excess, job->cell_results);
     }
     free(points), free(acc), free(error);
     return ok;
@@ -869,6 +960,14 @@ pvacc_status pvacc_job_start(pvacc_job *job)
                            job->count);
         }
     }
+    if (job->estimator.pair_factor && job->tallies)
+        return pv_fail(job->context, PVACC_ERROR_INVALID_STATE,
+                       "paired tiles: not with cell tallies (a weather sky's hours need each point's own rays)");
+    free(job->cov_excess);
+    job->cov_excess = NULL;
+    if (job->estimator.pair_factor && !(job->cov_excess = calloc(job->count ? job->count : 1, sizeof(double))))
+        return pv_fail(job->context, PVACC_ERROR_OUT_OF_MEMORY, "job: out of memory for the paired tiles' %zu points",
+                       job->count);
     memset(&job->stats, 0, sizeof job->stats);
     atomic_store(&job->cancel, 0);
     atomic_store(&job->next_point, 0);
@@ -1129,6 +1228,21 @@ pvacc_status pvacc_job_set_batches(pvacc_job *job, uint32_t batches)
     return PVACC_OK;
 }
 
+pvacc_status pvacc_job_set_paired_tiles(pvacc_job *job, uint32_t reference_factor)
+{
+    if (!job) return PVACC_ERROR_INVALID_ARGUMENT;
+    if (job->state == JOB_RUNNING) return pv_fail(job->context, PVACC_ERROR_INVALID_STATE, "paired tiles: job running");
+    if (reference_factor > PVACC_MAX_PAIR_FACTOR)
+        return pv_fail(job->context, PVACC_ERROR_INVALID_ARGUMENT, "paired tiles: reference factor %u is not in 0..%u",
+                       reference_factor, PVACC_MAX_PAIR_FACTOR);
+    if (reference_factor && job->estimator.target_stderr > 0)
+        return pv_fail(job->context, PVACC_ERROR_INVALID_ARGUMENT,
+                       "paired tiles: need a fixed sample count (settings.target_stderr 0, got %g)",
+                       job->estimator.target_stderr);
+    job->estimator.pair_factor = reference_factor;
+    return PVACC_OK;
+}
+
 pvacc_status pvacc_job_get_batches(const pvacc_job *job, uint32_t *out_batches)
 {
     if (!job || !out_batches) return PVACC_ERROR_INVALID_ARGUMENT;
@@ -1168,7 +1282,7 @@ void pvacc_job_destroy(pvacc_job *job)
     free(job->order), free(job->footprint_first), free(job->footprint_triangles), free(job->footprint_cumulative);
     free(job->open_grid);
     free(job->open);
-    free(job->acc), free(job->acc_stderr), free(job->samples);
+    free(job->acc), free(job->acc_stderr), free(job->samples), free(job->cov_excess);
     free(job->cell_results), free(job->threads), free(job->refine), free(job->extreme_acc), free(job->extreme_stderr);
     free(job->winners), free(job->winner_acc), free(job->winner_stderr), free(job->cell_refinement);
     free(job->refine_ends), free(job->group_first), free(job->group_keys), free(job->group_sigmas);

@@ -337,6 +337,27 @@ PVACC_API pvacc_status pvacc_job_get_stderr_pooling(const pvacc_job *job, uint64
  * pvacc_job_start. */
 #define PVACC_MIN_BATCHES 4
 PVACC_API pvacc_status pvacc_job_set_batches(pvacc_job *job, uint32_t batches);
+
+/* Paired tiles, for fixed sample counts (settings.target_stderr 0; else
+ * PVACC_ERROR_INVALID_ARGUMENT) and not with cell tallies: neighbours see
+ * nearly the same scene, so most of their variance can be shared.  With
+ * reference_factor F > 0 the main pass groups the points of one normal that
+ * lie within a few point spacings of each other (in chunks of 64 of the
+ * job's order) into tiles.  A tile's reference, the point nearest its
+ * centre, takes (1 + F) x the samples; every other point of the tile takes
+ * the reference's random numbers (the same directions and footprint
+ * offsets) and adds, per batch, the reference's mean over all its samples
+ * less its mean over the shared ones: a control variate of mean 0.  Each
+ * estimate stays unbiased, with an error bar from its own batches; what it
+ * has in common with its neighbours is known to the reference's precision.
+ * The points of a tile are then correlated, and each cell's error bar
+ * counts their covariance (estimated from the batches): a texel's error
+ * falls, a cell mean's rises, at the same rays (docs/performance.md, paired
+ * tiles).  0, the default: every point on its own.  Set before
+ * pvacc_job_start; results for a seed stay bitwise the same on any thread
+ * count. */
+#define PVACC_MAX_PAIR_FACTOR 64
+PVACC_API pvacc_status pvacc_job_set_paired_tiles(pvacc_job *job, uint32_t reference_factor);
 PVACC_API pvacc_status pvacc_job_get_batches(const pvacc_job *job, uint32_t *out_batches);
 
 /* Optional: caps what the extremes cost.  With budget b > 0, each cell's

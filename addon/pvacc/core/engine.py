@@ -183,6 +183,7 @@ _PROTOTYPES = {
     "pvacc_job_set_point_footprints": (_int, [_vp, _vp, _vp]),
     "pvacc_job_set_stderr_pooling": (_int, [_vp, ctypes.c_int]),
     "pvacc_job_set_batches": (_int, [_vp, ctypes.c_uint32]),
+    "pvacc_job_set_paired_tiles": (_int, [_vp, ctypes.c_uint32]),
     "pvacc_job_get_batches": (_int, [_vp, _P(ctypes.c_uint32)]),
     "pvacc_job_get_stderr_pooling": (_int, [_vp, _P(ctypes.c_uint64), _P(ctypes.c_uint64), _P(_dbl)]),
     "pvacc_job_set_extreme_budget": (_int, [_vp, _dbl]),
@@ -703,6 +704,11 @@ class Job(_Handle):
         if not hasattr(self.ctx.lib, "pvacc_job_set_batches"):
             return
         self.ctx.check(self.ctx.lib.pvacc_job_set_batches(self.handle, int(batches)), "batches")
+
+    def set_paired_tiles(self, reference_factor):
+        """Paired tiles (pvacc.h): neighbours share their reference's random numbers and its extra
+        samples as a control variate; fixed sample counts only.  0 turns them off."""
+        self.ctx.check(self.ctx.lib.pvacc_job_set_paired_tiles(self.handle, int(reference_factor)), "paired tiles")
 
     def batches(self):
         if not hasattr(self.ctx.lib, "pvacc_job_get_batches"):

@@ -1,0 +1,176 @@
+/* test_paired.c - paired tiles (pvacc_job_set_paired_tiles): on the floor of
+ * a black well under the uniform sky, whose every point has an exact value
+ * (the differential-element view factor), the paired estimates must stay
+ * unbiased with honest error bars, texels and cells alike, over seeds; the
+ * lever must work (smaller texel errors at the same samples); and nothing may
+ * depend on the thread count. */
+#include "test_common.h"
+
+static pvacc_context *context;
+static pvacc_sky *sky;
+
+static int setup(void **state)
+{
+    (void)state;
+    if (pvacc_context_create(&context) != PVACC_OK) return -1;
+    return pvacc_sky_create_uniform(context, &sky) == PVACC_OK ? 0 : -1;
+}
+
+static int teardown(void **state)
+{
+    (void)state;
+    pvacc_sky_destroy(sky);
+    pvacc_context_destroy(context);
+    return 0;
+}
+
+/* 32 x 32 points in four cells (quadrants) on the floor of a 1 x 1 well of
+ * depth 0.25: grid lines a cell's tiles do not follow. */
+enum { G = 32, N = G * G, CELLS = 4, SEEDS = 12 };
+static const double DEPTH = 0.25;
+static double positions[3 * N], normals[3 * N], weights[N], exact[N], cell_exact[CELLS];
+static uint32_t cells[N];
+
+static void floor_points(void)
+{
+    for (int c = 0; c < CELLS; ++c) cell_exact[c] = 0;
+    for (int i = 0; i < N; ++i) {
+        double x = (i % G + 0.5) / G, y = (i / G + 0.5) / G;
+        positions[3 * i] = x, positions[3 * i + 1] = y, positions[3 * i + 2] = 0;
+        normals[3 * i] = 0, normals[3 * i + 1] = 0, normals[3 * i + 2] = 1;
+        weights[i] = 1.0 / N;
+        cells[i] = (uint32_t)((x > 0.5) + 2 * (y > 0.5));
+        exact[i] = ref_point_view_factor(1, 1, DEPTH, x, y);
+        cell_exact[cells[i]] += exact[i] * 4 / N;
+    }
+}
+
+typedef struct run_result {
+    double acc[N], se[N];
+    pvacc_cell_result cell[CELLS];
+    uint32_t samples[N];
+    pvacc_job_stats stats;
+} run_result;
+
+static void run(const pvacc_scene *scene, uint32_t factor, uint64_t seed, uint32_t threads, run_result *out)
+{
+    pvacc_points points = {N, positions, normals, weights, cells, NULL, CELLS};
+    pvacc_settings settings;
+    pvacc_settings_init(&settings);
+    settings.samples = 256;
+    settings.seed = seed;
+    settings.threads = threads;
+    settings.extreme_refinement = 0;
+    pvacc_job *job;
+    ASSERT_OK(context, pvacc_job_create(context, scene, sky, &points, &settings, &job));
+    ASSERT_OK(context, pvacc_job_set_paired_tiles(job, factor));
+    ASSERT_OK(context, pvacc_job_run(job));
+    ASSERT_OK(context, pvacc_job_get_point_results(job, out->acc, out->se, NULL, NULL, out->samples));
+    ASSERT_OK(context, pvacc_job_get_cell_results(job, out->cell));
+    ASSERT_OK(context, pvacc_job_get_stats(job, &out->stats));
+    pvacc_job_destroy(job);
+}
+
+static void unbiased_and_honest_over_seeds(void **state)
+{
+    (void)state;
+    floor_points();
+    pvacc_scene *scene = ref_well_scene(context, 1, 1, DEPTH, 1, NULL);
+    static run_result paired, plain;
+    double z2 = 0, beyond4 = 0, plain_beyond4 = 0, texel_var_paired = 0, texel_var_plain = 0, cell_z2 = 0;
+    double cell_sum[CELLS] = {0}, cell_sum2[CELLS] = {0}, cell_reported[CELLS] = {0};
+    uint64_t rays_paired = 0, rays_plain = 0, references = 0;
+    for (int seed = 0; seed < SEEDS; ++seed) {
+        run(scene, 4, 100 + seed, 2, &paired);
+        run(scene, 0, 100 + seed, 2, &plain);
+        rays_paired += paired.stats.sky_rays + paired.stats.ground_rays;
+        rays_plain += plain.stats.sky_rays + plain.stats.ground_rays;
+        for (int i = 0; i < N; ++i) {
+            double z = (paired.acc[i] - exact[i]) / paired.se[i];
+            z2 += z * z, beyond4 += fabs(z) > 4;
+            plain_beyond4 += fabs(plain.acc[i] - exact[i]) > 4 * plain.se[i];
+            texel_var_paired += (paired.acc[i] - exact[i]) * (paired.acc[i] - exact[i]);
+            texel_var_plain += (plain.acc[i] - exact[i]) * (plain.acc[i] - exact[i]);
+            references += paired.samples[i] > 256;
+        }
+        for (int c = 0; c < CELLS; ++c) {
+            double d = paired.cell[c].acc_mean - cell_exact[c], z = d / paired.cell[c].acc_mean_stderr;
+            if (fabs(z) > 4)
+                fail_msg("seed %d cell %d: %.6f +- %.6f against the exact %.6f (%.1f sigma)", seed, c,
+                         paired.cell[c].acc_mean, paired.cell[c].acc_mean_stderr, cell_exact[c], z);
+            cell_z2 += z * z, cell_sum[c] += d, cell_sum2[c] += d * d;
+            cell_reported[c] += paired.cell[c].acc_mean_stderr * paired.cell[c].acc_mean_stderr;
+        }
+    }
+    const double texel_rms_z = sqrt(z2 / (SEEDS * N)), cell_rms_z = sqrt(cell_z2 / (SEEDS * CELLS));
+    const double ratio = sqrt(texel_var_paired / texel_var_plain);
+    printf("  %d seeds: texels RMS z %.3f, %.0f beyond 4 sigma of %d (each on its own: %.0f); cells RMS z %.3f (%d); "
+           "references %.1f %%\n", SEEDS, texel_rms_z, beyond4, SEEDS * N, plain_beyond4, cell_rms_z, SEEDS * CELLS,
+           100.0 * references / (SEEDS * N));
+    printf("  RMS texel error paired / plain %.3f at %.2fx the rays\n", ratio, (double)rays_paired / rays_plain);
+    /* error bars that cover the error, neither far too small nor far too large: from 16 batches they are
+     * t-distributed with 15 degrees of freedom, RMS z 1.074 and 14 of 12288 beyond 4 expected */
+    assert_true(texel_rms_z > 0.8 && texel_rms_z < 1.15);
+    assert_true(beyond4 <= 2 * 14.3);
+    assert_true(cell_rms_z > 0.6 && cell_rms_z < 1.4);
+    /* unbiased: each cell's mean error over the seeds within 4 of its standard errors */
+    for (int c = 0; c < CELLS; ++c) {
+        double mean = cell_sum[c] / SEEDS, spread = sqrt(cell_reported[c] / SEEDS / SEEDS);
+        if (fabs(mean) > 4 * spread)
+            fail_msg("cell %d: mean error %.2g over %d seeds, sigma %.2g", c, mean, SEEDS, spread);
+    }
+    /* the lever: texel errors well below those of every point on its own, for few more rays */
+    assert_true(ratio < 0.85);
+    assert_true((double)rays_paired < 1.6 * rays_plain);
+    pvacc_scene_destroy(scene);
+}
+
+static void thread_count_does_not_matter(void **state)
+{
+    (void)state;
+    floor_points();
+    pvacc_scene *scene = ref_well_scene(context, 1, 1, DEPTH, 1, NULL);
+    static run_result one, two;
+    run(scene, 8, 7, 1, &one);
+    run(scene, 8, 7, 2, &two);
+    assert_memory_equal(one.acc, two.acc, sizeof one.acc);
+    assert_memory_equal(one.se, two.se, sizeof one.se);
+    for (int c = 0; c < CELLS; ++c) {
+        assert_memory_equal(&one.cell[c].acc_mean, &two.cell[c].acc_mean, sizeof(double));
+        assert_memory_equal(&one.cell[c].acc_mean_stderr, &two.cell[c].acc_mean_stderr, sizeof(double));
+    }
+    pvacc_scene_destroy(scene);
+}
+
+static void only_where_it_holds(void **state)
+{
+    (void)state;
+    floor_points();
+    pvacc_scene *scene = ref_well_scene(context, 1, 1, DEPTH, 1, NULL);
+    pvacc_points points = {N, positions, normals, weights, cells, NULL, CELLS};
+    pvacc_settings settings;
+    pvacc_settings_init(&settings);
+    pvacc_job *job;
+    settings.samples = 64;
+    ASSERT_OK(context, pvacc_job_create(context, scene, sky, &points, &settings, &job));
+    assert_int_equal(pvacc_job_set_paired_tiles(job, PVACC_MAX_PAIR_FACTOR + 1), PVACC_ERROR_INVALID_ARGUMENT);
+    printf("  %s\n", pvacc_context_last_error(context));
+    pvacc_job_destroy(job);
+    settings.target_stderr = 0.01; /* adaptive: the tiles' batches could not pair */
+    ASSERT_OK(context, pvacc_job_create(context, scene, sky, &points, &settings, &job));
+    assert_int_equal(pvacc_job_set_paired_tiles(job, 4), PVACC_ERROR_INVALID_ARGUMENT);
+    printf("  %s\n", pvacc_context_last_error(context));
+    ASSERT_OK(context, pvacc_job_set_paired_tiles(job, 0));
+    pvacc_job_destroy(job);
+    pvacc_scene_destroy(scene);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(unbiased_and_honest_over_seeds),
+        cmocka_unit_test(thread_count_does_not_matter),
+        cmocka_unit_test(only_where_it_holds),
+    };
+    return cmocka_run_group_tests(tests, setup, teardown);
+}
