@@ -46,6 +46,7 @@ from pvacc.blender import bake  # noqa: E402
 from pvacc.core import engine  # noqa: E402
 
 SAMPLER = "auto"
+PAIR_FACTOR = 4            # paired tiles' reference factor (pvacc_job_set_paired_tiles), as docs/performance.md
 RMS_LEVELS = (0.02, 0.01, 0.005, 0.003, 0.002)
 CELL_LEVELS = (0.003, 0.001, 0.0005, 0.0003, 0.0002)
 GROUND_HALF_SIDE = 1.0e5   # m: the dwelling's ground plane
@@ -227,6 +228,8 @@ def study(name, make, texel, args, results):
     # pvacc: the same fixed counts and the presets, as a user bakes
     cc.pvacc_bake(cc.options(texel, samples=16), obj_name)   # warm-up
     settings = [("fixed", "%d samples" % n, dict(samples=n)) for n in cc.SAMPLE_COUNTS] + \
+               [("paired", "%d samples, paired tiles" % n, dict(samples=n, paired_tiles=PAIR_FACTOR))
+                for n in cc.SAMPLE_COUNTS] + \
                [("preset", p, dict(quality=p)) for p in cc.PRESETS]
     for kind, label, kw in settings:
         opts = cc.options(texel, sampler=SAMPLER, **kw)
@@ -244,14 +247,16 @@ def study(name, make, texel, args, results):
 
 # ------------------------------------------------------------------ analysis
 
-def sweep(rows, fixture, engine_name, key, err):
-    pts = sorted((r for r in rows if r["fixture"] == fixture and r["engine"] == engine_name and r["kind"] == "fixed"),
+def sweep(rows, fixture, engine_name, key, err, kind="fixed"):
+    pts = sorted((r for r in rows if r["fixture"] == fixture and r["engine"] == engine_name and r["kind"] == kind),
                  key=lambda r: r["samples"])
     return [(r[key], r[err]) for r in pts]
 
 
-def speedups(rows, fixture, err, levels, key="cpu"):
-    cyc, pv = sweep(rows, fixture, "Cycles", key, err), sweep(rows, fixture, "pvacc", key, err)
+def speedups(rows, fixture, err, levels, key="cpu", kind="fixed"):
+    """Cycles' time over pvacc's (its fixed counts; kind "paired": with paired tiles) at each error level,
+    both interpolated on their sweeps."""
+    cyc, pv = sweep(rows, fixture, "Cycles", key, err), sweep(rows, fixture, "pvacc", key, err, kind)
     out = []
     for lv in levels:
         tc, tp = cc.interp_time(cyc, lv), cc.interp_time(pv, lv)
@@ -283,12 +288,13 @@ def write(args, results, seconds):
              args.reference_samples, max(cc.SAMPLE_COUNTS), cc.THREADS, AO_DISTANCE, args.max_runs, SAMPLER), "",
          "## Summary", ""]
     for i in infos:
-        for err, levels, what in (("rms", RMS_LEVELS, "RMS texel error"), ("cell_worst", CELL_LEVELS,
-                                                                            "worst cell-mean error")):
-            parts = ["%s at %.3g%s" % (cc.fmt(t["speedup"], "%.1fx"), t["level"], bias_mark(i, err, t["level"]))
-                     for t in speedups(rows, i["fixture"], err, levels)]
-            L.append("- %s: pvacc against Cycles at equal %s, by CPU time: %s." % (i["fixture"], what,
-                                                                                  ", ".join(parts)))
+        for kind, how in (("fixed", ""), ("paired", " with paired tiles (factor %d)" % PAIR_FACTOR)):
+            for err, levels, what in (("rms", RMS_LEVELS, "RMS texel error"), ("cell_worst", CELL_LEVELS,
+                                                                                "worst cell-mean error")):
+                parts = ["%s at %.3g%s" % (cc.fmt(t["speedup"], "%.1fx"), t["level"], bias_mark(i, err, t["level"]))
+                         for t in speedups(rows, i["fixture"], err, levels, kind=kind)]
+                L.append("- %s: pvacc%s against Cycles at equal %s, by CPU time: %s." % (
+                    i["fixture"], how, what, ", ".join(parts)))
     for i in infos:
         c = i["check"]
         L.append("- %s: Cycles at %d samples against the reference: RMS %.5f where the two noises alone give "
@@ -334,11 +340,13 @@ def write(args, results, seconds):
         for err, levels, what in (("rms", RMS_LEVELS, "RMS texel error"),
                                   ("cell_worst", CELL_LEVELS, "worst cell-mean error")):
             L += ["### %s: speed-up at equal %s (CPU time)" % (name, what), "",
-                  "| %s | Cycles CPU s | pvacc CPU s | Cycles / pvacc |" % what, "|---:|---:|---:|---:|"]
-            for t in speedups(rows, name, err, levels):
-                L.append("| %.3g%s | %s | %s | %s |" % (t["level"], bias_mark(i, err, t["level"]),
-                                                        cc.fmt(t["cycles"], "%.3f"), cc.fmt(t["pvacc"], "%.3f"),
-                                                        cc.fmt(t["speedup"], "%.1fx")))
+                  "| %s | Cycles CPU s | pvacc CPU s | Cycles / pvacc | pvacc, paired tiles, CPU s | Cycles / "
+                  "paired |" % what, "|---:|---:|---:|---:|---:|---:|"]
+            for t, tp in zip(speedups(rows, name, err, levels), speedups(rows, name, err, levels, kind="paired")):
+                L.append("| %.3g%s | %s | %s | %s | %s | %s |" % (
+                    t["level"], bias_mark(i, err, t["level"]), cc.fmt(t["cycles"], "%.3f"),
+                    cc.fmt(t["pvacc"], "%.3f"), cc.fmt(t["speedup"], "%.1fx"), cc.fmt(tp["pvacc"], "%.3f"),
+                    cc.fmt(tp["speedup"], "%.1fx")))
             L.append("")
     L += ["![error against CPU time](cycles_scenes.png)", ""]
     os.makedirs(args.out, exist_ok=True)
@@ -365,6 +373,9 @@ def plot(args, results):
                           label="Cycles AO bake" if e == "Cycles" else "pvacc (%s), fixed counts" % SAMPLER)
                 for (t, v), n in zip(s, cc.SAMPLE_COUNTS):
                     ax.annotate(str(n), (t, v), textcoords="offset points", xytext=(4, 4), fontsize=7, color=colour)
+            s = sweep(rows, name, "pvacc", "cpu", err, "paired")
+            ax.loglog([t for t, _ in s], [v for _, v in s], "--s", color="tab:blue", ms=4,
+                      label="pvacc, fixed counts with paired tiles (factor %d)" % PAIR_FACTOR)
             for r in rows:
                 if r["fixture"] == name and r["kind"] == "preset":
                     ax.loglog([r["cpu"]], [r[err]], "*", ms=11, color="tab:red", mec="k")

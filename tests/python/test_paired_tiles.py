@@ -58,3 +58,12 @@ def test_adaptive_jobs_refuse_paired_tiles():
     with pytest.raises(engine.PvaccError, match="fixed sample count"):
         job.set_paired_tiles(4)
     job.close()
+
+
+def test_bake_options_take_paired_tiles_only_with_a_fixed_count():
+    from pvacc.core.options import BakeOptions
+    BakeOptions(samples=256, paired_tiles=4).validate()
+    with pytest.raises(ValueError, match="paired tiles 4: need a fixed sample count"):
+        BakeOptions(quality="final", paired_tiles=4).validate()
+    with pytest.raises(ValueError, match="paired tiles 65"):
+        BakeOptions(samples=256, paired_tiles=65).validate()

@@ -544,6 +544,8 @@ class BakeRun:
             if opts.pooled_stderr:
                 self.job.set_stderr_pooling(True)
             self.job.set_batches(opts.batch_count())
+            if opts.paired_tiles:   # benchmarks (bench/cycles_scenes.py): not in the panel or the CLI
+                self.job.set_paired_tiles(opts.paired_tiles)
             self.job.set_extreme_budget(opts.extreme_budget)
             if opts.weather:
                 self.job.enable_cell_tallies()

@@ -29,6 +29,7 @@ ERROR_CANCELLED = 5
 ERROR_THREAD = 6
 
 MIN_BATCHES = 4   # PVACC_MIN_BATCHES
+MAX_PAIR_FACTOR = 64   # PVACC_MAX_PAIR_FACTOR
 SAMPLERS = {"auto": 0, "cosine": 1, "cosine-stratified": 2, "sky-importance": 3}
 SAMPLER_NAMES = {v: k for k, v in SAMPLERS.items()}
 
