@@ -203,9 +203,9 @@ def open_fixture(name):
         pvacc.register()
 
 
-def options(texel, sampler=DEFAULT_SAMPLER, samples=0, quality="preview", seed=SEED):
+def options(texel, sampler=DEFAULT_SAMPLER, samples=0, quality="preview", seed=SEED, paired_tiles=0):
     return BakeOptions(texel_size=texel, margin=MARGIN, threads=THREADS, seed=seed,
-                       sampler=sampler, samples=samples, quality=quality).validate()
+                       sampler=sampler, samples=samples, quality=quality, paired_tiles=paired_tiles).validate()
 
 
 def pv_triangles(ob, uv_name):
