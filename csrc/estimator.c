@@ -1323,7 +1323,8 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
                              s->neighbour_sun_clear == s->sun_clear && gap2 <= e->neighbourhood * e->neighbourhood;
     uint64_t traced = 0, pilot_traced = 0; /* samples drawn, pilot included; the pilot's */
     const uint64_t sizer = by_neighbour ? s->neighbour_index : UINT64_MAX;
-    const int paired = e->pair_factor && !adaptive && plan->stream == 0 && !plan->fixed_samples && !e->tally;
+    const int paired = e->pair_factor && !adaptive && plan->stream == 0 && !plan->fixed_samples && !e->tally &&
+                       plan->tile_start != 2;
     if (by_neighbour) {
         stats = s->neighbour;
     } else if (paired) {

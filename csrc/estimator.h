@@ -214,7 +214,8 @@ typedef struct pv_point_plan {
                                this one's open-sky classification (classified for a ball around both) */
     double weight;          /* paired tiles: the point's weight and cell (the tile's covariance), */
     uint32_t cell;
-    int tile_start;         /* and 1 if it starts a tile (its reference), 0 if it joins the current one */
+    int tile_start;         /* and 1 if it starts a tile (its reference), 0 if it joins the current one,
+                               2 if it is alone (estimated as without tiles) */
 } pv_point_plan;
 
 /* Estimates one point.  Returns 0 if cancel became non-zero before the point

@@ -527,7 +527,8 @@ static void take_excess(pvacc_job *job, pv_worker_state *state)
 /* Paired tiles: the points chunk[a .. end) (one normal) split at the
  * median of their widest coordinate until a part holds at most
  * PV_TILE_POINTS; each part, a tile, then starts with its point nearest its
- * centroid, its reference (tile_start marks it). */
+ * centroid, its reference (tile_start 1; 2 for a part of one point, which
+ * has no neighbour to share its extra samples with). */
 #define PV_TILE_POINTS 16
 static int by_axis(const void *a, const void *b, const double *positions, int axis)
 {
@@ -575,7 +576,7 @@ static void split_tiles(const pvacc_job *job, size_t *chunk, size_t a, size_t en
     size_t ref = chunk[best];
     memmove(chunk + a + 1, chunk + a, (best - a) * sizeof *chunk);
     chunk[a] = ref;
-    tile_start[a] = 1;
+    tile_start[a] = n > 1 ? 1 : 2; /* a point alone (no neighbour of its normal) is estimated as without tiles */
 }
 
 /* The chunk's points reordered tile by tile, each run of one normal apart. */

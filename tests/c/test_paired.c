@@ -142,6 +142,28 @@ static void thread_count_does_not_matter(void **state)
     pvacc_scene_destroy(scene);
 }
 
+/* Points that share their normal with no neighbour (a curved surface) have
+ * nothing to pair with: each is estimated as without tiles, bitwise, at no
+ * extra cost. */
+static void points_alone_cost_nothing_extra(void **state)
+{
+    (void)state;
+    floor_points();
+    for (int i = 0; i < N; ++i) { /* a dome's normals: each its own */
+        double x = positions[3 * i] - 0.5, y = positions[3 * i + 1] - 0.5;
+        normals[3 * i] = 0.3 * x, normals[3 * i + 1] = 0.3 * y, normals[3 * i + 2] = 1;
+    }
+    pvacc_scene *scene = ref_well_scene(context, 1, 1, DEPTH, 1, NULL);
+    static run_result paired, plain;
+    run(scene, 8, 3, 2, &paired);
+    run(scene, 0, 3, 2, &plain);
+    assert_memory_equal(paired.acc, plain.acc, sizeof plain.acc);
+    assert_memory_equal(paired.se, plain.se, sizeof plain.se);
+    assert_int_equal(paired.stats.sky_rays + paired.stats.ground_rays, plain.stats.sky_rays + plain.stats.ground_rays);
+    floor_points(); /* the flat floor again for the other tests */
+    pvacc_scene_destroy(scene);
+}
+
 static void only_where_it_holds(void **state)
 {
     (void)state;
@@ -170,6 +192,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(unbiased_and_honest_over_seeds),
         cmocka_unit_test(thread_count_does_not_matter),
+        cmocka_unit_test(points_alone_cost_nothing_extra),
         cmocka_unit_test(only_where_it_holds),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
