@@ -1073,9 +1073,20 @@ static int tile_reserve(pv_worker_state *s, uint32_t count)
     return 1;
 }
 
-void pv_tile_finish(const pv_estimator *e, pv_worker_state *s)
+/* The mean and the sum of squared deviations of n batch values (Welford, in
+ * their order: the same sums as run_batches keeps while they come). */
+static void batch_spread(const double *x, uint32_t n, double *mean, double *m2)
 {
-    (void)e;
+    *mean = *m2 = 0;
+    for (uint32_t k = 0; k < n; ++k) {
+        double d = x[k] - *mean;
+        *mean += d / (k + 1);
+        *m2 += d * (x[k] - *mean);
+    }
+}
+
+void pv_tile_finish(pv_worker_state *s)
+{
     if (!s->tile_valid) return;
     s->tile_valid = 0;
     const uint32_t members = s->tile_members, count = s->tile_batches;
@@ -1090,13 +1101,8 @@ void pv_tile_finish(const pv_estimator *e, pv_worker_state *s)
         for (uint32_t i = a; i < members; ++i) {
             if (s->tile_cell[i] != s->tile_cell[a]) continue;
             done[i] = 1, in_cell++;
-            const double *x = s->tile_values + (size_t)i * count;
-            double mi = 0, m2i = 0;
-            for (uint32_t k = 0; k < count; ++k) {
-                double d = x[k] - mi;
-                mi += d / (k + 1);
-                m2i += d * (x[k] - mi);
-            }
+            double mi, m2i;
+            batch_spread(s->tile_values + (size_t)i * count, count, &mi, &m2i);
             own += s->tile_weight[i] * s->tile_weight[i] * m2i;
         }
         if (in_cell < 2) continue;
@@ -1140,7 +1146,7 @@ static int run_paired(const pv_estimator *e, pv_worker_state *s, pv_packet *pack
         for (uint32_t k = 0; k < count; ++k) values[k] += s->tile_shift[k];
         *traced = (uint64_t)count * size;
     } else {
-        pv_tile_finish(e, s);
+        pv_tile_finish(s);
         values = s->tile_values;
         const uint32_t extra_size = e->pair_factor * size, extra_sun = sun_rays_per_batch(e, extra_size);
         batch_stats extra;
@@ -1167,12 +1173,7 @@ static int run_paired(const pv_estimator *e, pv_worker_state *s, pv_packet *pack
         s->tile_batches = count, s->tile_size = size, s->tile_members = 0;
         memcpy(s->tile_normal, n, sizeof s->tile_normal);
     }
-    stats->mean = stats->m2 = 0;
-    for (uint32_t k = 0; k < count; ++k) {
-        double d = values[k] - stats->mean;
-        stats->mean += d / (k + 1);
-        stats->m2 += d * (values[k] - stats->mean);
-    }
+    batch_spread(values, count, &stats->mean, &stats->m2);
     const uint32_t m = s->tile_members++;
     s->tile_weight[m] = plan->weight, s->tile_cell[m] = plan->cell, s->tile_index[m] = plan->index;
     return 1;

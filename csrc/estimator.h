@@ -151,8 +151,8 @@ typedef struct pv_worker_state {
      * per batch, how much its mean over all its samples exceeds its mean over
      * the first tile_size, which the tile's other points pair with (the same
      * random numbers); each member's batch values, weight, cell and index,
-     * for the covariance of the tile's points (pv_tile_finish).  The caller
-     * clears tile_valid where the order of points restarts (chunks). */
+     * for the covariance of the tile's points (pv_tile_finish, which the
+     * caller also calls at the end of each chunk: no tile spans two). */
     int tile_valid;
     uint64_t tile_seed;
     uint32_t tile_batches, tile_size, tile_members, tile_capacity;
@@ -244,7 +244,7 @@ int pv_estimate_point(const pv_estimator *estimator, pv_worker_state *state, con
  * a new one) and lists, per cell of the tile, the covariance part of the
  * variance of its weighted sum in state->excess_*; the caller reads them
  * after each point (and after pv_tile_finish) and sets excess_count to 0. */
-void pv_tile_finish(const pv_estimator *estimator, pv_worker_state *state);
+void pv_tile_finish(pv_worker_state *state);
 
 /* The points of one cell for the per-hour sun pass (pv_estimate_cell_sun):
  * indices into the job's arrays, with the running share of their weight. */

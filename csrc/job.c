@@ -530,12 +530,11 @@ static void take_excess(pvacc_job *job, pv_worker_state *state)
  * centroid, its reference (tile_start 1; 2 for a part of one point, which
  * has no neighbour to share its extra samples with). */
 #define PV_TILE_POINTS 16
-static int by_axis(const void *a, const void *b, const double *positions, int axis)
+/* Whether point i comes before point j along axis (ties by index: the same order everywhere). */
+static int before_along(const double *positions, int axis, size_t i, size_t j)
 {
-    double x = positions[3 * *(const size_t *)a + axis], y = positions[3 * *(const size_t *)b + axis];
-    if (x != y) return x < y ? -1 : 1;
-    size_t i = *(const size_t *)a, j = *(const size_t *)b; /* ties by index: the same order everywhere */
-    return i < j ? -1 : i > j;
+    double x = positions[3 * i + axis], y = positions[3 * j + axis];
+    return x != y ? x < y : i < j;
 }
 
 static void split_tiles(const pvacc_job *job, size_t *chunk, size_t a, size_t end, unsigned char *tile_start)
@@ -552,7 +551,7 @@ static void split_tiles(const pvacc_job *job, size_t *chunk, size_t a, size_t en
         for (int c = 1; c < 3; ++c)
             if (hi[c] - lo[c] > hi[axis] - lo[axis]) axis = c;
         for (size_t k = a + 1; k < end; ++k) /* insertion sort along the axis: a chunk is small */
-            for (size_t m = k; m > a && by_axis(&chunk[m], &chunk[m - 1], job->positions, axis) < 0; --m) {
+            for (size_t m = k; m > a && before_along(job->positions, axis, chunk[m], chunk[m - 1]); --m) {
                 size_t t = chunk[m];
                 chunk[m] = chunk[m - 1], chunk[m - 1] = t;
             }
@@ -603,7 +602,6 @@ static void main_pass(pvacc_job *job, pv_worker_state *state)
         state->over_budget = 0;
         state->reuse_choice = PV_REUSE_UNDECIDED;
         state->neighbour_valid = 0; /* nor do they size each other's runs across chunks */
-        state->tile_valid = 0;      /* nor pair with each other (paired tiles) */
         size_t chunk[PV_PAIRED_CHUNK];
         unsigned char tile_start[PV_PAIRED_CHUNK] = {0};
         for (uint64_t slot = first; slot < last; ++slot) chunk[slot - first] = job->order[slot];
@@ -631,7 +629,7 @@ static void main_pass(pvacc_job *job, pv_worker_state *state)
             if (job->tallies) commit_tallies(job, state, i, r.tally_scale);
             take_excess(job, state);
         }
-        pv_tile_finish(&job->estimator, state); /* a tile ends with its chunk */
+        pv_tile_finish(state); /* a tile ends with its chunk: chunks pair only among themselves */
         take_excess(job, state);
         atomic_fetch_add_explicit(&job->points_done, last - first, memory_order_relaxed);
     }
