@@ -1120,40 +1120,74 @@ void pv_tile_finish(pv_worker_state *s)
     }
 }
 
-/* A point of a paired tile (pv_tile_finish, estimator.h): count batches of
- * size samples; the first point of a tile (or one that cannot join it)
- * starts a new one as its reference, with pair_factor x size more per batch
- * under the next count batch indices.  stats: the point's batches as
- * run_batches gives them, mean and spread from its paired batch values. */
+/* The range a measured pair_rho may size the next reference's run
+ * in: one member's noise or luck must not starve nor flood the next tile. */
+#define PV_PAIR_RHO_MIN (1.0 / 32)
+#define PV_PAIR_RHO_MAX 2.0
+
+/* How much a tile's members and reference weigh in sizing the next
+ * reference, against the tile before: halved tile by tile. */
+#define PV_PAIR_DECAY 0.5
+/* The ratio of a member's paired variance to its reference's own assumed
+ * where no tile of the chunk has measured it yet: 1, a run as without
+ * pairing (0.5 saved 2 % of the rays on the district's roofs at final and
+ * left 7 % of the texels above 1.5 x their target instead of 3 %). */
+#define PV_PAIR_RHO_PRIOR 1.0
+
+/* The ratio of paired to own variance that sizes the next tile's reference:
+ * as the chunk's tiles so far measured it, the later ones weighing more. */
+static double pair_rho(const pv_worker_state *s)
+{
+    return s->pair_own_sum > 0 ? s->pair_paired_sum / s->pair_own_sum : PV_PAIR_RHO_PRIOR;
+}
+
+/* Whether the point of plan joins the current paired tile (rather than
+ * starting one as its reference). */
+static int joins_tile(const pv_worker_state *s, const pv_point_plan *plan, const double n[3])
+{
+    return !plan->tile_start && s->tile_valid && s->tile_members < PV_TILE_MEMBERS &&
+           !memcmp(n, s->tile_normal, sizeof s->tile_normal);
+}
+
+/* A point of a paired tile (pv_tile_finish, estimator.h): batches first ..
+ * first + count - 1 of size directions and sun sun rays; the first point of
+ * a tile (or one that cannot join it) starts a new one as its reference,
+ * with pair_factor x size more per batch (extra_sun sun rays) under the next
+ * count batch indices.  stats: the point's batches as run_batches gives them,
+ * mean and spread from its paired batch values; own (may be NULL): a
+ * reference's statistics over its first size samples per batch alone. */
 static int run_paired(const pv_estimator *e, pv_worker_state *s, pv_packet *packet, const pv_point_plan *plan,
-                      uint64_t point_seed, uint32_t count, uint32_t size, const double t[3],
-                      const double b[3], const double n[3], const pv_origins *origins, const atomic_int *cancel,
-                      batch_stats *stats, uint64_t *traced)
+                      uint64_t point_seed, uint32_t first, uint32_t count, uint32_t size, uint32_t sun,
+                      uint32_t extra_sun, const double t[3], const double b[3], const double n[3],
+                      const pv_origins *origins, const atomic_int *cancel, batch_stats *stats, batch_stats *own,
+                      uint64_t *traced)
 {
     if (!tile_reserve(s, count)) {
         s->out_of_memory = 1;
         return 0;
     }
-    const int member = !plan->tile_start && s->tile_valid && s->tile_members < PV_TILE_MEMBERS &&
-                       s->tile_batches == count && s->tile_size == size &&
-                       !memcmp(n, s->tile_normal, sizeof s->tile_normal);
-    const uint32_t sun = sun_rays_per_batch(e, size);
+    const int member = joins_tile(s, plan, n) && s->tile_batches == count && s->tile_size == size &&
+                       s->tile_first == first && s->tile_sun == sun;
     double *values;
     if (member) {
         values = s->tile_values + (size_t)s->tile_members * count;
-        if (!run_batches(e, s, packet, s->tile_seed, 0, count, size, sun, t, b, n, origins, cancel, stats, values))
+        if (!run_batches(e, s, packet, s->tile_seed, first, count, size, sun, t, b, n, origins, cancel, stats,
+                         values))
             return 0;
         for (uint32_t k = 0; k < count; ++k) values[k] += s->tile_shift[k];
         *traced = (uint64_t)count * size;
     } else {
         pv_tile_finish(s);
         values = s->tile_values;
-        const uint32_t extra_size = e->pair_factor * size, extra_sun = sun_rays_per_batch(e, extra_size);
+        const uint32_t extra_size = e->pair_factor * size;
         batch_stats extra;
-        if (!run_batches(e, s, packet, point_seed, 0, count, size, sun, t, b, n, origins, cancel, stats, values) ||
-            !run_batches(e, s, packet, point_seed, count, count, extra_size, extra_sun, t, b, n, origins, cancel,
-                         &extra, s->tile_shift))
+        if (!run_batches(e, s, packet, point_seed, first, count, size, sun, t, b, n, origins, cancel, stats,
+                         values) ||
+            !run_batches(e, s, packet, point_seed, first + count, count, extra_size, extra_sun, t, b, n, origins,
+                         cancel, &extra, s->tile_shift))
             return 0;
+        if (own) *own = *stats;
+        s->tile_reference_variance = count > 1 ? stats->m2 / (count - 1) * size : 0;
         /* its batch values over all its samples; the shift the others add */
         const double w = (double)extra_size / (size + extra_size);
         for (uint32_t k = 0; k < count; ++k) {
@@ -1171,9 +1205,16 @@ static int run_paired(const pv_estimator *e, pv_worker_state *s, pv_packet *pack
         s->tile_valid = 1;
         s->tile_seed = point_seed;
         s->tile_batches = count, s->tile_size = size, s->tile_members = 0;
+        s->tile_first = first, s->tile_sun = sun;
+        s->tile_share = s->share, s->tile_sun_clear = s->sun_clear;
+        s->pair_paired_sum *= PV_PAIR_DECAY, s->pair_own_sum *= PV_PAIR_DECAY;
         memcpy(s->tile_normal, n, sizeof s->tile_normal);
     }
     batch_spread(values, count, &stats->mean, &stats->m2);
+    if (member && count > 1 && s->tile_reference_variance > 0) { /* how well pairing did: it sizes the next tile */
+        s->pair_paired_sum += stats->m2 / (count - 1) * size;
+        s->pair_own_sum += s->tile_reference_variance;
+    }
     const uint32_t m = s->tile_members++;
     s->tile_weight[m] = plan->weight, s->tile_cell[m] = plan->cell, s->tile_index[m] = plan->index;
     return 1;
@@ -1323,14 +1364,26 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
                              fabs(share_ratio - 1) <= PV_NEIGHBOUR_SHARE_TOLERANCE &&
                              s->neighbour_sun_clear == s->sun_clear && gap2 <= e->neighbourhood * e->neighbourhood;
     uint64_t traced = 0, pilot_traced = 0; /* samples drawn, pilot included; the pilot's */
-    const uint64_t sizer = by_neighbour ? s->neighbour_index : UINT64_MAX;
-    const int paired = e->pair_factor && !adaptive && plan->stream == 0 && !plan->fixed_samples && !e->tally &&
-                       plan->tile_start != 2;
-    if (by_neighbour) {
+    int paired = e->pair_factor && plan->stream == 0 && !plan->fixed_samples && !e->tally && plan->tile_start != 2;
+    /* An adaptive tile's member takes its reference's run (no pilot of its
+     * own) if it samples alike: the same suns proven clear, the same share
+     * of the hemisphere within 10 % (a table of its own maps the shared
+     * random numbers elsewhere, and the run sized for the tile would leave
+     * it far above its target).  Else it runs on its own, as without tiles. */
+    const int tile_member = paired && adaptive && joins_tile(s, plan, n) && s->sun_clear == s->tile_sun_clear &&
+                            fabs(s->share / s->tile_share - 1) <= PV_NEIGHBOUR_SHARE_TOLERANCE;
+    if (adaptive && !tile_member && plan->tile_start != 1) paired = 0;
+    const uint64_t sizer = tile_member ? s->tile_index[0] : by_neighbour ? s->neighbour_index : UINT64_MAX;
+    if (tile_member) {
+        if (!run_paired(e, s, &packet, plan, point_seed, s->tile_first, s->tile_batches, s->tile_size, s->tile_sun,
+                        0, t, b, n, &origins, cancel, &stats, NULL, &traced))
+            return 0;
+    } else if (by_neighbour) {
         stats = s->neighbour;
-    } else if (paired) {
-        if (!run_paired(e, s, &packet, plan, point_seed, first_count, first_size, t, b, n, &origins, cancel, &stats,
-                        &traced))
+    } else if (paired && !adaptive) {
+        if (!run_paired(e, s, &packet, plan, point_seed, 0, first_count, first_size,
+                        sun_rays_per_batch(e, first_size), sun_rays_per_batch(e, e->pair_factor * first_size), t, b,
+                        n, &origins, cancel, &stats, NULL, &traced))
             return 0;
     } else {
         /* An adaptive pilot needs the sun's part only to see its spread and
@@ -1343,7 +1396,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
         traced = (uint64_t)stats.count * stats.size;
         if (adaptive) pilot_traced = traced;
     }
-    if (adaptive) {
+    if (adaptive && !tile_member) {
         /* Two-stage adaptive sampling.  Stopping as soon as the running error
          * looks small biases the estimate (points that happen to miss their
          * occluders early stop early, high) and the error bar (it is smallest
@@ -1360,18 +1413,26 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
         double v = stats.count > 1 ? stats.m2 / (stats.count - 1) * stats.size : 0;
         if (by_neighbour) v *= share_ratio * share_ratio; /* the estimate is share x a mean over the sampled cells */
         double t2 = target_stderr * target_stderr, room = (double)e->max_samples - (double)traced;
+        /* A tile's reference sizes the run its members share: for their
+         * paired variance, pair_rho x its own as the last tiles' members had
+         * it (their rare-event terms come from their own rays: not scaled),
+         * and its own samples are (1 + pair_factor) x the run. */
+        const double pair_scale =
+            paired ? fmin(PV_PAIR_RHO_MAX, fmax(fmax(PV_PAIR_RHO_MIN, plan->pair_rho_floor), pair_rho(s))) : 1.0;
+        if (paired) room /= 1 + e->pair_factor;
         const int sun = e->sun_samples && stats.sun_rays && stats.count > 1;
         const double v_h = sun ? stats.part_m2[0] / (stats.count - 1) * stats.size : 0;
         const double v_s = sun ? stats.part_m2[1] / (stats.count - 1) * stats.sun_rays : 0;
         uint32_t fresh_size = stats.size, sun_rays = stats.sun_rays;
         double needed = 0;
         for (int pass = 0;; ++pass) { /* the split and the batch size depend on each other: settle twice */
-            double r = (double)sun_rays / fresh_size, grow = variance_growth(by_neighbour, stats.size, fresh_size);
+            double r = (double)sun_rays / fresh_size;
+            double grow = pair_scale * variance_growth(by_neighbour, stats.size, fresh_size);
             needed = fmin(room, samples_needed(&stats, grow * (pass && sun ? v_h + v_s / r : v), t2, r));
             if (pass == 2) break;
             fresh_size = e->batch_size;
             while (fresh_size * 2 <= e->batch_cap && fresh_size * 2.0 * e->batches <= needed) fresh_size *= 2;
-            grow = variance_growth(by_neighbour, stats.size, fresh_size);
+            grow = pair_scale * variance_growth(by_neighbour, stats.size, fresh_size);
             sun_rays = sun ? allocate_sun_rays(e, &stats, fresh_size, grow * v_h, grow * v_s, t2, room)
                            : sun_rays_per_batch(e, fresh_size);
         }
@@ -1381,12 +1442,22 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
         if (by_neighbour && fresh < 2) fresh = 2; /* the neighbour's batches are not this point's */
         if (fresh >= 2) {
             s->tally_count = 0; /* the pilot only sized the run */
-            if (!run_batches(e, s, &packet, point_seed, first_count, fresh, fresh_size, sun_rays, t, b, n, &origins,
-                             cancel, &stats, NULL))
-                return 0;
-            traced += (uint64_t)fresh * fresh_size;
-            if (plan->stream == 0) { /* it sizes the next point's run */
-                s->neighbour = stats;
+            batch_stats own = stats;
+            if (paired) {
+                uint64_t run_traced;
+                if (!run_paired(e, s, &packet, plan, point_seed, first_count, fresh, fresh_size, sun_rays,
+                                e->pair_factor * sun_rays, t, b, n, &origins, cancel, &stats, &own, &run_traced))
+                    return 0;
+                traced += run_traced;
+            } else {
+                if (!run_batches(e, s, &packet, point_seed, first_count, fresh, fresh_size, sun_rays, t, b, n,
+                                 &origins, cancel, &stats, NULL))
+                    return 0;
+                traced += (uint64_t)fresh * fresh_size;
+                own = stats;
+            }
+            if (plan->stream == 0) { /* it sizes the next point's run (a reference's: by its own samples) */
+                s->neighbour = own;
                 s->neighbour_valid = 1;
                 s->neighbour_share = s->share;
                 s->neighbour_sun_clear = s->sun_clear;

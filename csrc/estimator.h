@@ -156,6 +156,15 @@ typedef struct pv_worker_state {
     int tile_valid;
     uint64_t tile_seed;
     uint32_t tile_batches, tile_size, tile_members, tile_capacity;
+    uint32_t tile_first, tile_sun; /* the first batch index and sun rays per batch the members share */
+    double tile_share;             /* the reference's sampled share and its suns proven clear: an adaptive */
+    uint32_t tile_sun_clear;       /* tile's members sample alike (else they run on their own) */
+    /* Adaptive tiles: the reference's per-sample variance over its own
+     * batches; over the tiles so far (each earlier tile's halved), the
+     * members' paired per-sample variances and their references' (their
+     * ratio sizes the next tile's reference; the caller sets both to 0 where
+     * the order of points restarts, chunks). */
+    double tile_reference_variance, pair_paired_sum, pair_own_sum;
     double tile_normal[3];
     double *tile_shift;     /* tile_batches */
     double *tile_values;    /* PV_TILE_MEMBERS x tile_batches */
@@ -216,6 +225,8 @@ typedef struct pv_point_plan {
     uint32_t cell;
     int tile_start;         /* and 1 if it starts a tile (its reference), 0 if it joins the current one,
                                2 if it is alone (estimated as without tiles) */
+    double pair_rho_floor;  /* adaptive tiles: the least pair_rho a reference of this point's cell may size
+                               its tile's run by (its cell's target on the covariance; 0: none) */
 } pv_point_plan;
 
 /* Estimates one point.  Returns 0 if cancel became non-zero before the point

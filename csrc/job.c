@@ -35,6 +35,9 @@
 /* With paired tiles: a tile lies within one chunk (pv_tile_finish), and
  * larger chunks hold larger tiles (at most PV_TILE_MEMBERS). */
 #define PV_PAIRED_CHUNK 64
+/* Adaptive tiles size each reference's run by how pairing did in the tile
+ * before (the chunk's first is sized as without pairing): 16 tiles a chunk. */
+#define PV_PAIRED_ADAPTIVE_CHUNK 256
 
 typedef enum job_state { JOB_READY, JOB_RUNNING, JOB_DONE, JOB_CANCELLED } job_state;
 
@@ -60,6 +63,12 @@ struct pvacc_job {
      * part of its tile's cell sum's variance that it carries (pv_tile_finish;
      * 0 for most points), added to its cell's; NULL when tiles are off */
     double *cov_excess;
+    /* per cell: the target on its mean's error (pvacc_job_set_cell_targets;
+     * NULL: none) and, for adaptive tiles, the least pair_rho its references
+     * may size by (pv_point_plan; > 1: its points are not paired) */
+    double *cell_targets, *pair_rho_floor;
+    unsigned char *may_pair; /* per point (pvacc_job_set_point_pairing; NULL: every point may) */
+    int any_pairable;        /* adaptive tiles: some point may be paired (else the job runs as without) */
     uint32_t *samples;
     /* the parts of each main-pass error bar, kept when they are pooled with
      * the neighbours' (pvacc_job_set_stderr_pooling; NULL: not pooled) */
@@ -578,21 +587,76 @@ static void split_tiles(const pvacc_job *job, size_t *chunk, size_t a, size_t en
     tile_start[a] = n > 1 ? 1 : 2; /* a point alone (no neighbour of its normal) is estimated as without tiles */
 }
 
-/* The chunk's points reordered tile by tile, each run of one normal apart. */
+/* Whether point i may be paired: the caller lets it, and its cell's target
+ * leaves room for the covariance. */
+static int pairable(const pvacc_job *job, size_t i)
+{
+    return (!job->may_pair || job->may_pair[i]) && (!job->pair_rho_floor || job->pair_rho_floor[job->cells[i]] <= 1);
+}
+
+/* The chunk's points reordered tile by tile, each run of one normal (and of
+ * points that may be paired) apart; the points that may not are alone. */
 static void order_tiles(const pvacc_job *job, size_t *chunk, size_t n, unsigned char *tile_start)
 {
     memset(tile_start, 0, n);
     for (size_t a = 0, end; a < n; a = end) {
-        for (end = a + 1; end < n && same_normal(job, chunk[a], chunk[end]); ++end) {
+        const int may = pairable(job, chunk[a]);
+        for (end = a + 1; end < n && same_normal(job, chunk[a], chunk[end]) && pairable(job, chunk[end]) == may;
+             ++end) {
         }
-        split_tiles(job, chunk, a, end, tile_start);
+        if (may)
+            split_tiles(job, chunk, a, end, tile_start);
+        else
+            memset(tile_start + a, 2, end - a);
     }
+}
+
+/* Adaptive tiles' room per cell (pair_rho_floor).  A cell's mean has variance
+ * sum w^2 s^2 / W^2 from its points' own errors, s near their targets t, plus
+ * what each tile's points share: (sum over the tile of w)^2 <= m sum w^2 over
+ * its m <= PV_TILE_POINTS points, times the reference's variance over all its
+ * samples, t^2 / (rho (1 + F)) where its run is sized by rho.  Within the
+ * cell's target T (less a margin) that needs rho >= m / ((1 + F) slack),
+ * slack = margin T^2 W^2 / sum w^2 t^2 - 1. */
+#define PV_PAIR_CELL_MARGIN 0.8
+static int plan_pair_room(pvacc_job *job)
+{
+    free(job->pair_rho_floor);
+    job->pair_rho_floor = NULL;
+    job->any_pairable = 0;
+    for (size_t i = 0; i < job->count && !job->any_pairable; ++i) job->any_pairable = !job->may_pair || job->may_pair[i];
+    if (!job->estimator.pair_factor || !job->cell_targets || !(job->estimator.target_stderr > 0)) return 1;
+    double *total = calloc(job->cell_count ? job->cell_count : 1, sizeof(double));
+    double *own = calloc(job->cell_count ? job->cell_count : 1, sizeof(double));
+    job->pair_rho_floor = calloc(job->cell_count ? job->cell_count : 1, sizeof(double));
+    if (!total || !own || !job->pair_rho_floor) {
+        free(total), free(own);
+        return 0;
+    }
+    for (size_t i = 0; i < job->count; ++i) {
+        double w = job->weights[i], t = job->targets ? job->targets[i] : job->estimator.target_stderr;
+        total[job->cells[i]] += w, own[job->cells[i]] += w * w * t * t;
+    }
+    for (uint32_t c = 0; c < job->cell_count; ++c) {
+        double target = job->cell_targets[c];
+        double slack = own[c] > 0 ? PV_PAIR_CELL_MARGIN * target * target * total[c] * total[c] / own[c] - 1 : 0;
+        job->pair_rho_floor[c] = !(target > 0) ? 0 /* no target: no limit */
+                                 : slack > 0 ? PV_TILE_POINTS / ((1.0 + job->estimator.pair_factor) * slack)
+                                             : INFINITY;
+    }
+    free(total), free(own);
+    job->any_pairable = 0;
+    for (size_t i = 0; i < job->count && !job->any_pairable; ++i) job->any_pairable = pairable(job, i);
+    return 1;
 }
 
 static void main_pass(pvacc_job *job, pv_worker_state *state)
 {
     for (;;) {
-        const uint64_t chunk_size = job->estimator.pair_factor ? PV_PAIRED_CHUNK : PV_CHUNK;
+        const uint64_t chunk_size = !job->estimator.pair_factor                   ? PV_CHUNK
+                                    : !(job->estimator.target_stderr > 0)            ? PV_PAIRED_CHUNK
+                                    : job->any_pairable                              ? PV_PAIRED_ADAPTIVE_CHUNK
+                                                                                     : PV_CHUNK;
         uint64_t first = atomic_fetch_add(&job->next_point, chunk_size);
         if (first >= job->count || atomic_load(&job->cancel)) return;
         uint64_t last = first + chunk_size < job->count ? first + chunk_size : job->count;
@@ -602,14 +666,16 @@ static void main_pass(pvacc_job *job, pv_worker_state *state)
         state->over_budget = 0;
         state->reuse_choice = PV_REUSE_UNDECIDED;
         state->neighbour_valid = 0; /* nor do they size each other's runs across chunks */
-        size_t chunk[PV_PAIRED_CHUNK];
-        unsigned char tile_start[PV_PAIRED_CHUNK] = {0};
+        state->pair_paired_sum = state->pair_own_sum = 0; /* nor paired tiles each other's */
+        size_t chunk[PV_PAIRED_ADAPTIVE_CHUNK];
+        unsigned char tile_start[PV_PAIRED_ADAPTIVE_CHUNK] = {0};
         for (uint64_t slot = first; slot < last; ++slot) chunk[slot - first] = job->order[slot];
         if (job->estimator.pair_factor) order_tiles(job, chunk, (size_t)(last - first), tile_start);
         for (uint64_t slot = first; slot < last; ++slot) {
             size_t i = chunk[slot - first];
             pv_point_plan plan = {i, 0, job->targets ? job->targets[i] : job->estimator.target_stderr, 0, 0,
-                                  job->weights[i], job->cells[i], tile_start[slot - first]};
+                                  job->weights[i], job->cells[i], tile_start[slot - first],
+                                  job->pair_rho_floor ? job->pair_rho_floor[job->cells[i]] : 0};
             plan.next_shares_normal = slot + 1 < last && same_normal(job, i, chunk[slot + 1 - first]);
             pv_point_estimate r;
             pv_footprint fp;
@@ -753,7 +819,7 @@ static void refine_pass(pvacc_job *job, pv_worker_state *state, uint64_t stream)
             size_t i = list[k];
             uint64_t samples = (uint64_t)job->samples[i] * job->cell_refinement[job->cells[i]];
             if (samples > (1ull << 20)) samples = 1ull << 20;
-            pv_point_plan plan = {i, stream, 0, samples, 0, 0, 0, 0}; /* fixed samples, sized by nothing */
+            pv_point_plan plan = {i, stream, 0, samples, 0, 0, 0, 0, 0}; /* fixed samples, sized by nothing */
             plan.next_shares_normal = k + 1 < last && same_normal(job, i, list[k + 1]);
             pv_point_estimate r;
             pv_footprint fp;
@@ -964,7 +1030,8 @@ pvacc_status pvacc_job_start(pvacc_job *job)
                        "paired tiles: not with cell tallies (a weather sky's hours need each point's own rays)");
     free(job->cov_excess);
     job->cov_excess = NULL;
-    if (job->estimator.pair_factor && !(job->cov_excess = calloc(job->count ? job->count : 1, sizeof(double))))
+    if (job->estimator.pair_factor &&
+        (!(job->cov_excess = calloc(job->count ? job->count : 1, sizeof(double))) || !plan_pair_room(job)))
         return pv_fail(job->context, PVACC_ERROR_OUT_OF_MEMORY, "job: out of memory for the paired tiles' %zu points",
                        job->count);
     memset(&job->stats, 0, sizeof job->stats);
@@ -1060,6 +1127,34 @@ pvacc_status pvacc_job_set_point_targets(pvacc_job *job, const double *target_st
     memcpy(copy, target_stderr, sizeof(double) * job->count);
     free(job->targets);
     job->targets = copy;
+    return PVACC_OK;
+}
+
+pvacc_status pvacc_job_set_cell_targets(pvacc_job *job, const double *cell_target_stderr)
+{
+    if (!job || !cell_target_stderr) return PVACC_ERROR_INVALID_ARGUMENT;
+    if (job->state == JOB_RUNNING) return pv_fail(job->context, PVACC_ERROR_INVALID_STATE, "cell targets: job running");
+    for (uint32_t c = 0; c < job->cell_count; ++c)
+        if (!(cell_target_stderr[c] >= 0) || !isfinite(cell_target_stderr[c]))
+            return pv_fail(job->context, PVACC_ERROR_INVALID_ARGUMENT,
+                           "cell %u: target standard error %g must be >= 0 and finite", c, cell_target_stderr[c]);
+    double *copy = malloc(sizeof(double) * (job->cell_count ? job->cell_count : 1));
+    if (!copy) return pv_fail(job->context, PVACC_ERROR_OUT_OF_MEMORY, "cell targets: out of memory");
+    memcpy(copy, cell_target_stderr, sizeof(double) * job->cell_count);
+    free(job->cell_targets);
+    job->cell_targets = copy;
+    return PVACC_OK;
+}
+
+pvacc_status pvacc_job_set_point_pairing(pvacc_job *job, const uint8_t *may_pair)
+{
+    if (!job || !may_pair) return PVACC_ERROR_INVALID_ARGUMENT;
+    if (job->state == JOB_RUNNING) return pv_fail(job->context, PVACC_ERROR_INVALID_STATE, "point pairing: job running");
+    unsigned char *copy = malloc(job->count ? job->count : 1);
+    if (!copy) return pv_fail(job->context, PVACC_ERROR_OUT_OF_MEMORY, "point pairing: out of memory");
+    for (size_t i = 0; i < job->count; ++i) copy[i] = may_pair[i] != 0;
+    free(job->may_pair);
+    job->may_pair = copy;
     return PVACC_OK;
 }
 
@@ -1234,10 +1329,6 @@ pvacc_status pvacc_job_set_paired_tiles(pvacc_job *job, uint32_t reference_facto
     if (reference_factor > PVACC_MAX_PAIR_FACTOR)
         return pv_fail(job->context, PVACC_ERROR_INVALID_ARGUMENT, "paired tiles: reference factor %u is not in 0..%u",
                        reference_factor, PVACC_MAX_PAIR_FACTOR);
-    if (reference_factor && job->estimator.target_stderr > 0)
-        return pv_fail(job->context, PVACC_ERROR_INVALID_ARGUMENT,
-                       "paired tiles: need a fixed sample count (settings.target_stderr 0, got %g)",
-                       job->estimator.target_stderr);
     job->estimator.pair_factor = reference_factor;
     return PVACC_OK;
 }
@@ -1282,6 +1373,7 @@ void pvacc_job_destroy(pvacc_job *job)
     free(job->open_grid);
     free(job->open);
     free(job->acc), free(job->acc_stderr), free(job->samples), free(job->cov_excess);
+    free(job->cell_targets), free(job->pair_rho_floor), free(job->may_pair);
     free(job->cell_results), free(job->threads), free(job->refine), free(job->extreme_acc), free(job->extreme_stderr);
     free(job->winners), free(job->winner_acc), free(job->winner_stderr), free(job->cell_refinement);
     free(job->refine_ends), free(job->group_first), free(job->group_keys), free(job->group_sigmas);

@@ -293,6 +293,21 @@ PVACC_API void pvacc_job_destroy(pvacc_job *job);
  * meet a target on a cell mean as well as on single points. */
 PVACC_API pvacc_status pvacc_job_set_point_targets(pvacc_job *job, const double *target_stderr);
 
+/* A target standard error per cell mean (cell_count doubles, each >= 0 and
+ * finite; 0: none; copied).  Today only adaptive paired tiles read it
+ * (pvacc_job_set_paired_tiles): they keep the covariance they add to a
+ * cell's mean within it, and leave unpaired the points of a cell whose
+ * points' own targets already use it up. */
+PVACC_API pvacc_status pvacc_job_set_cell_targets(pvacc_job *job, const double *cell_target_stderr);
+
+/* Paired tiles: per point (count bytes; copied), whether it may join a tile
+ * (non-zero) or is estimated on its own (0).  The covariance of a tile's
+ * points is counted only in their cells' error bars: a caller that combines
+ * points into one value of its own (the parts of a texel cut by a face edge)
+ * keeps them unpaired, or that value's error bar would miss it.  Default:
+ * every point may. */
+PVACC_API pvacc_status pvacc_job_set_point_pairing(pvacc_job *job, const uint8_t *may_pair);
+
 /* Optional, off by default: each point's standard error pooled with those of
  * its neighbours (the same cell, orientation within 5.7 degrees, within 2.5
  * typical point spacings, batches of the same size), empirical Bayes as in
@@ -338,9 +353,8 @@ PVACC_API pvacc_status pvacc_job_get_stderr_pooling(const pvacc_job *job, uint64
 #define PVACC_MIN_BATCHES 4
 PVACC_API pvacc_status pvacc_job_set_batches(pvacc_job *job, uint32_t batches);
 
-/* Paired tiles, for fixed sample counts (settings.target_stderr 0; else
- * PVACC_ERROR_INVALID_ARGUMENT) and not with cell tallies: neighbours see
- * nearly the same scene, so most of their variance can be shared.  With
+/* Paired tiles, not with cell tallies: neighbours see nearly the same
+ * scene, so most of their variance can be shared.  With
  * reference_factor F > 0 the main pass groups the points of one normal that
  * lie within a few point spacings of each other (in chunks of 64 of the
  * job's order) into tiles.  A tile's reference, the point nearest its
@@ -353,9 +367,15 @@ PVACC_API pvacc_status pvacc_job_set_batches(pvacc_job *job, uint32_t batches);
  * The points of a tile are then correlated, and each cell's error bar
  * counts their covariance (estimated from the batches): a texel's error
  * falls, a cell mean's rises, at the same rays (docs/performance.md, paired
- * tiles).  0, the default: every point on its own.  Set before
- * pvacc_job_start; results for a seed stay bitwise the same on any thread
- * count. */
+ * tiles).  Adaptive jobs (settings.target_stderr > 0) group in chunks of 256
+ * and size each reference's run, which its members share (they run no pilot
+ * of their own), for the members' paired variance: the reference's own
+ * times the ratio the chunk's tiles before measured between the two (the
+ * chunk's first tile as without pairing); pvacc_job_set_cell_targets keeps
+ * the covariance within each cell's target, pvacc_job_set_point_pairing
+ * keeps chosen points on their own.  0, the default: every point on its
+ * own.  Set before pvacc_job_start; results for a seed stay bitwise the
+ * same on any thread count. */
 #define PVACC_MAX_PAIR_FACTOR 64
 PVACC_API pvacc_status pvacc_job_set_paired_tiles(pvacc_job *job, uint32_t reference_factor);
 PVACC_API pvacc_status pvacc_job_get_batches(const pvacc_job *job, uint32_t *out_batches);

@@ -1,8 +1,10 @@
 /* test_paired.c - paired tiles (pvacc_job_set_paired_tiles): on the floor of
  * a black well under the uniform sky, whose every point has an exact value
  * (the differential-element view factor), the paired estimates must stay
- * unbiased with honest error bars, texels and cells alike, over seeds; the
- * lever must work (smaller texel errors at the same samples); and nothing may
+ * unbiased with honest error bars, texels and cells alike, over seeds, at
+ * fixed counts and adaptive; the lever must work (smaller texel errors at
+ * the same samples, fewer rays at the same target); cell targets and the
+ * caller's flags must keep cells unpaired where they say; and nothing may
  * depend on the thread count. */
 #include "test_common.h"
 
@@ -52,18 +54,30 @@ typedef struct run_result {
     pvacc_job_stats stats;
 } run_result;
 
+/* An adaptive run's target per texel (0: 256 samples each), its cells'
+ * target (0: none set) and which points may pair (NULL: all). */
+static double run_target, run_cell_target;
+static const uint8_t *run_may_pair;
+
 static void run(const pvacc_scene *scene, uint32_t factor, uint64_t seed, uint32_t threads, run_result *out)
 {
     pvacc_points points = {N, positions, normals, weights, cells, NULL, CELLS};
     pvacc_settings settings;
     pvacc_settings_init(&settings);
     settings.samples = 256;
+    if (run_target > 0) settings.samples = 0, settings.target_stderr = run_target;
     settings.seed = seed;
     settings.threads = threads;
     settings.extreme_refinement = 0;
     pvacc_job *job;
     ASSERT_OK(context, pvacc_job_create(context, scene, sky, &points, &settings, &job));
     ASSERT_OK(context, pvacc_job_set_paired_tiles(job, factor));
+    if (run_cell_target > 0) {
+        double targets[CELLS];
+        for (int c = 0; c < CELLS; ++c) targets[c] = run_cell_target;
+        ASSERT_OK(context, pvacc_job_set_cell_targets(job, targets));
+    }
+    if (run_may_pair) ASSERT_OK(context, pvacc_job_set_point_pairing(job, run_may_pair));
     ASSERT_OK(context, pvacc_job_run(job));
     ASSERT_OK(context, pvacc_job_get_point_results(job, out->acc, out->se, NULL, NULL, out->samples));
     ASSERT_OK(context, pvacc_job_get_cell_results(job, out->cell));
@@ -125,20 +139,137 @@ static void unbiased_and_honest_over_seeds(void **state)
     pvacc_scene_destroy(scene);
 }
 
+/* Adaptive tiles: each reference's run sized for its members' paired
+ * variance, as the tiles before measured it.  Over seeds, against exact
+ * values: unbiased, honest, and fewer rays than every point on its own at
+ * the same target for errors about as small. */
+static void adaptive_tiles_unbiased_and_honest(void **state)
+{
+    (void)state;
+    floor_points();
+    pvacc_scene *scene = ref_well_scene(context, 1, 1, DEPTH, 1, NULL);
+    static run_result paired, plain;
+    run_target = 0.01, run_cell_target = 0.004;
+    double z2 = 0, beyond4 = 0, var_paired = 0, var_plain = 0, cell_z2 = 0, over_target = 0;
+    double cell_sum[CELLS] = {0}, cell_reported[CELLS] = {0};
+    uint64_t rays_paired = 0, rays_plain = 0;
+    for (int seed = 0; seed < SEEDS; ++seed) {
+        run(scene, 4, 300 + seed, 2, &paired);
+        run(scene, 0, 300 + seed, 2, &plain);
+        rays_paired += paired.stats.sky_rays + paired.stats.ground_rays;
+        rays_plain += plain.stats.sky_rays + plain.stats.ground_rays;
+        for (int i = 0; i < N; ++i) {
+            double z = (paired.acc[i] - exact[i]) / paired.se[i];
+            z2 += z * z, beyond4 += fabs(z) > 4, over_target += paired.se[i] > 1.5 * run_target;
+            var_paired += (paired.acc[i] - exact[i]) * (paired.acc[i] - exact[i]);
+            var_plain += (plain.acc[i] - exact[i]) * (plain.acc[i] - exact[i]);
+        }
+        for (int c = 0; c < CELLS; ++c) {
+            double d = paired.cell[c].acc_mean - cell_exact[c], z = d / paired.cell[c].acc_mean_stderr;
+            if (fabs(z) > 4)
+                fail_msg("seed %d cell %d: %.6f +- %.6f against the exact %.6f (%.1f sigma)", seed, c,
+                         paired.cell[c].acc_mean, paired.cell[c].acc_mean_stderr, cell_exact[c], z);
+            if (paired.cell[c].acc_mean_stderr > run_cell_target)
+                fail_msg("seed %d cell %d: sigma %.5f above its target %.5f", seed, c,
+                         paired.cell[c].acc_mean_stderr, run_cell_target);
+            cell_z2 += z * z, cell_sum[c] += d;
+            cell_reported[c] += paired.cell[c].acc_mean_stderr * paired.cell[c].acc_mean_stderr;
+        }
+    }
+    const double texel_rms_z = sqrt(z2 / (SEEDS * N)), cell_rms_z = sqrt(cell_z2 / (SEEDS * CELLS));
+    const double error_ratio = sqrt(var_paired / var_plain), ray_ratio = (double)rays_paired / rays_plain;
+    printf("  %d seeds, target 0.01: texels RMS z %.3f, %.0f beyond 4 sigma of %d, %.1f %% above 1.5x the target; "
+           "cells RMS z %.3f\n", SEEDS, texel_rms_z, beyond4, SEEDS * N, 100 * over_target / (SEEDS * N), cell_rms_z);
+    printf("  RMS texel error paired / plain %.3f at %.2fx the rays: %.2fx the rays at equal error\n", error_ratio,
+           ray_ratio, ray_ratio * error_ratio * error_ratio);
+    assert_true(texel_rms_z > 0.8 && texel_rms_z < 1.15);
+    assert_true(beyond4 <= 2 * 14.3);
+    assert_true(cell_rms_z > 0.6 && cell_rms_z < 1.4);
+    for (int c = 0; c < CELLS; ++c) {
+        double mean = cell_sum[c] / SEEDS, spread = sqrt(cell_reported[c] / SEEDS / SEEDS);
+        if (fabs(mean) > 4 * spread)
+            fail_msg("cell %d: mean error %.2g over %d seeds, sigma %.2g", c, mean, SEEDS, spread);
+    }
+    /* the lever: on this floor each point's own classification gives it a
+     * table of its own, so that pairing shares little (the references'
+     * extra samples cost more rays than the members save: 1.16x) but the
+     * errors at the same target are smaller (0.78x; 0.70x the rays at equal
+     * error); on roofs (docs/performance.md) the members also save rays */
+    assert_true(ray_ratio < 1.3);
+    assert_true(ray_ratio * error_ratio * error_ratio < 0.85);
+    assert_true(over_target < 0.1 * SEEDS * N);
+    run_target = run_cell_target = 0;
+    pvacc_scene_destroy(scene);
+}
+
+/* The error bar of a cell from its points' alone, as when no tile adds covariance. */
+static double independent_cell_stderr(const run_result *r, int c)
+{
+    double w = 0, v = 0;
+    for (int i = 0; i < N; ++i)
+        if ((int)cells[i] == c) w += weights[i], v += weights[i] * weights[i] * r->se[i] * r->se[i];
+    return sqrt(v) / w;
+}
+
+/* A cell target that the points' own errors already use up leaves the cell
+ * unpaired, and so does a caller's "on its own": no covariance in any cell's
+ * error bar.  A looser target lets the tiles pair (their covariance shows),
+ * within it. */
+static void cell_targets_and_pairing_flags(void **state)
+{
+    (void)state;
+    floor_points();
+    pvacc_scene *scene = ref_well_scene(context, 1, 1, DEPTH, 1, NULL);
+    static run_result r;
+    static uint8_t none[N];
+    static run_result plain;
+    run_target = 0.01;
+    run(scene, 0, 5, 2, &plain);
+    /* the cells' means from 256 points each at 0.01: 0.000625; a target of 0.0007 leaves no room: the job
+     * runs as without tiles, bitwise */
+    run_cell_target = 0.0007;
+    run(scene, 4, 5, 2, &r);
+    for (int c = 0; c < CELLS; ++c)
+        assert_float_equal(r.cell[c].acc_mean_stderr, independent_cell_stderr(&r, c), 1e-12);
+    assert_memory_equal(r.acc, plain.acc, sizeof r.acc);
+    assert_memory_equal(r.se, plain.se, sizeof r.se);
+    run_cell_target = 0.004;
+    run_may_pair = none;
+    run(scene, 4, 5, 2, &r);
+    for (int c = 0; c < CELLS; ++c)
+        assert_float_equal(r.cell[c].acc_mean_stderr, independent_cell_stderr(&r, c), 1e-12);
+    run_may_pair = NULL;
+    run(scene, 4, 5, 2, &r);
+    double excess = 0;
+    for (int c = 0; c < CELLS; ++c) {
+        excess += r.cell[c].acc_mean_stderr - independent_cell_stderr(&r, c);
+        assert_true(r.cell[c].acc_mean_stderr <= run_cell_target);
+    }
+    printf("  cells' error bars with the tiles' covariance: %.2g more on average\n", excess / CELLS);
+    assert_true(excess > 0);
+    run_target = run_cell_target = 0;
+    pvacc_scene_destroy(scene);
+}
+
 static void thread_count_does_not_matter(void **state)
 {
     (void)state;
     floor_points();
     pvacc_scene *scene = ref_well_scene(context, 1, 1, DEPTH, 1, NULL);
     static run_result one, two;
-    run(scene, 8, 7, 1, &one);
-    run(scene, 8, 7, 2, &two);
-    assert_memory_equal(one.acc, two.acc, sizeof one.acc);
-    assert_memory_equal(one.se, two.se, sizeof one.se);
-    for (int c = 0; c < CELLS; ++c) {
-        assert_memory_equal(&one.cell[c].acc_mean, &two.cell[c].acc_mean, sizeof(double));
-        assert_memory_equal(&one.cell[c].acc_mean_stderr, &two.cell[c].acc_mean_stderr, sizeof(double));
+    for (int adaptive = 0; adaptive < 2; ++adaptive) {
+        run_target = adaptive ? 0.01 : 0, run_cell_target = adaptive ? 0.004 : 0;
+        run(scene, adaptive ? 4 : 8, 7, 1, &one);
+        run(scene, adaptive ? 4 : 8, 7, 2, &two);
+        assert_memory_equal(one.acc, two.acc, sizeof one.acc);
+        assert_memory_equal(one.se, two.se, sizeof one.se);
+        assert_memory_equal(one.samples, two.samples, sizeof one.samples);
+        for (int c = 0; c < CELLS; ++c) {
+            assert_memory_equal(&one.cell[c].acc_mean, &two.cell[c].acc_mean, sizeof(double));
+            assert_memory_equal(&one.cell[c].acc_mean_stderr, &two.cell[c].acc_mean_stderr, sizeof(double));
+        }
     }
+    run_target = run_cell_target = 0;
     pvacc_scene_destroy(scene);
 }
 
@@ -178,10 +309,17 @@ static void only_where_it_holds(void **state)
     assert_int_equal(pvacc_job_set_paired_tiles(job, PVACC_MAX_PAIR_FACTOR + 1), PVACC_ERROR_INVALID_ARGUMENT);
     printf("  %s\n", pvacc_context_last_error(context));
     pvacc_job_destroy(job);
-    settings.target_stderr = 0.01; /* adaptive: the tiles' batches could not pair */
+    settings.target_stderr = 0.01; /* adaptive: its tiles sized by their references */
     ASSERT_OK(context, pvacc_job_create(context, scene, sky, &points, &settings, &job));
-    assert_int_equal(pvacc_job_set_paired_tiles(job, 4), PVACC_ERROR_INVALID_ARGUMENT);
+    ASSERT_OK(context, pvacc_job_set_paired_tiles(job, 4));
+    double bad[CELLS] = {0.001, -0.001, 0.001, 0.001};
+    assert_int_equal(pvacc_job_set_cell_targets(job, bad), PVACC_ERROR_INVALID_ARGUMENT);
     printf("  %s\n", pvacc_context_last_error(context));
+    assert_non_null(strstr(pvacc_context_last_error(context), "cell 1"));
+    bad[1] = NAN;
+    assert_int_equal(pvacc_job_set_cell_targets(job, bad), PVACC_ERROR_INVALID_ARGUMENT);
+    assert_int_equal(pvacc_job_set_cell_targets(job, NULL), PVACC_ERROR_INVALID_ARGUMENT);
+    assert_int_equal(pvacc_job_set_point_pairing(job, NULL), PVACC_ERROR_INVALID_ARGUMENT);
     ASSERT_OK(context, pvacc_job_set_paired_tiles(job, 0));
     pvacc_job_destroy(job);
     pvacc_scene_destroy(scene);
@@ -191,6 +329,8 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(unbiased_and_honest_over_seeds),
+        cmocka_unit_test(adaptive_tiles_unbiased_and_honest),
+        cmocka_unit_test(cell_targets_and_pairing_flags),
         cmocka_unit_test(thread_count_does_not_matter),
         cmocka_unit_test(points_alone_cost_nothing_extra),
         cmocka_unit_test(only_where_it_holds),

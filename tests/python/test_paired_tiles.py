@@ -1,9 +1,11 @@
 """Paired tiles through the Python binding (engine.Job.set_paired_tiles): a
 fixed-count bake of the closed-form well floor stays within its error bars of
 the exact values, with smaller texel errors than each point on its own at the
-same samples per point (the references take more); an
-adaptive job refuses the tiles, naming why.  The statistics over seeds are in
-tests/c/test_paired.c; the district's figures in docs/performance.md."""
+same samples per point (the references take more); an adaptive bake does too,
+and its cells' error bars stay within their targets (set_cell_targets); points
+flagged to stay on their own (set_point_pairing) add no covariance; bad
+values are named.  The statistics over seeds are in tests/c/test_paired.c; the
+district's figures in docs/performance.md."""
 import os
 import sys
 
@@ -48,22 +50,73 @@ def test_paired_tiles_stay_within_their_error_bars():
     assert errors[4] < errors[0]  # (0.94x here: the floor's view changes fast near the walls; 0.6x on roofs)
 
 
-def test_adaptive_jobs_refuse_paired_tiles():
+def adaptive_bake(ctx, scene, sky, pos, nrm, seed, cell_target, may_pair=None):
+    n = len(pos)
+    cells = (pos[:, 0] > 0.5).astype(np.uint32)   # two cells: the floor's halves
+    job = engine.Job(ctx, scene, sky, pos, nrm, np.full(n, 1.0 / n), cells, 2, None,
+                     engine.Settings(quality="preview", seed=seed, threads=2))
+    job.set_paired_tiles(4)
+    job.set_cell_targets([cell_target, cell_target])
+    if may_pair is not None:
+        job.set_point_pairing(may_pair)
+    job.run()
+    r, c = job.point_results(), job.cell_results()
+    job.close()
+    return r["acc"], r["acc_stderr"], c, cells
+
+
+def test_adaptive_paired_tiles_keep_both_targets():
+    ctx = engine.Context()
+    sky = engine.Sky(ctx, "uniform")
+    scene, pos, nrm = calibration.well_case(ctx, 0.25)
+    exact = np.array([calibration.point_view_factor(x, y, 0.25) for x, y, _ in pos])
+    z = []
+    for seed in (1, 2, 3):
+        acc, se, cells, which = adaptive_bake(ctx, scene, sky, pos, nrm, seed, 0.004)
+        z.append((acc - exact) / se)
+        for c in (0, 1):
+            cell_exact = exact[which == c].mean()
+            assert cells[c]["acc_mean_stderr"] <= 0.004, (seed, c, cells[c]["acc_mean_stderr"])
+            assert abs(cells[c]["acc_mean"] - cell_exact) < 4 * cells[c]["acc_mean_stderr"], (seed, c)
+    rms_z = float(np.sqrt(np.mean(np.concatenate(z) ** 2)))
+    print("adaptive, paired: RMS z %.3f" % rms_z)
+    assert 0.8 < rms_z < 1.2
+
+
+def test_points_on_their_own_add_no_covariance():
+    ctx = engine.Context()
+    sky = engine.Sky(ctx, "uniform")
+    scene, pos, nrm = calibration.well_case(ctx, 0.25)
+    n = len(pos)
+    for may_pair, target in ((np.zeros(n, bool), 0.004), (None, 1e-6)):  # flagged; a target with no room
+        acc, se, cells, which = adaptive_bake(ctx, scene, sky, pos, nrm, 5, target, may_pair)
+        for c in (0, 1):
+            own = np.sqrt(np.sum((se[which == c] / n) ** 2)) / np.mean(which == c)
+            assert cells[c]["acc_mean_stderr"] == pytest.approx(own, rel=1e-9)
+
+
+def test_cell_targets_and_pairing_flags_are_checked():
     ctx = engine.Context()
     sky = engine.Sky(ctx, "uniform")
     scene, pos, nrm = calibration.well_case(ctx, 0.25)
     n = len(pos)
     job = engine.Job(ctx, scene, sky, pos, nrm, np.ones(n), np.zeros(n, np.uint32), 1, None,
                      engine.Settings(quality="preview"))
-    with pytest.raises(engine.PvaccError, match="fixed sample count"):
-        job.set_paired_tiles(4)
+    job.set_paired_tiles(4)
+    with pytest.raises(engine.PvaccError, match="cell 0: target standard error -1"):
+        job.set_cell_targets([-1.0])
+    with pytest.raises(ValueError, match="cell targets: shape"):
+        job.set_cell_targets([0.1, 0.1])
+    with pytest.raises(ValueError, match="point pairing: shape"):
+        job.set_point_pairing(np.ones(n + 1, bool))
     job.close()
 
 
-def test_bake_options_take_paired_tiles_only_with_a_fixed_count():
+def test_bake_options_take_paired_tiles():
     from pvacc.core.options import BakeOptions
     BakeOptions(samples=256, paired_tiles=4).validate()
-    with pytest.raises(ValueError, match="paired tiles 4: need a fixed sample count"):
-        BakeOptions(quality="final", paired_tiles=4).validate()
+    BakeOptions(quality="final", paired_tiles=4).validate()
+    with pytest.raises(ValueError, match="paired tiles 4: not with a weather file"):
+        BakeOptions(quality="final", paired_tiles=4, weather="x.epw").validate()
     with pytest.raises(ValueError, match="paired tiles 65"):
         BakeOptions(samples=256, paired_tiles=65).validate()

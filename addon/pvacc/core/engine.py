@@ -181,6 +181,8 @@ _PROTOTYPES = {
     "pvacc_job_create": (_int, [_vp, _vp, _vp, _P(PointsStruct), _P(SettingsStruct), _P(_vp)]),
     "pvacc_job_destroy": (None, [_vp]),
     "pvacc_job_set_point_targets": (_int, [_vp, _vp]),
+    "pvacc_job_set_cell_targets": (_int, [_vp, _vp]),
+    "pvacc_job_set_point_pairing": (_int, [_vp, _vp]),
     "pvacc_job_set_point_footprints": (_int, [_vp, _vp, _vp]),
     "pvacc_job_set_stderr_pooling": (_int, [_vp, ctypes.c_int]),
     "pvacc_job_set_batches": (_int, [_vp, ctypes.c_uint32]),
@@ -685,6 +687,25 @@ class Job(_Handle):
             raise ValueError("point targets: shape %s for %d points" % (t.shape, self.count))
         self._targets = t
         self.ctx.check(self.ctx.lib.pvacc_job_set_point_targets(self.handle, _ptr(t)), "point targets")
+
+    def set_cell_targets(self, targets):
+        """A target standard error per cell mean (0: none), which adaptive
+        paired tiles keep their covariance within (pvacc.h)."""
+        t = np.ascontiguousarray(targets, dtype=np.float64)
+        if t.shape != (self.cell_count,):
+            raise ValueError("cell targets: shape %s for %d cells" % (t.shape, self.cell_count))
+        self._cell_targets = t
+        self.ctx.check(self.ctx.lib.pvacc_job_set_cell_targets(self.handle, _ptr(t)), "cell targets")
+
+    def set_point_pairing(self, may_pair):
+        """Paired tiles: per point, whether it may join a tile (False: on its
+        own; the parts of one texel, whose covariance no error bar of theirs
+        counts)."""
+        m = np.ascontiguousarray(may_pair, dtype=np.uint8)
+        if m.shape != (self.count,):
+            raise ValueError("point pairing: shape %s for %d points" % (m.shape, self.count))
+        self._may_pair = m
+        self.ctx.check(self.ctx.lib.pvacc_job_set_point_pairing(self.handle, _ptr(m)), "point pairing")
 
     def set_stderr_pooling(self, enabled=True):
         """Each point's standard error pooled with its neighbours' (pvacc.h)."""
