@@ -69,6 +69,11 @@ def build_parser():
                    help="batches behind each texel's estimate and error bar, 4..16 (default 16): fewer, "
                         "larger batches have less variance at the same rays, but each texel's own error bar "
                         "fewer degrees of freedom (README, Quality presets)")
+    p.add_argument("--paired-tiles", type=int, default=0, metavar="F",
+                   help="share what neighbouring texels see alike: tiles of up to 16 texels whose centre "
+                        "takes (1 + F) x the samples and whose others pair with it (F = 4 is a good value; "
+                        "0, the default: off). Lower texel errors for the rays, cell means held within their "
+                        "target, noise correlated within a tile (README, Quality presets)")
     p.add_argument("--extreme-budget", type=float, default=None, metavar="B",
                    help="a cell's min and max cost at most B x its main pass (default: half, "
                         "pvacc.core.quality.EXTREME_BUDGET; 0: no cap, always 16x samples; README.md)")
@@ -190,6 +195,7 @@ def _main(argv):
                        target_stderr=args.target_stderr, texel_size=texel, margin=args.margin,
                        uv_map=args.uv_map, seed=args.seed, threads=args.threads,
                        sampler=args.sampler, pooled_stderr=not args.own_stderr, batches=args.batches,
+                       paired_tiles=args.paired_tiles,
                        **({} if args.extreme_budget is None else {"extreme_budget": args.extreme_budget}),
                        max_image_side=args.max_image_side,
                        excluded=list(args.exclude) + [o.name for o in scene.objects

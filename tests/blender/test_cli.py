@@ -152,6 +152,7 @@ def test_cli_dwelling_cie_sky(tmp_path):
     (["--max-image-side", "0"], "max image side 0: must be an integer in 8..65536"),
     (["--extreme-budget", "-1"], "extreme budget -1.0: must be a finite number >= 0 (0 = no cap)"),
     (["--batches", "3"], "batches 3: must be an integer in 4..16"),
+    (["--paired-tiles", "65"], "paired tiles 65: must be an integer in 0..64"),
 ], keep={4, 5, 7}))  # under every Blender: a texel size checked against the object, a name, argparse
 def test_cli_errors_are_one_line(tmp_path, args, message):
     out = tmp_path / "x.json"
@@ -175,6 +176,22 @@ def test_cli_batches(tmp_path):
     a, b = out["own"]["cells"][0], out["four"]["cells"][0]
     assert a["acc_mean"] != b["acc_mean"]
     assert abs(a["acc_mean"] - b["acc_mean"]) <= 4 * math.hypot(a["acc_mean_stderr"], b["acc_mean_stderr"])
+
+
+def test_cli_paired_tiles(tmp_path):
+    """--paired-tiles 4 with a preset: the JSON says so, each cell's error bar (with the tiles' covariance)
+    stays within the preset's cell target, and the estimate agrees with the bake without tiles."""
+    out = {}
+    for name, args in (("plain", []), ("paired", ["--paired-tiles", "4"])):
+        path = tmp_path / (name + ".json")
+        r = run_cli(os.path.join(FIXTURES, "well.blend"), "--json", path, "--quality", "preview", "--seed", "3",
+                    *args)
+        assert r.returncode == 0, r.stderr[-2000:]
+        out[name] = json.loads(path.read_text())
+    assert out["plain"]["samples"]["paired_tiles"] == 0 and out["paired"]["samples"]["paired_tiles"] == 4
+    for a, b in zip(out["plain"]["cells"], out["paired"]["cells"]):
+        assert b["acc_mean_stderr"] <= 0.002   # the preview preset's cell target
+        assert abs(a["acc_mean"] - b["acc_mean"]) <= 4 * math.hypot(a["acc_mean_stderr"], b["acc_mean_stderr"])
 
 
 def test_cli_bad_scene_names_the_object(tmp_path):

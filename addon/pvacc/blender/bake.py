@@ -544,8 +544,11 @@ class BakeRun:
             if opts.pooled_stderr:
                 self.job.set_stderr_pooling(True)
             self.job.set_batches(opts.batch_count())
-            if opts.paired_tiles:   # benchmarks (bench/cycles_scenes.py): not in the panel or the CLI
+            if opts.paired_tiles:   # --paired-tiles (CLI), bench/cycles_scenes.py, bench/tails.py; not in the panel
                 self.job.set_paired_tiles(opts.paired_tiles)
+                # a texel's parts (cut by a face edge) stay unpaired: its error bar counts no covariance
+                _, group, size = np.unique(arrays["texel_groups"], return_inverse=True, return_counts=True)
+                self.job.set_point_pairing(size[group] == 1)
             self.job.set_extreme_budget(opts.extreme_budget)
             if opts.weather:
                 self.job.enable_cell_tallies()
@@ -554,6 +557,8 @@ class BakeRun:
                 self.job.set_point_targets(quality.point_targets(
                     arrays["weights"], arrays["cells"], len(self.keys), s.target_stderr,
                     self.settings.cell_target_stderr, texel_groups=arrays["texel_groups"]))
+                if opts.paired_tiles:   # the tiles' covariance kept within each cell's target
+                    self.job.set_cell_targets(np.full(len(self.keys), self.settings.cell_target_stderr))
         except engine.PvaccError as e:
             raise BakeError(str(e)) from None
         self.cancelled = False
@@ -666,6 +671,7 @@ class BakeRun:
                             mean_per_point=(stats["hemisphere_samples"] / max(stats["points"], 1)),
                             stderr_pooling=dict(pooling, enabled=bool(self.opts.pooled_stderr)),
                             batches=batches,
+                            paired_tiles=int(self.opts.paired_tiles),
                             extreme_budget=float(self.opts.extreme_budget)),
             "rays_traced": stats["sky_rays"] + stats["ground_rays"] + stats["sun_rays"],
             "rays": {k: stats[k] for k in ("sky_rays", "ground_rays", "sun_rays",

@@ -47,7 +47,7 @@ class BakeOptions:
     pooled_stderr: bool = True      # texel error bars pooled with their neighbours' (False: each its own batches')
     batches: int = 0                # batches per estimate: 0 = 16 (quality.batch_count); fewer stratify better
     extreme_budget: float = EXTREME_BUDGET  # a cell's extremes cost at most this x its main pass (0: no cap)
-    paired_tiles: int = 0           # > 0: paired tiles, this reference factor (fixed counts; benchmarks only)
+    paired_tiles: int = 0           # > 0: paired tiles, this reference factor (--paired-tiles)
 
     def batch_count(self):
         """The batches behind each point's estimate (quality.batch_count)."""
@@ -69,9 +69,6 @@ class BakeOptions:
         if self.batches:
             _integer("batches", self.batches, engine.MIN_BATCHES, 16, "0 = the default, 16")
         _integer("paired tiles", self.paired_tiles, 0, engine.MAX_PAIR_FACTOR, "0 = off")
-        if self.paired_tiles and not self.samples:
-            raise ValueError("paired tiles %d: need a fixed sample count, not the quality preset %r"
-                             % (self.paired_tiles, self.quality))
         if self.paired_tiles and self.weather:
             raise ValueError("paired tiles %d: not with a weather file (its hours need each texel's own rays)"
                              % self.paired_tiles)
