@@ -186,15 +186,17 @@ def build_scene(ctx, meshes, placements, bounds):
     return scene, time.perf_counter() - start
 
 
-def run(ctx, scene, sky, points, index, quality, threads, extreme_budget=EXTREME_BUDGET):
+def run(ctx, scene, sky, points, index, quality, threads, extreme_budget=EXTREME_BUDGET, seed=1, pair_factor=0):
     """The job over points[index], each point with the target it has in the
     whole job (so that a sample of the points costs what it costs there), the
     extremes capped as the add-on caps them (extreme_budget 0: no cap) and
-    the error bars pooled with the neighbours' as the add-on pools them."""
+    the error bars pooled with the neighbours' as the add-on pools them;
+    pair_factor > 0: paired tiles, the cells' covariance within their target
+    as the add-on sets it (--paired-tiles)."""
     preset = QUALITY_PRESETS[quality]
     targets = point_targets(points["weights"], points["cells"], points["cell_count"], preset["target_stderr"],
                             preset["cell_target_stderr"])[index]
-    settings = engine.Settings(quality=quality, threads=threads, seed=1)
+    settings = engine.Settings(quality=quality, threads=threads, seed=seed)
     p = {k: (v[index] if isinstance(v, np.ndarray) else v) for k, v in points.items()}
     # the job's memory: the resident peak while it exists, less the resident memory just before (the
     # caller's arrays, these copies of them included, are already there: what is measured is the job's)
@@ -214,6 +216,9 @@ def run(ctx, scene, sky, points, index, quality, threads, extreme_budget=EXTREME
     job.set_extreme_budget(extreme_budget)
     job.set_stderr_pooling(True)  # as the add-on bakes (BakeOptions.pooled_stderr)
     job.set_batches(batch_count())
+    if pair_factor:
+        job.set_paired_tiles(pair_factor)
+        job.set_cell_targets(np.full(points["cell_count"], preset["cell_target_stderr"]))
     start = time.perf_counter()
     job.run()
     seconds = time.perf_counter() - start
@@ -226,7 +231,9 @@ def run(ctx, scene, sky, points, index, quality, threads, extreme_budget=EXTREME
     done.set()
     watcher.join()
     used = np.unique(p["cells"])
-    return dict(seconds=seconds, acc=r["acc"], se=r["acc_stderr"], samples=r["samples"], stats=stats,
+    return dict(seconds=seconds, acc=r["acc"], se=r["acc_stderr"], samples=r["samples"], stats=stats, used=used,
+                cell=np.array([cells[c]["acc_mean"] for c in used]),
+                cell_se=np.array([cells[c]["acc_mean_stderr"] for c in used]),
                 bytes_per_texel=(highest[0] - before) * 1024 * 1024 / max(1, len(index)),
                 refinement=k[used], extremes=np.array([[cells[c]["acc_min"], cells[c]["acc_min_stderr"],
                                                          cells[c]["acc_max"], cells[c]["acc_max_stderr"]]
@@ -277,6 +284,78 @@ def paired_study(ctx, scene, sky, points, index, counts, factor, threads):
     return rows
 
 
+def preset_paired_study(ctx, scene, sky, points, index, quality, factor, threads, plain_first, args_texel):
+    """The preset with paired tiles against without, two seeds each on the same texels: one bake's error
+    (RMS difference / sqrt 2), the error bars' RMS z, the cells' error bars against their target, and the
+    texels above 1.5 x theirs.  plain_first: the plain run of seed 1, already made."""
+    preset = QUALITY_PRESETS[quality]
+    targets = point_targets(points["weights"], points["cells"], points["cell_count"], preset["target_stderr"],
+                            preset["cell_target_stderr"])[index]
+    rows = []
+    for f in (0, factor):
+        a = plain_first if f == 0 else run(ctx, scene, sky, points, index, quality, threads, pair_factor=f)
+        b = run(ctx, scene, sky, points, index, quality, threads, seed=2, pair_factor=f)
+        d, sz = a["acc"] - b["acc"], np.sqrt(a["se"] ** 2 + b["se"] ** 2)
+        z = d[sz > 0] / sz[sz > 0]
+        cz = (a["cell"] - b["cell"]) / np.sqrt(a["cell_se"] ** 2 + b["cell_se"] ** 2 + 1e-300)
+        # how alike neighbours' errors are: the seeds' differences at texels next in the order, one spacing apart
+        pos = points["positions"][index]
+        gap = np.linalg.norm(pos[1:] - pos[:-1], axis=1)
+        near = (gap < 1.5 * args_texel) & (points["cells"][index][1:] == points["cells"][index][:-1])
+        rows_corr = float(np.corrcoef(d[:-1][near], d[1:][near])[0, 1])
+        rows.append(dict(factor=f, seconds=(a["seconds"] + b["seconds"]) / 2, neighbour_corr=rows_corr,
+                         rays=(rays(a["stats"]) + rays(b["stats"])) / 2,
+                         samples=(np.sum(a["samples"]) + np.sum(b["samples"])) / 2 / len(index),
+                         texel_error=float(np.sqrt(np.mean(d ** 2) / 2)), texel_se=float(np.sqrt(np.mean(a["se"] ** 2))),
+                         texel_z=float(np.sqrt(np.mean(z ** 2))), over=float(np.mean(a["se"] > 1.5 * targets)),
+                         cell_error=float(np.sqrt(np.mean((a["cell"] - b["cell"]) ** 2) / 2)),
+                         cell_se=float(np.sqrt(np.mean(a["cell_se"] ** 2))),
+                         cell_max=float(np.max(np.maximum(a["cell_se"], b["cell_se"]))),
+                         cell_z=float(np.sqrt(np.mean(cz ** 2)))))
+        print("preset %s, paired tiles %d: %.2f s, %.3g rays, texel error %.5f, cell error %.6f" % (
+            quality, f, rows[-1]["seconds"], rows[-1]["rays"], rows[-1]["texel_error"], rows[-1]["cell_error"]),
+            flush=True)
+    return rows
+
+
+def preset_paired_lines(args, rows, texels, full_on, full_paired, n):
+    if not rows:
+        return []
+    preset = QUALITY_PRESETS[args.quality]
+    lines = ["## Paired tiles in the presets (`--paired-tiles %d`)" % args.pair_factor, "",
+             "The same %d texels at `--quality %s`, without and with paired tiles (adaptive: each tile's "
+             "reference sized for its members' paired variance as the chunk's tiles before measured it, its "
+             "members sharing its run without a pilot; the cells' covariance within their target %.4g), seeds 1 "
+             "and 2 of each, extremes and pooling as the add-on does them." % (texels, args.quality,
+                                                                               preset["cell_target_stderr"]), "",
+             "| tiles | wall s | rays | samples per texel | texel error | texel sigma | texel RMS z | texels above "
+             "1.5x target | neighbours' error correlation | cell error | cell sigma (largest) | cell RMS z |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        lines.append("| %s | %.2f | %.3g | %.0f | %.5f | %.5f | %.2f | %.1f %% | %.2f | %.6f | %.6f (%.6f) | %.2f |" % (
+            "factor %d" % r["factor"] if r["factor"] else "off", r["seconds"], r["rays"], r["samples"],
+            r["texel_error"], r["texel_se"], r["texel_z"], 100 * r["over"], r["neighbour_corr"], r["cell_error"],
+            r["cell_se"], r["cell_max"], r["cell_z"]))
+    plain, tiled = rows
+    texel = (plain["texel_error"] ** 2 * plain["rays"]) / (tiled["texel_error"] ** 2 * tiled["rays"])
+    wall = (plain["texel_error"] ** 2 * plain["seconds"]) / (tiled["texel_error"] ** 2 * tiled["seconds"])
+    lines += ["", "- *Neighbours' error correlation*: that of the two seeds' differences at texels next to each "
+              "other (one spacing apart, the same cell): paired tiles share part of a tile's error among its texels.",
+              "- With paired tiles: %.2fx the rays and %.2fx the wall time of the plain preset for %.2fx its "
+              "texel error; at equal texel error %.2fx fewer rays (%.2fx less wall time). Cells keep their "
+              "target: the largest cell sigma %.6f against %.6f without." % (
+                  tiled["rays"] / plain["rays"], tiled["seconds"] / plain["seconds"],
+                  tiled["texel_error"] / plain["texel_error"], texel, wall, tiled["cell_max"], plain["cell_max"])]
+    if full_on is not None and full_paired is not None:
+        lines.append("- All %d texels at `--quality %s`: **%.1f s with paired tiles against %.1f s without** "
+                     "(%.2fx), %.3g rays against %.3g; the job's memory %.0f bytes per texel against %.0f." % (
+                         n, args.quality, full_paired["seconds"], full_on["seconds"],
+                         full_on["seconds"] / full_paired["seconds"], rays(full_paired["stats"]),
+                         rays(full_on["stats"]), full_paired["bytes_per_texel"], full_on["bytes_per_texel"]))
+    lines.append("")
+    return lines
+
+
 def cell_means(r, points, index):
     w, c = points["weights"][index], points["cells"][index]
     total = np.bincount(c, weights=w, minlength=points["cell_count"])
@@ -305,6 +384,8 @@ def main():
     ap.add_argument("--paired-samples", default="256,1024",
                     help="fixed sample counts of the paired-tiles study on the sampled roofs ('' skips it)")
     ap.add_argument("--pair-factor", type=int, default=4, help="the paired tiles' reference factor")
+    ap.add_argument("--paired-full", action="store_true",
+                    help="also bake all texels at the preset with paired tiles (--pair-factor)")
     args = ap.parse_args()
     started = time.perf_counter()
     meshes, placements, points = make_district(texel=args.texel)
@@ -329,10 +410,16 @@ def main():
               sub_neither["seconds"]), flush=True)
     counts = [int(c) for c in args.paired_samples.split(",") if c.strip()]
     paired = paired_study(ctx, with_bounds, sky, points, sample, counts, args.pair_factor, args.threads)
-    full_on = None
+    preset_paired = preset_paired_study(ctx, with_bounds, sky, points, sample, args.quality, args.pair_factor,
+                                        args.threads, sub_on, args.texel) if args.pair_factor else []
+    full_on = full_paired = None
     if not args.sample_only:
         full_on = run(ctx, with_bounds, sky, points, np.arange(n), args.quality, args.threads)
         print("all %d texels with bounds: %.2f s" % (n, full_on["seconds"]), flush=True)
+        if args.paired_full:
+            full_paired = run(ctx, with_bounds, sky, points, np.arange(n), args.quality, args.threads,
+                              pair_factor=args.pair_factor)
+            print("all %d texels with bounds and paired tiles: %.2f s" % (n, full_paired["seconds"]), flush=True)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     full_off = None
     if args.full_baseline:
@@ -347,7 +434,8 @@ def main():
     both = np.sqrt(sub_on["se"] ** 2 + sub_off["se"] ** 2)
     z_texels = d[both > 0] / both[both > 0]
     write_report(args, info_on, n, points, sample, build_on, build_off, sub_on, sub_off, full_on, full_off, peak,
-                 z_cells, z_texels, time.perf_counter() - started, sub_uncapped, sub_neither, paired)
+                 z_cells, z_texels, time.perf_counter() - started, sub_uncapped, sub_neither, paired,
+                 preset_paired_lines(args, preset_paired, len(sample), full_on, full_paired, n))
 
 
 def release_freed_memory():
@@ -401,13 +489,13 @@ def paired_lines(args, rows, texels):
                          "fewer" if cell >= 1 else "more"))
     lines += ["- So paired tiles serve texel images (a texel's error falls; cell means lose: what neighbours "
               "share is known only to the reference's precision, and a cell's texels no longer average it "
-              "away). Not in the presets or the add-on yet: their texel sizing, point targets and MAD/G noise "
-              "correction take the points as independent.", ""]
+              "away). In the presets (next section) each tile's run is sized for the texel target and the "
+              "cells' covariance kept within theirs.", ""]
     return lines
 
 
 def write_report(args, info, n, points, sample, build_on, build_off, sub_on, sub_off, full_on, full_off, peak,
-                 z_cells, z_texels, seconds, sub_uncapped, sub_neither, paired=()):
+                 z_cells, z_texels, seconds, sub_uncapped, sub_neither, paired=(), preset_paired=()):
     ratio = sub_off["seconds"] / sub_on["seconds"]
     lines = [
         "# Performance on a district: 2 M occluder triangles, 1 M PV texels", "",
@@ -531,7 +619,8 @@ def write_report(args, info, n, points, sample, build_on, build_off, sub_on, sub
         "k = 16 for cells of thousands of texels; a module of 0.1 m texels (170) gets 1, of 0.05 m texels "
         "(680) 1-16 by how many of its texels are candidates (the list above). Their extremes' error bars are "
         "then sqrt(16 / k) x wider, up to a texel's own, as reported; their coverage of the exact extreme texel "
-        "over seeds is in `docs/footprints.md`." % EXTREME_BUDGET, ""] + paired_lines(args, paired, len(sample))
+        "over seeds is in `docs/footprints.md`." % EXTREME_BUDGET, ""] + paired_lines(args, paired, len(sample)) + \
+        list(preset_paired)
     os.makedirs(args.out, exist_ok=True)
     with open(os.path.join(args.out, "performance.md"), "w") as f:
         f.write("\n".join(lines) + "\n")

@@ -729,7 +729,8 @@ class Job(_Handle):
 
     def set_paired_tiles(self, reference_factor):
         """Paired tiles (pvacc.h): neighbours share their reference's random numbers and its extra
-        samples as a control variate; fixed sample counts only.  0 turns them off."""
+        samples as a control variate (adaptive jobs: the reference's run sized for its members,
+        set_cell_targets and set_point_pairing).  0 turns them off."""
         self.ctx.check(self.ctx.lib.pvacc_job_set_paired_tiles(self.handle, int(reference_factor)), "paired tiles")
 
     def batches(self):
