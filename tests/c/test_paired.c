@@ -85,119 +85,99 @@ static void run(const pvacc_scene *scene, uint32_t factor, uint64_t seed, uint32
     pvacc_job_destroy(job);
 }
 
-static void unbiased_and_honest_over_seeds(void **state)
-{
-    (void)state;
-    floor_points();
-    pvacc_scene *scene = ref_well_scene(context, 1, 1, DEPTH, 1, NULL);
-    static run_result paired, plain;
-    double z2 = 0, beyond4 = 0, plain_beyond4 = 0, texel_var_paired = 0, texel_var_plain = 0, cell_z2 = 0;
-    double cell_sum[CELLS] = {0}, cell_sum2[CELLS] = {0}, cell_reported[CELLS] = {0};
-    uint64_t rays_paired = 0, rays_plain = 0, references = 0;
-    for (int seed = 0; seed < SEEDS; ++seed) {
-        run(scene, 4, 100 + seed, 2, &paired);
-        run(scene, 0, 100 + seed, 2, &plain);
-        rays_paired += paired.stats.sky_rays + paired.stats.ground_rays;
-        rays_plain += plain.stats.sky_rays + plain.stats.ground_rays;
-        for (int i = 0; i < N; ++i) {
-            double z = (paired.acc[i] - exact[i]) / paired.se[i];
-            z2 += z * z, beyond4 += fabs(z) > 4;
-            plain_beyond4 += fabs(plain.acc[i] - exact[i]) > 4 * plain.se[i];
-            texel_var_paired += (paired.acc[i] - exact[i]) * (paired.acc[i] - exact[i]);
-            texel_var_plain += (plain.acc[i] - exact[i]) * (plain.acc[i] - exact[i]);
-            references += paired.samples[i] > 256;
-        }
-        for (int c = 0; c < CELLS; ++c) {
-            double d = paired.cell[c].acc_mean - cell_exact[c], z = d / paired.cell[c].acc_mean_stderr;
-            if (fabs(z) > 4)
-                fail_msg("seed %d cell %d: %.6f +- %.6f against the exact %.6f (%.1f sigma)", seed, c,
-                         paired.cell[c].acc_mean, paired.cell[c].acc_mean_stderr, cell_exact[c], z);
-            cell_z2 += z * z, cell_sum[c] += d, cell_sum2[c] += d * d;
-            cell_reported[c] += paired.cell[c].acc_mean_stderr * paired.cell[c].acc_mean_stderr;
-        }
-    }
-    const double texel_rms_z = sqrt(z2 / (SEEDS * N)), cell_rms_z = sqrt(cell_z2 / (SEEDS * CELLS));
-    const double ratio = sqrt(texel_var_paired / texel_var_plain);
-    printf("  %d seeds: texels RMS z %.3f, %.0f beyond 4 sigma of %d (each on its own: %.0f); cells RMS z %.3f (%d); "
-           "references %.1f %%\n", SEEDS, texel_rms_z, beyond4, SEEDS * N, plain_beyond4, cell_rms_z, SEEDS * CELLS,
-           100.0 * references / (SEEDS * N));
-    printf("  RMS texel error paired / plain %.3f at %.2fx the rays\n", ratio, (double)rays_paired / rays_plain);
-    /* error bars that cover the error, neither far too small nor far too large: from 16 batches they are
-     * t-distributed with 15 degrees of freedom, RMS z 1.074 and 14 of 12288 beyond 4 expected */
-    assert_true(texel_rms_z > 0.8 && texel_rms_z < 1.15);
-    assert_true(beyond4 <= 2 * 14.3);
-    assert_true(cell_rms_z > 0.6 && cell_rms_z < 1.4);
-    /* unbiased: each cell's mean error over the seeds within 4 of its standard errors */
-    for (int c = 0; c < CELLS; ++c) {
-        double mean = cell_sum[c] / SEEDS, spread = sqrt(cell_reported[c] / SEEDS / SEEDS);
-        if (fabs(mean) > 4 * spread)
-            fail_msg("cell %d: mean error %.2g over %d seeds, sigma %.2g", c, mean, SEEDS, spread);
-    }
-    /* the lever: texel errors well below those of every point on its own, for few more rays */
-    assert_true(ratio < 0.85);
-    assert_true((double)rays_paired < 1.6 * rays_plain);
-    pvacc_scene_destroy(scene);
-}
+/* Paired against every point on its own over SEEDS seeds (first_seed on),
+ * against the exact values: texel z, texel errors, cell z (each within 4
+ * sigma, and within the cell target where one is set), cell errors and rays,
+ * with the checks both modes share; the caller checks the lever. */
+typedef struct seeds_tally {
+    double texel_rms_z, beyond4, plain_beyond4, error_ratio, ray_ratio, cell_rms_z, references, over_target;
+} seeds_tally;
 
-/* Adaptive tiles: each reference's run sized for its members' paired
- * variance, as the tiles before measured it.  Over seeds, against exact
- * values: unbiased, honest, and fewer rays than every point on its own at
- * the same target for errors about as small. */
-static void adaptive_tiles_unbiased_and_honest(void **state)
+static void over_seeds(const pvacc_scene *scene, uint64_t first_seed, seeds_tally *out)
 {
-    (void)state;
-    floor_points();
-    pvacc_scene *scene = ref_well_scene(context, 1, 1, DEPTH, 1, NULL);
     static run_result paired, plain;
-    run_target = 0.01, run_cell_target = 0.004;
-    double z2 = 0, beyond4 = 0, var_paired = 0, var_plain = 0, cell_z2 = 0, over_target = 0;
-    double cell_sum[CELLS] = {0}, cell_reported[CELLS] = {0};
+    double z2 = 0, var_paired = 0, var_plain = 0, cell_z2 = 0, cell_sum[CELLS] = {0}, cell_reported[CELLS] = {0};
     uint64_t rays_paired = 0, rays_plain = 0;
+    memset(out, 0, sizeof *out);
     for (int seed = 0; seed < SEEDS; ++seed) {
-        run(scene, 4, 300 + seed, 2, &paired);
-        run(scene, 0, 300 + seed, 2, &plain);
+        run(scene, 4, first_seed + seed, 2, &paired);
+        run(scene, 0, first_seed + seed, 2, &plain);
         rays_paired += paired.stats.sky_rays + paired.stats.ground_rays;
         rays_plain += plain.stats.sky_rays + plain.stats.ground_rays;
         for (int i = 0; i < N; ++i) {
             double z = (paired.acc[i] - exact[i]) / paired.se[i];
-            z2 += z * z, beyond4 += fabs(z) > 4, over_target += paired.se[i] > 1.5 * run_target;
+            z2 += z * z, out->beyond4 += fabs(z) > 4;
+            out->plain_beyond4 += fabs(plain.acc[i] - exact[i]) > 4 * plain.se[i];
             var_paired += (paired.acc[i] - exact[i]) * (paired.acc[i] - exact[i]);
             var_plain += (plain.acc[i] - exact[i]) * (plain.acc[i] - exact[i]);
+            out->references += run_target == 0 && paired.samples[i] > 256;
+            out->over_target += run_target > 0 && paired.se[i] > 1.5 * run_target;
         }
         for (int c = 0; c < CELLS; ++c) {
             double d = paired.cell[c].acc_mean - cell_exact[c], z = d / paired.cell[c].acc_mean_stderr;
             if (fabs(z) > 4)
                 fail_msg("seed %d cell %d: %.6f +- %.6f against the exact %.6f (%.1f sigma)", seed, c,
                          paired.cell[c].acc_mean, paired.cell[c].acc_mean_stderr, cell_exact[c], z);
-            if (paired.cell[c].acc_mean_stderr > run_cell_target)
+            if (run_cell_target > 0 && paired.cell[c].acc_mean_stderr > run_cell_target)
                 fail_msg("seed %d cell %d: sigma %.5f above its target %.5f", seed, c,
                          paired.cell[c].acc_mean_stderr, run_cell_target);
             cell_z2 += z * z, cell_sum[c] += d;
             cell_reported[c] += paired.cell[c].acc_mean_stderr * paired.cell[c].acc_mean_stderr;
         }
     }
-    const double texel_rms_z = sqrt(z2 / (SEEDS * N)), cell_rms_z = sqrt(cell_z2 / (SEEDS * CELLS));
-    const double error_ratio = sqrt(var_paired / var_plain), ray_ratio = (double)rays_paired / rays_plain;
-    printf("  %d seeds, target 0.01: texels RMS z %.3f, %.0f beyond 4 sigma of %d, %.1f %% above 1.5x the target; "
-           "cells RMS z %.3f\n", SEEDS, texel_rms_z, beyond4, SEEDS * N, 100 * over_target / (SEEDS * N), cell_rms_z);
-    printf("  RMS texel error paired / plain %.3f at %.2fx the rays: %.2fx the rays at equal error\n", error_ratio,
-           ray_ratio, ray_ratio * error_ratio * error_ratio);
-    assert_true(texel_rms_z > 0.8 && texel_rms_z < 1.15);
-    assert_true(beyond4 <= 2 * 14.3);
-    assert_true(cell_rms_z > 0.6 && cell_rms_z < 1.4);
+    out->texel_rms_z = sqrt(z2 / (SEEDS * N)), out->cell_rms_z = sqrt(cell_z2 / (SEEDS * CELLS));
+    out->error_ratio = sqrt(var_paired / var_plain), out->ray_ratio = (double)rays_paired / rays_plain;
+    printf("  %d seeds: texels RMS z %.3f, %.0f beyond 4 sigma of %d (each on its own: %.0f); cells RMS z %.3f (%d)\n",
+           SEEDS, out->texel_rms_z, out->beyond4, SEEDS * N, out->plain_beyond4, out->cell_rms_z, SEEDS * CELLS);
+    printf("  RMS texel error paired / plain %.3f at %.2fx the rays: %.2fx the rays at equal error\n", out->error_ratio,
+           out->ray_ratio, out->ray_ratio * out->error_ratio * out->error_ratio);
+    /* error bars that cover the error, neither far too small nor far too large: from 16 batches they are
+     * t-distributed with 15 degrees of freedom, RMS z 1.074 and 14 of 12288 beyond 4 expected */
+    assert_true(out->texel_rms_z > 0.8 && out->texel_rms_z < 1.15);
+    assert_true(out->beyond4 <= 2 * 14.3);
+    assert_true(out->cell_rms_z > 0.6 && out->cell_rms_z < 1.4);
+    /* unbiased: each cell's mean error over the seeds within 4 of its standard errors */
     for (int c = 0; c < CELLS; ++c) {
         double mean = cell_sum[c] / SEEDS, spread = sqrt(cell_reported[c] / SEEDS / SEEDS);
         if (fabs(mean) > 4 * spread)
             fail_msg("cell %d: mean error %.2g over %d seeds, sigma %.2g", c, mean, SEEDS, spread);
     }
+}
+
+static void unbiased_and_honest_over_seeds(void **state)
+{
+    (void)state;
+    floor_points();
+    pvacc_scene *scene = ref_well_scene(context, 1, 1, DEPTH, 1, NULL);
+    seeds_tally t;
+    over_seeds(scene, 100, &t);
+    printf("  references %.1f %%\n", 100.0 * t.references / (SEEDS * N));
+    /* the lever: texel errors well below those of every point on its own, for few more rays */
+    assert_true(t.error_ratio < 0.85);
+    assert_true(t.ray_ratio < 1.6);
+    pvacc_scene_destroy(scene);
+}
+
+/* Adaptive tiles: each reference's run sized for its members' paired
+ * variance, as the tiles before measured it.  Over seeds, against exact
+ * values: unbiased, honest, each cell within its target, and fewer rays
+ * than every point on its own at the same target for errors about as small. */
+static void adaptive_tiles_unbiased_and_honest(void **state)
+{
+    (void)state;
+    floor_points();
+    pvacc_scene *scene = ref_well_scene(context, 1, 1, DEPTH, 1, NULL);
+    run_target = 0.01, run_cell_target = 0.004;
+    seeds_tally t;
+    over_seeds(scene, 300, &t);
+    printf("  target 0.01: %.1f %% of the texels above 1.5x the target\n", 100 * t.over_target / (SEEDS * N));
     /* the lever: on this floor each point's own classification gives it a
-     * table of its own, so that pairing shares little (the references'
-     * extra samples cost more rays than the members save: 1.16x) but the
-     * errors at the same target are smaller (0.78x; 0.70x the rays at equal
-     * error); on roofs (docs/performance.md) the members also save rays */
-    assert_true(ray_ratio < 1.3);
-    assert_true(ray_ratio * error_ratio * error_ratio < 0.85);
-    assert_true(over_target < 0.1 * SEEDS * N);
+     * table of its own, so that pairing shares little, but the errors at the
+     * same target are smaller (0.77x at 1.03x the rays: 0.61x the rays at
+     * equal error); on roofs (docs/performance.md) the members also save rays */
+    assert_true(t.ray_ratio < 1.3);
+    assert_true(t.ray_ratio * t.error_ratio * t.error_ratio < 0.85);
+    assert_true(t.over_target < 0.1 * SEEDS * N);
     run_target = run_cell_target = 0;
     pvacc_scene_destroy(scene);
 }
