@@ -1007,12 +1007,15 @@ static void rare_events(const batch_stats *stats, double rays_per_direction, dou
 
 /* The fewest hemisphere directions N with v/N + x^2/N^2 <= t2: v the
  * per-direction variance seen by the pilot, x/N one rare event's size at
- * rays_per_direction sun rays per direction (rare_events). */
-static double samples_needed(const batch_stats *stats, double v, double t2, double rays_per_direction)
+ * rays_per_direction sun rays per direction (rare_events), x^2 scaled by
+ * floor_scale (a paired tile's: the share of its rare events that its
+ * members' own rays must resolve). */
+static double samples_needed(const batch_stats *stats, double v, double t2, double rays_per_direction,
+                             double floor_scale)
 {
     double seen2, blocked2;
     rare_events(stats, rays_per_direction, &seen2, &blocked2);
-    double x2 = fmax(seen2, blocked2);
+    double x2 = floor_scale * fmax(seen2, blocked2);
     return (v + sqrt(v * v + 4 * t2 * x2)) / (2 * t2);
 }
 
@@ -1174,6 +1177,7 @@ static int run_paired(const pv_estimator *e, pv_worker_state *s, pv_packet *pack
         if (!run_batches(e, s, packet, s->tile_seed, first, count, size, sun, t, b, n, origins, cancel, stats,
                          values))
             return 0;
+        s->member_own_m2 = stats->m2;
         for (uint32_t k = 0; k < count; ++k) values[k] += s->tile_shift[k];
         *traced = (uint64_t)count * size;
     } else {
@@ -1233,14 +1237,14 @@ static int run_paired(const pv_estimator *e, pv_worker_state *s, pv_packet *pack
 #define PV_PILOT_SUN_RAYS 2
 
 static uint32_t allocate_sun_rays(const pv_estimator *e, const batch_stats *pilot, uint32_t size, double v_h,
-                                  double v_s, double t2, double room)
+                                  double v_s, double t2, double room, double floor_scale)
 {
     const uint32_t rule = sun_rays_per_batch(e, size); /* the caller's pilot saw a sun: rule >= 1 */
     const double c_h = (double)pilot->traced[0] / ((double)pilot->count * pilot->size) + PV_UNTRACED_COST;
     const double c_s = (double)pilot->traced[1] / ((double)pilot->count * pilot->sun_rays) + PV_UNTRACED_COST;
     double seen, blocked;
     part_events(pilot, 1, &seen, &blocked);
-    const double sun_floor = fmax(seen, blocked);
+    const double sun_floor = sqrt(floor_scale) * fmax(seen, blocked);
     /* In order of preference: the cheapest split that meets the target with
      * the floor in check; else, within max_samples, the one that leans least
      * on the floor (the most sun rays in all); else the one that needs the
@@ -1251,7 +1255,7 @@ static uint32_t allocate_sun_rays(const pv_estimator *e, const batch_stats *pilo
     double best_cost = INFINITY, most_unseen = 0, fewest = INFINITY;
     for (uint32_t k = 1; k <= 4 * rule; k += k < 4 ? 1 : k / 4) { /* 1 2 3 4 5 6 7 8 10 12 14 16 20 ... */
         double r = (double)k / size;
-        double directions = samples_needed(pilot, v_h + v_s / r, t2, r);
+        double directions = samples_needed(pilot, v_h + v_s / r, t2, r, floor_scale);
         if (directions > room) { /* out of reach within max_samples */
             if (directions < fewest) fewest = directions, nearest = k;
             continue;
@@ -1428,12 +1432,12 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
         for (int pass = 0;; ++pass) { /* the split and the batch size depend on each other: settle twice */
             double r = (double)sun_rays / fresh_size;
             double grow = pair_scale * variance_growth(by_neighbour, stats.size, fresh_size);
-            needed = fmin(room, samples_needed(&stats, grow * (pass && sun ? v_h + v_s / r : v), t2, r));
+            needed = fmin(room, samples_needed(&stats, grow * (pass && sun ? v_h + v_s / r : v), t2, r, pair_scale));
             if (pass == 2) break;
             fresh_size = e->batch_size;
             while (fresh_size * 2 <= e->batch_cap && fresh_size * 2.0 * e->batches <= needed) fresh_size *= 2;
             grow = pair_scale * variance_growth(by_neighbour, stats.size, fresh_size);
-            sun_rays = sun ? allocate_sun_rays(e, &stats, fresh_size, grow * v_h, grow * v_s, t2, room)
+            sun_rays = sun ? allocate_sun_rays(e, &stats, fresh_size, grow * v_h, grow * v_s, t2, room, pair_scale)
                            : sun_rays_per_batch(e, fresh_size);
         }
         uint32_t fresh = (uint32_t)fmin(ceil(needed / fresh_size), 4e9);
@@ -1482,6 +1486,13 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     const double n_samples = (double)batches * stats.size;
     double seen2, blocked2;
     rare_events(&stats, (double)stats.sun_rays / stats.size, &seen2, &blocked2);
+    if (tile_member && s->member_own_m2 > 0) {
+        /* A rare event this member's rays share with its reference's is
+         * resolved by all the reference's samples (the shift); only the part
+         * of its variance that pairing leaves is its own rays' to resolve. */
+        const double unshared = fmin(1.0, stats.m2 / s->member_own_m2);
+        seen2 *= unshared, blocked2 *= unshared;
+    }
     const double rare_add = 2 * seen2 / (n_samples * n_samples), rare_floor = sqrt(2 * blocked2) / n_samples;
     stderr_acc = pv_stderr_from_parts(stderr_acc * stderr_acc, rare_add, rare_floor);
     s->samples += traced;
