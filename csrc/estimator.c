@@ -1157,8 +1157,9 @@ static int joins_tile(const pv_worker_state *s, const pv_point_plan *plan, const
  * a tile (or one that cannot join it) starts a new one as its reference,
  * with pair_factor x size more per batch (extra_sun sun rays) under the next
  * count batch indices.  stats: the point's batches as run_batches gives them,
- * mean and spread from its paired batch values; own (may be NULL): a
- * reference's statistics over its first size samples per batch alone. */
+ * mean and spread from its paired batch values; own (may be NULL): the
+ * point's statistics over its own samples alone (a reference's first size
+ * per batch; a member's before the shift). */
 static int run_paired(const pv_estimator *e, pv_worker_state *s, pv_packet *packet, const pv_point_plan *plan,
                       uint64_t point_seed, uint32_t first, uint32_t count, uint32_t size, uint32_t sun,
                       uint32_t extra_sun, const double t[3], const double b[3], const double n[3],
@@ -1177,7 +1178,7 @@ static int run_paired(const pv_estimator *e, pv_worker_state *s, pv_packet *pack
         if (!run_batches(e, s, packet, s->tile_seed, first, count, size, sun, t, b, n, origins, cancel, stats,
                          values))
             return 0;
-        s->member_own_m2 = stats->m2;
+        if (own) *own = *stats;
         for (uint32_t k = 0; k < count; ++k) values[k] += s->tile_shift[k];
         *traced = (uint64_t)count * size;
     } else {
@@ -1378,9 +1379,10 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
                             fabs(s->share / s->tile_share - 1) <= PV_NEIGHBOUR_SHARE_TOLERANCE;
     if (adaptive && !tile_member && plan->tile_start != 1) paired = 0;
     const uint64_t sizer = tile_member ? s->tile_index[0] : by_neighbour ? s->neighbour_index : UINT64_MAX;
+    batch_stats member_own; /* a member's own batches, before the shift: its rare-event terms */
     if (tile_member) {
         if (!run_paired(e, s, &packet, plan, point_seed, s->tile_first, s->tile_batches, s->tile_size, s->tile_sun,
-                        0, t, b, n, &origins, cancel, &stats, NULL, &traced))
+                        0, t, b, n, &origins, cancel, &stats, &member_own, &traced))
             return 0;
     } else if (by_neighbour) {
         stats = s->neighbour;
@@ -1419,8 +1421,9 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
         double t2 = target_stderr * target_stderr, room = (double)e->max_samples - (double)traced;
         /* A tile's reference sizes the run its members share: for their
          * paired variance, pair_rho x its own as the last tiles' members had
-         * it (their rare-event terms come from their own rays: not scaled),
-         * and its own samples are (1 + pair_factor) x the run. */
+         * it, its rare-event terms scaled alike (a member's are, by what
+         * pairing leaves of its variance), and its own samples are
+         * (1 + pair_factor) x the run. */
         const double pair_scale =
             paired ? fmin(PV_PAIR_RHO_MAX, fmax(fmax(PV_PAIR_RHO_MIN, plan->pair_rho_floor), pair_rho(s))) : 1.0;
         if (paired) room /= 1 + e->pair_factor;
@@ -1486,11 +1489,11 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     const double n_samples = (double)batches * stats.size;
     double seen2, blocked2;
     rare_events(&stats, (double)stats.sun_rays / stats.size, &seen2, &blocked2);
-    if (tile_member && s->member_own_m2 > 0) {
+    if (tile_member && member_own.m2 > 0) {
         /* A rare event this member's rays share with its reference's is
          * resolved by all the reference's samples (the shift); only the part
          * of its variance that pairing leaves is its own rays' to resolve. */
-        const double unshared = fmin(1.0, stats.m2 / s->member_own_m2);
+        const double unshared = fmin(1.0, stats.m2 / member_own.m2);
         seen2 *= unshared, blocked2 *= unshared;
     }
     const double rare_add = 2 * seen2 / (n_samples * n_samples), rare_floor = sqrt(2 * blocked2) / n_samples;

@@ -165,7 +165,6 @@ typedef struct pv_worker_state {
      * ratio sizes the next tile's reference; the caller sets both to 0 where
      * the order of points restarts, chunks). */
     double tile_reference_variance, pair_paired_sum, pair_own_sum;
-    double member_own_m2; /* the last member's spread over its own batches, before the shift */
     double tile_normal[3];
     double *tile_shift;     /* tile_batches */
     double *tile_values;    /* PV_TILE_MEMBERS x tile_batches */

@@ -33,7 +33,7 @@
  * few hundred points, large enough that the shared counter is not contended. */
 #define PV_CHUNK 16
 /* With paired tiles: a tile lies within one chunk (pv_tile_finish), and
- * larger chunks hold larger tiles (at most PV_TILE_MEMBERS). */
+ * larger chunks hold more tiles (each at most PV_TILE_POINTS). */
 #define PV_PAIRED_CHUNK 64
 /* Adaptive tiles size each reference's run by how pairing did in the tile
  * before (the chunk's first is sized as without pairing): 16 tiles a chunk. */
@@ -619,13 +619,8 @@ static void order_tiles(const pvacc_job *job, size_t *chunk, size_t n, unsigned 
  * cell's target T (less a margin) that needs rho >= m / ((1 + F) slack),
  * slack = margin T^2 W^2 / sum w^2 t^2 - 1. */
 #define PV_PAIR_CELL_MARGIN 0.8
-static int plan_pair_room(pvacc_job *job)
+static int pair_rho_floors(pvacc_job *job)
 {
-    free(job->pair_rho_floor);
-    job->pair_rho_floor = NULL;
-    job->any_pairable = 0;
-    for (size_t i = 0; i < job->count && !job->any_pairable; ++i) job->any_pairable = !job->may_pair || job->may_pair[i];
-    if (!job->estimator.pair_factor || !job->cell_targets || !(job->estimator.target_stderr > 0)) return 1;
     double *total = calloc(job->cell_count ? job->cell_count : 1, sizeof(double));
     double *own = calloc(job->cell_count ? job->cell_count : 1, sizeof(double));
     job->pair_rho_floor = calloc(job->cell_count ? job->cell_count : 1, sizeof(double));
@@ -645,6 +640,17 @@ static int plan_pair_room(pvacc_job *job)
                                              : INFINITY;
     }
     free(total), free(own);
+    return 1;
+}
+
+/* Before a run with paired tiles: the cells' room, and whether any point may pair. */
+static int plan_pair_room(pvacc_job *job)
+{
+    free(job->pair_rho_floor);
+    job->pair_rho_floor = NULL;
+    if (job->estimator.pair_factor && job->cell_targets && job->estimator.target_stderr > 0 &&
+        !pair_rho_floors(job))
+        return 0;
     job->any_pairable = 0;
     for (size_t i = 0; i < job->count && !job->any_pairable; ++i) job->any_pairable = pairable(job, i);
     return 1;
@@ -652,11 +658,11 @@ static int plan_pair_room(pvacc_job *job)
 
 static void main_pass(pvacc_job *job, pv_worker_state *state)
 {
+    const uint64_t chunk_size = !job->estimator.pair_factor        ? PV_CHUNK
+                                : !(job->estimator.target_stderr > 0) ? PV_PAIRED_CHUNK
+                                : job->any_pairable                 ? PV_PAIRED_ADAPTIVE_CHUNK
+                                                                    : PV_CHUNK;
     for (;;) {
-        const uint64_t chunk_size = !job->estimator.pair_factor                   ? PV_CHUNK
-                                    : !(job->estimator.target_stderr > 0)            ? PV_PAIRED_CHUNK
-                                    : job->any_pairable                              ? PV_PAIRED_ADAPTIVE_CHUNK
-                                                                                     : PV_CHUNK;
         uint64_t first = atomic_fetch_add(&job->next_point, chunk_size);
         if (first >= job->count || atomic_load(&job->cancel)) return;
         uint64_t last = first + chunk_size < job->count ? first + chunk_size : job->count;
