@@ -203,7 +203,7 @@ def open_fixture(name):
         pvacc.register()
 
 
-def options(texel, sampler=DEFAULT_SAMPLER, samples=0, quality="preview", seed=SEED, paired_tiles=0):
+def options(texel, sampler=DEFAULT_SAMPLER, samples=0, quality="preview", seed=SEED, paired_tiles=-1):
     return BakeOptions(texel_size=texel, margin=MARGIN, threads=THREADS, seed=seed,
                        sampler=sampler, samples=samples, quality=quality, paired_tiles=paired_tiles).validate()
 

@@ -11,7 +11,9 @@ bakes (sigma 0, equal values) are counted apart.  Run in Blender:
     blender -b blend_fixtures/dwelling.blend --factory-startup --python-exit-code 1 \\
         -P bench/tails.py -- [--presets draft,preview,final] [--fixed 512] [--seeds 11,12] [--out docs]
 
-Writes docs/tails.md and docs/tails.png (with --paired-tiles F: docs/tails_paired.md and .png).
+Every preset is baked as the add-on bakes it (paired tiles of factor
+quality.PAIR_FACTOR) and, as a baseline in the same run, with the tiles off
+(--paired-tiles 0).  Writes docs/tails.md and docs/tails.png.
 """
 import argparse
 import math
@@ -130,9 +132,9 @@ def main():
     ap.add_argument("--sun-beam", type=float, default=4.0, metavar="RATIO",
                     help="DNI / DHI of the sun beam under a CIE sky (0: none)")
     ap.add_argument("--seeds", default="%d,%d" % SEEDS, help="the two seeds of each pair, comma-separated")
-    ap.add_argument("--paired-tiles", type=int, default=0, metavar="F",
-                    help="also bake every preset with paired tiles of reference factor F (issue 12); "
-                         "writes tails_paired.md and .png instead of tails.md and .png")
+    ap.add_argument("--paired-tiles", type=int, default=-1, metavar="F",
+                    help="the presets' paired tiles (default -1: the add-on's, quality.PAIR_FACTOR); every "
+                         "preset is also baked with the tiles off")
     ap.add_argument("--out", default=os.path.join(ROOT, "docs"))
     args = ap.parse_args(argv)
     args.seeds = seeds = tuple(int(x) for x in args.seeds.split(","))
@@ -143,8 +145,8 @@ def main():
     BATCHES = batch_count()
     BATCH_TAIL.update({k: batch_tail(k) for k in LEVELS})
     presets = [p for p in args.presets.split(",") if p]
-    runs = [("preset", p, 0) for p in presets] + \
-           [("preset", p, args.paired_tiles) for p in presets if args.paired_tiles] + \
+    runs = [("preset", p, args.paired_tiles) for p in presets] + \
+           [("preset", p, 0) for p in presets if args.paired_tiles != 0] + \
            [("fixed", int(n), 0) for n in args.fixed.split(",") if n]
     rows = []
     for kind, value, paired in runs:
@@ -157,12 +159,14 @@ def main():
                                    pooled_stderr=pooled, batches=BATCHES,  # the same estimates either way
                                    paired_tiles=paired,
                                    **({"quality": value} if kind == "preset" else {"samples": value}))
+                factor = opts.pair_factor()
                 into.append(bake_once(bpy.context, opts))
         r = compare(baked[0][0], baked[1][0])
         o = compare(own[0][0], own[1][0])
         r.update({"own_" + k: o[k] for k in ("rms_z", "rms_sigma", "beyond_3", "beyond_4", "beyond_6", "worst", "z")})
         r.update(setting="%s %s%s" % ("--quality" if kind == "preset" else "--samples", value,
-                                      " (paired tiles, F = %d)" % paired if paired else ""),
+                                      " (paired tiles, F = %d)" % factor if factor else
+                                      " --paired-tiles 0" if kind == "preset" else ""),
                  seconds=float(np.mean([b[1] for b in baked])), rays=float(np.mean([b[2] for b in baked])))
         rows.append(r)
         print("%-18s texels %d (exact %d, disagreeing %d)  samples/texel %.0f  rms z %.3f (own %.3f)  "
@@ -185,7 +189,7 @@ def write(rows, args, seconds):
          "figure was measured in the run that wrote this file." % (
              blend, args.presets, args.fixed, args.texel_size, args.sky,
              "" if args.seeds == SEEDS else " --seeds %d,%d" % args.seeds,
-             " --paired-tiles %d" % args.paired_tiles if args.paired_tiles else "", bpy.app.version_string,
+             " --paired-tiles %d" % args.paired_tiles if args.paired_tiles >= 0 else "", bpy.app.version_string,
              engine.version(), engine.Context().embree_version(), seconds), "",
          "Each setting is baked twice, seeds %d and %d, on the fixture's PV texels (footprint means, %s sky%s, "
          "albedo 0.2). At every texel z = (a - b) / sqrt(sa^2 + sb^2) is standard normal if the reported sigmas "
@@ -254,7 +258,7 @@ def write(rows, args, seconds):
         if w:
             L.append("- %s: texel %d, %.4f +- %.4f (%d samples) against %.4f +- %.4f (%d samples), |z| %.1f."
                      % (r["setting"], w["index"], w["a"], w["sa"], w["na"], w["b"], w["sb"], w["nb"], r["worst"]))
-    name = "tails_paired" if args.paired_tiles else "tails"
+    name = "tails"
     with open(os.path.join(args.out, name + ".md"), "w") as f:
         f.write("\n".join(L) + "\n")
     import matplotlib

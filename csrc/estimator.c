@@ -1008,8 +1008,8 @@ static void rare_events(const batch_stats *stats, double rays_per_direction, dou
 /* The fewest hemisphere directions N with v/N + x^2/N^2 <= t2: v the
  * per-direction variance seen by the pilot, x/N one rare event's size at
  * rays_per_direction sun rays per direction (rare_events), x^2 scaled by
- * floor_scale (a paired tile's: the share of its rare events that its
- * members' own rays must resolve). */
+ * floor_scale (a paired tile's reference: at least 1, its members keep
+ * theirs whole where their own batches are all equal). */
 static double samples_needed(const batch_stats *stats, double v, double t2, double rays_per_direction,
                              double floor_scale)
 {
@@ -1421,12 +1421,19 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
         double t2 = target_stderr * target_stderr, room = (double)e->max_samples - (double)traced;
         /* A tile's reference sizes the run its members share: for their
          * paired variance, pair_rho x its own as the last tiles' members had
-         * it, its rare-event terms scaled alike (a member's are, by what
-         * pairing leaves of its variance), and its own samples are
-         * (1 + pair_factor) x the run. */
+         * it, and its own samples are (1 + pair_factor) x the run.  Its
+         * rare-event floors stay whole (or grow with pair_rho > 1): a member
+         * scales its own floors by what pairing leaves of its variance, but
+         * one whose batches are all equal (open sky) keeps them whole, as
+         * nothing says which of its possible events its reference shares.
+         * Scaling them by pair_rho left 15 % of the calculator's texels at
+         * draft above twice the target, on the reference's shortest run (0.6 %
+         * without tiles).  max_samples caps the run (what each member gets),
+         * not the reference's own: capping those would leave a member at a
+         * cap over 1 + pair_factor of an unpaired point's samples. */
         const double pair_scale =
             paired ? fmin(PV_PAIR_RHO_MAX, fmax(fmax(PV_PAIR_RHO_MIN, plan->pair_rho_floor), pair_rho(s))) : 1.0;
-        if (paired) room /= 1 + e->pair_factor;
+        const double floor_scale = fmax(pair_scale, 1.0);
         const int sun = e->sun_samples && stats.sun_rays && stats.count > 1;
         const double v_h = sun ? stats.part_m2[0] / (stats.count - 1) * stats.size : 0;
         const double v_s = sun ? stats.part_m2[1] / (stats.count - 1) * stats.sun_rays : 0;
@@ -1435,12 +1442,12 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
         for (int pass = 0;; ++pass) { /* the split and the batch size depend on each other: settle twice */
             double r = (double)sun_rays / fresh_size;
             double grow = pair_scale * variance_growth(by_neighbour, stats.size, fresh_size);
-            needed = fmin(room, samples_needed(&stats, grow * (pass && sun ? v_h + v_s / r : v), t2, r, pair_scale));
+            needed = fmin(room, samples_needed(&stats, grow * (pass && sun ? v_h + v_s / r : v), t2, r, floor_scale));
             if (pass == 2) break;
             fresh_size = e->batch_size;
             while (fresh_size * 2 <= e->batch_cap && fresh_size * 2.0 * e->batches <= needed) fresh_size *= 2;
             grow = pair_scale * variance_growth(by_neighbour, stats.size, fresh_size);
-            sun_rays = sun ? allocate_sun_rays(e, &stats, fresh_size, grow * v_h, grow * v_s, t2, room, pair_scale)
+            sun_rays = sun ? allocate_sun_rays(e, &stats, fresh_size, grow * v_h, grow * v_s, t2, room, floor_scale)
                            : sun_rays_per_batch(e, fresh_size);
         }
         uint32_t fresh = (uint32_t)fmin(ceil(needed / fresh_size), 4e9);

@@ -371,7 +371,8 @@ PVACC_API pvacc_status pvacc_job_set_batches(pvacc_job *job, uint32_t batches);
  * and size each reference's run, which its members share (they run no pilot
  * of their own), for the members' paired variance: the reference's own
  * times the ratio the chunk's tiles before measured between the two (the
- * chunk's first tile as without pairing); pvacc_job_set_cell_targets keeps
+ * chunk's first tile as without pairing; settings.max_samples caps that
+ * run, so a reference may take up to (1 + F) x it); pvacc_job_set_cell_targets keeps
  * the covariance within each cell's target, pvacc_job_set_point_pairing
  * keeps chosen points on their own.  0, the default: every point on its
  * own.  Set before pvacc_job_start; results for a seed stay bitwise the

@@ -69,11 +69,12 @@ def build_parser():
                    help="batches behind each texel's estimate and error bar, 4..16 (default 16): fewer, "
                         "larger batches have less variance at the same rays, but each texel's own error bar "
                         "fewer degrees of freedom (README, Quality presets)")
-    p.add_argument("--paired-tiles", type=int, default=0, metavar="F",
+    p.add_argument("--paired-tiles", type=int, default=-1, metavar="F",
                    help="share what neighbouring texels see alike: tiles of up to 16 texels whose centre "
-                        "takes (1 + F) x the samples and whose others pair with it (F = 4 is a good value; "
-                        "0, the default: off). Lower texel errors for the rays, cell means held within their "
-                        "target, noise correlated within a tile (README, Quality presets)")
+                        "takes (1 + F) x the samples and whose others pair with it. Lower texel errors for the "
+                        "rays, cell means held within their target, noise correlated within a tile. Default: "
+                        "4 under a quality preset, off with --samples or --weather; 0: off (README, Quality "
+                        "presets)")
     p.add_argument("--extreme-budget", type=float, default=None, metavar="B",
                    help="a cell's min and max cost at most B x its main pass (default: half, "
                         "pvacc.core.quality.EXTREME_BUDGET; 0: no cap, always 16x samples; README.md)")

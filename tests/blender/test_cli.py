@@ -59,7 +59,11 @@ def cli_json(tmp_path, fixture, *args):
             # them (the minimum of noisy texels is biased low) but not the other
             # way round: no texel is far above the cell's max or below its min.
             assert acc[written, 0].min() <= lo + 8 * max(c["acc_min_stderr"] for c in mine) + 1e-6
-            assert 0 <= acc[written, 0].min() and acc[written, 0].max() <= 1 + 1e-6 or any(
+            # Texels are means of values in [0, 1]; with paired tiles a member's control variate can carry
+            # a nearly open texel past 1 by its noise (each within 4 of its sigma: test_paired_presets.py;
+            # here, without the texels' sigmas, within 8 preset targets, twice the sigma few exceed).
+            slack = 8 * report["samples"]["target_stderr"] if report["samples"].get("paired_tiles") else 0
+            assert -slack <= acc[written, 0].min() and acc[written, 0].max() <= 1 + slack + 1e-6 or any(
                 c["acc_max"] > 1 for c in mine)
         finally:
             bpy.data.images.remove(png)
@@ -152,7 +156,7 @@ def test_cli_dwelling_cie_sky(tmp_path):
     (["--max-image-side", "0"], "max image side 0: must be an integer in 8..65536"),
     (["--extreme-budget", "-1"], "extreme budget -1.0: must be a finite number >= 0 (0 = no cap)"),
     (["--batches", "3"], "batches 3: must be an integer in 4..16"),
-    (["--paired-tiles", "65"], "paired tiles 65: must be an integer in 0..64"),
+    (["--paired-tiles", "65"], "paired tiles 65: must be an integer in -1..64"),
 ], keep={4, 5, 7}))  # under every Blender: a texel size checked against the object, a name, argparse
 def test_cli_errors_are_one_line(tmp_path, args, message):
     out = tmp_path / "x.json"
@@ -179,16 +183,18 @@ def test_cli_batches(tmp_path):
 
 
 def test_cli_paired_tiles(tmp_path):
-    """--paired-tiles 4 with a preset: the JSON says so, each cell's error bar (with the tiles' covariance)
-    stays within the preset's cell target, and the estimate agrees with the bake without tiles."""
+    """Paired tiles, the presets' default (F = 4): the JSON says so, each cell's error bar (with the tiles'
+    covariance) stays within the preset's cell target, and the estimate agrees with the bake without tiles
+    (--paired-tiles 0) and with an explicit --paired-tiles 4, which is the default bitwise."""
     out = {}
-    for name, args in (("plain", []), ("paired", ["--paired-tiles", "4"])):
+    for name, args in (("plain", ["--paired-tiles", "0"]), ("paired", []), ("explicit", ["--paired-tiles", "4"])):
         path = tmp_path / (name + ".json")
         r = run_cli(os.path.join(FIXTURES, "well.blend"), "--json", path, "--quality", "preview", "--seed", "3",
                     *args)
         assert r.returncode == 0, r.stderr[-2000:]
         out[name] = json.loads(path.read_text())
     assert out["plain"]["samples"]["paired_tiles"] == 0 and out["paired"]["samples"]["paired_tiles"] == 4
+    assert [c["acc_mean"] for c in out["explicit"]["cells"]] == [c["acc_mean"] for c in out["paired"]["cells"]]
     for a, b in zip(out["plain"]["cells"], out["paired"]["cells"]):
         assert b["acc_mean_stderr"] <= 0.002   # the preview preset's cell target
         assert abs(a["acc_mean"] - b["acc_mean"]) <= 4 * math.hypot(a["acc_mean_stderr"], b["acc_mean_stderr"])

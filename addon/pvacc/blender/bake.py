@@ -544,8 +544,9 @@ class BakeRun:
             if opts.pooled_stderr:
                 self.job.set_stderr_pooling(True)
             self.job.set_batches(opts.batch_count())
-            if opts.paired_tiles:   # --paired-tiles (CLI), bench/cycles_scenes.py, bench/tails.py; not in the panel
-                self.job.set_paired_tiles(opts.paired_tiles)
+            pair_factor = opts.pair_factor()   # the presets' default (quality.PAIR_FACTOR) or --paired-tiles
+            if pair_factor:
+                self.job.set_paired_tiles(pair_factor)
                 # a texel's parts (cut by a face edge) stay unpaired: its error bar counts no covariance
                 _, group, size = np.unique(arrays["texel_groups"], return_inverse=True, return_counts=True)
                 self.job.set_point_pairing(size[group] == 1)
@@ -557,7 +558,7 @@ class BakeRun:
                 self.job.set_point_targets(quality.point_targets(
                     arrays["weights"], arrays["cells"], len(self.keys), s.target_stderr,
                     self.settings.cell_target_stderr, texel_groups=arrays["texel_groups"]))
-                if opts.paired_tiles:   # the tiles' covariance kept within each cell's target
+                if pair_factor:   # the tiles' covariance kept within each cell's target
                     self.job.set_cell_targets(np.full(len(self.keys), self.settings.cell_target_stderr))
         except engine.PvaccError as e:
             raise BakeError(str(e)) from None
@@ -671,7 +672,7 @@ class BakeRun:
                             mean_per_point=(stats["hemisphere_samples"] / max(stats["points"], 1)),
                             stderr_pooling=dict(pooling, enabled=bool(self.opts.pooled_stderr)),
                             batches=batches,
-                            paired_tiles=int(self.opts.paired_tiles),
+                            paired_tiles=int(self.opts.pair_factor()),
                             extreme_budget=float(self.opts.extreme_budget)),
             "rays_traced": stats["sky_rays"] + stats["ground_rays"] + stats["sun_rays"],
             "rays": {k: stats[k] for k in ("sky_rays", "ground_rays", "sun_rays",

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field, asdict
 import os
 
 from . import engine, irradiation
-from .quality import EXTREME_BUDGET, batch_count
+from .quality import EXTREME_BUDGET, PAIR_FACTOR, batch_count, pair_factor
 
 MAX_SAMPLES = 1 << 30       # directions per texel: far beyond any preset, well inside 32 bits
 MAX_MARGIN = 4096
@@ -47,11 +47,17 @@ class BakeOptions:
     pooled_stderr: bool = True      # texel error bars pooled with their neighbours' (False: each its own batches')
     batches: int = 0                # batches per estimate: 0 = 16 (quality.batch_count); fewer stratify better
     extreme_budget: float = EXTREME_BUDGET  # a cell's extremes cost at most this x its main pass (0: no cap)
-    paired_tiles: int = 0           # > 0: paired tiles, this reference factor (--paired-tiles)
+    paired_tiles: int = -1          # paired tiles' reference factor (--paired-tiles); 0: off;
+                                    # -1: the default (quality.PAIR_FACTOR under a preset, off otherwise)
 
     def batch_count(self):
         """The batches behind each point's estimate (quality.batch_count)."""
         return batch_count(self.batches)
+
+    def pair_factor(self):
+        """The paired tiles' reference factor this bake runs with (0: none;
+        quality.pair_factor)."""
+        return pair_factor(self.paired_tiles, self.samples == 0, bool(self.weather))
 
     def validate(self):
         """Checks every value before any work starts; raises ValueError naming it.
@@ -68,8 +74,9 @@ class BakeOptions:
         _integer("threads", self.threads, 0, 1024, "0 = all cores")
         if self.batches:
             _integer("batches", self.batches, engine.MIN_BATCHES, 16, "0 = the default, 16")
-        _integer("paired tiles", self.paired_tiles, 0, engine.MAX_PAIR_FACTOR, "0 = off")
-        if self.paired_tiles and self.weather:
+        _integer("paired tiles", self.paired_tiles, -1, engine.MAX_PAIR_FACTOR,
+                 "0 = off, -1 = the default: %d under a preset" % PAIR_FACTOR)
+        if self.paired_tiles > 0 and self.weather:
             raise ValueError("paired tiles %d: not with a weather file (its hours need each texel's own rays)"
                              % self.paired_tiles)
         _integer("max image side", self.max_image_side, MIN_IMAGE_SIDE, MAX_IMAGE_SIDE)

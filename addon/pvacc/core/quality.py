@@ -39,6 +39,29 @@ EXTREME_BUDGET = 0.5
 # the default, until the batch count can follow the pooling.
 DEFAULT_BATCHES = 16
 
+# The presets' paired tiles (pvacc_job_set_paired_tiles): each tile of up to
+# 16 neighbouring texels has a reference that takes (1 + F) x the samples its
+# own error needs, the others pair with it.  At F = 4 the presets spend 0.66 /
+# 0.75 / 0.83x the rays of a fixed count of the same RMS texel error on the
+# dwelling (without tiles 0.96 / 1.38 / 1.60x; docs/tails.md), keep their
+# tails (4-sigma misses at the normal rate) and every cell within its target
+# (the tiles' covariance is bounded per cell, pvacc_job_set_cell_targets); a
+# 1 M-texel district at final runs 1.33x faster (docs/performance.md).  F = 2 /
+# 8 traced 1.25x / 0.85x the rays x error^2 of F = 4 there, but F = 8 let 2 % of
+# the cells exceed their target (by up to 6 %).  Noise is correlated within a tile: --paired-tiles 0
+# turns them off.  Fixed sample counts keep one count per texel (no tiles) and
+# weather bakes need each texel's own rays.
+PAIR_FACTOR = 4
+
+
+def pair_factor(requested, adaptive, weather):
+    """The paired tiles' reference factor a bake runs with: requested when it
+    is >= 0 (0: off), else (-1, the default) PAIR_FACTOR for an adaptive preset
+    without a weather file and off otherwise."""
+    if requested >= 0:
+        return int(requested)
+    return PAIR_FACTOR if adaptive and not weather else 0
+
 
 def batch_count(requested=0):
     """The batches the add-on bakes with: requested, else DEFAULT_BATCHES

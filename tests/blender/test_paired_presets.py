@@ -1,0 +1,48 @@
+"""The presets' paired tiles (quality.PAIR_FACTOR, the default under a preset)
+on a fixture whose texels mostly see open sky past occluders the bounds cannot
+rule out (the calculator's keys): each texel keeps its preset's target about
+as well as without tiles, and an estimate past its physical bound (a member's
+control variate can push a nearly open texel above 1) is so by its noise only."""
+import numpy as np
+import pytest
+
+from conftest import open_fixture
+from test_extremes import run_points
+from pvacc.core.options import BakeOptions
+from pvacc.core.quality import PAIR_FACTOR, QUALITY_PRESETS
+
+
+def bake(quality, paired_tiles):
+    scene = open_fixture("calculator")
+    opts = BakeOptions(quality=quality, texel_size=scene.pvacc.texel_size, seed=3, paired_tiles=paired_tiles)
+    report, _, pts = run_points(opts)
+    return report, pts
+
+
+@pytest.mark.parametrize("quality", ["draft", "preview"])
+def test_paired_presets_keep_the_texel_target(quality):
+    """Open texels keep their whole rare-event floor (nothing says which of their possible events the
+    reference shares), so the reference must size their shared run for it: sized for the floor scaled by
+    the tiles' variance ratio instead, 15 % of the calculator's texels came out above twice the draft target
+    (0.6 % without tiles), each with the 32 samples of the reference's shortest run."""
+    target = QUALITY_PRESETS[quality]["target_stderr"]
+    report, paired = bake(quality, -1)
+    assert report["samples"]["paired_tiles"] == PAIR_FACTOR
+    _, plain = bake(quality, 0)
+    over = {name: float(np.mean(p["acc_stderr"] > 2 * target)) for name, p in (("paired", paired), ("plain", plain))}
+    assert over["paired"] <= max(2 * over["plain"], 0.005), over
+    # and the tiles do what they are for: smaller texel errors than without them
+    assert np.sqrt(np.mean(paired["acc_stderr"] ** 2)) < np.sqrt(np.mean(plain["acc_stderr"] ** 2))
+
+
+def test_paired_estimates_past_the_bound_only_by_their_noise():
+    """A member's estimate is its own mean plus its reference's correction (mean 0), which can lie past
+    1 where the texel is nearly open; that is noise, not bias: within 4 of the texel's own sigma.  Without
+    tiles every estimate is a mean of values in [0, 1]."""
+    _, paired = bake("draft", -1)
+    _, plain = bake("draft", 0)
+    assert 0 <= plain["acc"].min() and plain["acc"].max() <= 1 + 1e-9
+    acc, s = paired["acc"], paired["acc_stderr"]
+    past = (acc > 1) | (acc < 0)
+    excess = np.maximum(acc - 1, -acc)[past]
+    assert np.all(excess <= 4 * s[past]), (excess.max(), s[past].min())
