@@ -566,6 +566,12 @@ static void classify_horizon(const pv_estimator *e, pv_worker_state *s, const do
 /* How far a neighbour's sampled share may differ from a point's for its run
  * to size the point's. */
 #define PV_NEIGHBOUR_SHARE_TOLERANCE 0.1
+/* A tile member whose paired error bar is above this many times its target
+ * runs on its own, its paired run as its pilot.  At 2 the members' share
+ * above 1.5 and 2 x the target is about that of points on their own (the
+ * dwelling at final: 1.6 % and 0.03 %, without tiles 1.4 % and 0.17 %); at
+ * 1.5 the tiles cost 3 % more rays x error^2 there. */
+#define PV_MEMBER_FALLBACK 2.0
 
 /* Whether a point's run is sized by its error (a pilot, then the rest). */
 static int is_adaptive(const pv_estimator *e, const pv_point_plan *plan)
@@ -1008,8 +1014,8 @@ static void rare_events(const batch_stats *stats, double rays_per_direction, dou
 /* The fewest hemisphere directions N with v/N + x^2/N^2 <= t2: v the
  * per-direction variance seen by the pilot, x/N one rare event's size at
  * rays_per_direction sun rays per direction (rare_events), x^2 scaled by
- * floor_scale (a paired tile's reference: at least 1, its members keep
- * theirs whole where their own batches are all equal). */
+ * floor_scale (a paired tile's reference: the share of its members' rare
+ * events that their own rays must resolve). */
 static double samples_needed(const batch_stats *stats, double v, double t2, double rays_per_direction,
                              double floor_scale)
 {
@@ -1225,6 +1231,43 @@ static int run_paired(const pv_estimator *e, pv_worker_state *s, pv_packet *pack
     return 1;
 }
 
+/* A point's error bar from its batches (stats), member_own a tile member's
+ * own batches before the shift (NULL for any other point). */
+typedef struct pv_error_bar {
+    double batch_variance, rare_add, rare_floor, n_samples, stderr_acc;
+} pv_error_bar;
+
+static pv_error_bar error_bar(const pv_estimator *e, const batch_stats *stats, const batch_stats *member_own)
+{
+    pv_error_bar out;
+    const uint32_t batches = stats->count;
+    out.batch_variance = batches > 1 ? stats->m2 / (batches - 1) / batches : 0;
+    const double spread = batches > 1 ? sqrt(out.batch_variance) : e->sample_bound / 2 / sqrt((double)stats->size);
+    /* The spread of N samples under-reports rare events: when a few rays
+     * decide the estimate (a thin sliver of horizon, a small occluder), the
+     * count of such rays is Poisson with a small mean and its plain variance
+     * collapses exactly when the estimate is off.  As in the Agresti-Coull
+     * interval, add two pseudo-events of the seen light's size, (seen/N)^2
+     * each, negligible once many rays carry the variance (a missed occluder).
+     * When nearly every sample was blocked, the seen light is no measure: the
+     * error bar is then at least two pseudo-events of the blocked light's
+     * size (a missed opening). */
+    out.n_samples = (double)batches * stats->size;
+    double seen2, blocked2;
+    rare_events(stats, (double)stats->sun_rays / stats->size, &seen2, &blocked2);
+    if (member_own && member_own->m2 > 0) {
+        /* A rare event this member's rays share with its reference's is
+         * resolved by all the reference's samples (the shift); only the part
+         * of its variance that pairing leaves is its own rays' to resolve. */
+        const double unshared = fmin(1.0, stats->m2 / member_own->m2);
+        seen2 *= unshared, blocked2 *= unshared;
+    }
+    out.rare_add = 2 * seen2 / (out.n_samples * out.n_samples);
+    out.rare_floor = sqrt(2 * blocked2) / out.n_samples;
+    out.stderr_acc = pv_stderr_from_parts(spread * spread, out.rare_add, out.rare_floor);
+    return out;
+}
+
 /* Sun rays per batch of size directions for the run after the pilot: the
  * cheapest split between the hemisphere and the sun that meets the target.
  * With per-direction variance v_h and per-sun-ray variance v_s seen by the
@@ -1365,7 +1408,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     /* (points that each have their own classification sample slightly
      * different shares: the neighbour's variance is rescaled to this share) */
     const double share_ratio = s->neighbour_share > 0 ? s->share / s->neighbour_share : 0;
-    const int by_neighbour = adaptive && plan->stream == 0 && s->neighbour_valid &&
+    int by_neighbour = adaptive && plan->stream == 0 && s->neighbour_valid &&
                              fabs(share_ratio - 1) <= PV_NEIGHBOUR_SHARE_TOLERANCE &&
                              s->neighbour_sun_clear == s->sun_clear && gap2 <= e->neighbourhood * e->neighbourhood;
     uint64_t traced = 0, pilot_traced = 0; /* samples drawn, pilot included; the pilot's */
@@ -1375,15 +1418,25 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
      * of the hemisphere within 10 % (a table of its own maps the shared
      * random numbers elsewhere, and the run sized for the tile would leave
      * it far above its target).  Else it runs on its own, as without tiles. */
-    const int tile_member = paired && adaptive && joins_tile(s, plan, n) && s->sun_clear == s->tile_sun_clear &&
-                            fabs(s->share / s->tile_share - 1) <= PV_NEIGHBOUR_SHARE_TOLERANCE;
+    int tile_member = paired && adaptive && joins_tile(s, plan, n) && s->sun_clear == s->tile_sun_clear &&
+                      fabs(s->share / s->tile_share - 1) <= PV_NEIGHBOUR_SHARE_TOLERANCE;
     if (adaptive && !tile_member && plan->tile_start != 1) paired = 0;
-    const uint64_t sizer = tile_member ? s->tile_index[0] : by_neighbour ? s->neighbour_index : UINT64_MAX;
+    uint64_t sizer = tile_member ? s->tile_index[0] : by_neighbour ? s->neighbour_index : UINT64_MAX;
     batch_stats member_own; /* a member's own batches, before the shift: its rare-event terms */
     if (tile_member) {
         if (!run_paired(e, s, &packet, plan, point_seed, s->tile_first, s->tile_batches, s->tile_size, s->tile_sun,
                         0, t, b, n, &origins, cancel, &stats, &member_own, &traced))
             return 0;
+        if (error_bar(e, &stats, &member_own).stderr_acc > PV_MEMBER_FALLBACK * target_stderr) {
+            /* The tile's run left this member far above its target (its
+             * variance unlike the tile's, or a whole rare-event floor): it
+             * leaves the tile, and its paired run only sizes a run of its own
+             * random numbers, as a pilot does (the estimate owes nothing to
+             * the samples that chose it, so it stays unbiased). */
+            s->tile_members--;
+            stats = member_own;
+            tile_member = paired = 0, by_neighbour = 0, sizer = UINT64_MAX;
+        }
     } else if (by_neighbour) {
         stats = s->neighbour;
     } else if (paired && !adaptive) {
@@ -1421,19 +1474,21 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
         double t2 = target_stderr * target_stderr, room = (double)e->max_samples - (double)traced;
         /* A tile's reference sizes the run its members share: for their
          * paired variance, pair_rho x its own as the last tiles' members had
-         * it, and its own samples are (1 + pair_factor) x the run.  Its
-         * rare-event floors stay whole (or grow with pair_rho > 1): a member
-         * scales its own floors by what pairing leaves of its variance, but
-         * one whose batches are all equal (open sky) keeps them whole, as
-         * nothing says which of its possible events its reference shares.
-         * Scaling them by pair_rho left 15 % of the calculator's texels at
-         * draft above twice the target, on the reference's shortest run (0.6 %
-         * without tiles).  max_samples caps the run (what each member gets),
-         * not the reference's own: capping those would leave a member at a
-         * cap over 1 + pair_factor of an unpaired point's samples. */
+         * it, its rare-event floors scaled alike (a member's are, by what
+         * pairing leaves of its variance), and its own samples are
+         * (1 + pair_factor) x the run.  But a member whose batches are all
+         * equal (open sky) keeps its floors whole, as nothing says which of
+         * its possible events its reference shares: a reference that saw no
+         * spread sizes for whole floors (scaled, 15 % of the calculator's
+         * texels at draft came out above twice the target, on the
+         * reference's shortest run; 0.6 % without tiles).  A member still
+         * left far above its target runs on its own (PV_MEMBER_FALLBACK).
+         * max_samples caps the run (what each member gets), not the
+         * reference's own: capping those would leave a member at a cap over
+         * 1 + pair_factor of an unpaired point's samples. */
         const double pair_scale =
             paired ? fmin(PV_PAIR_RHO_MAX, fmax(fmax(PV_PAIR_RHO_MIN, plan->pair_rho_floor), pair_rho(s))) : 1.0;
-        const double floor_scale = fmax(pair_scale, 1.0);
+        const double floor_scale = stats.m2 > 0 ? pair_scale : fmax(pair_scale, 1.0);
         const int sun = e->sun_samples && stats.sun_rays && stats.count > 1;
         const double v_h = sun ? stats.part_m2[0] / (stats.count - 1) * stats.size : 0;
         const double v_s = sun ? stats.part_m2[1] / (stats.count - 1) * stats.sun_rays : 0;
@@ -1480,43 +1535,21 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
             }
         }
     }
-    double mean = stats.mean, m2 = stats.m2;
-    uint32_t batches = stats.count;
-    const double batch_variance = batches > 1 ? m2 / (batches - 1) / batches : 0;
-    double stderr_acc = batches > 1 ? sqrt(batch_variance) : e->sample_bound / 2 / sqrt((double)stats.size);
-    /* The spread of N samples under-reports rare events: when a few rays
-     * decide the estimate (a thin sliver of horizon, a small occluder), the
-     * count of such rays is Poisson with a small mean and its plain variance
-     * collapses exactly when the estimate is off.  As in the Agresti-Coull
-     * interval, add two pseudo-events of the seen light's size, (seen/N)^2
-     * each, negligible once many rays carry the variance (a missed occluder).
-     * When nearly every sample was blocked, the seen light is no measure: the
-     * error bar is then at least two pseudo-events of the blocked light's
-     * size (a missed opening). */
-    const double n_samples = (double)batches * stats.size;
-    double seen2, blocked2;
-    rare_events(&stats, (double)stats.sun_rays / stats.size, &seen2, &blocked2);
-    if (tile_member && member_own.m2 > 0) {
-        /* A rare event this member's rays share with its reference's is
-         * resolved by all the reference's samples (the shift); only the part
-         * of its variance that pairing leaves is its own rays' to resolve. */
-        const double unshared = fmin(1.0, stats.m2 / member_own.m2);
-        seen2 *= unshared, blocked2 *= unshared;
-    }
-    const double rare_add = 2 * seen2 / (n_samples * n_samples), rare_floor = sqrt(2 * blocked2) / n_samples;
-    stderr_acc = pv_stderr_from_parts(stderr_acc * stderr_acc, rare_add, rare_floor);
+    double mean = stats.mean;
+    const uint32_t batches = stats.count;
+    const pv_error_bar bar = error_bar(e, &stats, tile_member ? &member_own : NULL);
     s->samples += traced;
     if (e->piecewise_uniform && plan->next_shares_normal && s->reuse_choice == PV_REUSE_UNDECIDED && s->ball_work)
         choose_reuse(e, s, relative, t, b, n, &origins, traced - pilot_traced, rays);
     mean += s->exact_value; /* the sampled cells' estimate plus the known ones */
     out->acc = mean;
-    out->acc_stderr = stderr_acc;
+    out->acc_stderr = bar.stderr_acc;
     out->samples = traced > UINT32_MAX ? UINT32_MAX : (uint32_t)traced;
     out->tally_scale = 1.0 / batches;
-    out->batch_variance = batch_variance;
-    out->rare_add = rare_add, out->rare_floor = rare_floor;
+    out->batch_variance = bar.batch_variance;
+    out->rare_add = bar.rare_add, out->rare_floor = bar.rare_floor;
     out->batches = batches;
-    out->batch_samples = n_samples > UINT32_MAX ? UINT32_MAX : (uint32_t)n_samples;
+    out->batch_samples = bar.n_samples > UINT32_MAX ? UINT32_MAX : (uint32_t)bar.n_samples;
     out->sizer = sizer;
     out->open = s->cached_open;
     return 1;

@@ -41,15 +41,15 @@ DEFAULT_BATCHES = 16
 
 # The presets' paired tiles (pvacc_job_set_paired_tiles): each tile of up to
 # 16 neighbouring texels has a reference that takes (1 + F) x the samples its
-# own error needs, the others pair with it.  At F = 4 the presets spend 0.66 /
-# 0.75 / 0.83x the rays of a fixed count of the same RMS texel error on the
+# members share, the others pair with it.  At F = 4 the presets spend 0.66 /
+# 0.77 / 0.91x the rays of a fixed count of the same RMS texel error on the
 # dwelling (without tiles 0.96 / 1.38 / 1.60x; docs/tails.md), keep their
 # tails (4-sigma misses at the normal rate) and every cell within its target
-# (the tiles' covariance is bounded per cell, pvacc_job_set_cell_targets); a
-# 1 M-texel district at final runs 1.33x faster (docs/performance.md).  F = 2 /
-# 8 traced 1.25x / 0.85x the rays x error^2 of F = 4 there, but F = 8 let 2 % of
-# the cells exceed their target (by up to 6 %).  Noise is correlated within a tile: --paired-tiles 0
-# turns them off.  Fixed sample counts keep one count per texel (no tiles) and
+# (the tiles' covariance is bounded per cell, pvacc_job_set_cell_targets).  On
+# the district's sample at final (stop 35), F = 2 / 8 traced 1.25x / 0.85x the
+# rays x error^2 of F = 4, but F = 8 let 2 % of the cells exceed their target
+# (by up to 6 %).  Noise is correlated within a tile: --paired-tiles 0 turns
+# them off.  Fixed sample counts keep one count per texel (no tiles) and
 # weather bakes need each texel's own rays.
 PAIR_FACTOR = 4
 
