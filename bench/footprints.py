@@ -26,7 +26,7 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path[:0] = [os.path.join(ROOT, "addon"), os.path.join(ROOT, "tests", "python")]
 from pvacc.core import engine, geometry  # noqa: E402
-from pvacc.core.quality import EXTREME_BUDGET, QUALITY_PRESETS, batch_count, point_targets  # noqa: E402
+from pvacc.core.quality import EXTREME_BUDGET, PAIR_FACTOR, QUALITY_PRESETS, batch_count, point_targets  # noqa: E402
 import test_footprints as cases  # noqa: E402  (the closed forms and layouts of the tests)
 
 
@@ -84,6 +84,11 @@ def run_footprints(ctx, scene, sky, plan, samples, seed, quality=None, extreme_b
         p = QUALITY_PRESETS[quality]
         job.set_point_targets(point_targets(arrays["weights"], arrays["cells"], len(keys), p["target_stderr"],
                                             p["cell_target_stderr"], texel_groups=arrays["texel_groups"]))
+        # the presets' paired tiles, as the add-on sets them (pvacc.blender.bake.BakeRun)
+        job.set_paired_tiles(PAIR_FACTOR)
+        _, group, size = np.unique(arrays["texel_groups"], return_inverse=True, return_counts=True)
+        job.set_point_pairing(size[group] == 1)
+        job.set_cell_targets(np.full(len(keys), p["cell_target_stderr"]))
     job.set_stderr_pooling(True)
     job.set_batches(batch_count())  # as the add-on bakes
     job.set_extreme_budget(extreme_budget)
