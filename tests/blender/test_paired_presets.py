@@ -46,3 +46,19 @@ def test_paired_estimates_past_the_bound_only_by_their_noise():
     past = (acc > 1) | (acc < 0)
     excess = np.maximum(acc - 1, -acc)[past]
     assert np.all(excess <= 4 * s[past]), (excess.max(), s[past].min())
+
+
+def test_panel_toggle_turns_the_tiles_off():
+    """The panel's Paired Tiles (Advanced, presets only): on by default, the preset's factor in the bake's
+    report; off, the bake runs without tiles (the operator, headless, as a user presses Bake)."""
+    import json
+    import bpy
+    scene = open_fixture("well")
+    scene.pvacc.quality = "draft"
+    assert scene.pvacc.paired_tiles and scene.pvacc.to_options(bpy.context).validate().pair_factor() == PAIR_FACTOR
+    assert bpy.ops.pvacc.bake() == {'FINISHED'}
+    assert json.loads(scene.pvacc.last_report)["samples"]["paired_tiles"] == PAIR_FACTOR
+    scene.pvacc.paired_tiles = False
+    assert scene.pvacc.to_options(bpy.context).validate().pair_factor() == 0
+    assert bpy.ops.pvacc.bake() == {'FINISHED'}
+    assert json.loads(scene.pvacc.last_report)["samples"]["paired_tiles"] == 0

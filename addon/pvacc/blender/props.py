@@ -76,6 +76,10 @@ class PVACC_PG_scene(bpy.types.PropertyGroup):
     target_stderr: FloatProperty(name="Target Error", min=0.0, max=0.5, default=0.0, precision=4,
                                  description="Standard error of Acc per texel at which sampling "
                                              "stops (0 = the quality preset's)")
+    paired_tiles: BoolProperty(name="Paired Tiles", default=True,
+                               description="Quality presets: neighbouring texels share one run in tiles of up "
+                                           "to 16 (fewer rays for the same texel error, noise correlated "
+                                           "within a tile; --paired-tiles)")
     texel_size: FloatProperty(name="Texel Size", min=1e-6, default=0.01, unit='LENGTH',
                               precision=4, description="Side of a texel in world units")
     margin: IntProperty(name="Margin", min=0, max=64, default=2,
@@ -137,7 +141,7 @@ class PVACC_PG_scene(bpy.types.PropertyGroup):
             period=self.weather_period,
             samples=self.samples if self.quality == "samples" else 0,
             quality=self.quality if self.quality != "samples" else "preview",
-            target_stderr=self.target_stderr,
+            target_stderr=self.target_stderr, paired_tiles=-1 if self.paired_tiles else 0,
             texel_size=self.texel_size, margin=self.margin, uv_map=self.uv_map,
             seed=self.seed, threads=self.threads, excluded=excluded)
 

@@ -121,8 +121,9 @@ def draw_quality(layout, props, context):
     toggles.prop(props, "show_advanced")
     if props.show_advanced:
         col = layout.column()
-        if props.quality != "samples":   # only presets have a target to override
+        if props.quality != "samples":   # only presets have a target to override, and tiles
             col.prop(props, "target_stderr", text="Target Error (0 = preset's)")
+            col.prop(props, "paired_tiles")
         col.prop(props, "margin")
         col.prop(props, "seed")
         col.prop(props, "threads")
