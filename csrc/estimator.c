@@ -1409,8 +1409,8 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
      * different shares: the neighbour's variance is rescaled to this share) */
     const double share_ratio = s->neighbour_share > 0 ? s->share / s->neighbour_share : 0;
     int by_neighbour = adaptive && plan->stream == 0 && s->neighbour_valid &&
-                             fabs(share_ratio - 1) <= PV_NEIGHBOUR_SHARE_TOLERANCE &&
-                             s->neighbour_sun_clear == s->sun_clear && gap2 <= e->neighbourhood * e->neighbourhood;
+                       fabs(share_ratio - 1) <= PV_NEIGHBOUR_SHARE_TOLERANCE &&
+                       s->neighbour_sun_clear == s->sun_clear && gap2 <= e->neighbourhood * e->neighbourhood;
     uint64_t traced = 0, pilot_traced = 0; /* samples drawn, pilot included; the pilot's */
     int paired = e->pair_factor && plan->stream == 0 && !plan->fixed_samples && !e->tally && plan->tile_start != 2;
     /* An adaptive tile's member takes its reference's run (no pilot of its
@@ -1427,12 +1427,15 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
         if (!run_paired(e, s, &packet, plan, point_seed, s->tile_first, s->tile_batches, s->tile_size, s->tile_sun,
                         0, t, b, n, &origins, cancel, &stats, &member_own, &traced))
             return 0;
-        if (error_bar(e, &stats, &member_own).stderr_acc > PV_MEMBER_FALLBACK * target_stderr) {
+        if (error_bar(e, &stats, &member_own).stderr_acc > PV_MEMBER_FALLBACK * target_stderr &&
+            (double)e->max_samples - (double)traced >= (double)e->batches * e->batch_size) {
             /* The tile's run left this member far above its target (its
              * variance unlike the tile's, or a whole rare-event floor): it
              * leaves the tile, and its paired run only sizes a run of its own
              * random numbers, as a pilot does (the estimate owes nothing to
-             * the samples that chose it, so it stays unbiased). */
+             * the samples that chose it, so it stays unbiased).  Only with
+             * room for that run under max_samples: a member whose shared run
+             * took the cap keeps it. */
             s->tile_members--;
             stats = member_own;
             tile_member = paired = 0, by_neighbour = 0, sizer = UINT64_MAX;
