@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from conftest import open_fixture
-from test_extremes import run_points
+from test_extremes import add_plate, cells_by_key, run_points
 from pvacc.core.options import BakeOptions
 from pvacc.core.quality import PAIR_FACTOR, QUALITY_PRESETS
 
@@ -62,3 +62,29 @@ def test_panel_toggle_turns_the_tiles_off():
     assert scene.pvacc.to_options(bpy.context).validate().pair_factor() == 0
     assert bpy.ops.pvacc.bake() == {'FINISHED'}
     assert json.loads(scene.pvacc.last_report)["samples"]["paired_tiles"] == 0
+
+
+@pytest.mark.parametrize("alt", [0.0, 1.0, 45.0])
+def test_paired_presets_with_the_sun_near_the_horizon(alt):
+    """CIE 12 with the sun's beam from the horizon up, at draft (tiles on, the default) and with the tiles
+    off: every cell agrees within 4 combined sigma, an open plate stays at Acc = 1 within 4 of its sigma,
+    and the tiles keep the texel target about as well as without them."""
+    open_fixture("well")
+    add_plate("OpenPlate", 0.5, 1.5, cell=1, centre=(3.0, 0.5))
+    res, pts = {}, {}
+    for factor in (-1, 0):
+        report, _, p = run_points(BakeOptions(sky="cie:12", sun_altitude=alt, sun_azimuth=200.0, sun_beam=True,
+                                              sun_beam_ratio=5.0, quality="draft", texel_size=1.0 / 16, seed=4,
+                                              paired_tiles=factor))
+        assert report["samples"]["paired_tiles"] == (PAIR_FACTOR if factor else 0)
+        res[factor], pts[factor] = cells_by_key(report), p
+    for key, a in res[-1].items():
+        b = res[0][key]
+        combined = np.hypot(a["acc_mean_stderr"], b["acc_mean_stderr"])
+        assert abs(a["acc_mean"] - b["acc_mean"]) <= 4 * combined + 1e-12, (alt, key, a["acc_mean"], b["acc_mean"])
+        assert a["acc_mean_stderr"] <= QUALITY_PRESETS["draft"]["cell_target_stderr"] + 1e-12, (alt, key)
+    plate = res[-1][("OpenPlate", 1)]
+    assert abs(plate["acc_mean"] - 1.0) <= 4 * plate["acc_mean_stderr"] + 1e-9, (alt, plate)
+    target = QUALITY_PRESETS["draft"]["target_stderr"]
+    over = [float(np.mean(pts[f]["acc_stderr"] > 2 * target)) for f in (-1, 0)]
+    assert over[0] <= max(2 * over[1], 0.005), (alt, over)
