@@ -824,41 +824,80 @@ static int build_sun_weights(const pv_estimator *e, pv_worker_state *s, const do
     }
     const double margin = sin(PV_SUN_HALF_ANGLE) + 1e-9;
     double total = 0;
-    for (uint32_t k = 0; k < suns->count; ++k) {
+    for (uint32_t j = 0; j < suns->count; ++j) { /* in the pick's order: by clock hour, if grouped */
+        const uint32_t k = suns->by_clock_hour ? suns->by_clock_hour[j] : j;
         const double *d = suns->directions + 3 * k;
         double bound = n[0] * d[0] + n[1] * d[1] + n[2] * d[2] + margin;
         if (d[2] <= -margin) bound = 0; /* wholly below the horizon */
         total += suns->irradiance[k] * (bound > 0 ? fmin(bound, 1.0) : 0);
-        s->sun_cdf[k] = total;
+        s->sun_cdf[j] = total;
     }
     s->sun_weight_total = total;
     return 1;
 }
 
-/* Picks a sun for u in [0, 1) by its weight; returns its index, u rescaled to
- * [0, 1) within the sun's share, and total / weight. */
-static uint32_t pick_sun(const pv_worker_state *s, uint32_t count, double *u, double *inverse_probability)
+/* The entry of cdf[first .. end) (end > first, running weights) where x
+ * falls, backed off rounding at the end to the last of positive weight;
+ * returns it with x rescaled to [0, 1) within its weight (*within) and that
+ * weight. */
+static uint32_t cdf_find(const double *cdf, uint32_t first, uint32_t end, double x, double *within, double *weight)
 {
-    if (count == 1) {
+    uint32_t lo = first, hi = end - 1;
+    while (lo < hi) { /* the first entry whose running weight exceeds x */
+        uint32_t mid = lo + (hi - lo) / 2;
+        if (x < cdf[mid]) hi = mid;
+        else lo = mid + 1;
+    }
+    double start = lo ? cdf[lo - 1] : 0, w = cdf[lo] - start;
+    while (w <= 0 && lo > first) { /* rounding at the end: the last entry of positive weight */
+        lo--;
+        start = lo ? cdf[lo - 1] : 0, w = cdf[lo] - start;
+    }
+    double r = w > 0 ? (x - start) / w : 0;
+    *within = r < 0 ? 0 : r >= 1 ? 0x1.fffffffffffffp-1 : r;
+    *weight = w;
+    return lo;
+}
+
+/* The suns' weight before entry `end` of the pick's order. */
+static double running_weight(const pv_worker_state *s, uint32_t end) { return end ? s->sun_cdf[end - 1] : 0; }
+
+/* Picks a sun for (u, v) in [0, 1)^2 by its weight; returns its index, u
+ * and v rescaled to [0, 1) within what they chose (the disc's ring and
+ * azimuth draw on them), and total / weight.  Suns grouped by clock hour
+ * (weather) take u for the hour (the groups' weights) and v for the day
+ * within it, so that stratified (u, v) cover the sun path in both of its
+ * dimensions: a texel shaded on winter mornings sees its shadow's edge in
+ * a few strata instead of in every day's sunrise.  Other suns take u alone. */
+static uint32_t pick_sun(const pv_sun_set *suns, const pv_worker_state *s, double *u, double *v,
+                         double *inverse_probability)
+{
+    if (suns->count == 1) {
         *inverse_probability = 1;
         return 0;
     }
+    double within, w;
+    if (!suns->by_clock_hour) {
+        uint32_t which = cdf_find(s->sun_cdf, 0, suns->count, *u * s->sun_weight_total, u, &w);
+        *inverse_probability = s->sun_weight_total / w;
+        return which;
+    }
+    /* the hour: a group's running weight is its last sun's */
     double x = *u * s->sun_weight_total;
-    uint32_t lo = 0, hi = count - 1;
-    while (lo < hi) { /* the first sun whose running weight exceeds x */
-        uint32_t mid = lo + (hi - lo) / 2;
-        if (x < s->sun_cdf[mid]) hi = mid;
-        else lo = mid + 1;
-    }
-    double start = lo ? s->sun_cdf[lo - 1] : 0, w = s->sun_cdf[lo] - start;
-    while (w <= 0 && lo > 0) { /* rounding at the end: the last sun of positive weight */
-        lo--;
-        start = lo ? s->sun_cdf[lo - 1] : 0, w = s->sun_cdf[lo] - start;
-    }
-    double within = w > 0 ? (x - start) / w : 0;
-    *u = within < 0 ? 0 : within >= 1 ? 0x1.fffffffffffffp-1 : within;
+    int h = 0;
+    while (h < 23 && !(x < running_weight(s, suns->clock_hour_end[h]))) h++;
+    while (h > 0 && !(running_weight(s, suns->clock_hour_end[h]) >
+                      running_weight(s, suns->clock_hour_end[h - 1])))
+        h--; /* rounding at the end: the last hour of positive weight */
+    const uint32_t first = h ? suns->clock_hour_end[h - 1] : 0, end = suns->clock_hour_end[h];
+    const double group_start = running_weight(s, first), group = running_weight(s, end) - group_start;
+    double r = group > 0 ? (x - group_start) / group : 0;
+    *u = r < 0 ? 0 : r >= 1 ? 0x1.fffffffffffffp-1 : r;
+    /* the day within the hour */
+    uint32_t j = cdf_find(s->sun_cdf, first, end, group_start + *v * group, &within, &w);
+    *v = within;
     *inverse_probability = s->sun_weight_total / w;
-    return lo;
+    return suns->by_clock_hour[j];
 }
 
 /* Sun rays in a batch of size hemisphere directions: the setting's count, and
@@ -945,8 +984,8 @@ static void queue_batch(const pv_estimator *e, pv_worker_state *s, pv_packet *pa
     for (uint32_t k = 0; k < sun_rays; ++k) {
         double u, v, inverse_probability;
         pv_owen_sobol2(k, sun_seed, &u, &v);
-        /* u picks the sun and, rescaled, the ring within its disc */
-        uint32_t which = pick_sun(s, suns->count, &u, &inverse_probability);
+        /* (u, v) pick the sun and, rescaled, the ring and azimuth within its disc */
+        uint32_t which = pick_sun(suns, s, &u, &v, &inverse_probability);
         const double *sun = suns->directions + 3 * which;
         if (which != basis_of) {
             pv_basis(sun, st, sb);

@@ -58,7 +58,7 @@ struct pvacc_sky {
     pv_sun_set suns;
     double beam_direction[3], beam_irradiance;
     double *weather_sun_directions, *weather_sun_irradiance;
-    uint32_t *weather_sun_hours;
+    uint32_t *weather_sun_hours, *weather_sun_order;
     /* Weather period: per patch (and the ground, last), each hour's share of
      * the patch's cumulative radiance. */
     float *patch_shares;
@@ -586,6 +586,7 @@ void pvacc_sky_destroy(pvacc_sky *sky)
     free(sky->weather_sun_directions);
     free(sky->weather_sun_irradiance);
     free(sky->weather_sun_hours);
+    free(sky->weather_sun_order);
     free(sky->patch_shares);
     free(sky->open_nodes);
     free(sky->lower_nodes);
@@ -693,6 +694,22 @@ pvacc_status pvacc_sky_create_perez(pvacc_context *context, double sun_altitude_
     return finish(sky, out_sky);
 }
 
+/* The weather suns' order by clock hour (pv_sun_set.by_clock_hour): a
+ * counting sort of their hours mod 24 (the clock hour, as a period starts at
+ * a midnight), stable, so that each group keeps time order. */
+static int group_by_clock_hour(pvacc_sky *sky)
+{
+    pv_sun_set *suns = &sky->suns;
+    sky->weather_sun_order = malloc(suns->count * sizeof(uint32_t));
+    if (!sky->weather_sun_order) return 0;
+    uint32_t start[24] = {0};
+    for (uint32_t k = 0; k < suns->count; ++k) suns->clock_hour_end[suns->hours[k] % 24]++;
+    for (uint32_t h = 0, end = 0; h < 24; ++h) start[h] = end, end += suns->clock_hour_end[h], suns->clock_hour_end[h] = end;
+    for (uint32_t k = 0; k < suns->count; ++k) sky->weather_sun_order[start[suns->hours[k] % 24]++] = k;
+    suns->by_clock_hour = sky->weather_sun_order;
+    return 1;
+}
+
 pvacc_status pv_sky_adopt_cumulative(pvacc_context *context, float *map, uint32_t width, uint32_t height,
                                      uint32_t sun_count, double *sun_directions, double *sun_irradiance,
                                      uint32_t *sun_hours, float *patch_shares, uint32_t patch_count,
@@ -726,6 +743,12 @@ pvacc_status pv_sky_adopt_cumulative(pvacc_context *context, float *map, uint32_
     sky->suns.directions = sun_directions;
     sky->suns.irradiance = sun_irradiance;
     sky->suns.hours = sun_hours;
+    if (sun_count && !group_by_clock_hour(sky)) {
+        free(patch_shares);
+        pvacc_sky_destroy(sky);
+        *out_sky = NULL;
+        return pv_fail(context, PVACC_ERROR_OUT_OF_MEMORY, "weather sky: out of memory");
+    }
     sky->patch_shares = patch_shares;
     sky->patch_count = patch_count;
     sky->share_hours = share_hours;

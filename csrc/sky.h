@@ -31,6 +31,13 @@ typedef struct pv_sun_set {
     const double *irradiance; /* normal irradiance (radiance units x sr) */
     const uint32_t *hours;    /* weather: the sun's hour within the period; else NULL */
     double total;             /* sum of irradiance */
+    /* Weather: the suns grouped by the hour of the day (hours mod 24), each
+     * group in time order, group h ending before entry clock_hour_end[h]:
+     * a pair of stratified numbers then picks the clock hour and the day, so
+     * that a texel's sun rays spread over the year's sun path in two
+     * dimensions (NULL: the suns in their own order). */
+    const uint32_t *by_clock_hour;
+    uint32_t clock_hour_end[24];
 } pv_sun_set;
 
 /* Mean over the solar disc around unit s of max(0, n.d), counting only
