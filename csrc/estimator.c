@@ -1334,9 +1334,18 @@ static uint32_t allocate_sun_rays(const pv_estimator *e, const batch_stats *pilo
      * fewest directions.  (Preferring the last to the second once sent runs
      * next to a sun the bounds cannot prove clear to max_samples with one sun
      * ray per batch: tests/c/test_job.c.) */
+    /* A weather sky's thousands of suns are not tested one by one: a pilot
+     * whose few sun rays all fell on open sky saw no sun variance, yet the
+     * year's low suns may pass behind a chimney.  Its run keeps at least the
+     * fixed rule's sun rays (those in open sky cost no trace), so that it
+     * meets the shaded hours it could not know of: with 1 per batch a
+     * dwelling's roof missed them in 0.05 % of its texels at final, by up to
+     * 8 sigma (docs/tails_weather.md). */
+    const uint32_t least = pv_sky_suns(e->sky)->count > PV_CLEAR_SUNS ? rule : 1;
     uint32_t best = 0, closest = 0, nearest = rule;
     double best_cost = INFINITY, most_unseen = 0, fewest = INFINITY;
-    for (uint32_t k = 1; k <= 4 * rule; k += k < 4 ? 1 : k / 4) { /* 1 2 3 4 5 6 7 8 10 12 14 16 20 ... */
+    for (uint32_t k = least; k <= 4 * rule; k += k < 4 ? 1 : k / 4) { /* 1 2 3 4 5 6 7 8 10 12 14 16 20 ... */
+
         double r = (double)k / size;
         double directions = samples_needed(pilot, v_h + v_s / r, t2, r, floor_scale);
         if (directions > room) { /* out of reach within max_samples */
