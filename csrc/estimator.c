@@ -113,6 +113,9 @@ void pv_worker_state_free(pv_worker_state *state)
     free(state->tally_value);
     free(state->tile_shift);
     free(state->tile_values);
+    free(state->tile_tally_bin), free(state->tile_tally_value), free(state->tally_scratch);
+    state->tile_tally_bin = NULL, state->tile_tally_value = state->tally_scratch = NULL;
+    state->tile_tally_count = state->tile_tally_capacity = state->tally_scratch_bins = 0;
     state->sun_cdf = NULL, state->tally_bin = NULL, state->tally_value = NULL;
     state->tile_shift = state->tile_values = NULL;
     state->tile_capacity = 0;
@@ -1205,6 +1208,48 @@ static int joins_tile(const pv_worker_state *s, const pv_point_plan *plan, const
  * mean and spread from its paired batch values; own (may be NULL): the
  * point's statistics over its own samples alone (a reference's first size
  * per batch; a member's before the shift). */
+/* A tile reference's tallies (its records [t0, t1) from its first run,
+ * [t1, t2) from its extra run, w the extra samples' share): its own estimate
+ * weighs the runs (1 - w) and w, so do its records; the shift its members
+ * add, w (extra - first) per batch, becomes one (bin, value) pair per bin
+ * reached.  Returns 0 if a buffer cannot grow. */
+static int tile_tallies(const pv_estimator *e, pv_worker_state *s, size_t t0, size_t t1, size_t t2, double w)
+{
+    const size_t bins = (size_t)e->patch_count + 1 + pv_sky_suns(e->sky)->count;
+    if (s->tally_scratch_bins < bins) {
+        free(s->tally_scratch);
+        s->tally_scratch = calloc(bins, sizeof(double));
+        s->tally_scratch_bins = s->tally_scratch ? bins : 0;
+        if (!s->tally_scratch) return 0;
+    }
+    if (s->tile_tally_capacity < t2 - t0) { /* at most one pair per record */
+        uint32_t *b = realloc(s->tile_tally_bin, (t2 - t0) * sizeof *b);
+        if (b) s->tile_tally_bin = b;
+        double *v = realloc(s->tile_tally_value, (t2 - t0) * sizeof *v);
+        if (v) s->tile_tally_value = v;
+        if (!b || !v) return 0;
+        s->tile_tally_capacity = t2 - t0;
+    }
+    s->tile_tally_count = 0;
+    for (size_t k = t0; k < t2; ++k) {
+        const uint32_t bin = s->tally_bin[k];
+        const double value = s->tally_value[k], part = k < t1 ? -w * value : w * value;
+        if (s->tally_scratch[bin] == 0 && part != 0) s->tile_tally_bin[s->tile_tally_count++] = bin;
+        s->tally_scratch[bin] += part;
+        s->tally_value[k] = k < t1 ? (1 - w) * value : w * value;
+    }
+    size_t kept = 0; /* in the order first reached; a bin whose parts cancelled to 0 exactly is dropped */
+    for (size_t j = 0; j < s->tile_tally_count; ++j) {
+        const uint32_t bin = s->tile_tally_bin[j];
+        if (s->tally_scratch[bin] != 0) {
+            s->tile_tally_bin[kept] = bin, s->tile_tally_value[kept++] = s->tally_scratch[bin];
+            s->tally_scratch[bin] = 0;
+        }
+    }
+    s->tile_tally_count = kept;
+    return 1;
+}
+
 static int run_paired(const pv_estimator *e, pv_worker_state *s, pv_packet *packet, const pv_point_plan *plan,
                       uint64_t point_seed, uint32_t first, uint32_t count, uint32_t size, uint32_t sun,
                       uint32_t extra_sun, const double t[3], const double b[3], const double n[3],
@@ -1231,15 +1276,22 @@ static int run_paired(const pv_estimator *e, pv_worker_state *s, pv_packet *pack
         values = s->tile_values;
         const uint32_t extra_size = e->pair_factor * size;
         batch_stats extra;
+        const size_t t0 = s->tally_count;
         if (!run_batches(e, s, packet, point_seed, first, count, size, sun, t, b, n, origins, cancel, stats,
-                         values) ||
-            !run_batches(e, s, packet, point_seed, first + count, count, extra_size, extra_sun, t, b, n, origins,
+                         values))
+            return 0;
+        const size_t t1 = s->tally_count;
+        if (!run_batches(e, s, packet, point_seed, first + count, count, extra_size, extra_sun, t, b, n, origins,
                          cancel, &extra, s->tile_shift))
             return 0;
         if (own) *own = *stats;
         s->tile_reference_variance = count > 1 ? stats->m2 / (count - 1) * size : 0;
         /* its batch values over all its samples; the shift the others add */
         const double w = (double)extra_size / (size + extra_size);
+        if (s->tally_on && !tile_tallies(e, s, t0, t1, s->tally_count, w)) {
+            s->out_of_memory = 1;
+            return 0;
+        }
         for (uint32_t k = 0; k < count; ++k) {
             double all = values[k] + w * (s->tile_shift[k] - values[k]);
             s->tile_shift[k] = all - values[k];
@@ -1345,7 +1397,6 @@ static uint32_t allocate_sun_rays(const pv_estimator *e, const batch_stats *pilo
     uint32_t best = 0, closest = 0, nearest = rule;
     double best_cost = INFINITY, most_unseen = 0, fewest = INFINITY;
     for (uint32_t k = least; k <= 4 * rule; k += k < 4 ? 1 : k / 4) { /* 1 2 3 4 5 6 7 8 10 12 14 16 20 ... */
-
         double r = (double)k / size;
         double directions = samples_needed(pilot, v_h + v_s / r, t2, r, floor_scale);
         if (directions > room) { /* out of reach within max_samples */
@@ -1460,7 +1511,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
                        fabs(share_ratio - 1) <= PV_NEIGHBOUR_SHARE_TOLERANCE &&
                        s->neighbour_sun_clear == s->sun_clear && gap2 <= e->neighbourhood * e->neighbourhood;
     uint64_t traced = 0, pilot_traced = 0; /* samples drawn, pilot included; the pilot's */
-    int paired = e->pair_factor && plan->stream == 0 && !plan->fixed_samples && !e->tally && plan->tile_start != 2;
+    int paired = e->pair_factor && plan->stream == 0 && !plan->fixed_samples && plan->tile_start != 2;
     /* An adaptive tile's member takes its reference's run (no pilot of its
      * own) if it samples alike: the same suns proven clear, the same share
      * of the hemisphere within 10 % (a table of its own maps the shared
@@ -1487,6 +1538,8 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
             s->tile_members--;
             stats = member_own;
             tile_member = paired = 0, by_neighbour = 0, sizer = UINT64_MAX;
+        } else if (s->tally_on) { /* its tally: its own rays' and the tile's shift */
+            for (size_t j = 0; j < s->tile_tally_count; ++j) tally_push(s, s->tile_tally_bin[j], s->tile_tally_value[j]);
         }
     } else if (by_neighbour) {
         stats = s->neighbour;

@@ -167,6 +167,12 @@ typedef struct pv_worker_state {
     double tile_reference_variance, pair_paired_sum, pair_own_sum;
     double tile_normal[3];
     double *tile_shift;     /* tile_batches */
+    /* Weather skies' cell tallies: the tile's shift as (bin, value) pairs, one
+     * per bin its reference's rays reached (each member's tally adds them to
+     * its own rays'), gathered in a dense scratch row of every bin. */
+    uint32_t *tile_tally_bin;
+    double *tile_tally_value, *tally_scratch;
+    size_t tile_tally_count, tile_tally_capacity, tally_scratch_bins;
     double *tile_values;    /* PV_TILE_MEMBERS x tile_batches */
     double tile_weight[PV_TILE_MEMBERS];
     uint32_t tile_cell[PV_TILE_MEMBERS];

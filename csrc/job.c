@@ -1031,9 +1031,6 @@ pvacc_status pvacc_job_start(pvacc_job *job)
                            job->count);
         }
     }
-    if (job->estimator.pair_factor && job->tallies)
-        return pv_fail(job->context, PVACC_ERROR_INVALID_STATE,
-                       "paired tiles: not with cell tallies (a weather sky's hours need each point's own rays)");
     free(job->cov_excess);
     job->cov_excess = NULL;
     if (job->estimator.pair_factor &&

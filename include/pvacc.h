@@ -353,8 +353,8 @@ PVACC_API pvacc_status pvacc_job_get_stderr_pooling(const pvacc_job *job, uint64
 #define PVACC_MIN_BATCHES 4
 PVACC_API pvacc_status pvacc_job_set_batches(pvacc_job *job, uint32_t batches);
 
-/* Paired tiles, not with cell tallies: neighbours see nearly the same
- * scene, so most of their variance can be shared.  With
+/* Paired tiles: neighbours see nearly the same scene, so most of their
+ * variance can be shared.  With
  * reference_factor F > 0 the main pass groups the points of one normal that
  * lie within a few point spacings of each other (in chunks of 64 of the
  * job's order) into tiles.  A tile's reference, the point nearest its
@@ -374,8 +374,10 @@ PVACC_API pvacc_status pvacc_job_set_batches(pvacc_job *job, uint32_t batches);
  * chunk's first tile as without pairing; settings.max_samples caps that
  * run, so a reference may take up to (1 + F) x it); pvacc_job_set_cell_targets keeps
  * the covariance within each cell's target, pvacc_job_set_point_pairing
- * keeps chosen points on their own.  0, the default: every point on its
- * own.  Set before pvacc_job_start; results for a seed stay bitwise the
+ * keeps chosen points on their own.  With cell tallies (a weather sky,
+ * pvacc_job_enable_cell_tallies) a member's tally is its own rays' plus its
+ * tile's shift, bin by bin, so that each cell's row still sums to its mean.
+ * 0, the default: every point on its own.  Set before pvacc_job_start; results for a seed stay bitwise the
  * same on any thread count. */
 #define PVACC_MAX_PAIR_FACTOR 64
 PVACC_API pvacc_status pvacc_job_set_paired_tiles(pvacc_job *job, uint32_t reference_factor);

@@ -73,8 +73,8 @@ def build_parser():
                    help="share what neighbouring texels see alike: tiles of up to 16 texels whose centre "
                         "takes (1 + F) x the samples and whose others pair with it. Lower texel errors for the "
                         "rays, cell means held within their target, noise correlated within a tile. Default: "
-                        "4 under a quality preset, off with --samples or --weather; 0: off (README, Quality "
-                        "presets)")
+                        "4 under a quality preset (with --weather too), off with --samples; 0: off (README, "
+                        "Quality presets)")
     p.add_argument("--extreme-budget", type=float, default=None, metavar="B",
                    help="a cell's min and max cost at most B x its main pass (default: half, "
                         "pvacc.core.quality.EXTREME_BUDGET; 0: no cap, always 16x samples; README.md)")

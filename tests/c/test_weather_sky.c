@@ -486,6 +486,79 @@ static void tallies_are_deterministic(void **state)
     pvacc_sky_destroy(sky);
 }
 
+/* Paired tiles under a weather sky (an adaptive job): each member's tally
+ * adds its tile's shift, so every cell's tally row still sums to its mean
+ * Acc; bitwise the same on 1 and 2 threads; the well floor's mean within
+ * 4 sigma + 0.3 % of the f(w) quadrature, as without tiles. */
+static void paired_tiles_keep_tallies(void **state)
+{
+    (void)state;
+    pvacc_sky *sky = weather_sky(june_first, june_count, 0);
+    pvacc_weather_sky_info info;
+    ASSERT_OK(context, pvacc_sky_get_weather_info(sky, &info));
+    const double depth = 0.5;
+    pvacc_scene *scene = ref_well_scene(context, 1, 1, depth, 1, NULL);
+    enum { G = 16, N = G * G };
+    static double positions[3 * N], normals[3 * N];
+    static uint32_t cells[N];
+    for (int p = 0; p < N; ++p) {
+        positions[3 * p] = (p % G + 0.5) / G, positions[3 * p + 1] = (p / G + 0.5) / G, positions[3 * p + 2] = 0;
+        normals[3 * p] = 0, normals[3 * p + 1] = 0, normals[3 * p + 2] = 1;
+        cells[p] = (uint32_t)(p / (N / 2)); /* two halves of the floor */
+    }
+    pvacc_points points = {N, positions, normals, NULL, cells, NULL, 2};
+    double *t[3], mean[3][2], stderr_mean[3][2];
+    uint64_t samples[3] = {0, 0, 0};
+    for (int run = 0; run < 3; ++run) { /* paired on 1 and 2 threads, then on its own */
+        pvacc_settings settings;
+        pvacc_settings_init(&settings);
+        settings.target_stderr = 0.01;
+        settings.min_samples = 64;
+        settings.max_samples = 4096;
+        settings.seed = 9;
+        settings.threads = run == 0 ? 1 : 2;
+        pvacc_job *job;
+        ASSERT_OK(context, pvacc_job_create(context, scene, sky, &points, &settings, &job));
+        ASSERT_OK(context, pvacc_job_enable_cell_tallies(job));
+        ASSERT_OK(context, pvacc_job_set_paired_tiles(job, run < 2 ? 4 : 0));
+        ASSERT_OK(context, pvacc_job_run(job));
+        static double acc[N], acc_stderr[N], sf[N], sf_stderr[N];
+        static uint32_t point_samples[N];
+        ASSERT_OK(context, pvacc_job_get_point_results(job, acc, acc_stderr, sf, sf_stderr, point_samples));
+        for (int p = 0; p < N; ++p) samples[run] += point_samples[p];
+        t[run] = malloc(sizeof(double) * 2 * info.bin_count);
+        ASSERT_OK(context, pvacc_job_get_cell_tallies(job, t[run]));
+        pvacc_cell_result cell[2];
+        ASSERT_OK(context, pvacc_job_get_cell_results(job, cell));
+        for (int c = 0; c < 2; ++c) {
+            double sum = 0;
+            for (uint32_t b = 0; b < info.bin_count; ++b) sum += t[run][c * info.bin_count + b];
+            if (!(fabs(sum - cell[c].acc_mean) <= 1e-9))
+                fail_msg("cell %d: tallies sum to %.12f, its mean is %.12f", c, sum, cell[c].acc_mean);
+            mean[run][c] = cell[c].acc_mean, stderr_mean[run][c] = cell[c].acc_mean_stderr;
+        }
+        pvacc_job_destroy(job);
+    }
+    assert_memory_equal(t[0], t[1], sizeof(double) * 2 * info.bin_count);
+    assert_memory_equal(mean[0], mean[1], sizeof mean[0]);
+    printf("  paired tiles: %.0f samples a point, on its own %.0f\n", (double)samples[0] / N, (double)samples[2] / N);
+    if (!memcmp(mean[0], mean[2], sizeof mean[0])) fail_msg("the tiles did not pair: the same means as on its own");
+    /* the whole floor: the halves' mean (equal weights), its error from theirs (the halves' tiles are apart) */
+    floor_weight w = {depth, {0, 0, 1}};
+    double q = hourly_quadrature(june_first, june_count, &w, 0) / info.reference_wh_m2;
+    double m = 0.5 * (mean[0][0] + mean[0][1]);
+    double se = 0.5 * sqrt(stderr_mean[0][0] * stderr_mean[0][0] + stderr_mean[0][1] * stderr_mean[0][1]);
+    printf("  June, well floor c = %.2f, paired tiles: Acc %.5f +- %.5f  f(w) quadrature %.5f (%.2f sigma)\n", depth,
+           m, se, q, (m - q) / se);
+    if (!(fabs(m - q) <= 4 * se + 0.003 * q)) fail_msg("paired well: %.6f vs %.6f", m, q);
+    double m0 = 0.5 * (mean[2][0] + mean[2][1]);
+    double se0 = 0.5 * sqrt(stderr_mean[2][0] * stderr_mean[2][0] + stderr_mean[2][1] * stderr_mean[2][1]);
+    printf("  the same on its own: Acc %.5f +- %.5f (%.2f sigma)\n", m0, se0, (m0 - q) / se0);
+    free(t[0]), free(t[1]), free(t[2]);
+    pvacc_scene_destroy(scene);
+    pvacc_sky_destroy(sky);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -496,6 +569,7 @@ int main(void)
         cmocka_unit_test(sky_file_round_trip_and_refusals),
         cmocka_unit_test(well_floor_through_f),
         cmocka_unit_test(tallies_are_deterministic),
+        cmocka_unit_test(paired_tiles_keep_tallies),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }

@@ -116,8 +116,7 @@ def test_bake_options_take_paired_tiles():
     from pvacc.core.options import BakeOptions
     BakeOptions(samples=256, paired_tiles=4).validate()
     BakeOptions(quality="final", paired_tiles=4).validate()
-    with pytest.raises(ValueError, match="paired tiles 4: not with a weather file"):
-        BakeOptions(quality="final", paired_tiles=4, weather="x.epw").validate()
+    assert BakeOptions(quality="final", paired_tiles=4, weather="x.epw").pair_factor() == 4   # weather pairs too
     with pytest.raises(ValueError, match="paired tiles 65"):
         BakeOptions(samples=256, paired_tiles=65).validate()
     with pytest.raises(ValueError, match="paired tiles -2"):
@@ -125,8 +124,9 @@ def test_bake_options_take_paired_tiles():
 
 
 def test_paired_tiles_default_to_the_presets_only():
-    """The default (-1): quality.PAIR_FACTOR under an adaptive preset, off with a fixed count or a weather
-    file (whose hours need each texel's own rays); an explicit factor, 0 included, always stands."""
+    """The default (-1): quality.PAIR_FACTOR under an adaptive preset, one sky or a weather file's (a
+    member's cell tally adds its tile's shift), off with a fixed count; an explicit factor, 0 included,
+    always stands."""
     from pvacc.core.options import BakeOptions
     from pvacc.core.quality import PAIR_FACTOR
     assert PAIR_FACTOR == 4
@@ -135,4 +135,6 @@ def test_paired_tiles_default_to_the_presets_only():
     assert BakeOptions(quality="draft", paired_tiles=8).validate().pair_factor() == 8
     assert BakeOptions(samples=256).validate().pair_factor() == 0
     assert BakeOptions(samples=256, paired_tiles=2).validate().pair_factor() == 2
-    assert BakeOptions(quality="final", weather="x.epw").pair_factor() == 0
+    assert BakeOptions(quality="final", weather="x.epw").pair_factor() == PAIR_FACTOR
+    assert BakeOptions(quality="final", weather="x.epw", paired_tiles=0).pair_factor() == 0
+    assert BakeOptions(samples=256, weather="x.epw").pair_factor() == 0

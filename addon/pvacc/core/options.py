@@ -76,9 +76,6 @@ class BakeOptions:
             _integer("batches", self.batches, engine.MIN_BATCHES, 16, "0 = the default, 16")
         _integer("paired tiles", self.paired_tiles, -1, engine.MAX_PAIR_FACTOR,
                  "0 = off, -1 = the default: %d under a preset" % PAIR_FACTOR)
-        if self.paired_tiles > 0 and self.weather:
-            raise ValueError("paired tiles %d: not with a weather file (its hours need each texel's own rays)"
-                             % self.paired_tiles)
         _integer("max image side", self.max_image_side, MIN_IMAGE_SIDE, MAX_IMAGE_SIDE)
         if self.sun_beam and not (self.sun_beam_ratio > 0 and math.isfinite(self.sun_beam_ratio)):
             raise ValueError("sun beam ratio %r: must be a finite number > 0 (direct normal / diffuse "

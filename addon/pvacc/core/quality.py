@@ -49,18 +49,19 @@ DEFAULT_BATCHES = 16
 # the district's sample at final (stop 35), F = 2 / 8 traced 1.25x / 0.85x the
 # rays x error^2 of F = 4, but F = 8 let 2 % of the cells exceed their target
 # (by up to 6 %).  Noise is correlated within a tile: --paired-tiles 0 turns
-# them off.  Fixed sample counts keep one count per texel (no tiles) and
-# weather bakes need each texel's own rays.
+# them off.  Fixed sample counts keep one count per texel (no tiles).  Weather
+# bakes pair too: a member's cell tally adds its tile's shift bin by bin, so
+# the hours' split stays exact (docs/annual.md: 1.5-2x faster at the presets).
 PAIR_FACTOR = 4
 
 
-def pair_factor(requested, adaptive, weather):
+def pair_factor(requested, adaptive, weather=False):
     """The paired tiles' reference factor a bake runs with: requested when it
-    is >= 0 (0: off), else (-1, the default) PAIR_FACTOR for an adaptive preset
-    without a weather file and off otherwise."""
+    is >= 0 (0: off), else (-1, the default) PAIR_FACTOR for an adaptive
+    preset, under one sky or a weather file's, and off for fixed counts."""
     if requested >= 0:
         return int(requested)
-    return PAIR_FACTOR if adaptive and not weather else 0
+    return PAIR_FACTOR if adaptive else 0
 
 
 def batch_count(requested=0):
