@@ -29,18 +29,58 @@ EPW = os.path.join(ROOT, "tests", "data", "chicago.epw")
 CASES = [("dwelling", 0.02), ("calculator", 0.0005)]
 
 
-def one(fixture, texel, weather, samples, quality):
+def one(fixture, texel, weather, samples, quality, paired_tiles=-1):
     bpy.ops.wm.open_mainfile(filepath=os.path.join(ROOT, "blend_fixtures", fixture + ".blend"))
     if not hasattr(bpy.types.Scene, "pvacc"):
         pvacc.register()
     opts = BakeOptions(texel_size=texel, samples=samples, quality=quality, seed=7,
                        sky="uniform" if weather else "cie:12",
                        sun_beam=not weather, sun_beam_ratio=4.0, sun_altitude=40, sun_azimuth=200,
-                       weather=EPW if weather else "", albedo=0.2)
+                       weather=EPW if weather else "", albedo=0.2, paired_tiles=paired_tiles)
     t0 = time.perf_counter()
     report, _ = bake.run_sync(bpy.context, opts)
     seconds = time.perf_counter() - t0
     return seconds, report
+
+
+def preset_table(presets, repeat):
+    """The same scenes at each quality preset: what a user sees.  A preset
+    promises the same per-texel and per-cell error under any sky, so the
+    annual bake traces what the year's sky needs for that error; the one-sky
+    bake is shown with its paired tiles (the default) and without them (an
+    annual bake has none: its cell tallies need each texel's own rays)."""
+    lines = ["## At the same quality preset", "",
+             "Each bake at `--quality` (the per-texel and per-cell error targets of the preset, under either sky). "
+             "One sky: CIE 12 with a sun beam (DNI/DHI = 4), with paired tiles (the default) and with "
+             "`--paired-tiles 0`; annual: chicago.epw, the weather sky already in memory (its build is in the "
+             "table above).  Wall times are medians of %d interleaved runs; samples are hemisphere directions "
+             "per texel; sun rays in millions." % repeat, "",
+             "| scene | preset | one sky s | samples | sun rays | no tiles s | samples | sun rays | annual s "
+             "| samples | sun rays | annual / one sky | annual / no tiles |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    cache = tempfile.mkdtemp(prefix="pvacc_bench_cache_")
+    os.environ["PVACC_CACHE_DIR"] = cache
+    one(CASES[0][0], CASES[0][1], True, 16, "preview")   # builds the weather sky: the bakes below keep it
+    for fixture, texel in CASES:
+        for quality in presets:
+            runs = {"one": [], "plain": [], "annual": []}
+            last = {}
+            for _ in range(repeat):
+                for key, weather, tiles in (("one", False, -1), ("plain", False, 0), ("annual", True, -1)):
+                    s, r = one(fixture, texel, weather, 0, quality, tiles)
+                    runs[key].append(s)
+                    last[key] = r
+            med = {k: statistics.median(v) for k, v in runs.items()}
+            cols = []
+            for k in ("one", "plain", "annual"):
+                cols += ["%.2f" % med[k], "%.0f" % last[k]["samples"]["mean_per_point"],
+                         "%.1f" % (last[k]["rays"]["sun_rays"] / 1e6)]
+            lines.append("| %s | %s | %s | **%.2f** | %.2f |" % (
+                fixture, quality, " | ".join(cols), med["annual"] / med["one"], med["annual"] / med["plain"]))
+            print(lines[-1], flush=True)
+    bake.forget_weather_sky()
+    shutil.rmtree(cache, ignore_errors=True)
+    return lines + [""]
 
 
 def main():
@@ -49,6 +89,8 @@ def main():
     ap.add_argument("--out", default=os.path.join(ROOT, "docs"))
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--samples", type=int, default=256)
+    ap.add_argument("--presets", default="draft,preview,final",
+                    help="quality presets of the second table ('' skips it)")
     args = ap.parse_args(argv)
     lines = ["# Annual irradiation: cost against one sky (measured by `bench/annual.py`)", "",
              "Library %s.  Same texels, same sampling (%d directions per texel, 8 sun rays per batch), "
@@ -101,6 +143,9 @@ def main():
             fixture, cells, suns, ", ".join("%s %.2f MB" % (k, v / 1e6) for k, v in mem.items()),
             sum(mem.values()) / 1e6))
     lines += [""] + sum(([n, ""] for n in notes), [])
+    presets = [q for q in args.presets.split(",") if q]
+    if presets:
+        lines += preset_table(presets, args.repeat)
     text = "\n".join(lines) + "\n"
     print(text)
     os.makedirs(args.out, exist_ok=True)
