@@ -153,4 +153,5 @@ def main():
         f.write(text)
 
 
-main()
+if __name__ == "__main__":   # Blender runs -P scripts as __main__; importing this module bakes nothing
+    main()
