@@ -232,7 +232,7 @@ def main():
                     help="every run with paired tiles of reference factor F (default -1: the add-on's, "
                          "quality.PAIR_FACTOR; 0: off)")
     args = ap.parse_args()
-    args.factor = pair_factor(args.paired_tiles, adaptive=True, weather=False)
+    args.factor = pair_factor(args.paired_tiles, adaptive=True)
     ctx = engine.Context()
     samplers = ["cosine", "cosine-stratified", "sky-importance"]
     presets = args.presets.split(",")

@@ -835,6 +835,10 @@ static int build_sun_weights(const pv_estimator *e, pv_worker_state *s, const do
         total += suns->irradiance[k] * (bound > 0 ? fmin(bound, 1.0) : 0);
         s->sun_cdf[j] = total;
     }
+    for (int h = 0; h < 24 && suns->by_clock_hour; ++h) {
+        const uint32_t end = suns->clock_hour_end[h];
+        s->sun_hour_cdf[h] = end ? s->sun_cdf[end - 1] : 0;
+    }
     s->sun_weight_total = total;
     return 1;
 }
@@ -862,9 +866,6 @@ static uint32_t cdf_find(const double *cdf, uint32_t first, uint32_t end, double
     return lo;
 }
 
-/* The suns' weight before entry `end` of the pick's order. */
-static double running_weight(const pv_worker_state *s, uint32_t end) { return end ? s->sun_cdf[end - 1] : 0; }
-
 /* Picks a sun for (u, v) in [0, 1)^2 by its weight; returns its index, u
  * and v rescaled to [0, 1) within what they chose (the disc's ring and
  * azimuth draw on them), and total / weight.  Suns grouped by clock hour
@@ -885,18 +886,10 @@ static uint32_t pick_sun(const pv_sun_set *suns, const pv_worker_state *s, doubl
         *inverse_probability = s->sun_weight_total / w;
         return which;
     }
-    /* the hour: a group's running weight is its last sun's */
-    double x = *u * s->sun_weight_total;
-    int h = 0;
-    while (h < 23 && !(x < running_weight(s, suns->clock_hour_end[h]))) h++;
-    while (h > 0 && !(running_weight(s, suns->clock_hour_end[h]) >
-                      running_weight(s, suns->clock_hour_end[h - 1])))
-        h--; /* rounding at the end: the last hour of positive weight */
+    double group; /* the hour, by the groups' running weights; then the day within it */
+    const uint32_t h = cdf_find(s->sun_hour_cdf, 0, 24, *u * s->sun_weight_total, u, &group);
     const uint32_t first = h ? suns->clock_hour_end[h - 1] : 0, end = suns->clock_hour_end[h];
-    const double group_start = running_weight(s, first), group = running_weight(s, end) - group_start;
-    double r = group > 0 ? (x - group_start) / group : 0;
-    *u = r < 0 ? 0 : r >= 1 ? 0x1.fffffffffffffp-1 : r;
-    /* the day within the hour */
+    const double group_start = h ? s->sun_hour_cdf[h - 1] : 0;
     uint32_t j = cdf_find(s->sun_cdf, first, end, group_start + *v * group, &within, &w);
     *v = within;
     *inverse_probability = s->sun_weight_total / w;
@@ -1200,14 +1193,6 @@ static int joins_tile(const pv_worker_state *s, const pv_point_plan *plan, const
            !memcmp(n, s->tile_normal, sizeof s->tile_normal);
 }
 
-/* A point of a paired tile (pv_tile_finish, estimator.h): batches first ..
- * first + count - 1 of size directions and sun sun rays; the first point of
- * a tile (or one that cannot join it) starts a new one as its reference,
- * with pair_factor x size more per batch (extra_sun sun rays) under the next
- * count batch indices.  stats: the point's batches as run_batches gives them,
- * mean and spread from its paired batch values; own (may be NULL): the
- * point's statistics over its own samples alone (a reference's first size
- * per batch; a member's before the shift). */
 /* A tile reference's tallies (its records [t0, t1) from its first run,
  * [t1, t2) from its extra run, w the extra samples' share): its own estimate
  * weighs the runs (1 - w) and w, so do its records; the shift its members
@@ -1250,6 +1235,14 @@ static int tile_tallies(const pv_estimator *e, pv_worker_state *s, size_t t0, si
     return 1;
 }
 
+/* A point of a paired tile (pv_tile_finish, estimator.h): batches first ..
+ * first + count - 1 of size directions and sun sun rays; the first point of
+ * a tile (or one that cannot join it) starts a new one as its reference,
+ * with pair_factor x size more per batch (extra_sun sun rays) under the next
+ * count batch indices.  stats: the point's batches as run_batches gives them,
+ * mean and spread from its paired batch values; own (may be NULL): the
+ * point's statistics over its own samples alone (a reference's first size
+ * per batch; a member's before the shift). */
 static int run_paired(const pv_estimator *e, pv_worker_state *s, pv_packet *packet, const pv_point_plan *plan,
                       uint64_t point_seed, uint32_t first, uint32_t count, uint32_t size, uint32_t sun,
                       uint32_t extra_sun, const double t[3], const double b[3], const double n[3],

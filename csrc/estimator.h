@@ -104,6 +104,7 @@ typedef struct pv_worker_state {
     double *sun_cdf;
     uint32_t sun_cdf_capacity;
     double sun_weight_total;
+    double sun_hour_cdf[24]; /* suns grouped by clock hour: the running weight at each group's end */
     /* Tallies of the point being estimated: (bin, value) of each unoccluded
      * ray of the run that gives the estimate. */
     int tally_on;

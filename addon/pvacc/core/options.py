@@ -57,7 +57,7 @@ class BakeOptions:
     def pair_factor(self):
         """The paired tiles' reference factor this bake runs with (0: none;
         quality.pair_factor)."""
-        return pair_factor(self.paired_tiles, self.samples == 0, bool(self.weather))
+        return pair_factor(self.paired_tiles, self.samples == 0)
 
     def validate(self):
         """Checks every value before any work starts; raises ValueError naming it.

@@ -55,7 +55,7 @@ DEFAULT_BATCHES = 16
 PAIR_FACTOR = 4
 
 
-def pair_factor(requested, adaptive, weather=False):
+def pair_factor(requested, adaptive):
     """The paired tiles' reference factor a bake runs with: requested when it
     is >= 0 (0: off), else (-1, the default) PAIR_FACTOR for an adaptive
     preset, under one sky or a weather file's, and off for fixed counts."""
