@@ -88,21 +88,24 @@ static void packet_add(pv_packet *packet, const float origin[3], const double d[
     packet->value[k] = value;
 }
 
-static void tally_push(pv_worker_state *s, uint32_t bin, double value)
+static void tally_push(pv_worker_state *s, uint32_t bin, double value, uint32_t batch)
 {
     if (s->tally_count == s->tally_capacity) {
         size_t capacity = s->tally_capacity ? 2 * s->tally_capacity : 1024;
         uint32_t *bins = realloc(s->tally_bin, capacity * sizeof *bins);
         if (bins) s->tally_bin = bins;
+        uint32_t *batches = realloc(s->tally_batch, capacity * sizeof *batches);
+        if (batches) s->tally_batch = batches;
         double *values = realloc(s->tally_value, capacity * sizeof *values);
         if (values) s->tally_value = values;
-        if (!bins || !values) {
+        if (!bins || !batches || !values) {
             s->out_of_memory = 1;
             return;
         }
         s->tally_capacity = capacity;
     }
     s->tally_bin[s->tally_count] = bin;
+    s->tally_batch[s->tally_count] = batch;
     s->tally_value[s->tally_count++] = value;
 }
 
@@ -110,13 +113,16 @@ void pv_worker_state_free(pv_worker_state *state)
 {
     free(state->sun_cdf);
     free(state->tally_bin);
+    free(state->tally_batch);
     free(state->tally_value);
     free(state->tile_shift);
     free(state->tile_values);
     free(state->tile_tally_bin), free(state->tile_tally_value), free(state->tally_scratch);
     state->tile_tally_bin = NULL, state->tile_tally_value = state->tally_scratch = NULL;
-    state->tile_tally_count = state->tile_tally_capacity = state->tally_scratch_bins = 0;
-    state->sun_cdf = NULL, state->tally_bin = NULL, state->tally_value = NULL;
+    free(state->tile_record_bin), free(state->tile_record_batch), free(state->tile_record_value);
+    state->tile_record_bin = state->tile_record_batch = NULL, state->tile_record_value = NULL;
+    state->tile_tally_count = state->tile_tally_capacity = state->tally_scratch_bins = state->tile_record_count = 0;
+    state->sun_cdf = NULL, state->tally_bin = state->tally_batch = NULL, state->tally_value = NULL;
     state->tile_shift = state->tile_values = NULL;
     state->tile_capacity = 0;
 }
@@ -137,7 +143,7 @@ static void packet_flush(const pv_estimator *e, pv_worker_state *s, pv_packet *p
             sums[packet->slot[k]] += packet->value[k];
             if (packet->uncertain_slot[k] != NO_SLOT) sums[packet->uncertain_slot[k]] += packet->value[k];
             if (packet->sun_slot[k] != NO_SLOT) sums[packet->sun_slot[k]] += packet->value[k];
-            if (s->tally_on) tally_push(s, packet->bin[k], packet->value[k]);
+            if (s->tally_on) tally_push(s, packet->bin[k], packet->value[k], s->tally_batch_base + packet->slot[k]);
         }
         packet->valid[k] = 0;
     }
@@ -1074,6 +1080,7 @@ static int run_batches(const pv_estimator *e, pv_worker_state *s, pv_packet *pac
     for (uint32_t group = 0; group < count; group += PV_GROUP) {
         if (atomic_load_explicit(cancel, memory_order_relaxed)) return 0;
         uint32_t in_group = count - group < PV_GROUP ? count - group : PV_GROUP;
+        s->tally_batch_base = first + group; /* the batch of a record: this plus its slot */
         double sums[SUM_SLOTS] = {0};
         double unblocked[2] = {0, 0};
         for (uint32_t k = 0; k < in_group; ++k)
@@ -1129,12 +1136,41 @@ static void batch_spread(const double *x, uint32_t n, double *mean, double *m2)
     }
 }
 
+/* The covariance part of the variance of the weighted sum of members
+ * first .. members - 1 of the tile that are in cell c, when they ran
+ * different numbers of the tile's batches: per pair, the means over k_i and
+ * k_j batches share the first K = min(k_i, k_j), so that their covariance is
+ * K c_ij / (k_i k_j), c_ij the covariance of one batch's values estimated
+ * over those K. */
+static double uneven_covariance(const pv_worker_state *s, uint32_t first, uint32_t members, uint32_t c)
+{
+    const uint32_t stride = s->tile_batches;
+    double excess = 0;
+    for (uint32_t i = first; i < members; ++i) {
+        if (s->tile_cell[i] != c) continue;
+        for (uint32_t j = i + 1; j < members; ++j) {
+            const uint32_t ki = s->tile_count[i], kj = s->tile_count[j], shared = ki < kj ? ki : kj;
+            if (s->tile_cell[j] != c || shared < 2) continue;
+            const double *xi = s->tile_values + (size_t)i * stride, *xj = s->tile_values + (size_t)j * stride;
+            double mi = 0, mj = 0, sum = 0;
+            for (uint32_t k = 0; k < shared; ++k) mi += xi[k], mj += xj[k];
+            mi /= shared, mj /= shared;
+            for (uint32_t k = 0; k < shared; ++k) sum += (xi[k] - mi) * (xj[k] - mj);
+            excess += 2 * s->tile_weight[i] * s->tile_weight[j] * sum / (shared - 1) * shared / ((double)ki * kj);
+        }
+    }
+    return excess;
+}
+
 void pv_tile_finish(pv_worker_state *s)
 {
     if (!s->tile_valid) return;
     s->tile_valid = 0;
+    s->tile_last_valid = 0;
     const uint32_t members = s->tile_members, count = s->tile_batches;
     if (members < 2 || count < 2) return;
+    int uneven = 0;
+    for (uint32_t i = 0; i < members; ++i) uneven |= s->tile_count[i] != count;
     int done[PV_TILE_MEMBERS] = {0};
     for (uint32_t a = 0; a < members; ++a) {
         if (done[a]) continue;
@@ -1150,6 +1186,11 @@ void pv_tile_finish(pv_worker_state *s)
             own += s->tile_weight[i] * s->tile_weight[i] * m2i;
         }
         if (in_cell < 2) continue;
+        if (uneven) {
+            s->excess_index[s->excess_count] = s->tile_index[a];
+            s->excess_value[s->excess_count++] = uneven_covariance(s, a, members, s->tile_cell[a]);
+            continue;
+        }
         for (uint32_t k = 0; k < count; ++k) {
             double sum = 0;
             for (uint32_t i = a; i < members; ++i)
@@ -1193,12 +1234,15 @@ static int joins_tile(const pv_worker_state *s, const pv_point_plan *plan, const
            !memcmp(n, s->tile_normal, sizeof s->tile_normal);
 }
 
-/* A tile reference's tallies (its records [t0, t1) from its first run,
- * [t1, t2) from its extra run, w the extra samples' share): its own estimate
- * weighs the runs (1 - w) and w, so do its records; the shift its members
- * add, w (extra - first) per batch, becomes one (bin, value) pair per bin
- * reached.  Returns 0 if a buffer cannot grow. */
-static int tile_tallies(const pv_estimator *e, pv_worker_state *s, size_t t0, size_t t1, size_t t2, double w)
+/* A tile reference's tallies (its records [t0, t1) from its first run of
+ * batches first .., [t1, t2) from its extra run of batches first + count ..,
+ * w the extra samples' share): its own estimate weighs the runs (1 - w) and
+ * w, so do its records; the shift its members add, w (extra - first) per
+ * batch, becomes one (bin, value) pair per bin reached, and is kept record by
+ * record with its batch for members that run only the first batches
+ * (member_tallies).  Returns 0 if a buffer cannot grow. */
+static int tile_tallies(const pv_estimator *e, pv_worker_state *s, size_t t0, size_t t1, size_t t2, double w,
+                        uint32_t first, uint32_t count)
 {
     const size_t bins = (size_t)e->patch_count + 1 + pv_sky_suns(e->sky)->count;
     if (s->tally_scratch_bins < bins) {
@@ -1212,13 +1256,24 @@ static int tile_tallies(const pv_estimator *e, pv_worker_state *s, size_t t0, si
         if (b) s->tile_tally_bin = b;
         double *v = realloc(s->tile_tally_value, (t2 - t0) * sizeof *v);
         if (v) s->tile_tally_value = v;
-        if (!b || !v) return 0;
+        uint32_t *rb = realloc(s->tile_record_bin, (t2 - t0) * sizeof *rb);
+        if (rb) s->tile_record_bin = rb;
+        uint32_t *rk = realloc(s->tile_record_batch, (t2 - t0) * sizeof *rk);
+        if (rk) s->tile_record_batch = rk;
+        double *rv = realloc(s->tile_record_value, (t2 - t0) * sizeof *rv);
+        if (rv) s->tile_record_value = rv;
+        if (!b || !v || !rb || !rk || !rv) return 0;
         s->tile_tally_capacity = t2 - t0;
     }
-    s->tile_tally_count = 0;
+    s->tile_tally_count = s->tile_record_count = 0;
     for (size_t k = t0; k < t2; ++k) {
         const uint32_t bin = s->tally_bin[k];
         const double value = s->tally_value[k], part = k < t1 ? -w * value : w * value;
+        if (part != 0) {
+            const size_t r = s->tile_record_count++;
+            s->tile_record_bin[r] = bin, s->tile_record_value[r] = part;
+            s->tile_record_batch[r] = s->tally_batch[k] - first - (k < t1 ? 0 : count);
+        }
         if (s->tally_scratch[bin] == 0 && part != 0) s->tile_tally_bin[s->tile_tally_count++] = bin;
         s->tally_scratch[bin] += part;
         s->tally_value[k] = k < t1 ? (1 - w) * value : w * value;
@@ -1235,8 +1290,31 @@ static int tile_tallies(const pv_estimator *e, pv_worker_state *s, size_t t0, si
     return 1;
 }
 
+/* A member's share of the tile's shift in its tally: the whole shift's
+ * pairs, or for a member that ran only the first `count` batches, the
+ * records of those batches gathered per bin. */
+static void member_tallies(pv_worker_state *s, uint32_t count)
+{
+    if (count >= s->tile_batches) {
+        for (size_t j = 0; j < s->tile_tally_count; ++j) tally_push(s, s->tile_tally_bin[j], s->tile_tally_value[j], 0);
+        return;
+    }
+    const size_t start = s->tally_count;
+    for (size_t r = 0; r < s->tile_record_count; ++r) {
+        if (s->tile_record_batch[r] >= count) continue;
+        const uint32_t bin = s->tile_record_bin[r];
+        if (s->tally_scratch[bin] == 0) tally_push(s, bin, 0, 0); /* the bin's pair, summed below */
+        s->tally_scratch[bin] += s->tile_record_value[r];
+    }
+    for (size_t j = start; j < s->tally_count; ++j) {
+        s->tally_value[j] = s->tally_scratch[s->tally_bin[j]];
+        s->tally_scratch[s->tally_bin[j]] = 0;
+    }
+}
+
 /* A point of a paired tile (pv_tile_finish, estimator.h): batches first ..
- * first + count - 1 of size directions and sun sun rays; the first point of
+ * first + count - 1 of size directions and sun sun rays (a member: the
+ * tile's first count batches); the first point of
  * a tile (or one that cannot join it) starts a new one as its reference,
  * with pair_factor x size more per batch (extra_sun sun rays) under the next
  * count batch indices.  stats: the point's batches as run_batches gives them,
@@ -1253,11 +1331,11 @@ static int run_paired(const pv_estimator *e, pv_worker_state *s, pv_packet *pack
         s->out_of_memory = 1;
         return 0;
     }
-    const int member = joins_tile(s, plan, n) && s->tile_batches == count && s->tile_size == size &&
+    const int member = joins_tile(s, plan, n) && count <= s->tile_batches && s->tile_size == size &&
                        s->tile_first == first && s->tile_sun == sun;
     double *values;
     if (member) {
-        values = s->tile_values + (size_t)s->tile_members * count;
+        values = s->tile_values + (size_t)s->tile_members * s->tile_batches;
         if (!run_batches(e, s, packet, s->tile_seed, first, count, size, sun, t, b, n, origins, cancel, stats,
                          values))
             return 0;
@@ -1281,7 +1359,7 @@ static int run_paired(const pv_estimator *e, pv_worker_state *s, pv_packet *pack
         s->tile_reference_variance = count > 1 ? stats->m2 / (count - 1) * size : 0;
         /* its batch values over all its samples; the shift the others add */
         const double w = (double)extra_size / (size + extra_size);
-        if (s->tally_on && !tile_tallies(e, s, t0, t1, s->tally_count, w)) {
+        if (s->tally_on && !tile_tallies(e, s, t0, t1, s->tally_count, w, first, count)) {
             s->out_of_memory = 1;
             return 0;
         }
@@ -1312,6 +1390,7 @@ static int run_paired(const pv_estimator *e, pv_worker_state *s, pv_packet *pack
     }
     const uint32_t m = s->tile_members++;
     s->tile_weight[m] = plan->weight, s->tile_cell[m] = plan->cell, s->tile_index[m] = plan->index;
+    s->tile_count[m] = count;
     return 1;
 }
 
@@ -1516,8 +1595,25 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     uint64_t sizer = tile_member ? s->tile_index[0] : by_neighbour ? s->neighbour_index : UINT64_MAX;
     batch_stats member_own; /* a member's own batches, before the shift: its rare-event terms */
     if (tile_member) {
-        if (!run_paired(e, s, &packet, plan, point_seed, s->tile_first, s->tile_batches, s->tile_size, s->tile_sun,
-                        0, t, b, n, &origins, cancel, &stats, &member_own, &traced))
+        /* The reference sized the tile's run for its members as the tiles
+         * before paired; each member after the first runs only as many of
+         * its batches as the member before it needed (its paired variance
+         * and rare-event floors, at the tile's batch size): a tile's run is
+         * one point's guess, and its neighbours along the tile know better.
+         * The count owes nothing to this member's own samples, so its
+         * estimate stays unbiased.  Measured at final: 0.71x the samples per
+         * texel on the calculator, 0.87x on the dwelling (docs/performance.md). */
+        uint32_t count = s->tile_batches;
+        if (s->tile_last_valid) {
+            const batch_stats *last = &s->tile_last;
+            const double v = last->m2 / (last->count - 1) * last->size;
+            const double needed = samples_needed(last, v, target_stderr * target_stderr,
+                                                 (double)last->sun_rays / last->size, 1.0);
+            const double batches = fmax(e->batches, ceil(needed / s->tile_size));
+            if (batches < count) count = (uint32_t)batches, sizer = s->tile_last_index;
+        }
+        if (!run_paired(e, s, &packet, plan, point_seed, s->tile_first, count, s->tile_size, s->tile_sun, 0, t, b,
+                        n, &origins, cancel, &stats, &member_own, &traced))
             return 0;
         if (error_bar(e, &stats, &member_own).stderr_acc > PV_MEMBER_FALLBACK * target_stderr &&
             (double)e->max_samples - (double)traced >= (double)e->batches * e->batch_size) {
@@ -1531,8 +1627,9 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
             s->tile_members--;
             stats = member_own;
             tile_member = paired = 0, by_neighbour = 0, sizer = UINT64_MAX;
-        } else if (s->tally_on) { /* its tally: its own rays' and the tile's shift */
-            for (size_t j = 0; j < s->tile_tally_count; ++j) tally_push(s, s->tile_tally_bin[j], s->tile_tally_value[j]);
+        } else {
+            s->tile_last = stats, s->tile_last_valid = stats.count > 1, s->tile_last_index = plan->index;
+            if (s->tally_on) member_tallies(s, count); /* its tally: its own rays' and its batches' shift */
         }
     } else if (by_neighbour) {
         stats = s->neighbour;

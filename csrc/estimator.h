@@ -109,8 +109,10 @@ typedef struct pv_worker_state {
      * ray of the run that gives the estimate. */
     int tally_on;
     uint32_t *tally_bin;
+    uint32_t *tally_batch;      /* the batch index of each record */
     double *tally_value;
     size_t tally_count, tally_capacity;
+    uint32_t tally_batch_base;  /* the first batch index of the group being traced */
     int out_of_memory;         /* a buffer above could not grow: the job fails */
     /* The open sky of the point being estimated (estimator->bounds). */
     uint64_t closed[PV_OPEN_RINGS];  /* cells a ray may be blocked in */
@@ -174,8 +176,19 @@ typedef struct pv_worker_state {
     uint32_t *tile_tally_bin;
     double *tile_tally_value, *tally_scratch;
     size_t tile_tally_count, tile_tally_capacity, tally_scratch_bins;
+    /* and record by record, with the batch (0 .. tile_batches - 1) of each:
+     * a member that runs only the first batches adds only theirs */
+    uint32_t *tile_record_bin, *tile_record_batch;
+    double *tile_record_value;
+    size_t tile_record_count;
     double *tile_values;    /* PV_TILE_MEMBERS x tile_batches */
+    /* The tile's last member's paired run: it sizes how many of the tile's
+     * batches the next member runs (adaptive tiles). */
+    int tile_last_valid;
+    batch_stats tile_last;
+    uint64_t tile_last_index;
     double tile_weight[PV_TILE_MEMBERS];
+    uint32_t tile_count[PV_TILE_MEMBERS]; /* the batches each ran: an adaptive member may run the first ones only */
     uint32_t tile_cell[PV_TILE_MEMBERS];
     uint64_t tile_index[PV_TILE_MEMBERS];
     /* what pv_tile_finish found: per cell of the tile with two or more
