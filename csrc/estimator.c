@@ -112,6 +112,14 @@ static void tally_push(pv_worker_state *s, uint32_t bin, double value, uint32_t 
 void pv_worker_state_free(pv_worker_state *state)
 {
     free(state->sun_cdf);
+    free(state->sun_weight), free(state->sun_exact_part), free(state->sun_sectors);
+    free(state->sun_ring_lo), free(state->sun_ring_hi);
+    free(state->exact_suns), free(state->exact_sun_value);
+    free(state->exact_out_cell), free(state->exact_out_bin), free(state->exact_out_value);
+    state->sun_weight = state->sun_exact_part = state->exact_sun_value = state->exact_out_value = NULL;
+    state->sun_sectors = NULL, state->sun_ring_lo = state->sun_ring_hi = NULL;
+    state->exact_suns = state->exact_out_cell = state->exact_out_bin = NULL;
+    state->exact_out_count = state->exact_out_capacity = 0, state->sun_cdf_capacity = 0;
     free(state->tally_bin);
     free(state->tally_batch);
     free(state->tally_value);
@@ -654,6 +662,7 @@ static void classify_point(const pv_estimator *e, pv_worker_state *s, const doub
             0.5 * origins->height - off_plane >= s->open_clearance)
             return;
     }
+    s->classification_serial++; /* a new one: the suns split anew */
     s->any_open = s->use_fine = 0;
     s->exact_value = 0;
     s->share = 1;
@@ -819,27 +828,52 @@ static double open_accessibility(const pv_estimator *e, const double n[3])
 
 /* The suns' sampling weights for normal n: irradiance times an upper bound of
  * max(0, n.d) over the disc, so that every sun that can light the face has a
- * positive probability.  Returns 0 if the buffer cannot grow. */
+ * positive probability; with their running sums (all sampled, until
+ * split_suns says otherwise) and each one's light were its disc open.
+ * Returns 0 if a buffer cannot grow. */
 static int build_sun_weights(const pv_estimator *e, pv_worker_state *s, const double n[3])
 {
     const pv_sun_set *suns = pv_sky_suns(e->sky);
+    pv_exact_suns_flush(e, s); /* the points before had the last normal's exact suns */
     s->sun_weight_total = 0;
+    s->sun_exact = 0, s->sun_share = 1, s->exact_sun_count = 0;
+    s->split_stale = 1, s->sun_spans_valid = 0;
     if (!suns->count) return 1;
     if (s->sun_cdf_capacity < suns->count) {
-        double *cdf = realloc(s->sun_cdf, suns->count * sizeof *cdf);
-        if (!cdf) return 0;
-        s->sun_cdf = cdf;
+        const size_t c = suns->count;
+        double *cdf = realloc(s->sun_cdf, c * sizeof *cdf);
+        if (cdf) s->sun_cdf = cdf;
+        double *weight = realloc(s->sun_weight, c * sizeof *weight);
+        if (weight) s->sun_weight = weight;
+        double *part = realloc(s->sun_exact_part, c * sizeof *part);
+        if (part) s->sun_exact_part = part;
+        double *value = realloc(s->exact_sun_value, c * sizeof *value);
+        if (value) s->exact_sun_value = value;
+        uint32_t *exact = realloc(s->exact_suns, c * sizeof *exact);
+        if (exact) s->exact_suns = exact;
+        uint8_t *lo = realloc(s->sun_ring_lo, c), *hi = realloc(s->sun_ring_hi, c);
+        if (lo) s->sun_ring_lo = lo;
+        if (hi) s->sun_ring_hi = hi;
+        uint64_t *sectors = realloc(s->sun_sectors, c * sizeof *sectors);
+        if (sectors) s->sun_sectors = sectors;
+        if (!cdf || !weight || !part || !value || !exact || !lo || !hi || !sectors) return 0;
         s->sun_cdf_capacity = suns->count;
     }
     const double margin = sin(PV_SUN_HALF_ANGLE) + 1e-9;
+    const int split = suns->count > PV_CLEAR_SUNS && e->bounds;
     double total = 0;
     for (uint32_t j = 0; j < suns->count; ++j) { /* in the pick's order: by clock hour, if grouped */
         const uint32_t k = suns->by_clock_hour ? suns->by_clock_hour[j] : j;
         const double *d = suns->directions + 3 * k;
         double bound = n[0] * d[0] + n[1] * d[1] + n[2] * d[2] + margin;
         if (d[2] <= -margin) bound = 0; /* wholly below the horizon */
-        total += suns->irradiance[k] * (bound > 0 ? fmin(bound, 1.0) : 0);
+        const double w = suns->irradiance[k] * (bound > 0 ? fmin(bound, 1.0) : 0);
+        total += w;
+        s->sun_weight[j] = w;
         s->sun_cdf[j] = total;
+        s->sun_exact_part[j] = split && w > 0 && disc_clear(d, n)
+                                   ? suns->irradiance[k] * pv_sun_disc_cosine(d, n) * e->inverse_reference
+                                   : 0;
     }
     for (int h = 0; h < 24 && suns->by_clock_hour; ++h) {
         const uint32_t end = suns->clock_hour_end[h];
@@ -847,6 +881,108 @@ static int build_sun_weights(const pv_estimator *e, pv_worker_state *s, const do
     }
     s->sun_weight_total = total;
     return 1;
+}
+
+/* The fine cells each sun's disc can touch, in the point's frame (t, b, n),
+ * for the suns that may be exact: the rings of u = sin^2 of its angle from
+ * the normal +- the disc's radius, and the sectors of its two edges across
+ * (a disc within a few degrees of the normal: every sector).  The radius is
+ * widened by far more than rounding, so that no direction of the disc falls
+ * in a cell left out (open_towards sorts the disc's rays alike). */
+static void build_sun_spans(const pv_estimator *e, pv_worker_state *s, const double t[3], const double b[3],
+                            const double n[3])
+{
+    enum { R = PV_OPEN_RINGS };
+    const pv_sun_set *suns = pv_sky_suns(e->sky);
+    const double alpha = PV_SUN_HALF_ANGLE + 1e-6, sin_alpha = sin(alpha), cos_alpha = cos(alpha);
+    for (uint32_t j = 0; j < suns->count; ++j) {
+        if (!(s->sun_exact_part[j] > 0)) continue;
+        const uint32_t k = suns->by_clock_hour ? suns->by_clock_hour[j] : j;
+        const double *d = suns->directions + 3 * k;
+        const double x = d[0] * t[0] + d[1] * t[1] + d[2] * t[2], y = d[0] * b[0] + d[1] * b[1] + d[2] * b[2];
+        const double z = d[0] * n[0] + d[1] * n[1] + d[2] * n[2], r = sqrt(x * x + y * y);
+        const double low = r * cos_alpha - z * sin_alpha, high = r * cos_alpha + z * sin_alpha; /* sin(theta -+ alpha) */
+        const int lo = low > 0 ? (int)(low * low * R) : 0, hi = high < 1 ? (int)(high * high * R) : R - 1;
+        s->sun_ring_lo[j] = (uint8_t)(lo < R ? lo : R - 1);
+        s->sun_ring_hi[j] = (uint8_t)(hi < R ? hi : R - 1);
+        const double across = r > 0 ? sin_alpha / r : 2; /* sin of the disc's half width in azimuth */
+        if (across > 0.04) { /* wider than half a sector (2.8 degrees): any sector */
+            s->sun_sectors[j] = ~0ull;
+            continue;
+        }
+        const double along = sqrt(1 - across * across);
+        const int first = pv_open_grid_sector(e->grid, x * along + y * across, y * along - x * across);
+        const int last = pv_open_grid_sector(e->grid, x * along - y * across, y * along + x * across);
+        s->sun_sectors[j] = (1ull << first) | (1ull << last); /* the same or neighbours: the disc is narrower */
+    }
+    s->sun_spans_valid = 1;
+}
+
+/* The exact suns' tallies gathered for the points so far (exact_pending, the
+ * sum of their weights) as records for the job's cells. */
+void pv_exact_suns_flush(const pv_estimator *e, pv_worker_state *s)
+{
+    if (!(s->exact_pending > 0)) return;
+    const size_t need = s->exact_out_count + s->exact_sun_count;
+    if (need > s->exact_out_capacity) {
+        size_t capacity = need > 2 * s->exact_out_capacity ? need : 2 * s->exact_out_capacity;
+        uint32_t *cell = realloc(s->exact_out_cell, capacity * sizeof *cell);
+        if (cell) s->exact_out_cell = cell;
+        uint32_t *bin = realloc(s->exact_out_bin, capacity * sizeof *bin);
+        if (bin) s->exact_out_bin = bin;
+        double *value = realloc(s->exact_out_value, capacity * sizeof *value);
+        if (value) s->exact_out_value = value;
+        if (!cell || !bin || !value) {
+            s->out_of_memory = 1;
+            return;
+        }
+        s->exact_out_capacity = capacity;
+    }
+    for (uint32_t m = 0; m < s->exact_sun_count; ++m) {
+        const size_t r = s->exact_out_count++;
+        s->exact_out_cell[r] = s->exact_pending_cell;
+        s->exact_out_bin[r] = e->patch_count + 1 + s->exact_suns[m];
+        s->exact_out_value[r] = s->exact_pending * s->exact_sun_value[m];
+    }
+    s->exact_pending = 0;
+}
+
+/* After a classification (and a new normal): the suns whose discs lie wholly
+ * in open cells are exact, their light known (sun_exact); the pick samples
+ * only the others, by their weights.  A year's suns that the bounds prove
+ * open need no ray and add no variance: only the suns the occluders may
+ * reach are sampled, as densely as all of them were. */
+static void split_suns(const pv_estimator *e, pv_worker_state *s, const double t[3], const double b[3],
+                       const double n[3])
+{
+    const pv_sun_set *suns = pv_sky_suns(e->sky);
+    if (suns->count <= PV_CLEAR_SUNS || !e->bounds) return;
+    if (s->tally_on) pv_exact_suns_flush(e, s); /* the split the pending points had ends here */
+    if (s->any_open && !s->sun_spans_valid) build_sun_spans(e, s, t, b, n);
+    double total = 0, all = 0, exact = 0;
+    s->exact_sun_count = 0;
+    for (uint32_t j = 0; j < suns->count; ++j) {
+        double w = s->sun_weight[j];
+        all += w;
+        if (s->any_open && s->sun_exact_part[j] > 0) {
+            uint64_t touched = 0;
+            for (int i = s->sun_ring_lo[j]; i <= s->sun_ring_hi[j]; ++i) touched |= s->closed[i] & s->sun_sectors[j];
+            if (!touched) {
+                exact += s->sun_exact_part[j], w = 0;
+                s->exact_suns[s->exact_sun_count] = suns->by_clock_hour ? suns->by_clock_hour[j] : j;
+                s->exact_sun_value[s->exact_sun_count++] = s->sun_exact_part[j];
+            }
+        }
+        total += w;
+        s->sun_cdf[j] = total;
+    }
+    for (int h = 0; h < 24 && suns->by_clock_hour; ++h) {
+        const uint32_t end = suns->clock_hour_end[h];
+        s->sun_hour_cdf[h] = end ? s->sun_cdf[end - 1] : 0;
+    }
+    s->sun_weight_total = total;
+    s->sun_exact = exact;
+    s->sun_share = all > 0 ? total / all : 1;
 }
 
 /* The entry of cdf[first .. end) (end > first, running weights) where x
@@ -1379,7 +1515,7 @@ static int run_paired(const pv_estimator *e, pv_worker_state *s, pv_packet *pack
         s->tile_seed = point_seed;
         s->tile_batches = count, s->tile_size = size, s->tile_members = 0;
         s->tile_first = first, s->tile_sun = sun;
-        s->tile_share = s->share, s->tile_sun_clear = s->sun_clear;
+        s->tile_share = s->share, s->tile_sun_clear = s->sun_clear, s->tile_sun_share = s->sun_share;
         s->pair_paired_sum *= PV_PAIR_DECAY, s->pair_own_sum *= PV_PAIR_DECAY;
         memcpy(s->tile_normal, n, sizeof s->tile_normal);
     }
@@ -1550,8 +1686,18 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     }
     s->tally_on = e->tally && plan->stream == 0;
     s->tally_count = 0;
+    if (s->split_stale || s->split_serial != s->classification_serial) {
+        split_suns(e, s, t, b, n);
+        s->split_stale = 0;
+        s->split_serial = s->classification_serial;
+    }
+    if (s->tally_on && s->exact_sun_count) { /* the exact suns' tallies, gathered per cell and split */
+        if (s->exact_pending > 0 && s->exact_pending_cell != plan->cell) pv_exact_suns_flush(e, s);
+        s->exact_pending_cell = plan->cell;
+        s->exact_pending += plan->weight;
+    }
     if (s->use_fine && !(s->share > 0)) { /* every cell is known: no sample, no error */
-        out->acc = s->exact_value;
+        out->acc = s->exact_value + s->sun_exact;
         out->acc_stderr = 0;
         out->samples = 0;
         out->batch_variance = out->rare_add = out->rare_floor = 0;
@@ -1581,7 +1727,9 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     const double share_ratio = s->neighbour_share > 0 ? s->share / s->neighbour_share : 0;
     int by_neighbour = adaptive && plan->stream == 0 && s->neighbour_valid &&
                        fabs(share_ratio - 1) <= PV_NEIGHBOUR_SHARE_TOLERANCE &&
-                       s->neighbour_sun_clear == s->sun_clear && gap2 <= e->neighbourhood * e->neighbourhood;
+                       s->neighbour_sun_clear == s->sun_clear &&
+                       fabs(s->sun_share - s->neighbour_sun_share) <= PV_NEIGHBOUR_SHARE_TOLERANCE * s->neighbour_sun_share &&
+                       gap2 <= e->neighbourhood * e->neighbourhood;
     uint64_t traced = 0, pilot_traced = 0; /* samples drawn, pilot included; the pilot's */
     int paired = e->pair_factor && plan->stream == 0 && !plan->fixed_samples && plan->tile_start != 2;
     /* An adaptive tile's member takes its reference's run (no pilot of its
@@ -1590,7 +1738,8 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
      * random numbers elsewhere, and the run sized for the tile would leave
      * it far above its target).  Else it runs on its own, as without tiles. */
     int tile_member = paired && adaptive && joins_tile(s, plan, n) && s->sun_clear == s->tile_sun_clear &&
-                      fabs(s->share / s->tile_share - 1) <= PV_NEIGHBOUR_SHARE_TOLERANCE;
+                      fabs(s->share / s->tile_share - 1) <= PV_NEIGHBOUR_SHARE_TOLERANCE &&
+                      fabs(s->sun_share - s->tile_sun_share) <= PV_NEIGHBOUR_SHARE_TOLERANCE * s->tile_sun_share;
     if (adaptive && !tile_member && plan->tile_start != 1) paired = 0;
     uint64_t sizer = tile_member ? s->tile_index[0] : by_neighbour ? s->neighbour_index : UINT64_MAX;
     batch_stats member_own; /* a member's own batches, before the shift: its rare-event terms */
@@ -1602,7 +1751,8 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
          * one point's guess, and its neighbours along the tile know better.
          * The count owes nothing to this member's own samples, so its
          * estimate stays unbiased.  Measured at final: 0.71x the samples per
-         * texel on the calculator, 0.87x on the dwelling (docs/performance.md). */
+         * texel on the calculator, 0.89x on the dwelling (docs/tails.md: 335
+         * against 378), 0.79x on the dwelling's annual bake. */
         uint32_t count = s->tile_batches;
         if (s->tile_last_valid) {
             const batch_stats *last = &s->tile_last;
@@ -1724,6 +1874,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
                 s->neighbour_valid = 1;
                 s->neighbour_share = s->share;
                 s->neighbour_sun_clear = s->sun_clear;
+                s->neighbour_sun_share = s->sun_share;
                 s->neighbour_index = plan->index;
                 memcpy(s->neighbour_position, relative, sizeof relative);
             }
@@ -1735,7 +1886,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     s->samples += traced;
     if (e->piecewise_uniform && plan->next_shares_normal && s->reuse_choice == PV_REUSE_UNDECIDED && s->ball_work)
         choose_reuse(e, s, relative, t, b, n, &origins, traced - pilot_traced, rays);
-    mean += s->exact_value; /* the sampled cells' estimate plus the known ones */
+    mean += s->exact_value + s->sun_exact; /* the sampled cells' and suns' estimate plus the known ones */
     out->acc = mean;
     out->acc_stderr = bar.stderr_acc;
     out->samples = traced > UINT32_MAX ? UINT32_MAX : (uint32_t)traced;

@@ -105,6 +105,32 @@ typedef struct pv_worker_state {
     uint32_t sun_cdf_capacity;
     double sun_weight_total;
     double sun_hour_cdf[24]; /* suns grouped by clock hour: the running weight at each group's end */
+    /* A weather sky's suns (more than PV_CLEAR_SUNS) whose discs lie wholly
+     * in cells the classification leaves open are integrated exactly; only
+     * the others are sampled (split_suns).  Per sun, in the pick's order:
+     * its sampling weight for the cached normal, its light (Acc) if its disc
+     * is open (0: cut by the horizon or the face's plane, never exact) and
+     * the fine cells its disc can touch (rings lo .. hi, a sector mask; built
+     * when a classification first needs them). */
+    double *sun_weight, *sun_exact_part;
+    uint8_t *sun_ring_lo, *sun_ring_hi;
+    uint64_t *sun_sectors;
+    int sun_spans_valid;
+    uint64_t classification_serial, split_serial; /* a split holds for one classification */
+    int split_stale;        /* the normal changed since the last split */
+    double sun_exact;       /* Acc carried by the exact suns */
+    double sun_share;       /* the sampled suns' share of the suns' weight */
+    uint32_t *exact_suns;   /* the exact suns (sky order) and their light */
+    double *exact_sun_value;
+    uint32_t exact_sun_count;
+    /* Their cell tallies, gathered over the points of one cell that share a
+     * split (the sum of their weights), then handed to the job as (cell, bin,
+     * value) records: thousands of exact suns are not added point by point. */
+    double exact_pending;
+    uint32_t exact_pending_cell;
+    uint32_t *exact_out_cell, *exact_out_bin;
+    double *exact_out_value;
+    size_t exact_out_count, exact_out_capacity;
     /* Tallies of the point being estimated: (bin, value) of each unoccluded
      * ray of the run that gives the estimate. */
     int tally_on;
@@ -149,6 +175,7 @@ typedef struct pv_worker_state {
     batch_stats neighbour;
     double neighbour_position[3], neighbour_share;
     uint32_t neighbour_sun_clear; /* its suns proven clear: a run sizes only runs that share them */
+    double neighbour_sun_share;   /* and its sampled suns' share (split_suns), alike */
     uint64_t neighbour_index; /* the plan index of the point whose run that is */
     /* Paired tiles (estimator->pair_factor): the tile's reference point and,
      * per batch, how much its mean over all its samples exceeds its mean over
@@ -162,6 +189,7 @@ typedef struct pv_worker_state {
     uint32_t tile_first, tile_sun; /* the first batch index and sun rays per batch the members share */
     double tile_share;             /* the reference's sampled share and its suns proven clear: an adaptive */
     uint32_t tile_sun_clear;       /* tile's members sample alike (else they run on their own) */
+    double tile_sun_share;
     /* Adaptive tiles: the reference's per-sample variance over its own
      * batches; over the tiles so far (each earlier tile's halved), the
      * members' paired per-sample variances and their references' (their
@@ -276,6 +304,11 @@ int pv_estimate_point(const pv_estimator *estimator, pv_worker_state *state, con
  * variance of its weighted sum in state->excess_*; the caller reads them
  * after each point (and after pv_tile_finish) and sets excess_count to 0. */
 void pv_tile_finish(pv_worker_state *state);
+
+/* Hands the exact suns' tallies gathered so far to state->exact_out_*
+ * (estimator.h, exact_pending): the job calls it at the end of each chunk,
+ * then adds the records to its cells' tallies. */
+void pv_exact_suns_flush(const pv_estimator *estimator, pv_worker_state *state);
 
 /* The points of one cell for the per-hour sun pass (pv_estimate_cell_sun):
  * indices into the job's arrays, with the running share of their weight. */

@@ -493,6 +493,21 @@ static void commit_tallies(pvacc_job *job, pv_worker_state *state, size_t i, dou
     state->tally_count = 0;
 }
 
+/* Adds the exact suns' records the estimator gathered (pv_exact_suns_flush):
+ * each a cell, a bin and the sum of its points' weights times the sun's light. */
+static void commit_exact_suns(pvacc_job *job, pv_worker_state *state)
+{
+    for (size_t r = 0; r < state->exact_out_count; ++r) {
+        uint32_t c = state->exact_out_cell[r];
+        double w = job->tally_cell_weight[c];
+        if (!(w > 0)) continue;
+        _Atomic int64_t *row = job->tallies + (size_t)c * job->tally_bins;
+        atomic_fetch_add_explicit(&row[state->exact_out_bin[r]], llround(state->exact_out_value[r] / w * PV_TALLY_ONE),
+                                  memory_order_relaxed);
+    }
+    state->exact_out_count = 0;
+}
+
 /* Points i and j have the same normal, bit for bit: the next may reuse the
  * per-normal work and the open-sky classification of the one before. */
 static int same_normal(const pvacc_job *job, size_t i, size_t j)
@@ -698,11 +713,16 @@ static void main_pass(pvacc_job *job, pv_worker_state *state)
                 q->batches[i] = r.batches, q->samples[i] = r.batch_samples;
                 q->sizer[i] = r.sizer == UINT64_MAX ? SIZE_MAX : (size_t)r.sizer;
             }
-            if (job->tallies) commit_tallies(job, state, i, r.tally_scale);
+            if (job->tallies) commit_tallies(job, state, i, r.tally_scale), commit_exact_suns(job, state);
             take_excess(job, state);
         }
         pv_tile_finish(state); /* a tile ends with its chunk: chunks pair only among themselves */
         take_excess(job, state);
+        if (job->tallies) { /* and so do the exact suns' gathered tallies */
+            pv_exact_suns_flush(&job->estimator, state);
+            commit_exact_suns(job, state);
+        }
+        state->exact_pending = 0;
         atomic_fetch_add_explicit(&job->points_done, last - first, memory_order_relaxed);
     }
 }

@@ -559,6 +559,101 @@ static void paired_tiles_keep_tallies(void **state)
     pvacc_sky_destroy(sky);
 }
 
+/* A sky of suns alone (chicago.epw with DHI set to 0, no ground light):
+ * above a well's rim no occluder can reach any direction, so every sun whose
+ * disc lies wholly above the horizon and in front of the face is integrated
+ * exactly (estimator.c, split_suns): no sun ray, sigma 0 where all are, the
+ * value the suns' closed form; on the floor the suns the walls may block are
+ * sampled, within 4 sigma of f(w)'s quadrature; the cells' tallies (the exact
+ * suns' gathered per cell) still sum to their means. */
+static void open_suns_are_exact(void **state)
+{
+    (void)state;
+    FILE *in = fopen(PVACC_TEST_DATA "/chicago.epw", "rb");
+    assert_non_null(in);
+    char path[] = "/tmp/pvacc_beam_XXXXXX";
+    int fd = mkstemp(path);
+    assert_true(fd >= 0);
+    FILE *out = fdopen(fd, "wb");
+    char line[4096];
+    for (int n = 0; fgets(line, sizeof line, in); ++n) {
+        if (n < 8) { /* the header */
+            fputs(line, out);
+            continue;
+        }
+        char *field = line; /* field 16 (1-based) is DHI */
+        for (int k = 0; k < 15 && field; ++k) field = strchr(field, ',') ? strchr(field, ',') + 1 : NULL;
+        assert_non_null(field);
+        const char *rest = strchr(field, ',');
+        assert_non_null(rest);
+        fwrite(line, 1, (size_t)(field - line), out);
+        fputs("0", out);
+        fputs(rest, out);
+    }
+    fclose(in), fclose(out);
+    pvacc_weather *beam;
+    ASSERT_OK(context, pvacc_weather_read_epw(context, path, &beam));
+    remove(path);
+    pvacc_weather_sky_options options;
+    pvacc_weather_sky_options_init(&options);
+    options.albedo = 0;
+    pvacc_sky *sky;
+    ASSERT_OK(context, pvacc_sky_create_weather(context, beam, june_first, june_count, &options, &sky));
+    pvacc_weather_sky_info info;
+    ASSERT_OK(context, pvacc_sky_get_weather_info(sky, &info));
+    assert_true(info.diffuse_horizontal_wh_m2 == 0);
+    const double depth = 0.5;
+    pvacc_scene *scene = ref_well_scene(context, 1, 1, depth, 1, NULL);
+    enum { N = 2 };
+    double positions[3 * N] = {0.5, 0.5, 2.0, 0.5, 0.5, 0}, normals[3 * N] = {0, 0, 1, 0, 0, 1};
+    uint32_t cells[N] = {0, 1};
+    pvacc_points points = {N, positions, normals, NULL, cells, NULL, N};
+    pvacc_settings settings;
+    pvacc_settings_init(&settings);
+    settings.samples = 256;
+    settings.seed = 3;
+    pvacc_job *job;
+    ASSERT_OK(context, pvacc_job_create(context, scene, sky, &points, &settings, &job));
+    ASSERT_OK(context, pvacc_job_enable_cell_tallies(job));
+    ASSERT_OK(context, pvacc_job_run(job));
+    double acc[N], err[N];
+    ASSERT_OK(context, pvacc_job_get_point_results(job, acc, err, NULL, NULL, NULL));
+    pvacc_cell_result cell[N];
+    ASSERT_OK(context, pvacc_job_get_cell_results(job, cell));
+    double *tallies = malloc(sizeof(double) * N * info.bin_count);
+    ASSERT_OK(context, pvacc_job_get_cell_tallies(job, tallies));
+    pvacc_job_stats stats;
+    ASSERT_OK(context, pvacc_job_get_stats(job, &stats));
+    /* the suns' closed form: DNI times the disc's mean cosine, the disc wholly above the horizon */
+    double open = 0, cut = 0;
+    for (uint32_t i = june_first; i < june_first + june_count; ++i) {
+        if (!(altitude[i] > 0 && dni[i] > 0)) continue;
+        double a = altitude[i] * M_PI / 180;
+        if (a > 0.2665 * M_PI / 180) open += dni[i] * sin(a) * 0.5 * (1 + cos(0.2665 * M_PI / 180));
+        else cut++;
+    }
+    open /= info.reference_wh_m2;
+    printf("  suns alone, above the rim: Acc %.7f +- %.2g, closed form %.7f (%.0f suns cut by the horizon)\n", acc[0],
+           err[0], open, cut);
+    if (cut == 0) {
+        assert_true(err[0] == 0);
+        ASSERT_NEAR("  above the rim against the closed form", acc[0], open, 1e-9 * open);
+    }
+    printf("  suns alone, the floor's centre: Acc %.5f +- %.5f; %llu sun rays traced\n", acc[1], err[1],
+           (unsigned long long)stats.sun_rays);
+    assert_true(err[1] > 0 && acc[1] < acc[0]); /* the walls shade it in part: sampled */
+    for (int c = 0; c < N; ++c) {
+        double row = 0;
+        for (uint32_t b = 0; b < info.bin_count; ++b) row += tallies[(size_t)c * info.bin_count + b];
+        ASSERT_NEAR("  its tallies sum to its mean", row, cell[c].acc_mean, 1e-9);
+    }
+    free(tallies);
+    pvacc_job_destroy(job);
+    pvacc_scene_destroy(scene);
+    pvacc_sky_destroy(sky);
+    pvacc_weather_destroy(beam);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -570,6 +665,7 @@ int main(void)
         cmocka_unit_test(well_floor_through_f),
         cmocka_unit_test(tallies_are_deterministic),
         cmocka_unit_test(paired_tiles_keep_tallies),
+        cmocka_unit_test(open_suns_are_exact),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
