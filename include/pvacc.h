@@ -372,11 +372,15 @@ PVACC_API pvacc_status pvacc_job_set_batches(pvacc_job *job, uint32_t batches);
  * of their own), for the members' paired variance: the reference's own
  * times the ratio the chunk's tiles before measured between the two (the
  * chunk's first tile as without pairing; settings.max_samples caps that
- * run, so a reference may take up to (1 + F) x it); pvacc_job_set_cell_targets keeps
+ * run, so a reference may take up to (1 + F) x it); each member after the
+ * tile's first runs only the first of its batches, as many as the member
+ * before it needed for its target (a cell's covariance then pairs members
+ * over the batches they share); pvacc_job_set_cell_targets keeps
  * the covariance within each cell's target, pvacc_job_set_point_pairing
  * keeps chosen points on their own.  With cell tallies (a weather sky,
  * pvacc_job_enable_cell_tallies) a member's tally is its own rays' plus its
- * tile's shift, bin by bin, so that each cell's row still sums to its mean.
+ * batches' share of its tile's shift, bin by bin, so that each cell's row
+ * still sums to its mean.
  * 0, the default: every point on its own.  Set before pvacc_job_start; results for a seed stay bitwise the
  * same on any thread count. */
 #define PVACC_MAX_PAIR_FACTOR 64
