@@ -958,7 +958,9 @@ static void split_suns(const pv_estimator *e, pv_worker_state *s, const double t
     const pv_sun_set *suns = pv_sky_suns(e->sky);
     if (suns->count <= PV_CLEAR_SUNS || !e->bounds) return;
     if (s->tally_on) pv_exact_suns_flush(e, s); /* the split the pending points had ends here */
-    if (s->any_open && !s->sun_spans_valid) build_sun_spans(e, s, t, b, n);
+    uint64_t any_closed = 0; /* none: every sun whose disc is clear of the horizon and the face is open */
+    for (int i = 0; i < PV_OPEN_RINGS; ++i) any_closed |= s->closed[i];
+    if (s->any_open && any_closed && !s->sun_spans_valid) build_sun_spans(e, s, t, b, n);
     double total = 0, all = 0, exact = 0;
     s->exact_sun_count = 0;
     for (uint32_t j = 0; j < suns->count; ++j) {
@@ -966,7 +968,8 @@ static void split_suns(const pv_estimator *e, pv_worker_state *s, const double t
         all += w;
         if (s->any_open && s->sun_exact_part[j] > 0) {
             uint64_t touched = 0;
-            for (int i = s->sun_ring_lo[j]; i <= s->sun_ring_hi[j]; ++i) touched |= s->closed[i] & s->sun_sectors[j];
+            for (int i = s->sun_ring_lo[j]; any_closed && i <= s->sun_ring_hi[j]; ++i)
+                touched |= s->closed[i] & s->sun_sectors[j];
             if (!touched) {
                 exact += s->sun_exact_part[j], w = 0;
                 s->exact_suns[s->exact_sun_count] = suns->by_clock_hour ? suns->by_clock_hour[j] : j;
@@ -1051,6 +1054,20 @@ static uint32_t sun_rays_per_batch(const pv_estimator *e, uint32_t size)
 {
     if (!e->sun_samples) return 0;
     return size / PV_SUN_SHARE > e->sun_samples ? size / PV_SUN_SHARE : e->sun_samples;
+}
+
+/* A fixed count's sun rays where some suns are exact (split_suns): only the
+ * others are sampled, as densely as before: the rule's count times their
+ * share of the suns' weight (the rays that fell on the exact suns were not
+ * traced, yet added variance).  Adaptive runs choose their own count
+ * (allocate_sun_rays), at least the whole rule's: at final on the dwelling's
+ * annual bake a least scaled alike took 1.09x the samples. */
+static uint32_t fixed_sun_rays(const pv_estimator *e, const pv_worker_state *s, uint32_t size)
+{
+    const uint32_t rule = sun_rays_per_batch(e, size);
+    if (!rule || !(s->sun_share < 1)) return rule;
+    const double sampled = ceil(rule * s->sun_share);
+    return sampled >= 1 ? (uint32_t)sampled : 1;
 }
 
 /* Queues one batch: size hemisphere directions plus sun_rays disc rays, each
@@ -1784,14 +1801,16 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     } else if (by_neighbour) {
         stats = s->neighbour;
     } else if (paired && !adaptive) {
-        if (!run_paired(e, s, &packet, plan, point_seed, 0, first_count, first_size,
-                        sun_rays_per_batch(e, first_size), sun_rays_per_batch(e, e->pair_factor * first_size), t, b,
-                        n, &origins, cancel, &stats, NULL, &traced))
+        /* a member takes its tile's sun rays (its own share's count may differ a little) */
+        const uint32_t sun = joins_tile(s, plan, n) ? s->tile_sun : fixed_sun_rays(e, s, first_size);
+        if (!run_paired(e, s, &packet, plan, point_seed, 0, first_count, first_size, sun,
+                        fixed_sun_rays(e, s, e->pair_factor * first_size), t, b, n, &origins, cancel, &stats, NULL,
+                        &traced))
             return 0;
     } else {
         /* An adaptive pilot needs the sun's part only to see its spread and
          * its floors: a few rays per batch (the run after it picks its own count). */
-        uint32_t first_sun = sun_rays_per_batch(e, first_size);
+        uint32_t first_sun = adaptive ? sun_rays_per_batch(e, first_size) : fixed_sun_rays(e, s, first_size);
         if (adaptive && first_sun > PV_PILOT_SUN_RAYS) first_sun = PV_PILOT_SUN_RAYS;
         if (!run_batches(e, s, &packet, point_seed, 0, first_count, first_size, first_sun, t, b, n, &origins, cancel,
                          &stats, NULL))
