@@ -1059,9 +1059,8 @@ static uint32_t sun_rays_per_batch(const pv_estimator *e, uint32_t size)
 /* A fixed count's sun rays where some suns are exact (split_suns): only the
  * others are sampled, as densely as before: the rule's count times their
  * share of the suns' weight (the rays that fell on the exact suns were not
- * traced, yet added variance).  Adaptive runs choose their own count
- * (allocate_sun_rays), at least the whole rule's: at final on the dwelling's
- * annual bake a least scaled alike took 1.09x the samples. */
+ * traced, yet added variance).  Adaptive runs choose their own count, at
+ * least this one (allocate_sun_rays). */
 static uint32_t fixed_sun_rays(const pv_estimator *e, const pv_worker_state *s, uint32_t size)
 {
     const uint32_t rule = sun_rays_per_batch(e, size);
@@ -1596,8 +1595,8 @@ static pv_error_bar error_bar(const pv_estimator *e, const batch_stats *stats, c
 #define PV_UNTRACED_COST 0.05
 #define PV_PILOT_SUN_RAYS 2
 
-static uint32_t allocate_sun_rays(const pv_estimator *e, const batch_stats *pilot, uint32_t size, double v_h,
-                                  double v_s, double t2, double room, double floor_scale)
+static uint32_t allocate_sun_rays(const pv_estimator *e, const pv_worker_state *s, const batch_stats *pilot,
+                                  uint32_t size, double v_h, double v_s, double t2, double room, double floor_scale)
 {
     const uint32_t rule = sun_rays_per_batch(e, size); /* the caller's pilot saw a sun: rule >= 1 */
     const double c_h = (double)pilot->traced[0] / ((double)pilot->count * pilot->size) + PV_UNTRACED_COST;
@@ -1617,8 +1616,11 @@ static uint32_t allocate_sun_rays(const pv_estimator *e, const batch_stats *pilo
      * fixed rule's sun rays (those in open sky cost no trace), so that it
      * meets the shaded hours it could not know of: with 1 per batch a
      * dwelling's roof missed them in 0.05 % of its texels at final, by up to
-     * 8 sigma (docs/tails_weather.md). */
-    const uint32_t least = pv_sky_suns(e->sky)->count > PV_CLEAR_SUNS ? rule : 1;
+     * 8 sigma (docs/tails_weather.md).  Where some suns are exact, the rule
+     * counts only the rays that fall on the others (fixed_sun_rays): the
+     * same density on the suns the occluders may reach (at draft 0.72x the
+     * time of the whole rule on them, at final the same). */
+    const uint32_t least = pv_sky_suns(e->sky)->count > PV_CLEAR_SUNS ? fixed_sun_rays(e, s, size) : 1;
     uint32_t best = 0, closest = 0, nearest = rule;
     double best_cost = INFINITY, most_unseen = 0, fewest = INFINITY;
     for (uint32_t k = least; k <= 4 * rule; k += k < 4 ? 1 : k / 4) { /* 1 2 3 4 5 6 7 8 10 12 14 16 20 ... */
@@ -1865,7 +1867,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
             fresh_size = e->batch_size;
             while (fresh_size * 2 <= e->batch_cap && fresh_size * 2.0 * e->batches <= needed) fresh_size *= 2;
             grow = pair_scale * variance_growth(by_neighbour, stats.size, fresh_size);
-            sun_rays = sun ? allocate_sun_rays(e, &stats, fresh_size, grow * v_h, grow * v_s, t2, room, floor_scale)
+            sun_rays = sun ? allocate_sun_rays(e, s, &stats, fresh_size, grow * v_h, grow * v_s, t2, room, floor_scale)
                            : sun_rays_per_batch(e, fresh_size);
         }
         uint32_t fresh = (uint32_t)fmin(ceil(needed / fresh_size), 4e9);
