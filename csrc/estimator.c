@@ -88,17 +88,24 @@ static void packet_add(pv_packet *packet, const float origin[3], const double d[
     packet->value[k] = value;
 }
 
+/* Grows an array to count elements, keeping it as it was if realloc fails
+ * (then ok becomes 0): the worker's buffers grow several at a time. */
+#define PV_GROW(array, count, ok)                                           \
+    do {                                                                    \
+        void *grown_ = realloc((array), (size_t)(count) * sizeof *(array)); \
+        if (grown_) (array) = grown_;                                       \
+        else (ok) = 0;                                                      \
+    } while (0)
+
 static void tally_push(pv_worker_state *s, uint32_t bin, double value, uint32_t batch)
 {
     if (s->tally_count == s->tally_capacity) {
         size_t capacity = s->tally_capacity ? 2 * s->tally_capacity : 1024;
-        uint32_t *bins = realloc(s->tally_bin, capacity * sizeof *bins);
-        if (bins) s->tally_bin = bins;
-        uint32_t *batches = realloc(s->tally_batch, capacity * sizeof *batches);
-        if (batches) s->tally_batch = batches;
-        double *values = realloc(s->tally_value, capacity * sizeof *values);
-        if (values) s->tally_value = values;
-        if (!bins || !batches || !values) {
+        int ok = 1;
+        PV_GROW(s->tally_bin, capacity, ok);
+        PV_GROW(s->tally_batch, capacity, ok);
+        PV_GROW(s->tally_value, capacity, ok);
+        if (!ok) {
             s->out_of_memory = 1;
             return;
         }
@@ -826,6 +833,16 @@ static double open_accessibility(const pv_estimator *e, const double n[3])
     return (pv_sky_open_diffuse(e->sky, n) + pv_suns_open(pv_sky_suns(e->sky), n)) * e->inverse_reference;
 }
 
+/* The clock hours' running weights at each group's end (pick_sun), from the
+ * suns' running sums. */
+static void sum_clock_hours(const pv_sun_set *suns, pv_worker_state *s)
+{
+    for (int h = 0; h < 24 && suns->by_clock_hour; ++h) {
+        const uint32_t end = suns->clock_hour_end[h];
+        s->sun_hour_cdf[h] = end ? s->sun_cdf[end - 1] : 0;
+    }
+}
+
 /* The suns' sampling weights for normal n: irradiance times an upper bound of
  * max(0, n.d) over the disc, so that every sun that can light the face has a
  * positive probability; with their running sums (all sampled, until
@@ -840,23 +857,16 @@ static int build_sun_weights(const pv_estimator *e, pv_worker_state *s, const do
     s->split_stale = 1, s->sun_spans_valid = 0;
     if (!suns->count) return 1;
     if (s->sun_cdf_capacity < suns->count) {
-        const size_t c = suns->count;
-        double *cdf = realloc(s->sun_cdf, c * sizeof *cdf);
-        if (cdf) s->sun_cdf = cdf;
-        double *weight = realloc(s->sun_weight, c * sizeof *weight);
-        if (weight) s->sun_weight = weight;
-        double *part = realloc(s->sun_exact_part, c * sizeof *part);
-        if (part) s->sun_exact_part = part;
-        double *value = realloc(s->exact_sun_value, c * sizeof *value);
-        if (value) s->exact_sun_value = value;
-        uint32_t *exact = realloc(s->exact_suns, c * sizeof *exact);
-        if (exact) s->exact_suns = exact;
-        uint8_t *lo = realloc(s->sun_ring_lo, c), *hi = realloc(s->sun_ring_hi, c);
-        if (lo) s->sun_ring_lo = lo;
-        if (hi) s->sun_ring_hi = hi;
-        uint64_t *sectors = realloc(s->sun_sectors, c * sizeof *sectors);
-        if (sectors) s->sun_sectors = sectors;
-        if (!cdf || !weight || !part || !value || !exact || !lo || !hi || !sectors) return 0;
+        int ok = 1;
+        PV_GROW(s->sun_cdf, suns->count, ok);
+        PV_GROW(s->sun_weight, suns->count, ok);
+        PV_GROW(s->sun_exact_part, suns->count, ok);
+        PV_GROW(s->exact_sun_value, suns->count, ok);
+        PV_GROW(s->exact_suns, suns->count, ok);
+        PV_GROW(s->sun_ring_lo, suns->count, ok);
+        PV_GROW(s->sun_ring_hi, suns->count, ok);
+        PV_GROW(s->sun_sectors, suns->count, ok);
+        if (!ok) return 0;
         s->sun_cdf_capacity = suns->count;
     }
     const double margin = sin(PV_SUN_HALF_ANGLE) + 1e-9;
@@ -875,10 +885,7 @@ static int build_sun_weights(const pv_estimator *e, pv_worker_state *s, const do
                                    ? suns->irradiance[k] * pv_sun_disc_cosine(d, n) * e->inverse_reference
                                    : 0;
     }
-    for (int h = 0; h < 24 && suns->by_clock_hour; ++h) {
-        const uint32_t end = suns->clock_hour_end[h];
-        s->sun_hour_cdf[h] = end ? s->sun_cdf[end - 1] : 0;
-    }
+    sum_clock_hours(suns, s);
     s->sun_weight_total = total;
     return 1;
 }
@@ -926,13 +933,11 @@ void pv_exact_suns_flush(const pv_estimator *e, pv_worker_state *s)
     const size_t need = s->exact_out_count + s->exact_sun_count;
     if (need > s->exact_out_capacity) {
         size_t capacity = need > 2 * s->exact_out_capacity ? need : 2 * s->exact_out_capacity;
-        uint32_t *cell = realloc(s->exact_out_cell, capacity * sizeof *cell);
-        if (cell) s->exact_out_cell = cell;
-        uint32_t *bin = realloc(s->exact_out_bin, capacity * sizeof *bin);
-        if (bin) s->exact_out_bin = bin;
-        double *value = realloc(s->exact_out_value, capacity * sizeof *value);
-        if (value) s->exact_out_value = value;
-        if (!cell || !bin || !value) {
+        int ok = 1;
+        PV_GROW(s->exact_out_cell, capacity, ok);
+        PV_GROW(s->exact_out_bin, capacity, ok);
+        PV_GROW(s->exact_out_value, capacity, ok);
+        if (!ok) {
             s->out_of_memory = 1;
             return;
         }
@@ -979,10 +984,7 @@ static void split_suns(const pv_estimator *e, pv_worker_state *s, const double t
         total += w;
         s->sun_cdf[j] = total;
     }
-    for (int h = 0; h < 24 && suns->by_clock_hour; ++h) {
-        const uint32_t end = suns->clock_hour_end[h];
-        s->sun_hour_cdf[h] = end ? s->sun_cdf[end - 1] : 0;
-    }
+    sum_clock_hours(suns, s);
     s->sun_weight_total = total;
     s->sun_exact = exact;
     s->sun_share = all > 0 ? total / all : 1;
@@ -1267,11 +1269,10 @@ static int run_batches(const pv_estimator *e, pv_worker_state *s, pv_packet *pac
 static int tile_reserve(pv_worker_state *s, uint32_t count)
 {
     if (count <= s->tile_capacity) return 1;
-    double *shift = realloc(s->tile_shift, sizeof *shift * count);
-    if (shift) s->tile_shift = shift;
-    double *values = realloc(s->tile_values, sizeof *values * count * PV_TILE_MEMBERS);
-    if (values) s->tile_values = values;
-    if (!shift || !values) return 0;
+    int ok = 1;
+    PV_GROW(s->tile_shift, count, ok);
+    PV_GROW(s->tile_values, (size_t)count * PV_TILE_MEMBERS, ok);
+    if (!ok) return 0;
     s->tile_capacity = count;
     return 1;
 }
@@ -1404,17 +1405,13 @@ static int tile_tallies(const pv_estimator *e, pv_worker_state *s, size_t t0, si
         if (!s->tally_scratch) return 0;
     }
     if (s->tile_tally_capacity < t2 - t0) { /* at most one pair per record */
-        uint32_t *b = realloc(s->tile_tally_bin, (t2 - t0) * sizeof *b);
-        if (b) s->tile_tally_bin = b;
-        double *v = realloc(s->tile_tally_value, (t2 - t0) * sizeof *v);
-        if (v) s->tile_tally_value = v;
-        uint32_t *rb = realloc(s->tile_record_bin, (t2 - t0) * sizeof *rb);
-        if (rb) s->tile_record_bin = rb;
-        uint32_t *rk = realloc(s->tile_record_batch, (t2 - t0) * sizeof *rk);
-        if (rk) s->tile_record_batch = rk;
-        double *rv = realloc(s->tile_record_value, (t2 - t0) * sizeof *rv);
-        if (rv) s->tile_record_value = rv;
-        if (!b || !v || !rb || !rk || !rv) return 0;
+        int ok = 1;
+        PV_GROW(s->tile_tally_bin, t2 - t0, ok);
+        PV_GROW(s->tile_tally_value, t2 - t0, ok);
+        PV_GROW(s->tile_record_bin, t2 - t0, ok);
+        PV_GROW(s->tile_record_batch, t2 - t0, ok);
+        PV_GROW(s->tile_record_value, t2 - t0, ok);
+        if (!ok) return 0;
         s->tile_tally_capacity = t2 - t0;
     }
     s->tile_tally_count = s->tile_record_count = 0;

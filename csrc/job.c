@@ -722,7 +722,6 @@ static void main_pass(pvacc_job *job, pv_worker_state *state)
             pv_exact_suns_flush(&job->estimator, state);
             commit_exact_suns(job, state);
         }
-        state->exact_pending = 0;
         atomic_fetch_add_explicit(&job->points_done, last - first, memory_order_relaxed);
     }
 }
