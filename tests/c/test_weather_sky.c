@@ -238,6 +238,52 @@ static void open_planes_match_the_hourly_quadrature(void **state)
     pvacc_sky_destroy(sky);
 }
 
+/* chicago.epw rewritten: its LOCATION line replaced by `location` (if not
+ * NULL: another latitude and time zone, the same hours); if beam_only, its
+ * DHI (16th field) set to 0 and, if dni >= 0, its DNI (15th) set to dni;
+ * read back and the temporary file removed. */
+static pvacc_weather *chicago_variant(const char *location, int beam_only, int dni)
+{
+    FILE *in = fopen(PVACC_TEST_DATA "/chicago.epw", "rb");
+    assert_non_null(in);
+    char path[] = "/tmp/pvacc_variant_XXXXXX";
+    int fd = mkstemp(path);
+    assert_true(fd >= 0);
+    FILE *out = fdopen(fd, "wb");
+    assert_non_null(out);
+    char line[4096];
+    for (int n = 0; fgets(line, sizeof line, in); ++n) {
+        if (n == 0 && location) {
+            fputs(location, out);
+            continue;
+        }
+        if (n < 8 || !beam_only) { /* the header, or an hour kept as it is */
+            fputs(line, out);
+            continue;
+        }
+        char *field = line; /* the start of the 15th field */
+        for (int k = 0; k < 14 && field; ++k) field = strchr(field, ',') ? strchr(field, ',') + 1 : NULL;
+        assert_non_null(field);
+        const char *dhi_field = strchr(field, ',');
+        assert_non_null(dhi_field);
+        const char *rest = strchr(dhi_field + 1, ',');
+        assert_non_null(rest);
+        if (dni >= 0) {
+            fwrite(line, 1, (size_t)(field - line), out);
+            fprintf(out, "%d,0", dni);
+        } else {
+            fwrite(line, 1, (size_t)(dhi_field + 1 - line), out);
+            fputs("0", out);
+        }
+        fputs(rest, out);
+    }
+    fclose(in), fclose(out);
+    pvacc_weather *variant;
+    ASSERT_OK(context, pvacc_weather_read_epw(context, path, &variant));
+    remove(path);
+    return variant;
+}
+
 /* The file's hours under Sydney's geometry (33.95 S): December's high sun
  * gives hours whose gradation is positive only in a band a few degrees above
  * the horizon (a < -1, b near 0).  The cumulative map, integrated finely (its
@@ -247,20 +293,7 @@ static void open_planes_match_the_hourly_quadrature(void **state)
 static void map_holds_horizon_bands(void **state)
 {
     (void)state;
-    FILE *in = fopen(PVACC_TEST_DATA "/chicago.epw", "rb");
-    assert_non_null(in);
-    char path[] = "/tmp/pvacc_sydney_XXXXXX";
-    int fd = mkstemp(path);
-    assert_true(fd >= 0);
-    FILE *out = fdopen(fd, "wb");
-    char line[4096];
-    assert_non_null(fgets(line, sizeof line, in));
-    fputs("LOCATION,Sydney (test),NSW,AUS,TMY3,725300,-33.95,151.18,10.0,6.0\n", out);
-    while (fgets(line, sizeof line, in)) fputs(line, out);
-    fclose(in), fclose(out);
-    pvacc_weather *sydney;
-    ASSERT_OK(context, pvacc_weather_read_epw(context, path, &sydney));
-    remove(path);
+    pvacc_weather *sydney = chicago_variant("LOCATION,Sydney (test),NSW,AUS,TMY3,725300,-33.95,151.18,10.0,6.0\n", 0, -1);
     static double s_alt[8760], s_az[8760];
     pvacc_weather_get_sun_positions(sydney, s_alt, s_az);
     uint32_t first = UINT32_MAX, count = 0;
@@ -569,31 +602,7 @@ static void paired_tiles_keep_tallies(void **state)
 static void open_suns_are_exact(void **state)
 {
     (void)state;
-    FILE *in = fopen(PVACC_TEST_DATA "/chicago.epw", "rb");
-    assert_non_null(in);
-    char path[] = "/tmp/pvacc_beam_XXXXXX";
-    int fd = mkstemp(path);
-    assert_true(fd >= 0);
-    FILE *out = fdopen(fd, "wb");
-    char line[4096];
-    for (int n = 0; fgets(line, sizeof line, in); ++n) {
-        if (n < 8) { /* the header */
-            fputs(line, out);
-            continue;
-        }
-        char *field = line; /* field 16 (1-based) is DHI */
-        for (int k = 0; k < 15 && field; ++k) field = strchr(field, ',') ? strchr(field, ',') + 1 : NULL;
-        assert_non_null(field);
-        const char *rest = strchr(field, ',');
-        assert_non_null(rest);
-        fwrite(line, 1, (size_t)(field - line), out);
-        fputs("0", out);
-        fputs(rest, out);
-    }
-    fclose(in), fclose(out);
-    pvacc_weather *beam;
-    ASSERT_OK(context, pvacc_weather_read_epw(context, path, &beam));
-    remove(path);
+    pvacc_weather *beam = chicago_variant(NULL, 1, -1);
     pvacc_weather_sky_options options;
     pvacc_weather_sky_options_init(&options);
     options.albedo = 0;
@@ -654,6 +663,123 @@ static void open_suns_are_exact(void **state)
     pvacc_weather_destroy(beam);
 }
 
+/* The mean over the sun's disc (uniform in solid angle, half angle
+ * PV_SUN_HALF_ANGLE) of max(0, n . d) for the directions d above the horizon:
+ * what a sun cut by the horizon or by the face's plane gives, by the midpoint
+ * rule over rings (uniform in cos) and azimuths; a sun wholly above both has
+ * the closed form n . s (1 + cos alpha) / 2. */
+static double cut_disc_cosine(const double s[3], const double n[3])
+{
+    const double alpha = 0.2665 * M_PI / 180, cos_max = cos(alpha);
+    const double ns = n[0] * s[0] + n[1] * s[1] + n[2] * s[2];
+    if (s[2] > sin(alpha) && ns > sin(alpha)) return ns * 0.5 * (1 + cos_max);
+    if (s[2] < -sin(alpha) || ns < -sin(alpha)) return 0; /* wholly below or behind */
+    double t[3], b[3]; /* a basis around s */
+    const double helper[3] = {fabs(s[0]) < 0.9 ? 1 : 0, fabs(s[0]) < 0.9 ? 0 : 1, 0};
+    t[0] = helper[1] * s[2] - helper[2] * s[1], t[1] = helper[2] * s[0] - helper[0] * s[2];
+    t[2] = helper[0] * s[1] - helper[1] * s[0];
+    const double tl = sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]);
+    for (int k = 0; k < 3; ++k) t[k] /= tl;
+    b[0] = s[1] * t[2] - s[2] * t[1], b[1] = s[2] * t[0] - s[0] * t[2], b[2] = s[0] * t[1] - s[1] * t[0];
+    enum { RINGS = 256, AZIMUTHS = 1024 };
+    double sum = 0;
+    for (int r = 0; r < RINGS; ++r) {
+        const double ct = 1 - (r + 0.5) / RINGS * (1 - cos_max), st = sqrt(1 - ct * ct);
+        for (int a = 0; a < AZIMUTHS; ++a) {
+            const double phi = 2 * M_PI * (a + 0.5) / AZIMUTHS, x = st * cos(phi), y = st * sin(phi);
+            double d[3];
+            for (int k = 0; k < 3; ++k) d[k] = x * t[k] + y * b[k] + ct * s[k];
+            const double c = n[0] * d[0] + n[1] * d[1] + n[2] * d[2];
+            if (d[2] > 0 && c > 0) sum += c;
+        }
+    }
+    return sum / (RINGS * AZIMUTHS);
+}
+
+/* A month of suns at the horizon: chicago.epw's March beam (DHI set to 0, no
+ * ground light) at latitude 89 N, where the sun circles within a few degrees
+ * of the horizon and, around the equinox, for days within its own radius of
+ * it.  Above the well's rim no occluder reaches the sky, so the suns wholly
+ * above the horizon and in front of the face are exact (split_suns) and the
+ * discs the horizon or the face's plane cuts are sampled: the two parts
+ * together must give the quadrature of the cut discs, within 4 sigma, on a
+ * horizontal and on a vertical face; the tallies still sum to the means. */
+static void suns_cut_by_the_horizon(void **state)
+{
+    (void)state;
+    pvacc_weather *polar = chicago_variant("LOCATION,Polar (test),,,TMY3,725300,89.5,-87.92,-6.0,0.0\n", 1, 800);
+    static double p_alt[8760], p_az[8760];
+    pvacc_weather_get_sun_positions(polar, p_alt, p_az);
+    uint32_t first = UINT32_MAX, count = 0;
+    for (uint32_t i = 0; i < 8760; ++i)
+        if (month[i] == 3) {
+            if (first == UINT32_MAX) first = i;
+            count++;
+        }
+    pvacc_weather_sky_options options;
+    pvacc_weather_sky_options_init(&options);
+    options.albedo = 0;
+    pvacc_sky *sky;
+    ASSERT_OK(context, pvacc_sky_create_weather(context, polar, first, count, &options, &sky));
+    pvacc_weather_sky_info info;
+    ASSERT_OK(context, pvacc_sky_get_weather_info(sky, &info));
+    pvacc_scene *scene = ref_well_scene(context, 1, 1, 0.5, 1, NULL);
+    enum { N = 2 };
+    double positions[3 * N] = {0.5, 0.5, 2.0, 0.5, 0.5, 2.0}, normals[3 * N] = {0, 0, 1, 1, 0, 0};
+    uint32_t cells[N] = {0, 1};
+    pvacc_points points = {N, positions, normals, NULL, cells, NULL, N};
+    pvacc_settings settings;
+    pvacc_settings_init(&settings);
+    settings.samples = 1024;
+    settings.seed = 5;
+    pvacc_job *job;
+    ASSERT_OK(context, pvacc_job_create(context, scene, sky, &points, &settings, &job));
+    ASSERT_OK(context, pvacc_job_enable_cell_tallies(job));
+    ASSERT_OK(context, pvacc_job_run(job));
+    double acc[N], err[N];
+    ASSERT_OK(context, pvacc_job_get_point_results(job, acc, err, NULL, NULL, NULL));
+    pvacc_cell_result cell[N];
+    ASSERT_OK(context, pvacc_job_get_cell_results(job, cell));
+    double *tallies = malloc(sizeof(double) * N * info.bin_count);
+    ASSERT_OK(context, pvacc_job_get_cell_tallies(job, tallies));
+    pvacc_job_stats stats;
+    ASSERT_OK(context, pvacc_job_get_stats(job, &stats));
+    const double alpha = 0.2665 * M_PI / 180;
+    for (int p = 0; p < N; ++p) {
+        const double *n = normals + 3 * p;
+        double whole = 0, cut_part = 0;
+        int suns = 0, cut = 0;
+        for (uint32_t i = first; i < first + count; ++i) {
+            if (!(p_alt[i] > 0)) continue;
+            const double a = p_alt[i] * M_PI / 180, z = p_az[i] * M_PI / 180;
+            const double s[3] = {cos(a) * sin(z), cos(a) * cos(z), sin(a)};
+            const double e = 800 * cut_disc_cosine(s, n);
+            suns++;
+            const double ns = n[0] * s[0] + n[1] * s[1] + n[2] * s[2];
+            if (e > 0 && (s[2] <= sin(alpha) || ns <= sin(alpha))) cut++, cut_part += e;
+            whole += e;
+        }
+        whole /= info.reference_wh_m2, cut_part /= info.reference_wh_m2;
+        printf("  latitude 89.5 N, March, suns alone, normal (%g, %g, %g): Acc %.6f +- %.6f, quadrature %.6f "
+               "(%.1f sigma); %d suns, %d cut (%.1f %% of the light)\n",
+               n[0], n[1], n[2], acc[p], err[p], whole, fabs(acc[p] - whole) / err[p], suns, cut,
+               100 * cut_part / whole);
+        assert_true(cut > 0); /* the cut branch runs; on the wall it carries real weight */
+        assert_true(n[2] > 0 || cut_part > 0.01 * whole);
+        assert_true(err[p] > 0);
+        if (!(fabs(acc[p] - whole) <= 4 * err[p])) fail_msg("normal %d: %.6f vs %.6f +- %.6f", p, acc[p], whole, err[p]);
+        double row = 0;
+        for (uint32_t b = 0; b < info.bin_count; ++b) row += tallies[(size_t)p * info.bin_count + b];
+        ASSERT_NEAR("  its tallies sum to its mean", row, cell[p].acc_mean, 1e-9);
+    }
+    printf("  %llu sun rays traced\n", (unsigned long long)stats.sun_rays);
+    free(tallies);
+    pvacc_job_destroy(job);
+    pvacc_scene_destroy(scene);
+    pvacc_sky_destroy(sky);
+    pvacc_weather_destroy(polar);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -666,6 +792,7 @@ int main(void)
         cmocka_unit_test(tallies_are_deterministic),
         cmocka_unit_test(paired_tiles_keep_tallies),
         cmocka_unit_test(open_suns_are_exact),
+        cmocka_unit_test(suns_cut_by_the_horizon),
     };
     return cmocka_run_group_tests(tests, setup, teardown);
 }
