@@ -380,7 +380,8 @@ static double warp_by_table(const pv_worker_state *s, double *u, double *v)
 /* The fine table's warp: the ring on the rings' running sums, then the
  * sector within the ring on its running sums (the same mapping as
  * warp_by_table, on the fine table's 32 x 64 cells). */
-static double warp_fine(const pv_worker_state *s, double *u, double *v)
+_Static_assert(PV_OPEN_RINGS <= 32, "fine_guides_built holds a bit per ring");
+static double warp_fine(pv_worker_state *s, double *u, double *v)
 {
     enum { R = PV_OPEN_RINGS, S = PV_OPEN_SECTORS };
     const double *rings = s->fine_ring_cumulative; /* R + 1, rings[0] = 0, rings[R] = 1 */
@@ -394,8 +395,22 @@ static double warp_fine(const pv_worker_state *s, double *u, double *v)
     double ring = rings[i + 1] - rings[i];
     double within = clamp_unit((x - rings[i]) / ring);
     const double *cells = s->fine_cumulative + i * (S + 1); /* S + 1 per ring, normalised to the ring */
+    /* the sector where a run of y starts, from the ring's guide (the last
+     * sector whose running share is <= g / S: built once per classification,
+     * when a sample first falls in the ring); then the same sector that
+     * halving would find, the last with cells[j] <= y (halving cost a third
+     * of this function on the district of bench/district.py) */
+    uint8_t *guide = s->fine_sector_guide + i * S;
+    if (!((s->fine_guides_built >> i) & 1)) {
+        for (int g = 0, k = 0; g < S; ++g) {
+            while (k < S - 1 && cells[k + 1] <= (double)g / S) k++;
+            guide[g] = (uint8_t)k;
+        }
+        s->fine_guides_built |= 1u << i;
+    }
     double y = *v;
-    int j = run_reached(cells, S, y);
+    int j = guide[(int)(y * S) & (S - 1)];
+    while (j < S - 1 && y >= cells[j + 1]) j++;
     while (cells[j + 1] - cells[j] <= 0 && j > 0) j--;
     while (cells[j + 1] - cells[j] <= 0 && j < S - 1) j++;
     double cell = cells[j + 1] - cells[j];
@@ -765,8 +780,9 @@ static void classify_point(const pv_estimator *e, pv_worker_state *s, const doub
     }
     s->fine_ring_cumulative[R] = 1;
     /* a guide to the rings: for x = g / G, the last ring whose running sum is
-     * <= x (the sectors are found by halving: a guide per ring would cost
-     * more to build than a point's few hundred samples save) */
+     * <= x (each ring's guide to its sectors is built by warp_fine, for the
+     * rings samples fall in) */
+    s->fine_guides_built = 0;
     for (int g = 0, i = 0; g < 2 * R; ++g) {
         while (i < R - 1 && s->fine_ring_cumulative[i + 1] <= (double)g / (2 * R)) i++;
         s->fine_ring_guide[g] = (uint8_t)i;
@@ -880,12 +896,12 @@ static int build_sun_weights(const pv_estimator *e, pv_worker_state *s, const do
         const double w = suns->irradiance[k] * (bound > 0 ? fmin(bound, 1.0) : 0);
         total += w;
         s->sun_weight[j] = w;
-        s->sun_cdf[j] = total;
+        if (!split) s->sun_cdf[j] = total; /* split: split_suns builds the pick's sums before any pick */
         s->sun_exact_part[j] = split && w > 0 && disc_clear(d, n)
                                    ? suns->irradiance[k] * pv_sun_disc_cosine(d, n) * e->inverse_reference
                                    : 0;
     }
-    sum_clock_hours(suns, s);
+    if (!split) sum_clock_hours(suns, s);
     s->sun_weight_total = total;
     return 1;
 }

@@ -155,6 +155,8 @@ typedef struct pv_worker_state {
     double fine_cumulative[PV_OPEN_RINGS * (PV_OPEN_SECTORS + 1)]; /* per ring, running share of its sectors */
     double fine_ring_cumulative[PV_OPEN_RINGS + 1];
     uint8_t fine_ring_guide[2 * PV_OPEN_RINGS];                 /* where warp_fine starts looking */
+    uint8_t fine_sector_guide[PV_OPEN_RINGS * PV_OPEN_SECTORS]; /* per ring, built when warp_fine first needs it */
+    uint32_t fine_guides_built;                                 /* bit i: ring i's sector guide holds */
     uint64_t open_samples; /* samples of open directions: no ray */
     /* The classification above holds for every origin within open_radius of
      * open_anchor, in the plane of the cached normal through it, for ray
