@@ -592,6 +592,54 @@ static void paired_tiles_keep_tallies(void **state)
     pvacc_sky_destroy(sky);
 }
 
+/* Two points in two cells, above or in the 1 x 1 well of depth 0.5, under
+ * sky at a fixed count, with cell tallies: their values, error bars, cells,
+ * tallies (cell by cell, bins each; the caller frees them) and the counts. */
+typedef struct two_points {
+    double acc[2], err[2];
+    pvacc_cell_result cell[2];
+    double *tallies;
+    uint32_t bins;
+    pvacc_job_stats stats;
+} two_points;
+
+static void run_two_points(const pvacc_sky *sky, const double positions[6], const double normals[6],
+                           uint32_t samples, uint64_t seed, two_points *out)
+{
+    pvacc_weather_sky_info info;
+    ASSERT_OK(context, pvacc_sky_get_weather_info(sky, &info));
+    pvacc_scene *scene = ref_well_scene(context, 1, 1, 0.5, 1, NULL);
+    uint32_t cells[2] = {0, 1};
+    pvacc_points points = {2, positions, normals, NULL, cells, NULL, 2};
+    pvacc_settings settings;
+    pvacc_settings_init(&settings);
+    settings.samples = samples;
+    settings.seed = seed;
+    pvacc_job *job;
+    ASSERT_OK(context, pvacc_job_create(context, scene, sky, &points, &settings, &job));
+    ASSERT_OK(context, pvacc_job_enable_cell_tallies(job));
+    ASSERT_OK(context, pvacc_job_run(job));
+    ASSERT_OK(context, pvacc_job_get_point_results(job, out->acc, out->err, NULL, NULL, NULL));
+    ASSERT_OK(context, pvacc_job_get_cell_results(job, out->cell));
+    out->bins = info.bin_count;
+    out->tallies = malloc(sizeof(double) * 2 * info.bin_count);
+    assert_non_null(out->tallies);
+    ASSERT_OK(context, pvacc_job_get_cell_tallies(job, out->tallies));
+    ASSERT_OK(context, pvacc_job_get_stats(job, &out->stats));
+    pvacc_job_destroy(job);
+    pvacc_scene_destroy(scene);
+}
+
+/* Each cell's tallies (the exact suns' gathered per cell among them) sum to its mean. */
+static void expect_tallies_sum_to_means(const two_points *r)
+{
+    for (int c = 0; c < 2; ++c) {
+        double row = 0;
+        for (uint32_t b = 0; b < r->bins; ++b) row += r->tallies[(size_t)c * r->bins + b];
+        ASSERT_NEAR("  its tallies sum to its mean", row, r->cell[c].acc_mean, 1e-9);
+    }
+}
+
 /* A sky of suns alone (chicago.epw with DHI set to 0, no ground light):
  * above a well's rim no occluder can reach any direction, so every sun whose
  * disc lies wholly above the horizon and in front of the face is integrated
@@ -611,28 +659,9 @@ static void open_suns_are_exact(void **state)
     pvacc_weather_sky_info info;
     ASSERT_OK(context, pvacc_sky_get_weather_info(sky, &info));
     assert_true(info.diffuse_horizontal_wh_m2 == 0);
-    const double depth = 0.5;
-    pvacc_scene *scene = ref_well_scene(context, 1, 1, depth, 1, NULL);
-    enum { N = 2 };
-    double positions[3 * N] = {0.5, 0.5, 2.0, 0.5, 0.5, 0}, normals[3 * N] = {0, 0, 1, 0, 0, 1};
-    uint32_t cells[N] = {0, 1};
-    pvacc_points points = {N, positions, normals, NULL, cells, NULL, N};
-    pvacc_settings settings;
-    pvacc_settings_init(&settings);
-    settings.samples = 256;
-    settings.seed = 3;
-    pvacc_job *job;
-    ASSERT_OK(context, pvacc_job_create(context, scene, sky, &points, &settings, &job));
-    ASSERT_OK(context, pvacc_job_enable_cell_tallies(job));
-    ASSERT_OK(context, pvacc_job_run(job));
-    double acc[N], err[N];
-    ASSERT_OK(context, pvacc_job_get_point_results(job, acc, err, NULL, NULL, NULL));
-    pvacc_cell_result cell[N];
-    ASSERT_OK(context, pvacc_job_get_cell_results(job, cell));
-    double *tallies = malloc(sizeof(double) * N * info.bin_count);
-    ASSERT_OK(context, pvacc_job_get_cell_tallies(job, tallies));
-    pvacc_job_stats stats;
-    ASSERT_OK(context, pvacc_job_get_stats(job, &stats));
+    const double positions[6] = {0.5, 0.5, 2.0, 0.5, 0.5, 0}, normals[6] = {0, 0, 1, 0, 0, 1};
+    two_points r;
+    run_two_points(sky, positions, normals, 256, 3, &r);
     /* the suns' closed form: DNI times the disc's mean cosine, the disc wholly above the horizon */
     double open = 0, cut = 0;
     for (uint32_t i = june_first; i < june_first + june_count; ++i) {
@@ -642,23 +671,17 @@ static void open_suns_are_exact(void **state)
         else cut++;
     }
     open /= info.reference_wh_m2;
-    printf("  suns alone, above the rim: Acc %.7f +- %.2g, closed form %.7f (%.0f suns cut by the horizon)\n", acc[0],
-           err[0], open, cut);
+    printf("  suns alone, above the rim: Acc %.7f +- %.2g, closed form %.7f (%.0f suns cut by the horizon)\n", r.acc[0],
+           r.err[0], open, cut);
     if (cut == 0) {
-        assert_true(err[0] == 0);
-        ASSERT_NEAR("  above the rim against the closed form", acc[0], open, 1e-9 * open);
+        assert_true(r.err[0] == 0);
+        ASSERT_NEAR("  above the rim against the closed form", r.acc[0], open, 1e-9 * open);
     }
-    printf("  suns alone, the floor's centre: Acc %.5f +- %.5f; %llu sun rays traced\n", acc[1], err[1],
-           (unsigned long long)stats.sun_rays);
-    assert_true(err[1] > 0 && acc[1] < acc[0]); /* the walls shade it in part: sampled */
-    for (int c = 0; c < N; ++c) {
-        double row = 0;
-        for (uint32_t b = 0; b < info.bin_count; ++b) row += tallies[(size_t)c * info.bin_count + b];
-        ASSERT_NEAR("  its tallies sum to its mean", row, cell[c].acc_mean, 1e-9);
-    }
-    free(tallies);
-    pvacc_job_destroy(job);
-    pvacc_scene_destroy(scene);
+    printf("  suns alone, the floor's centre: Acc %.5f +- %.5f; %llu sun rays traced\n", r.acc[1], r.err[1],
+           (unsigned long long)r.stats.sun_rays);
+    assert_true(r.err[1] > 0 && r.acc[1] < r.acc[0]); /* the walls shade it in part: sampled */
+    expect_tallies_sum_to_means(&r);
+    free(r.tallies);
     pvacc_sky_destroy(sky);
     pvacc_weather_destroy(beam);
 }
@@ -723,29 +746,11 @@ static void suns_cut_by_the_horizon(void **state)
     ASSERT_OK(context, pvacc_sky_create_weather(context, polar, first, count, &options, &sky));
     pvacc_weather_sky_info info;
     ASSERT_OK(context, pvacc_sky_get_weather_info(sky, &info));
-    pvacc_scene *scene = ref_well_scene(context, 1, 1, 0.5, 1, NULL);
-    enum { N = 2 };
-    double positions[3 * N] = {0.5, 0.5, 2.0, 0.5, 0.5, 2.0}, normals[3 * N] = {0, 0, 1, 1, 0, 0};
-    uint32_t cells[N] = {0, 1};
-    pvacc_points points = {N, positions, normals, NULL, cells, NULL, N};
-    pvacc_settings settings;
-    pvacc_settings_init(&settings);
-    settings.samples = 1024;
-    settings.seed = 5;
-    pvacc_job *job;
-    ASSERT_OK(context, pvacc_job_create(context, scene, sky, &points, &settings, &job));
-    ASSERT_OK(context, pvacc_job_enable_cell_tallies(job));
-    ASSERT_OK(context, pvacc_job_run(job));
-    double acc[N], err[N];
-    ASSERT_OK(context, pvacc_job_get_point_results(job, acc, err, NULL, NULL, NULL));
-    pvacc_cell_result cell[N];
-    ASSERT_OK(context, pvacc_job_get_cell_results(job, cell));
-    double *tallies = malloc(sizeof(double) * N * info.bin_count);
-    ASSERT_OK(context, pvacc_job_get_cell_tallies(job, tallies));
-    pvacc_job_stats stats;
-    ASSERT_OK(context, pvacc_job_get_stats(job, &stats));
+    const double positions[6] = {0.5, 0.5, 2.0, 0.5, 0.5, 2.0}, normals[6] = {0, 0, 1, 1, 0, 0};
+    two_points r;
+    run_two_points(sky, positions, normals, 1024, 5, &r);
     const double alpha = 0.2665 * M_PI / 180;
-    for (int p = 0; p < N; ++p) {
+    for (int p = 0; p < 2; ++p) {
         const double *n = normals + 3 * p;
         double whole = 0, cut_part = 0;
         int suns = 0, cut = 0;
@@ -762,20 +767,17 @@ static void suns_cut_by_the_horizon(void **state)
         whole /= info.reference_wh_m2, cut_part /= info.reference_wh_m2;
         printf("  latitude 89.5 N, March, suns alone, normal (%g, %g, %g): Acc %.6f +- %.6f, quadrature %.6f "
                "(%.1f sigma); %d suns, %d cut (%.1f %% of the light)\n",
-               n[0], n[1], n[2], acc[p], err[p], whole, fabs(acc[p] - whole) / err[p], suns, cut,
+               n[0], n[1], n[2], r.acc[p], r.err[p], whole, fabs(r.acc[p] - whole) / r.err[p], suns, cut,
                100 * cut_part / whole);
         assert_true(cut > 0); /* the cut branch runs; on the wall it carries real weight */
         assert_true(n[2] > 0 || cut_part > 0.01 * whole);
-        assert_true(err[p] > 0);
-        if (!(fabs(acc[p] - whole) <= 4 * err[p])) fail_msg("normal %d: %.6f vs %.6f +- %.6f", p, acc[p], whole, err[p]);
-        double row = 0;
-        for (uint32_t b = 0; b < info.bin_count; ++b) row += tallies[(size_t)p * info.bin_count + b];
-        ASSERT_NEAR("  its tallies sum to its mean", row, cell[p].acc_mean, 1e-9);
+        assert_true(r.err[p] > 0);
+        if (!(fabs(r.acc[p] - whole) <= 4 * r.err[p]))
+            fail_msg("normal %d: %.6f vs %.6f +- %.6f", p, r.acc[p], whole, r.err[p]);
     }
-    printf("  %llu sun rays traced\n", (unsigned long long)stats.sun_rays);
-    free(tallies);
-    pvacc_job_destroy(job);
-    pvacc_scene_destroy(scene);
+    expect_tallies_sum_to_means(&r);
+    printf("  %llu sun rays traced\n", (unsigned long long)r.stats.sun_rays);
+    free(r.tallies);
     pvacc_sky_destroy(sky);
     pvacc_weather_destroy(polar);
 }
