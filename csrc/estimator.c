@@ -118,7 +118,8 @@ static void tally_push(pv_worker_state *s, uint32_t bin, double value, uint32_t 
 
 void pv_worker_state_free(pv_worker_state *state)
 {
-    free(state->sun_cdf);
+    free(state->sun_cdf), free(state->sun_guide);
+    state->sun_guide = NULL;
     free(state->sun_weight), free(state->sun_exact_part), free(state->sun_sectors);
     free(state->sun_ring_lo), free(state->sun_ring_hi);
     free(state->exact_suns), free(state->exact_sun_value);
@@ -864,6 +865,18 @@ static void sum_clock_hours(const pv_sun_set *suns, pv_worker_state *s)
  * positive probability; with their running sums (all sampled, until
  * split_suns says otherwise) and each one's light were its disc open.
  * Returns 0 if a buffer cannot grow. */
+/* Where pick_sun's searches start (sun_find): for each of count equal steps
+ * of the total weight, the first sun whose running weight exceeds it. */
+static void build_sun_guide(pv_worker_state *s, uint32_t count)
+{
+    const double total = s->sun_weight_total;
+    for (uint32_t g = 0, j = 0; g < count; ++g) {
+        const double level = total * g / count;
+        while (j < count - 1 && !(level < s->sun_cdf[j])) j++;
+        s->sun_guide[g] = j;
+    }
+}
+
 static int build_sun_weights(const pv_estimator *e, pv_worker_state *s, const double n[3])
 {
     const pv_sun_set *suns = pv_sky_suns(e->sky);
@@ -875,6 +888,7 @@ static int build_sun_weights(const pv_estimator *e, pv_worker_state *s, const do
     if (s->sun_cdf_capacity < suns->count) {
         int ok = 1;
         PV_GROW(s->sun_cdf, suns->count, ok);
+        PV_GROW(s->sun_guide, suns->count, ok);
         PV_GROW(s->sun_weight, suns->count, ok);
         PV_GROW(s->sun_exact_part, suns->count, ok);
         PV_GROW(s->exact_sun_value, suns->count, ok);
@@ -901,8 +915,8 @@ static int build_sun_weights(const pv_estimator *e, pv_worker_state *s, const do
                                    ? suns->irradiance[k] * pv_sun_disc_cosine(d, n) * e->inverse_reference
                                    : 0;
     }
-    if (!split) sum_clock_hours(suns, s);
     s->sun_weight_total = total;
+    if (!split) sum_clock_hours(suns, s), build_sun_guide(s, suns->count);
     return 1;
 }
 
@@ -1002,6 +1016,7 @@ static void split_suns(const pv_estimator *e, pv_worker_state *s, const double t
     }
     sum_clock_hours(suns, s);
     s->sun_weight_total = total;
+    build_sun_guide(s, suns->count);
     s->sun_exact = exact;
     s->sun_share = all > 0 ? total / all : 1;
 }
@@ -1010,6 +1025,8 @@ static void split_suns(const pv_estimator *e, pv_worker_state *s, const double t
  * falls, backed off rounding at the end to the last of positive weight;
  * returns it with x rescaled to [0, 1) within its weight (*within) and that
  * weight. */
+static uint32_t cdf_settle(const double *cdf, uint32_t first, uint32_t lo, double x, double *within, double *weight);
+
 static uint32_t cdf_find(const double *cdf, uint32_t first, uint32_t end, double x, double *within, double *weight)
 {
     uint32_t lo = first, hi = end - 1;
@@ -1018,6 +1035,29 @@ static uint32_t cdf_find(const double *cdf, uint32_t first, uint32_t end, double
         if (x < cdf[mid]) hi = mid;
         else lo = mid + 1;
     }
+    return cdf_settle(cdf, first, lo, x, within, weight);
+}
+
+/* cdf_find on the suns' running weights (count of them), the search started
+ * from the guide one step below x (rounding), the same entry found: every
+ * sun before the guide's has a running weight at or below x.  A year's
+ * 4 400 suns took 12 halvings a ray (6 % of the dwelling's annual bake). */
+static uint32_t sun_find(const pv_worker_state *s, uint32_t count, uint32_t first, uint32_t end, double x,
+                         double *within, double *weight)
+{
+    const double steps = s->sun_weight_total > 0 ? x / s->sun_weight_total * count : 0;
+    const uint32_t g = steps >= 2 ? (steps < count ? (uint32_t)steps - 1 : count - 1) : 0;
+    uint32_t lo = s->sun_guide[g];
+    if (lo < first) lo = first;
+    if (lo > end - 1) lo = end - 1;
+    while (lo < end - 1 && !(x < s->sun_cdf[lo])) lo++;
+    return cdf_settle(s->sun_cdf, first, lo, x, within, weight);
+}
+
+/* cdf_find's end: from the first entry lo whose running weight exceeds x,
+ * backed off rounding at the end to the last of positive weight. */
+static uint32_t cdf_settle(const double *cdf, uint32_t first, uint32_t lo, double x, double *within, double *weight)
+{
     double start = lo ? cdf[lo - 1] : 0, w = cdf[lo] - start;
     while (w <= 0 && lo > first) { /* rounding at the end: the last entry of positive weight */
         lo--;
@@ -1045,7 +1085,7 @@ static uint32_t pick_sun(const pv_sun_set *suns, const pv_worker_state *s, doubl
     }
     double within, w;
     if (!suns->by_clock_hour) {
-        uint32_t which = cdf_find(s->sun_cdf, 0, suns->count, *u * s->sun_weight_total, u, &w);
+        uint32_t which = sun_find(s, suns->count, 0, suns->count, *u * s->sun_weight_total, u, &w);
         *inverse_probability = s->sun_weight_total / w;
         return which;
     }
@@ -1053,7 +1093,7 @@ static uint32_t pick_sun(const pv_sun_set *suns, const pv_worker_state *s, doubl
     const uint32_t h = cdf_find(s->sun_hour_cdf, 0, 24, *u * s->sun_weight_total, u, &group);
     const uint32_t first = h ? suns->clock_hour_end[h - 1] : 0, end = suns->clock_hour_end[h];
     const double group_start = h ? s->sun_hour_cdf[h - 1] : 0;
-    uint32_t j = cdf_find(s->sun_cdf, first, end, group_start + *v * group, &within, &w);
+    uint32_t j = sun_find(s, suns->count, first, end, group_start + *v * group, &within, &w);
     *v = within;
     *inverse_probability = s->sun_weight_total / w;
     return suns->by_clock_hour[j];

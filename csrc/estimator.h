@@ -102,6 +102,7 @@ typedef struct pv_worker_state {
     /* Suns: per cached normal, the running sum of each sun's sampling weight
      * (its irradiance times a bound of its cosine over the disc). */
     double *sun_cdf;
+    uint32_t *sun_guide; /* sun_guide[g]: the first sun whose running weight exceeds g / count of the total */
     uint32_t sun_cdf_capacity;
     double sun_weight_total;
     double sun_hour_cdf[24]; /* suns grouped by clock hour: the running weight at each group's end */
