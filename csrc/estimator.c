@@ -1021,12 +1021,25 @@ static void split_suns(const pv_estimator *e, pv_worker_state *s, const double t
     s->sun_share = all > 0 ? total / all : 1;
 }
 
+/* cdf_find's end: from the first entry lo whose running weight exceeds x,
+ * backed off rounding at the end to the last of positive weight. */
+static uint32_t cdf_settle(const double *cdf, uint32_t first, uint32_t lo, double x, double *within, double *weight)
+{
+    double start = lo ? cdf[lo - 1] : 0, w = cdf[lo] - start;
+    while (w <= 0 && lo > first) { /* rounding at the end: the last entry of positive weight */
+        lo--;
+        start = lo ? cdf[lo - 1] : 0, w = cdf[lo] - start;
+    }
+    double r = w > 0 ? (x - start) / w : 0;
+    *within = r < 0 ? 0 : r >= 1 ? 0x1.fffffffffffffp-1 : r;
+    *weight = w;
+    return lo;
+}
+
 /* The entry of cdf[first .. end) (end > first, running weights) where x
  * falls, backed off rounding at the end to the last of positive weight;
  * returns it with x rescaled to [0, 1) within its weight (*within) and that
  * weight. */
-static uint32_t cdf_settle(const double *cdf, uint32_t first, uint32_t lo, double x, double *within, double *weight);
-
 static uint32_t cdf_find(const double *cdf, uint32_t first, uint32_t end, double x, double *within, double *weight)
 {
     uint32_t lo = first, hi = end - 1;
@@ -1052,21 +1065,6 @@ static uint32_t sun_find(const pv_worker_state *s, uint32_t count, uint32_t firs
     if (lo > end - 1) lo = end - 1;
     while (lo < end - 1 && !(x < s->sun_cdf[lo])) lo++;
     return cdf_settle(s->sun_cdf, first, lo, x, within, weight);
-}
-
-/* cdf_find's end: from the first entry lo whose running weight exceeds x,
- * backed off rounding at the end to the last of positive weight. */
-static uint32_t cdf_settle(const double *cdf, uint32_t first, uint32_t lo, double x, double *within, double *weight)
-{
-    double start = lo ? cdf[lo - 1] : 0, w = cdf[lo] - start;
-    while (w <= 0 && lo > first) { /* rounding at the end: the last entry of positive weight */
-        lo--;
-        start = lo ? cdf[lo - 1] : 0, w = cdf[lo] - start;
-    }
-    double r = w > 0 ? (x - start) / w : 0;
-    *within = r < 0 ? 0 : r >= 1 ? 0x1.fffffffffffffp-1 : r;
-    *weight = w;
-    return lo;
 }
 
 /* Picks a sun for (u, v) in [0, 1)^2 by its weight; returns its index, u

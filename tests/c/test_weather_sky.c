@@ -18,6 +18,17 @@ static double ghi[8760], dni[8760], dhi[8760], altitude[8760], azimuth[8760];
 static uint32_t june_first, june_count;
 static const int first_day[13] = {0, 0, 31, 59, 90, 120, 151, 181, 212, 243, 273, 304, 334};
 
+/* The file's hours of month m (1-12): the first and how many (the variants keep chicago.epw's hours). */
+static void month_hours(int m, uint32_t *first, uint32_t *count)
+{
+    *first = UINT32_MAX, *count = 0;
+    for (uint32_t i = 0; i < 8760; ++i)
+        if (month[i] == m) {
+            if (*first == UINT32_MAX) *first = i;
+            ++*count;
+        }
+}
+
 static int setup(void **state)
 {
     (void)state;
@@ -25,12 +36,7 @@ static int setup(void **state)
     if (pvacc_weather_read_epw(context, PVACC_TEST_DATA "/chicago.epw", &weather) != PVACC_OK) return -1;
     pvacc_weather_get_hours(weather, year, month, day, hour, ghi, dni, dhi);
     pvacc_weather_get_sun_positions(weather, altitude, azimuth);
-    june_first = UINT32_MAX;
-    for (uint32_t i = 0; i < 8760; ++i)
-        if (month[i] == 6) {
-            if (june_first == UINT32_MAX) june_first = i;
-            june_count++;
-        }
+    month_hours(6, &june_first, &june_count);
     return 0;
 }
 
@@ -42,14 +48,20 @@ static int teardown(void **state)
     return 0;
 }
 
-static pvacc_sky *weather_sky(uint32_t first, uint32_t count, double albedo)
+/* The sky of hours [first, first + count) of w (default options but the albedo). */
+static pvacc_sky *weather_sky_of(const pvacc_weather *w, uint32_t first, uint32_t count, double albedo)
 {
     pvacc_weather_sky_options options;
     pvacc_weather_sky_options_init(&options);
     options.albedo = albedo;
     pvacc_sky *sky = NULL;
-    ASSERT_OK(context, pvacc_sky_create_weather(context, weather, first, count, &options, &sky));
+    ASSERT_OK(context, pvacc_sky_create_weather(context, w, first, count, &options, &sky));
     return sky;
+}
+
+static pvacc_sky *weather_sky(uint32_t first, uint32_t count, double albedo)
+{
+    return weather_sky_of(weather, first, count, albedo);
 }
 
 static void totals_and_shares(void **state)
@@ -296,12 +308,8 @@ static void map_holds_horizon_bands(void **state)
     pvacc_weather *sydney = chicago_variant("LOCATION,Sydney (test),NSW,AUS,TMY3,725300,-33.95,151.18,10.0,6.0\n", 0, -1);
     static double s_alt[8760], s_az[8760];
     pvacc_weather_get_sun_positions(sydney, s_alt, s_az);
-    uint32_t first = UINT32_MAX, count = 0;
-    for (uint32_t i = 0; i < 8760; ++i)
-        if (month[i] == 12) {
-            if (first == UINT32_MAX) first = i;
-            count++;
-        }
+    uint32_t first, count;
+    month_hours(12, &first, &count);
     pvacc_weather_sky_options options;
     pvacc_weather_sky_options_init(&options);
     pvacc_sky *map;
@@ -651,11 +659,7 @@ static void open_suns_are_exact(void **state)
 {
     (void)state;
     pvacc_weather *beam = chicago_variant(NULL, 1, -1);
-    pvacc_weather_sky_options options;
-    pvacc_weather_sky_options_init(&options);
-    options.albedo = 0;
-    pvacc_sky *sky;
-    ASSERT_OK(context, pvacc_sky_create_weather(context, beam, june_first, june_count, &options, &sky));
+    pvacc_sky *sky = weather_sky_of(beam, june_first, june_count, 0);
     pvacc_weather_sky_info info;
     ASSERT_OK(context, pvacc_sky_get_weather_info(sky, &info));
     assert_true(info.diffuse_horizontal_wh_m2 == 0);
@@ -733,17 +737,9 @@ static void suns_cut_by_the_horizon(void **state)
     pvacc_weather *polar = chicago_variant("LOCATION,Polar (test),,,TMY3,725300,89.5,-87.92,-6.0,0.0\n", 1, 800);
     static double p_alt[8760], p_az[8760];
     pvacc_weather_get_sun_positions(polar, p_alt, p_az);
-    uint32_t first = UINT32_MAX, count = 0;
-    for (uint32_t i = 0; i < 8760; ++i)
-        if (month[i] == 3) {
-            if (first == UINT32_MAX) first = i;
-            count++;
-        }
-    pvacc_weather_sky_options options;
-    pvacc_weather_sky_options_init(&options);
-    options.albedo = 0;
-    pvacc_sky *sky;
-    ASSERT_OK(context, pvacc_sky_create_weather(context, polar, first, count, &options, &sky));
+    uint32_t first, count;
+    month_hours(3, &first, &count);
+    pvacc_sky *sky = weather_sky_of(polar, first, count, 0);
     pvacc_weather_sky_info info;
     ASSERT_OK(context, pvacc_sky_get_weather_info(sky, &info));
     const double positions[6] = {0.5, 0.5, 2.0, 0.5, 0.5, 2.0}, normals[6] = {0, 0, 1, 1, 0, 0};
