@@ -6,6 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "azimuth_columns.h"
 #include "perez.h"
 #include "quadrature.h"
 
@@ -53,6 +54,7 @@ struct pvacc_sky {
     double *map_row_cos;     /* cos Z of the rows' edges, height + 1, from 1 down to -1: uniform in Z,
                               * or (weather) graded towards the horizon */
     uint32_t *map_row_of_z;  /* PV_ROW_LOOKUP + 1 entries: the row at z = 1 - 2 k / PV_ROW_LOOKUP */
+    pv_azimuth_columns map_columns;
     int16_t *pixel_patch;    /* weather: each upper-half pixel's sky patch */
     /* The suns: the beam, or the suns of a weather period (owned arrays). */
     pv_sun_set suns;
@@ -141,8 +143,9 @@ static double azimuth_of(const double d[3])
     return az < 0 ? az + 2 * M_PI : az;
 }
 
-/* The map pixel of unit direction d: the row by bisection of the rows' cos
- * edges (no acos per ray), the column by azimuth. */
+/* The map pixel of unit direction d: the row from a lookup of the rows' cos
+ * edges (no acos per ray), the column from the column edges (no atan2 per ray;
+ * atan2 only where a direction lies on an edge, so the column is the same). */
 #define PV_ROW_LOOKUP 4096
 
 static size_t map_pixel(const pvacc_sky *sky, const double d[3], uint32_t *out_row)
@@ -153,8 +156,11 @@ static size_t map_pixel(const pvacc_sky *sky, const double d[3], uint32_t *out_r
     k = k < 0 ? 0 : k > PV_ROW_LOOKUP ? PV_ROW_LOOKUP : k;
     uint32_t lo = sky->map_row_of_z[k];
     while (lo + 1 < sky->map_height && z < sky->map_row_cos[lo + 1]) lo++;
-    uint32_t col = (uint32_t)(azimuth_of(d) / (2 * M_PI) * sky->map_width);
-    if (col >= sky->map_width) col = sky->map_width - 1;
+    uint32_t col = pv_azimuth_column(&sky->map_columns, d[0], d[1]);
+    if (col == UINT32_MAX) {
+        col = (uint32_t)(azimuth_of(d) / (2 * M_PI) * sky->map_width);
+        if (col >= sky->map_width) col = sky->map_width - 1;
+    }
     *out_row = lo;
     return (size_t)lo * sky->map_width + col;
 }
@@ -186,7 +192,7 @@ static int map_rows_init(pvacc_sky *sky, double *row_cos)
         for (uint32_t r = 0; r <= sky->map_height; ++r) sky->map_row_cos[r] = cos(M_PI * r / sky->map_height);
     sky->map_row_cos[0] = 1, sky->map_row_cos[sky->map_height] = -1;
     sky->map_row_of_z = malloc(sizeof(uint32_t) * (PV_ROW_LOOKUP + 1));
-    if (!sky->map_row_of_z) return 0;
+    if (!sky->map_row_of_z || !pv_azimuth_columns_init(&sky->map_columns, sky->map_width)) return 0;
     uint32_t row = 0;
     for (int k = 0; k <= PV_ROW_LOOKUP; ++k) { /* the row holding z_k = 1 - 2k/N, or the one above it */
         double z = 1 - 2.0 * k / PV_ROW_LOOKUP;
@@ -582,6 +588,7 @@ void pvacc_sky_destroy(pvacc_sky *sky)
     free(sky->map);
     free(sky->map_row_cos);
     free(sky->map_row_of_z);
+    pv_azimuth_columns_free(&sky->map_columns);
     free(sky->pixel_patch);
     free(sky->weather_sun_directions);
     free(sky->weather_sun_irradiance);
