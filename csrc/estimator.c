@@ -666,7 +666,7 @@ static uint64_t classify_suns(const pv_estimator *e, pv_worker_state *s, const d
  * density restricted to them). */
 static void classify_point(const pv_estimator *e, pv_worker_state *s, const double relative[3], const double t[3],
                            const double b[3], const double n[3], const pv_origins *origins, int for_neighbours,
-                           uint64_t rays)
+                           double ball_reach, uint64_t rays)
 {
     enum { R = PV_OPEN_RINGS, S = PV_OPEN_SECTORS };
     if (!e->bounds) {
@@ -697,7 +697,7 @@ static void classify_point(const pv_estimator *e, pv_worker_state *s, const doub
      * Where the ball costs more variance than it saves work, each point has
      * its own (choose_reuse). */
     const int reuse = for_neighbours && s->reuse_choice != PV_REUSE_OWN;
-    const double radius = origins->reach + (reuse ? e->neighbourhood : 0);
+    const double radius = origins->reach + (reuse ? ball_reach : 0);
     s->open_valid = 1;
     memcpy(s->open_anchor, relative, sizeof s->open_anchor);
     s->open_radius = radius;
@@ -811,8 +811,11 @@ static uint32_t sampled_cells(const pv_estimator *e, const pv_worker_state *s, c
  * RMS sigma 0.00179 with each point's own classification against 0.00296 with
  * the ball (tests/c/test_well.c); on the dwelling at 5 cm texels (uniform
  * sky, preview) the ball is worth its variance (0.60x the time without it).  Own
- * classifications cost W_own - W_ball / PV_CLASSIFY_REUSE work units more per
- * point; they save (1 - 1/g) of the samples a point draws (a fixed count:
+ * classifications cost W_own - W_ball / m work units more per point, m the
+ * points the ball serves (served: in a tile, the point and the plan's
+ * ball_points, 10-70 on the district at 8 spacings; else PV_CLASSIFY_REUSE,
+ * as measured before tiles); they save (1 - 1/g) of the samples a point draws
+ * (sampled: in a tile, the reference's run over 1 + pair_factor; a fixed count:
  * in error; a run sized by its error: in samples, as the chunk's next points
  * are sized by their neighbour's run, without a pilot), g the variance ratio,
  * taken as the ratio of sampled cells: the variance grows at least as fast as
@@ -823,12 +826,12 @@ static uint32_t sampled_cells(const pv_estimator *e, const pv_worker_state *s, c
  * PV_OWN_WORK_SHARE of the ball's (0.71 on the dwelling, 0.99 on the well). */
 static void choose_reuse(const pv_estimator *e, pv_worker_state *s, const double relative[3], const double t[3],
                          const double b[3], const double n[3], const pv_origins *origins, uint64_t sampled,
-                         uint64_t rays)
+                         uint64_t rays, double served)
 {
     enum { R = PV_OPEN_RINGS };
     const double ball_work = (double)s->ball_work;
     s->reuse_choice = PV_REUSE_BALL;
-    if (!((PV_OWN_WORK_SHARE - 1.0 / PV_CLASSIFY_REUSE) * ball_work < PV_RAY_WORK * (double)sampled)) return;
+    if (!((PV_OWN_WORK_SHARE - 1.0 / served) * ball_work < PV_RAY_WORK * (double)sampled)) return;
     uint64_t closed[R], blocked[R], work = PV_CLASSIFY_WORK_PER_RAY * rays;
     pv_occluder_bounds_closed(e->bounds, e->grid, relative, t, b, n, origins->reach, s->open_clearance, closed,
                               blocked, rays >= PV_QUAD_MIN_RAYS, &work);
@@ -839,7 +842,7 @@ static void choose_reuse(const pv_estimator *e, pv_worker_state *s, const double
     const uint32_t own_cells = sampled_cells(e, s, closed, blocked);
     const double ratio = (double)sampled_cells(e, s, s->closed, s->blocked) / (own_cells > 0 ? own_cells : 1);
     const double fewer = ratio > 1 ? (double)sampled * (1 - 1 / ratio) : 0;
-    if ((double)work - ball_work / PV_CLASSIFY_REUSE < PV_RAY_WORK * fewer) {
+    if ((double)work - ball_work / served < PV_RAY_WORK * fewer) {
         s->reuse_choice = PV_REUSE_OWN;
         s->open_valid = 0; /* the next point classifies its own */
     }
@@ -1737,7 +1740,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     origins_init(&origins, relative, n, size > 0 ? size : e->half_extent, footprint);
     const uint64_t rays = rays_at_stake(e, plan);
     s->ball_work = 0;
-    classify_point(e, s, relative, t, b, n, &origins, plan->next_shares_normal, rays);
+    classify_point(e, s, relative, t, b, n, &origins, plan->next_shares_normal, pv_ball_reach(e, plan), rays);
     pv_packet packet;
     packet_reset(&packet, origins.fixed);
 
@@ -1801,7 +1804,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
                        fabs(s->sun_share - s->neighbour_sun_share) <= PV_NEIGHBOUR_SHARE_TOLERANCE * s->neighbour_sun_share &&
                        gap2 <= e->neighbourhood * e->neighbourhood;
     uint64_t traced = 0, pilot_traced = 0; /* samples drawn, pilot included; the pilot's */
-    int paired = e->pair_factor && plan->stream == 0 && !plan->fixed_samples && plan->tile_start != 2;
+    int paired = pv_plan_paired(e, plan);
     /* An adaptive tile's member takes its reference's run (no pilot of its
      * own) if it samples alike: the same suns proven clear, the same share
      * of the hemisphere within 10 % (a table of its own maps the shared
@@ -1956,8 +1959,15 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     const uint32_t batches = stats.count;
     const pv_error_bar bar = error_bar(e, &stats, tile_member ? &member_own : NULL);
     s->samples += traced;
-    if (e->piecewise_uniform && plan->next_shares_normal && s->reuse_choice == PV_REUSE_UNDECIDED && s->ball_work)
-        choose_reuse(e, s, relative, t, b, n, &origins, traced - pilot_traced, rays);
+    /* (in a tile, also a point whose neighbour differs in normal: the
+     * chunk's next tile may reuse its ball; a reference draws 1 + pair_factor
+     * times what a point of the chunk draws) */
+    const int tile_rules = pv_plan_paired(e, plan);
+    if (e->piecewise_uniform && (tile_rules || plan->next_shares_normal) && s->reuse_choice == PV_REUSE_UNDECIDED &&
+        s->ball_work)
+        choose_reuse(e, s, relative, t, b, n, &origins,
+                     (traced - pilot_traced) / (paired && plan->tile_start == 1 ? 1 + e->pair_factor : 1), rays,
+                     tile_rules ? 1.0 + plan->ball_points : PV_CLASSIFY_REUSE);
     mean += s->exact_value + s->sun_exact; /* the sampled cells' and suns' estimate plus the known ones */
     out->acc = mean;
     out->acc_stderr = bar.stderr_acc;

@@ -71,6 +71,7 @@ typedef struct pv_estimator {
     const pv_open_grid *grid;
     double neighbourhood;      /* how far a point's open-sky classification is reused: a few
                                   times the typical distance between neighbouring points */
+    double tile_ball;          /* the same for a tile's points: twice as far (pv_ball_reach) */
     uint32_t pair_factor;      /* > 0: paired tiles (pvacc_job_set_paired_tiles), the reference's extra
                                   samples per batch as a multiple of the others' */
 } pv_estimator;
@@ -278,7 +279,31 @@ typedef struct pv_point_plan {
                                2 if it is alone (estimated as without tiles) */
     double pair_rho_floor;  /* adaptive tiles: the least pair_rho a reference of this point's cell may size
                                its tile's run by (its cell's target on the covariance; 0: none) */
+    uint32_t ball_points;   /* in a tile: how many points after it (in a row, of its normal) lie within
+                               pv_ball_reach of it, those a ball classified for it serves (choose_reuse) */
 } pv_point_plan;
+
+/* Whether the point is estimated in a paired tile (the main pass at adaptive
+ * counts, its cell paired): else as without tiles, bitwise. */
+static inline int pv_plan_paired(const pv_estimator *e, const pv_point_plan *plan)
+{
+    return e->pair_factor && plan->stream == 0 && !plan->fixed_samples && plan->tile_start != 2;
+}
+
+/* How far the ball classified for a point's neighbours reaches.  A tile's
+ * points share their reference's random numbers, and a wider ball keeps more
+ * of them on one classification, whose table they then share too.  With
+ * choose_reuse counting the points a ball serves, against 4 spacings and a
+ * count of 4: the dwelling at 2 cm texels, uniform sky, final, 0.70x the CPU
+ * time (3 interleaved pairs); tests/c/test_paired.c's adaptive floor 0.33x
+ * the rays at equal error against 0.62x; the district's every-20th roof at
+ * final (bench/district.py) 0.98x the texel error, its time within the
+ * machine's noise; under CIE 12 (docs/tails.md) the same errors, 1.05-1.08x
+ * the rays and no more time. */
+static inline double pv_ball_reach(const pv_estimator *e, const pv_point_plan *plan)
+{
+    return pv_plan_paired(e, plan) ? e->tile_ball : e->neighbourhood;
+}
 
 /* Estimates one point.  Returns 0 if cancel became non-zero before the point
  * finished. */

@@ -419,8 +419,9 @@ static pvacc_status copy_points(pvacc_job *job, const pvacc_points *p)
     sort_by_normal(job->order, n, job->normals, job->positions, job->estimator.center, job->estimator.half_extent);
     /* how far a point's open-sky classification is reused: a few point
      * spacings, but not more than a small part of the scene (sparse points) */
-    job->estimator.neighbourhood =
-        fmin(4 * typical_spacing(job->order, n, job->normals, job->positions, -1), job->estimator.half_extent / 32);
+    const double spacing = typical_spacing(job->order, n, job->normals, job->positions, -1);
+    job->estimator.neighbourhood = fmin(4 * spacing, job->estimator.half_extent / 32);
+    job->estimator.tile_ball = fmin(8 * spacing, job->estimator.half_extent / 32);
     job->pool_spacing = typical_spacing(job->order, n, job->normals, job->positions, PV_POOL_NORMAL_COS);
     for (size_t i = 0; i < n; ++i) {
         job->weights[i] = p->weights ? p->weights[i] : 1.0;
@@ -513,6 +514,22 @@ static void commit_exact_suns(pvacc_job *job, pv_worker_state *state)
 static int same_normal(const pvacc_job *job, size_t i, size_t j)
 {
     return !memcmp(job->normals + 3 * i, job->normals + 3 * j, 3 * sizeof job->normals[0]);
+}
+
+/* How many of the points after list[k] (up to end), in a row and of its
+ * normal, lie within reach of it: those a ball classified for it serves.
+ * Counted up to PV_BALL_POINTS_MAX. */
+#define PV_BALL_POINTS_MAX 64
+static uint32_t ball_points(const pvacc_job *job, const size_t *list, size_t k, size_t end, double reach)
+{
+    const double *p = job->positions + 3 * list[k], r2 = reach * reach;
+    uint32_t count = 0;
+    for (size_t j = k + 1; j < end && count < PV_BALL_POINTS_MAX && same_normal(job, list[k], list[j]); ++j, ++count) {
+        const double *q = job->positions + 3 * list[j];
+        const double d2 = (q[0] - p[0]) * (q[0] - p[0]) + (q[1] - p[1]) * (q[1] - p[1]) + (q[2] - p[2]) * (q[2] - p[2]);
+        if (!(d2 <= r2)) break;
+    }
+    return count;
 }
 
 /* The pooling's parts of every error bar exist from the start of a run
@@ -696,8 +713,11 @@ static void main_pass(pvacc_job *job, pv_worker_state *state)
             size_t i = chunk[slot - first];
             pv_point_plan plan = {i, 0, job->targets ? job->targets[i] : job->estimator.target_stderr, 0, 0,
                                   job->weights[i], job->cells[i], tile_start[slot - first],
-                                  job->pair_rho_floor ? job->pair_rho_floor[job->cells[i]] : 0};
+                                  job->pair_rho_floor ? job->pair_rho_floor[job->cells[i]] : 0, 0};
             plan.next_shares_normal = slot + 1 < last && same_normal(job, i, chunk[slot + 1 - first]);
+            if (pv_plan_paired(&job->estimator, &plan))
+                plan.ball_points = ball_points(job, chunk, (size_t)(slot - first), (size_t)(last - first),
+                                               pv_ball_reach(&job->estimator, &plan));
             pv_point_estimate r;
             pv_footprint fp;
             if (!pv_estimate_point(&job->estimator, state, &plan, job->positions + 3 * i, job->normals + 3 * i,
@@ -844,7 +864,7 @@ static void refine_pass(pvacc_job *job, pv_worker_state *state, uint64_t stream)
             size_t i = list[k];
             uint64_t samples = (uint64_t)job->samples[i] * job->cell_refinement[job->cells[i]];
             if (samples > (1ull << 20)) samples = 1ull << 20;
-            pv_point_plan plan = {i, stream, 0, samples, 0, 0, 0, 0, 0}; /* fixed samples, sized by nothing */
+            pv_point_plan plan = {i, stream, 0, samples, 0, 0, 0, 0, 0, 0}; /* fixed samples, sized by nothing */
             plan.next_shares_normal = k + 1 < last && same_normal(job, i, list[k + 1]);
             pv_point_estimate r;
             pv_footprint fp;

@@ -171,10 +171,12 @@ static void adaptive_tiles_unbiased_and_honest(void **state)
     seeds_tally t;
     over_seeds(scene, 300, &t);
     printf("  target 0.01: %.1f %% of the texels above 1.5x the target\n", 100 * t.over_target / (SEEDS * N));
-    /* the lever: on this floor each point's own classification gives it a
-     * table of its own, so that pairing shares little, but the errors at the
-     * same target are smaller (0.77x at 1.03x the rays: 0.61x the rays at
-     * equal error); on roofs (docs/performance.md) the members also save rays */
+    /* the lever: the errors at the same target are smaller (0.64x at 0.80x
+     * the rays: 0.33x the rays at equal error; 0.61x when each point chose its
+     * own classification, whose table of its own left pairing little to share,
+     * before the tile's ball reached 8 spacings and counted the points it
+     * serves, choose_reuse); on roofs (docs/performance.md) the members also
+     * save rays */
     assert_true(t.ray_ratio < 1.3);
     assert_true(t.ray_ratio * t.error_ratio * t.error_ratio < 0.85);
     assert_true(t.over_target < 0.1 * SEEDS * N);
