@@ -294,8 +294,8 @@ static inline int pv_plan_paired(const pv_estimator *e, const pv_point_plan *pla
  * points share their reference's random numbers, and a wider ball keeps more
  * of them on one classification, whose table they then share too.  With
  * choose_reuse counting the points a ball serves, against 4 spacings and a
- * count of 4: the dwelling at 2 cm texels, uniform sky, final, 0.70x the CPU
- * time (3 interleaved pairs); tests/c/test_paired.c's adaptive floor 0.33x
+ * count of 4: the dwelling at 2 cm texels, uniform sky, final, 0.70-0.80x
+ * the CPU time (4 pairs of runs); tests/c/test_paired.c's adaptive floor 0.33x
  * the rays at equal error against 0.62x; the district's every-20th roof at
  * final (bench/district.py) 0.98x the texel error, its time within the
  * machine's noise; under CIE 12 (docs/tails.md) the same errors, 1.05-1.08x
