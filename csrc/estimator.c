@@ -1962,12 +1962,12 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     /* (in a tile, also a point whose neighbour differs in normal: the
      * chunk's next tile may reuse its ball; a reference draws 1 + pair_factor
      * times what a point of the chunk draws) */
-    const int tile_rules = pv_plan_paired(e, plan);
+    const int tile_rules = pv_plan_tile_rules(e, plan);
     if (e->piecewise_uniform && (tile_rules || plan->next_shares_normal) && s->reuse_choice == PV_REUSE_UNDECIDED &&
         s->ball_work)
         choose_reuse(e, s, relative, t, b, n, &origins,
-                     (traced - pilot_traced) / (paired && plan->tile_start == 1 ? 1 + e->pair_factor : 1), rays,
-                     tile_rules ? 1.0 + plan->ball_points : PV_CLASSIFY_REUSE);
+                     (traced - pilot_traced) / (tile_rules && paired && plan->tile_start == 1 ? 1 + e->pair_factor : 1),
+                     rays, tile_rules ? 1.0 + plan->ball_points : PV_CLASSIFY_REUSE);
     mean += s->exact_value + s->sun_exact; /* the sampled cells' and suns' estimate plus the known ones */
     out->acc = mean;
     out->acc_stderr = bar.stderr_acc;

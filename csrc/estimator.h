@@ -279,7 +279,7 @@ typedef struct pv_point_plan {
                                2 if it is alone (estimated as without tiles) */
     double pair_rho_floor;  /* adaptive tiles: the least pair_rho a reference of this point's cell may size
                                its tile's run by (its cell's target on the covariance; 0: none) */
-    uint32_t ball_points;   /* in a tile: how many points after it (in a row, of its normal) lie within
+    uint32_t ball_points;   /* in an adaptive tile: how many points after it (in a row, of its normal) lie within
                                pv_ball_reach of it, those a ball classified for it serves (choose_reuse) */
 } pv_point_plan;
 
@@ -288,6 +288,17 @@ typedef struct pv_point_plan {
 static inline int pv_plan_paired(const pv_estimator *e, const pv_point_plan *plan)
 {
     return e->pair_factor && plan->stream == 0 && !plan->fixed_samples && plan->tile_start != 2;
+}
+
+/* Whether a tile's rules for its ball apply (pv_ball_reach, choose_reuse):
+ * paired, and sized by its error.  At fixed counts the ball's extra sampled
+ * cells cost error that no shorter run repays: on the district's every-20th
+ * roof at 1024 samples (docs/performance.md) they took the paired texel
+ * error from 0.00128 to 0.00186; fixed counts keep the rules of points
+ * without tiles. */
+static inline int pv_plan_tile_rules(const pv_estimator *e, const pv_point_plan *plan)
+{
+    return pv_plan_paired(e, plan) && e->target_stderr > 0 && e->max_batches > e->min_batches;
 }
 
 /* How far the ball classified for a point's neighbours reaches.  A tile's
@@ -302,7 +313,7 @@ static inline int pv_plan_paired(const pv_estimator *e, const pv_point_plan *pla
  * the rays and no more time. */
 static inline double pv_ball_reach(const pv_estimator *e, const pv_point_plan *plan)
 {
-    return pv_plan_paired(e, plan) ? e->tile_ball : e->neighbourhood;
+    return pv_plan_tile_rules(e, plan) ? e->tile_ball : e->neighbourhood;
 }
 
 /* Estimates one point.  Returns 0 if cancel became non-zero before the point

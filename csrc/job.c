@@ -715,7 +715,7 @@ static void main_pass(pvacc_job *job, pv_worker_state *state)
                                   job->weights[i], job->cells[i], tile_start[slot - first],
                                   job->pair_rho_floor ? job->pair_rho_floor[job->cells[i]] : 0, 0};
             plan.next_shares_normal = slot + 1 < last && same_normal(job, i, chunk[slot + 1 - first]);
-            if (pv_plan_paired(&job->estimator, &plan))
+            if (pv_plan_tile_rules(&job->estimator, &plan))
                 plan.ball_points = ball_points(job, chunk, (size_t)(slot - first), (size_t)(last - first),
                                                pv_ball_reach(&job->estimator, &plan));
             pv_point_estimate r;
