@@ -41,8 +41,8 @@ DEFAULT_BATCHES = 16
 
 # The presets' paired tiles (pvacc_job_set_paired_tiles): each tile of up to
 # 16 neighbouring texels has a reference that takes (1 + F) x the samples its
-# members share, the others pair with it.  At F = 4 the presets spend 0.66 /
-# 0.77 / 0.91x the rays of a fixed count of the same RMS texel error on the
+# members share, the others pair with it.  At F = 4 the presets spend 0.71 /
+# 0.81 / 0.86x the rays of a fixed count of the same RMS texel error on the
 # dwelling (without tiles 0.96 / 1.38 / 1.60x; docs/tails.md), keep their
 # tails (4-sigma misses at the normal rate) and every cell within its target
 # (the tiles' covariance is bounded per cell, pvacc_job_set_cell_targets).  On
