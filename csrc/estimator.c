@@ -1924,9 +1924,11 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
             sun_rays = sun ? allocate_sun_rays(e, s, &stats, fresh_size, grow * v_h, grow * v_s, t2, room, floor_scale)
                            : sun_rays_per_batch(e, fresh_size);
         }
-        uint32_t fresh = (uint32_t)fmin(ceil(needed / fresh_size), 4e9);
+        /* (room < 0 when the pilot alone took more than max_samples, e.g. a
+         * tile reference's under a small cap: no fresh run, the pilot stands) */
+        uint32_t fresh = (uint32_t)fmin(fmax(ceil(needed / fresh_size), 0.0), 4e9);
         if (fresh < e->batches) fresh = e->batches;
-        if ((double)fresh * fresh_size > room) fresh = (uint32_t)(room / fresh_size);
+        if ((double)fresh * fresh_size > room) fresh = room > 0 ? (uint32_t)(room / fresh_size) : 0;
         if (by_neighbour && fresh < 2) fresh = 2; /* the neighbour's batches are not this point's */
         if (fresh >= 2) {
             s->tally_count = 0; /* the pilot only sized the run */
