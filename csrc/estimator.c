@@ -613,17 +613,11 @@ static void classify_horizon(const pv_estimator *e, pv_worker_state *s, const do
  * 1.5 the tiles cost 3 % more rays x error^2 there. */
 #define PV_MEMBER_FALLBACK 2.0
 
-/* Whether a point's run is sized by its error (a pilot, then the rest). */
-static int is_adaptive(const pv_estimator *e, const pv_point_plan *plan)
-{
-    return !plan->fixed_samples && e->target_stderr > 0 && e->max_batches > e->min_batches;
-}
-
 /* The most rays the estimate of a point may trace. */
 static uint64_t rays_at_stake(const pv_estimator *e, const pv_point_plan *plan)
 {
     uint64_t directions = plan->fixed_samples ? plan->fixed_samples
-                          : is_adaptive(e, plan) ? e->max_samples
+                          : pv_plan_adaptive(e, plan) ? e->max_samples
                                                  : (uint64_t)e->max_batches * e->batch_size;
     return directions + (directions / e->batch_size + 1) * e->sun_samples;
 }
@@ -812,10 +806,10 @@ static uint32_t sampled_cells(const pv_estimator *e, const pv_worker_state *s, c
  * the ball (tests/c/test_well.c); on the dwelling at 5 cm texels (uniform
  * sky, preview) the ball is worth its variance (0.60x the time without it).  Own
  * classifications cost W_own - W_ball / m work units more per point, m the
- * points the ball serves (served: in a tile, the point and the plan's
+ * points the ball serves (served: in an adaptive tile, the point and the plan's
  * ball_points, 10-70 on the district at 8 spacings; else PV_CLASSIFY_REUSE,
  * as measured before tiles); they save (1 - 1/g) of the samples a point draws
- * (sampled: in a tile, the reference's run over 1 + pair_factor; a fixed count:
+ * (sampled: there, a reference's run over 1 + pair_factor; a fixed count:
  * in error; a run sized by its error: in samples, as the chunk's next points
  * are sized by their neighbour's run, without a pilot), g the variance ratio,
  * taken as the ratio of sampled cells: the variance grows at least as fast as
@@ -1746,7 +1740,7 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
 
     const uint64_t point_seed = pv_hash3(e->seed ^ pv_mix64(plan->stream), plan->index, 0x9e3779b9ull);
     const double target_stderr = plan->target_stderr;
-    const int adaptive = is_adaptive(e, plan);
+    const int adaptive = pv_plan_adaptive(e, plan);
     uint32_t first_size = e->batch_size, first_count = adaptive ? e->min_batches : e->max_batches;
     if (plan->fixed_samples) {
         /* an extreme's fresh estimate: 16 or more batches, as large as
@@ -1968,8 +1962,8 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     if (e->piecewise_uniform && (tile_rules || plan->next_shares_normal) && s->reuse_choice == PV_REUSE_UNDECIDED &&
         s->ball_work)
         choose_reuse(e, s, relative, t, b, n, &origins,
-                     (traced - pilot_traced) / (tile_rules && paired && plan->tile_start == 1 ? 1 + e->pair_factor : 1),
-                     rays, tile_rules ? 1.0 + plan->ball_points : PV_CLASSIFY_REUSE);
+                     (traced - pilot_traced) / (tile_rules && plan->tile_start == 1 ? 1 + e->pair_factor : 1), rays,
+                     tile_rules ? 1.0 + plan->ball_points : PV_CLASSIFY_REUSE);
     mean += s->exact_value + s->sun_exact; /* the sampled cells' and suns' estimate plus the known ones */
     out->acc = mean;
     out->acc_stderr = bar.stderr_acc;

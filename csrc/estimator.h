@@ -283,8 +283,14 @@ typedef struct pv_point_plan {
                                pv_ball_reach of it, those a ball classified for it serves (choose_reuse) */
 } pv_point_plan;
 
-/* Whether the point is estimated in a paired tile (the main pass at adaptive
- * counts, its cell paired): else as without tiles, bitwise. */
+/* Whether a point's run is sized by its error (a pilot, then the rest). */
+static inline int pv_plan_adaptive(const pv_estimator *e, const pv_point_plan *plan)
+{
+    return !plan->fixed_samples && e->target_stderr > 0 && e->max_batches > e->min_batches;
+}
+
+/* Whether the point is estimated in a paired tile (the main pass, its cell
+ * paired): else as without tiles, bitwise. */
 static inline int pv_plan_paired(const pv_estimator *e, const pv_point_plan *plan)
 {
     return e->pair_factor && plan->stream == 0 && !plan->fixed_samples && plan->tile_start != 2;
@@ -298,7 +304,7 @@ static inline int pv_plan_paired(const pv_estimator *e, const pv_point_plan *pla
  * without tiles. */
 static inline int pv_plan_tile_rules(const pv_estimator *e, const pv_point_plan *plan)
 {
-    return pv_plan_paired(e, plan) && e->target_stderr > 0 && e->max_batches > e->min_batches;
+    return pv_plan_paired(e, plan) && pv_plan_adaptive(e, plan);
 }
 
 /* How far the ball classified for a point's neighbours reaches.  A tile's
