@@ -1,0 +1,280 @@
+"""Annual irradiation on obstructed planes against Radiance (issue 8): an
+independent ray tracer, on a street canyon (a 6 m wall to the south, a 4 m
+wall to the east) and five planes in it, under a weather file's year.
+
+Radiance (the binaries of the `pyradiance` wheel from PyPI, a reference tool
+like pvlib, never a dependency of the add-on): daylight coefficients of each
+plane by `rcontrib` over Reinhart's 2305 patches (MF 4) and the ground, times
+`gendaymtx -s` (the Perez skies without their suns, summed over the year);
+the sun part by `rtrace`, a ray from each plane to each hour's sun (its
+centre) through the same walls, times DNI cos(theta); the ground as
+rho GHI / pi of each hour (DESIGN.md 6.1), which both tools then see through
+the same walls.  pvacc: one bake of each plane on the year's cumulative sky,
+its light split by the cell tallies into sky, ground and sun, and the
+hourly sun from its sun pass.  Both see the same suns (pvacc's positions, so
+that the shading is what is compared), the same walls (black) and the same
+open planes, so that the shading factor (obstructed / open) of each part
+compares the tools' shading alone.  In the reference venv:
+
+    .venv/reference/bin/python bench/annual_radiance.py [--out docs]
+
+Writes docs/annual_radiance.md (and prints it).  tests/reference/
+test_radiance_annual.py asserts the same comparison.
+"""
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(ROOT, "addon"))
+from pvacc.core import engine  # noqa: E402
+
+EPW = os.path.join(ROOT, "tests", "data", "chicago.epw")
+ALBEDO = 0.2
+# black boxes (corner, opposite corner), metres; +x east, +y north, +z up
+WALLS = [((-10.0, -6.0, 0.0), (10.0, -5.5, 6.0)),   # to the south, 6 m high
+         ((4.0, -5.5, 0.0), (4.5, 6.0, 4.0))]       # to the east, 4 m high
+
+
+def _tilted(tilt_deg, facing_deg):
+    t, f = np.radians(tilt_deg), np.radians(facing_deg)
+    return (np.sin(t) * np.sin(f), np.sin(t) * np.cos(f), np.cos(t))
+
+
+PLANES = [("south 30°, 5 m north of the 6 m wall", (0.0, 0.0, 0.5), _tilted(30, 180)),
+          ("horizontal, in the canyon", (-3.0, 2.0, 0.2), (0.0, 0.0, 1.0)),
+          ("vertical W, on the east wall", (3.9, 0.0, 1.5), (-1.0, 0.0, 0.0)),
+          ("vertical N, on the south wall", (0.0, -5.45, 3.0), (0.0, 1.0, 0.0)),
+          ("south 60°, at the canyon's west end", (-8.0, 3.0, 1.0), _tilted(60, 180))]
+PARTS = ("sky", "ground", "sun", "total")
+
+
+def box(lo, hi):
+    """A box's 8 corners and its 6 faces (corner indices, counter-clockwise from outside)."""
+    (x0, y0, z0), (x1, y1, z1) = lo, hi
+    v = np.array([[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0],
+                  [x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]], float)
+    return v, [(0, 3, 2, 1), (4, 5, 6, 7), (0, 1, 5, 4), (1, 2, 6, 5), (2, 3, 7, 6), (3, 0, 4, 7)]
+
+
+def southern_epw(path, out):
+    """The weather file's climate moved to the other hemisphere: latitude
+    negated and the records' values (not their time stamps) shifted by half a
+    year, so that its summer falls in the southern summer and its sun, in the
+    north, passes the walls from the other side."""
+    with open(path) as f:
+        lines = f.read().splitlines()
+    head = next(i for i, line in enumerate(lines) if line[:1].isdigit())
+    loc = lines[0].split(",")
+    loc[6] = "%.2f" % -float(loc[6])
+    data = [line.split(",") for line in lines[head:]]
+    half = len(data) // 48 * 24  # whole days: the hours of the day stay in place
+    shifted = [",".join(row[:5] + data[(i + half) % len(data)][5:]) for i, row in enumerate(data)]
+    with open(out, "w") as f:
+        f.write("\n".join([",".join(loc)] + lines[1:head] + shifted) + "\n")
+    return out
+
+
+def radiance_env():
+    import pyradiance  # the reference venv's (tools/reference_requirements.txt)
+    base = os.path.dirname(pyradiance.__file__)
+    return dict(os.environ, PATH=os.path.join(base, "bin") + os.pathsep + os.environ.get("PATH", ""),
+                RAYPATH=os.path.join(base, "lib"))
+
+
+def _run(env, cmd, stdin=b""):
+    r = subprocess.run(cmd, input=stdin, capture_output=True, env=env)
+    if r.returncode:
+        raise RuntimeError("%s failed: %s" % (" ".join(cmd), r.stderr.decode(errors="replace")[-800:]))
+    return r.stdout
+
+
+def radiance_year(env, tmp, epw):
+    """gendaymtx's Perez skies without suns, summed over the file's year:
+    Wh/m2/sr of each of the 2305 patches (row 0, the ground, dropped)."""
+    wea = os.path.join(tmp, "year.wea")
+    _run(env, ["epw2wea", epw, wea])
+    with open(wea) as f:
+        hours = sum(1 for line in f if line[:1].isdigit())
+    out = _run(env, ["gendaymtx", "-m", "4", "-s", "-O1", "-c", "1", "1", "1", "-A", "-od", wea])
+    body = out[out.index(b"\n\n") + 2:]
+    return np.frombuffer(body, dtype=np.float64).reshape(-1, 3)[1:, 0] * hours
+
+
+def radiance_planes(env, tmp, walls, suns, ambient_rays):
+    """Per plane: daylight coefficients of the sky patches and of the ground
+    (irradiance per unit radiance), and whether each sun's centre is in view."""
+    lines = ["void glow groundglow 0 0 4 1 1 1 0", "groundglow source ground 0 0 4 0 0 -1 180",
+             "void glow skyglow 0 0 4 1 1 1 0", "skyglow source skydome 0 0 4 0 0 1 180",
+             "void plastic black 0 0 5 0 0 0 0 0"]
+    for b, (lo, hi) in enumerate(walls):
+        v, faces = box(lo, hi)
+        for k, face in enumerate(faces):
+            lines.append("black polygon wall%d_%d 0 0 12 %s" % (
+                b, k, " ".join("%.9g %.9g %.9g" % tuple(v[i]) for i in face)))
+    rad, octree = os.path.join(tmp, "scene.rad"), os.path.join(tmp, "scene.oct")
+    with open(rad, "w") as f:
+        f.write("\n".join(lines) + "\n")
+    with open(octree, "wb") as f:
+        f.write(_run(env, ["oconv", rad]))
+    sensors = "".join("%.9g %.9g %.9g %.9g %.9g %.9g\n" % (*p, *n) for _, p, n in PLANES)
+    out = _run(env, ["rcontrib", "-h", "-I+", "-ab", "1", "-ad", str(ambient_rays), "-lw",
+                     "%g" % (0.5 / ambient_rays), "-n", "1", "-faa", "-V-",
+                     "-f", "reinhartb.cal", "-p", "MF=4", "-b", "rbin", "-bn", "Nrbins", "-m", "skyglow",
+                     "-b", "0", "-bn", "1", "-m", "groundglow", octree], sensors.encode())
+    dc = np.array(out.split(), dtype=float).reshape(len(PLANES), -1, 3)[:, :, 0]
+    rays = []
+    for _, p, n in PLANES:   # from just off the plane, as a sensor sits on it
+        o = np.asarray(p) + 1e-4 * np.asarray(n)
+        rays += ["%.9g %.9g %.9g %.9g %.9g %.9g\n" % (*o, *d) for d in suns]
+    out = _run(env, ["rtrace", "-h", "-ab", "0", "-ov", "-faa", octree], "".join(rays).encode())
+    seen = np.array(out.split(), dtype=float).reshape(len(PLANES), len(suns), 3)[:, :, 0] > 0.5
+    return dc[:, :-1], dc[:, -1], seen
+
+
+def compare(epw=EPW, samples=65536, seed=3, ambient_rays=65536, sun_rays_per_hour=256):
+    """Both tools on the open and the obstructed planes; per variant and tool,
+    each plane's parts in kWh/m2 (pvacc also its total's sigma) and its hourly sun."""
+    env = radiance_env()
+    tmp = tempfile.mkdtemp(prefix="pvacc_radiance_")
+    year = radiance_year(env, tmp, epw)
+    normals = np.array([n for _, _, n in PLANES], float)
+    positions = np.array([p for _, p, _ in PLANES], float)
+    out = {"hours": 0}
+    with engine.Context() as ctx, engine.Weather(ctx, epw) as weather:
+        hours = weather.hours()
+        alt, az = weather.sun()
+        out["hours"] = len(alt)
+        sky = engine.WeatherSky(ctx, weather, 0, len(alt), albedo=ALBEDO)
+        href, patches = sky.info["reference_wh_m2"], sky.info["patch_count"]
+        sun_hours = sky.sun_hours()
+        a, z = np.radians(alt[sun_hours]), np.radians(az[sun_hours])
+        suns = np.stack([np.cos(a) * np.sin(z), np.cos(a) * np.cos(z), np.sin(a)], axis=1)
+        beam = hours["dni"][sun_hours] * np.clip(normals @ suns.T, 0, None)   # (planes, suns), Wh/m2
+        ground_radiance = ALBEDO * hours["ghi"].sum() / np.pi
+        for variant, walls in (("open", []), ("obstructed", WALLS)):
+            scene = engine.Scene(ctx)
+            for lo, hi in walls:
+                v, faces = box(lo, hi)
+                scene.add_instance(scene.add_mesh("wall", v, [(f[0], f[1], f[2]) for f in faces] +
+                                                  [(f[0], f[2], f[3]) for f in faces]))
+            scene.commit()
+            job = engine.Job(ctx, scene, sky, positions, normals, cells=np.arange(len(PLANES), dtype=np.uint32),
+                             cell_count=len(PLANES), settings=engine.Settings(samples=samples, seed=seed))
+            job.enable_cell_tallies()
+            t0 = time.perf_counter()
+            job.run()
+            seconds = time.perf_counter() - t0
+            points = job.point_results()
+            tallies = job.cell_tallies() * href / 1000
+            sun_mean, _ = job.cell_suns(sun_rays_per_hour)
+            job.close(), scene.close()
+            pv = {"sky": tallies[:, :patches].sum(1), "ground": tallies[:, patches],
+                  "sun": tallies[:, patches + 1:].sum(1), "total": points["acc"] * href / 1000,
+                  "sigma": points["acc_stderr"] * href / 1000, "sun_hourly": sun_mean * href,
+                  "seconds": seconds}
+            t0 = time.perf_counter()
+            sky_dc, ground_dc, seen = radiance_planes(env, tmp, walls, suns, ambient_rays)
+            rd = {"sky": sky_dc @ year / 1000, "ground": ground_dc * ground_radiance / 1000,
+                  "sun_hourly": beam * seen, "seconds": time.perf_counter() - t0}
+            rd["sun"] = rd["sun_hourly"].sum(1) / 1000
+            rd["total"] = rd["sky"] + rd["ground"] + rd["sun"]
+            out[variant] = {"pvacc": pv, "radiance": rd}
+        out["beam"] = beam
+        sky.close()
+    return out
+
+
+def shading_factor(result, tool, part):
+    """obstructed / open of one part, per plane (nan where the open part is 0)."""
+    o, b = result["open"][tool][part], result["obstructed"][tool][part]
+    return np.divide(b, o, out=np.full(len(o), np.nan), where=o > 0)
+
+
+def sun_hour_disagreements(result):
+    """Per plane: lit hours (open beam > 0) that one tool has at least half
+    shaded and the other not (pvacc's sun disc against Radiance's centre ray)."""
+    beam = result["beam"]
+    pv = result["obstructed"]["pvacc"]["sun_hourly"] < 0.5 * beam
+    rd = result["obstructed"]["radiance"]["sun_hourly"] < 0.5 * beam
+    lit = beam > 0
+    return ((pv != rd) & lit).sum(1), (rd & lit).sum(1), lit.sum(1)
+
+
+def site_table(title, r, finer):
+    """One site's page section: every part of every plane, the hourly sun,
+    both tools' noise."""
+    lines = ["## %s" % title, "",
+             "| plane | part | pvacc obstructed | Radiance obstructed | difference | pvacc open | Radiance open "
+             "| shading factor pvacc | Radiance | difference |", "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for k, (name, _, _) in enumerate(PLANES):
+        for part in PARTS:
+            pb, rb = r["obstructed"]["pvacc"][part][k], r["obstructed"]["radiance"][part][k]
+            po, ro = r["open"]["pvacc"][part][k], r["open"]["radiance"][part][k]
+            if not (po > 0):
+                continue
+            fp, fr = shading_factor(r, "pvacc", part)[k], shading_factor(r, "radiance", part)[k]
+            sigma = " ± %.2f" % r["obstructed"]["pvacc"]["sigma"][k] if part == "total" else ""
+            lines.append("| %s | %s | %.2f%s | %.2f | %+.2f %% | %.2f | %.2f | %.4f | %.4f | %+.4f |" % (
+                name if part == "sky" else "", part, pb, sigma, rb, 100 * (pb / rb - 1), po, ro, fp, fr, fp - fr))
+    differ, shaded, lit = sun_hour_disagreements(r)
+    lines += ["", "The sun hour by hour (obstructed; a disagreement: one tool has the hour at least half shaded, "
+              "the other not, where the disc straddles a wall's edge):", ""]
+    for k, (name, _, _) in enumerate(PLANES):
+        d = r["obstructed"]["pvacc"]["sun_hourly"][k] - r["obstructed"]["radiance"]["sun_hourly"][k]
+        lines.append("- %s: %d lit hours, %d of them shaded by Radiance, %d disagreements; RMS difference "
+                     "%.2f W/m², largest %.0f W/m²." % (name, lit[k], shaded[k], differ[k],
+                                                       np.sqrt(np.mean(d ** 2)), np.abs(d).max()))
+    lines += ["", "Both tools' noise: the obstructed run again with pvacc's seed 4 and 4x Radiance's ambient rays "
+              "(kWh/m², sky / ground / sun / total):", ""]
+    for k, (name, _, _) in enumerate(PLANES):
+        moved = {tool: " / ".join("%+.2f" % (finer["obstructed"][tool][part][k] - r["obstructed"][tool][part][k])
+                                  for part in PARTS) for tool in ("pvacc", "radiance")}
+        lines.append("- %s: pvacc %s (its σ %.2f); Radiance %s." % (
+            name, moved["pvacc"], r["obstructed"]["pvacc"]["sigma"][k], moved["radiance"]))
+    return lines + [""]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--out", default=os.path.join(ROOT, "docs"))
+    ap.add_argument("--samples", type=int, default=65536)
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    sections = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for title, epw in (("Chicago (chicago.epw)", EPW),
+                           ("The same climate in the southern hemisphere (latitude -41.98, records shifted by "
+                            "half a year: the sun in the north)", southern_epw(EPW, os.path.join(tmp, "south.epw")))):
+            r = compare(epw, samples=args.samples)
+            finer = compare(epw, samples=args.samples, seed=4, ambient_rays=4 * 65536)
+            sections += site_table(title, r, finer)
+    lines = ["# Obstructed planes under a weather file's year: pvacc against Radiance", "",
+             "Generated by `.venv/reference/bin/python bench/annual_radiance.py --out docs` (issue 8) in %.0f s; "
+             "every figure below was measured in that run." % (time.perf_counter() - t0), "",
+             "A street canyon: a black wall 20 m long, 0.5 m thick and 6 m high to the south, one 11.5 m long and "
+             "4 m high to the east; five planes in it, each a point (no footprint).  The whole year (%d hours), "
+             "albedo %.1f.  pvacc %s: one bake of %d directions per plane (seed 3) on the year's cumulative sky, its "
+             "light split by the cell tallies into sky patches, ground and suns; the hourly sun from its sun pass "
+             "(256 rays per hour).  Radiance (the binaries of the `pyradiance` wheel, a reference tool from PyPI "
+             "like pvlib): `rcontrib -I+ -ab 1 -ad 65536` over Reinhart's MF 4 patches and the ground, times "
+             "`gendaymtx -s -m 4 -O1` summed over the year; the sun by `rtrace` towards each of pvacc's suns (the "
+             "disc's centre), times DNI cos θ; the ground ρ GHI / π of each hour (DESIGN.md 6.1), seen through the "
+             "walls by each tool.  The open rows are the same planes without the walls: the shading factor "
+             "(obstructed / open) of each part compares the tools' shading apart from their sky models (whose "
+             "open-plane differences, mostly gendaymtx's, docs/annual.md accounts for).  kWh/m²." % (
+                 8760, ALBEDO, engine.version(), args.samples), ""] + sections
+    text = "\n".join(lines) + "\n"
+    print(text)
+    os.makedirs(args.out, exist_ok=True)
+    with open(os.path.join(args.out, "annual_radiance.md"), "w") as f:
+        f.write(text)
+
+
+if __name__ == "__main__":
+    main()
