@@ -144,7 +144,9 @@ static int makes_quad(const pv_bounds_mesh *m, uint32_t p, uint32_t q)
         if (!in_b) lone_a = i;
         if (b[i] != a[0] && b[i] != a[1] && b[i] != a[2]) lone_b = i;
     }
-    if (shared != 2) return 0;
+    /* a triangle with a repeated vertex index can share two of them and have
+     * no lone corner: no quad (and no corner -1 to read) */
+    if (shared != 2 || lone_a < 0 || lone_b < 0) return 0;
     double x[3], e0[3], e1[3], y[3];
     vertex(m, p, lone_a, x);
     vertex(m, p, (lone_a + 1) % 3, e0);
