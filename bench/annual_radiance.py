@@ -23,7 +23,6 @@ test_radiance_annual.py asserts the same comparison.
 """
 import argparse
 import os
-import subprocess
 import sys
 import tempfile
 import time
@@ -33,33 +32,11 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "addon"))
 from pvacc.core import engine  # noqa: E402
+from radiance_canyon import PLANES, WALLS, pvacc_scene, radiance_env, radiance_octree, run, sensors  # noqa: E402
 
 EPW = os.path.join(ROOT, "tests", "data", "chicago.epw")
 ALBEDO = 0.2
-# black boxes (corner, opposite corner), metres; +x east, +y north, +z up
-WALLS = [((-10.0, -6.0, 0.0), (10.0, -5.5, 6.0)),   # to the south, 6 m high
-         ((4.0, -5.5, 0.0), (4.5, 6.0, 4.0))]       # to the east, 4 m high
-
-
-def _tilted(tilt_deg, facing_deg):
-    t, f = np.radians(tilt_deg), np.radians(facing_deg)
-    return (np.sin(t) * np.sin(f), np.sin(t) * np.cos(f), np.cos(t))
-
-
-PLANES = [("south 30°, 5 m north of the 6 m wall", (0.0, 0.0, 0.5), _tilted(30, 180)),
-          ("horizontal, in the canyon", (-3.0, 2.0, 0.2), (0.0, 0.0, 1.0)),
-          ("vertical W, on the east wall", (3.9, 0.0, 1.5), (-1.0, 0.0, 0.0)),
-          ("vertical N, on the south wall", (0.0, -5.45, 3.0), (0.0, 1.0, 0.0)),
-          ("south 60°, at the canyon's west end", (-8.0, 3.0, 1.0), _tilted(60, 180))]
 PARTS = ("sky", "ground", "sun", "total")
-
-
-def box(lo, hi):
-    """A box's 8 corners and its 6 faces (corner indices, counter-clockwise from outside)."""
-    (x0, y0, z0), (x1, y1, z1) = lo, hi
-    v = np.array([[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0],
-                  [x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]], float)
-    return v, [(0, 3, 2, 1), (4, 5, 6, 7), (0, 1, 5, 4), (1, 2, 6, 5), (2, 3, 7, 6), (3, 0, 4, 7)]
 
 
 def southern_epw(path, out):
@@ -80,28 +57,14 @@ def southern_epw(path, out):
     return out
 
 
-def radiance_env():
-    import pyradiance  # the reference venv's (tools/reference_requirements.txt)
-    base = os.path.dirname(pyradiance.__file__)
-    return dict(os.environ, PATH=os.path.join(base, "bin") + os.pathsep + os.environ.get("PATH", ""),
-                RAYPATH=os.path.join(base, "lib"))
-
-
-def _run(env, cmd, stdin=b""):
-    r = subprocess.run(cmd, input=stdin, capture_output=True, env=env)
-    if r.returncode:
-        raise RuntimeError("%s failed: %s" % (" ".join(cmd), r.stderr.decode(errors="replace")[-800:]))
-    return r.stdout
-
-
 def radiance_year(env, tmp, epw):
     """gendaymtx's Perez skies without suns, summed over the file's year:
     Wh/m2/sr of each of the 2305 patches (row 0, the ground, dropped)."""
     wea = os.path.join(tmp, "year.wea")
-    _run(env, ["epw2wea", epw, wea])
+    run(env, ["epw2wea", epw, wea])
     with open(wea) as f:
         hours = sum(1 for line in f if line[:1].isdigit())
-    out = _run(env, ["gendaymtx", "-m", "4", "-s", "-O1", "-c", "1", "1", "1", "-A", "-od", wea])
+    out = run(env, ["gendaymtx", "-m", "4", "-s", "-O1", "-c", "1", "1", "1", "-A", "-od", wea])
     body = out[out.index(b"\n\n") + 2:]
     return np.frombuffer(body, dtype=np.float64).reshape(-1, 3)[1:, 0] * hours
 
@@ -109,30 +72,19 @@ def radiance_year(env, tmp, epw):
 def radiance_planes(env, tmp, walls, suns, ambient_rays):
     """Per plane: daylight coefficients of the sky patches and of the ground
     (irradiance per unit radiance), and whether each sun's centre is in view."""
-    lines = ["void glow groundglow 0 0 4 1 1 1 0", "groundglow source ground 0 0 4 0 0 -1 180",
-             "void glow skyglow 0 0 4 1 1 1 0", "skyglow source skydome 0 0 4 0 0 1 180",
-             "void plastic black 0 0 5 0 0 0 0 0"]
-    for b, (lo, hi) in enumerate(walls):
-        v, faces = box(lo, hi)
-        for k, face in enumerate(faces):
-            lines.append("black polygon wall%d_%d 0 0 12 %s" % (
-                b, k, " ".join("%.9g %.9g %.9g" % tuple(v[i]) for i in face)))
-    rad, octree = os.path.join(tmp, "scene.rad"), os.path.join(tmp, "scene.oct")
-    with open(rad, "w") as f:
-        f.write("\n".join(lines) + "\n")
-    with open(octree, "wb") as f:
-        f.write(_run(env, ["oconv", rad]))
-    sensors = "".join("%.9g %.9g %.9g %.9g %.9g %.9g\n" % (*p, *n) for _, p, n in PLANES)
-    out = _run(env, ["rcontrib", "-h", "-I+", "-ab", "1", "-ad", str(ambient_rays), "-lw",
+    octree = radiance_octree(env, tmp, walls, [
+        "void glow groundglow 0 0 4 1 1 1 0", "groundglow source ground 0 0 4 0 0 -1 180",
+        "void glow skyglow 0 0 4 1 1 1 0", "skyglow source skydome 0 0 4 0 0 1 180"])
+    out = run(env, ["rcontrib", "-h", "-I+", "-ab", "1", "-ad", str(ambient_rays), "-lw",
                      "%g" % (0.5 / ambient_rays), "-n", "1", "-faa", "-V-",
                      "-f", "reinhartb.cal", "-p", "MF=4", "-b", "rbin", "-bn", "Nrbins", "-m", "skyglow",
-                     "-b", "0", "-bn", "1", "-m", "groundglow", octree], sensors.encode())
+                     "-b", "0", "-bn", "1", "-m", "groundglow", octree], sensors())
     dc = np.array(out.split(), dtype=float).reshape(len(PLANES), -1, 3)[:, :, 0]
     rays = []
     for _, p, n in PLANES:   # from just off the plane, as a sensor sits on it
         o = np.asarray(p) + 1e-4 * np.asarray(n)
         rays += ["%.9g %.9g %.9g %.9g %.9g %.9g\n" % (*o, *d) for d in suns]
-    out = _run(env, ["rtrace", "-h", "-ab", "0", "-ov", "-faa", octree], "".join(rays).encode())
+    out = run(env, ["rtrace", "-h", "-ab", "0", "-ov", "-faa", octree], "".join(rays).encode())
     seen = np.array(out.split(), dtype=float).reshape(len(PLANES), len(suns), 3)[:, :, 0] > 0.5
     return dc[:, :-1], dc[:, -1], seen
 
@@ -158,12 +110,7 @@ def compare(epw=EPW, samples=65536, seed=3, ambient_rays=65536, sun_rays_per_hou
         beam = hours["dni"][sun_hours] * np.clip(normals @ suns.T, 0, None)   # (planes, suns), Wh/m2
         ground_radiance = ALBEDO * hours["ghi"].sum() / np.pi
         for variant, walls in (("open", []), ("obstructed", WALLS)):
-            scene = engine.Scene(ctx)
-            for lo, hi in walls:
-                v, faces = box(lo, hi)
-                scene.add_instance(scene.add_mesh("wall", v, [(f[0], f[1], f[2]) for f in faces] +
-                                                  [(f[0], f[2], f[3]) for f in faces]))
-            scene.commit()
+            scene = pvacc_scene(engine, ctx, walls)
             job = engine.Job(ctx, scene, sky, positions, normals, cells=np.arange(len(PLANES), dtype=np.uint32),
                              cell_count=len(PLANES), settings=engine.Settings(samples=samples, seed=seed))
             job.enable_cell_tallies()
