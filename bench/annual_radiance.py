@@ -32,7 +32,7 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "addon"))
 from pvacc.core import engine  # noqa: E402
-from radiance_canyon import PLANES, WALLS, pvacc_scene, radiance_env, radiance_octree, run, sensors  # noqa: E402
+from radiance_canyon import PLANES, WALLS, pvacc_scene, radiance_env, radiance_octree, run, sensors, write_page  # noqa: E402,E501
 
 EPW = os.path.join(ROOT, "tests", "data", "chicago.epw")
 ALBEDO = 0.2
@@ -216,11 +216,7 @@ def main():
              "(obstructed / open) of each part compares the tools' shading apart from their sky models (whose "
              "open-plane differences, mostly gendaymtx's, docs/annual.md accounts for).  kWh/m²." % (
                  8760, ALBEDO, engine.version(), args.samples), ""] + sections
-    text = "\n".join(lines) + "\n"
-    print(text)
-    os.makedirs(args.out, exist_ok=True)
-    with open(os.path.join(args.out, "annual_radiance.md"), "w") as f:
-        f.write(text)
+    write_page(args.out, "annual_radiance.md", lines)
 
 
 if __name__ == "__main__":

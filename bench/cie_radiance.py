@@ -27,7 +27,7 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "addon"))
 from pvacc.core import engine  # noqa: E402
-from radiance_canyon import PLANES, WALLS, pvacc_scene, radiance_env, radiance_octree, run, sensors  # noqa: E402
+from radiance_canyon import PLANES, WALLS, pvacc_scene, radiance_env, radiance_octree, run, sensors, write_page  # noqa: E402,E501
 
 # ISO 15469:2004 / CIE S 011 (docs/cie-general-sky.md): gradation a, b; indicatrix c, d, e
 ISO_TYPES = {1: (4.0, -0.70, 0, -1.0, 0), 2: (4.0, -0.70, 2, -1.5, 0.15), 3: (1.1, -0.80, 0, -1.0, 0),
@@ -53,15 +53,21 @@ def sun_direction(altitude, azimuth):
     return np.array([np.cos(a) * np.sin(z), np.cos(a) * np.cos(z), np.sin(a)])
 
 
-def radiance_acc(env, tmp, kind, sun, ambient_rays):
-    """Per plane E / E_ref under sky type `kind` (Radiance), obstructed, and
-    the same planes' open values (no walls)."""
+def cie_sky(tmp, kind, sun):
+    """Radiance's lines of sky type `kind` with the sun towards `sun` (its
+    function written to tmp/cie.cal); nothing below the horizon."""
     cal = os.path.join(tmp, "cie.cal")
     with open(cal, "w") as f:
         f.write(CIE_CAL)
-    sky = ["void brightfunc skyfunc 2 cie %s 0 8 %s %.12g %.12g %.12g" % (
-               cal, " ".join("%.12g" % x for x in ISO_TYPES[kind]), *sun),
-           "skyfunc glow skyglow 0 0 4 1 1 1 0", "skyglow source sky 0 0 4 0 0 1 180"]
+    return ["void brightfunc skyfunc 2 cie %s 0 8 %s %.12g %.12g %.12g" % (
+                cal, " ".join("%.12g" % x for x in ISO_TYPES[kind]), *sun),
+            "skyfunc glow skyglow 0 0 4 1 1 1 0", "skyglow source sky 0 0 4 0 0 1 180"]
+
+
+def radiance_acc(env, tmp, kind, sun, ambient_rays):
+    """Per plane E / E_ref under sky type `kind` (Radiance), obstructed, and
+    the same planes' open values (no walls)."""
+    sky = cie_sky(tmp, kind, sun)
     options = ["rtrace", "-h", "-I+", "-ab", "1", "-ad", str(ambient_rays), "-aa", "0", "-lw",
                "%g" % (0.5 / ambient_rays), "-faa", "-ov"]
     out = {}
@@ -156,11 +162,7 @@ def main():
               "%d of its rows.  Against Radiance's first run, per plane (in the order of the table), RMS z at "
               "seed 5: %s (all %.2f); at seed 6: %s (all %.2f)." % (
                   len(r), ", ".join("%.2f" % x for x in per5), all5, ", ".join("%.2f" % x for x in per6), all6), ""]
-    text = "\n".join(lines) + "\n"
-    print(text)
-    os.makedirs(args.out, exist_ok=True)
-    with open(os.path.join(args.out, "cie_radiance.md"), "w") as f:
-        f.write(text)
+    write_page(args.out, "cie_radiance.md", lines)
 
 
 if __name__ == "__main__":

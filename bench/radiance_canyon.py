@@ -76,3 +76,30 @@ def radiance_octree(env, tmp, walls, sky_lines, name="scene"):
 def sensors(planes=None):
     """rtrace / rcontrib input lines of the planes: position and normal."""
     return "".join("%.9g %.9g %.9g %.9g %.9g %.9g\n" % (*p, *n) for _, p, n in (planes or PLANES)).encode()
+
+
+# A PV panel for the add-on's bake (bench/canyon_scene.py): 2 m across, 1 m up its slope, tilted
+# 30 degrees to the south with its centre 1 m high, two 1 x 1 m cells side by side (cell 0 west).
+PANEL = {"width": 2.0, "height": 1.0, "location": (0.0, 0.0, 1.0), "tilt": 30.0}
+
+
+def panel_points(cell, n):
+    """An n x n grid of cell centres over one of the panel's cells (world
+    coordinates, each standing for an equal share of its area) and the
+    panel's normal."""
+    t = np.radians(PANEL["tilt"])
+    x0 = -PANEL["width"] / 2 + cell * PANEL["width"] / 2
+    s = (np.arange(n) + 0.5) / n
+    x, y = np.meshgrid(x0 + s * PANEL["width"] / 2, (s - 0.5) * PANEL["height"])
+    local = np.stack([x.ravel(), y.ravel()], axis=1)
+    world = np.stack([local[:, 0], local[:, 1] * np.cos(t), local[:, 1] * np.sin(t)], axis=1)
+    return world + np.asarray(PANEL["location"]), np.array([0.0, -np.sin(t), np.cos(t)])
+
+
+def write_page(out_dir, name, lines):
+    """Prints a page's lines and writes them to out_dir/name."""
+    text = "\n".join(lines) + "\n"
+    print(text)
+    os.makedirs(out_dir, exist_ok=True)
+    with open(os.path.join(out_dir, name), "w") as f:
+        f.write(text)
