@@ -69,23 +69,24 @@ def radiance_year(env, tmp, epw):
     return np.frombuffer(body, dtype=np.float64).reshape(-1, 3)[1:, 0] * hours
 
 
-def radiance_planes(env, tmp, walls, suns, ambient_rays):
-    """Per plane: daylight coefficients of the sky patches and of the ground
-    (irradiance per unit radiance), and whether each sun's centre is in view."""
+def radiance_planes(env, tmp, walls, suns, ambient_rays, planes=PLANES):
+    """Per plane ((name, position, normal) each): daylight coefficients of the
+    sky patches and of the ground (irradiance per unit radiance), and whether
+    each sun's centre is in view."""
     octree = radiance_octree(env, tmp, walls, [
         "void glow groundglow 0 0 4 1 1 1 0", "groundglow source ground 0 0 4 0 0 -1 180",
         "void glow skyglow 0 0 4 1 1 1 0", "skyglow source skydome 0 0 4 0 0 1 180"])
     out = run(env, ["rcontrib", "-h", "-I+", "-ab", "1", "-ad", str(ambient_rays), "-lw",
                      "%g" % (0.5 / ambient_rays), "-n", "1", "-faa", "-V-",
                      "-f", "reinhartb.cal", "-p", "MF=4", "-b", "rbin", "-bn", "Nrbins", "-m", "skyglow",
-                     "-b", "0", "-bn", "1", "-m", "groundglow", octree], sensors())
-    dc = np.array(out.split(), dtype=float).reshape(len(PLANES), -1, 3)[:, :, 0]
+                     "-b", "0", "-bn", "1", "-m", "groundglow", octree], sensors(planes))
+    dc = np.array(out.split(), dtype=float).reshape(len(planes), -1, 3)[:, :, 0]
     rays = []
-    for _, p, n in PLANES:   # from just off the plane, as a sensor sits on it
+    for _, p, n in planes:   # from just off the plane, as a sensor sits on it
         o = np.asarray(p) + 1e-4 * np.asarray(n)
         rays += ["%.9g %.9g %.9g %.9g %.9g %.9g\n" % (*o, *d) for d in suns]
     out = run(env, ["rtrace", "-h", "-ab", "0", "-ov", "-faa", octree], "".join(rays).encode())
-    seen = np.array(out.split(), dtype=float).reshape(len(PLANES), len(suns), 3)[:, :, 0] > 0.5
+    seen = np.array(out.split(), dtype=float).reshape(len(planes), len(suns), 3)[:, :, 0] > 0.5
     return dc[:, :-1], dc[:, -1], seen
 
 

@@ -3,7 +3,9 @@
 with a UV map), baked by the headless command line as a user runs it, and
 each cell's mean Acc from the JSON report compared with Radiance's mean over
 the cell's area (rtrace -I at a grid of points, under ISO 15469's sky as in
-bench/cie_radiance.py, over Radiance's own E_ref).  What this adds to the
+bench/cie_radiance.py, over Radiance's own E_ref); and the same .blend's
+--weather bake, each cell's year in kWh/m2 against Radiance's as in
+bench/annual_radiance.py.  What this adds to the
 library's checks: the export of objects, transforms and cells, the texels'
 footprints and weights, and the cells' statistics.  In the reference venv,
 with Debian's Blender on the PATH:
@@ -26,6 +28,7 @@ import numpy as np
 ROOT = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(ROOT)
 sys.path.insert(0, os.path.join(ROOT, "bench"))
+import annual_radiance  # noqa: E402
 from cie_radiance import cie_sky, sun_direction  # noqa: E402
 from radiance_canyon import WALLS, panel_points, radiance_env, radiance_octree, run, write_page  # noqa: E402
 
@@ -120,6 +123,56 @@ def compare(quality="final", seeds=(3,), skies=tuple(SKIES)):
     return out
 
 
+def bake_weather(blend, epw, seed, tmp):
+    out = os.path.join(tmp, "weather_%d.json" % seed)
+    blender(blend, "--factory-startup", "--python-exit-code", "1", "-P", os.path.join(ROOT, "addon", "pvacc", "cli.py"),
+            "--", "--weather", epw, "--quality", "final", "--texel-size", "0.05", "--seed", str(seed), "--json", out)
+    with open(out) as f:
+        return json.load(f)
+
+
+def compare_annual(seeds=(3,), epw=annual_radiance.EPW):
+    """The year's irradiation of each cell (the --weather bake's report,
+    kWh/m2, at each seed) against Radiance's mean over the cell: its sky
+    patches' daylight coefficients times gendaymtx's year, the sun's centre
+    ray to each of pvacc's suns times DNI cos theta, rho GHI / pi of ground
+    (bench/annual_radiance.py, at GRID^2 points a cell)."""
+    from pvacc.core import engine
+    env = radiance_env()
+    tmp = tempfile.mkdtemp(prefix="pvacc_blender_annual_")
+    blend = os.path.join(tmp, "canyon.blend")
+    blender("--factory-startup", "--python-exit-code", "1", "-P", os.path.join(ROOT, "bench", "canyon_scene.py"),
+            "--", blend)
+    out = {"pvacc": {}, "sigma": {}, "open": {}, "seconds": {}}
+    for seed in seeds:
+        t0 = time.perf_counter()
+        report = bake_weather(blend, epw, seed, tmp)
+        out["seconds"][seed] = time.perf_counter() - t0
+        cells = sorted((c for c in report["cells"] if c["object"] == "Panel"), key=lambda c: c["cell"])
+        out["pvacc"][seed] = np.array([c["irradiation_kwh_m2"] for c in cells])
+        out["sigma"][seed] = np.array([c["irradiation_kwh_m2_stderr"] for c in cells])
+        out["open"][seed] = np.array([c["irradiation_open_kwh_m2"] for c in cells])
+    year = annual_radiance.radiance_year(env, tmp, epw)
+    with engine.Context() as ctx, engine.Weather(ctx, epw) as weather:
+        hours = weather.hours()
+        alt, az = weather.sun()
+        with engine.WeatherSky(ctx, weather, 0, len(alt), albedo=annual_radiance.ALBEDO) as sky:
+            sun_hours = sky.sun_hours()
+    a, z = np.radians(alt[sun_hours]), np.radians(az[sun_hours])
+    suns = np.stack([np.cos(a) * np.sin(z), np.cos(a) * np.cos(z), np.sin(a)], axis=1)
+    ground = annual_radiance.ALBEDO * hours["ghi"].sum() / np.pi
+    means = []
+    for cell in (0, 1):
+        points, normal = panel_points(cell, GRID)
+        planes = [("", p, normal) for p in points]
+        sky_dc, ground_dc, seen = annual_radiance.radiance_planes(env, tmp, WALLS, suns, AMBIENT_RAYS, planes)
+        beam = hours["dni"][sun_hours] * np.clip(suns @ normal, 0, None)
+        h = sky_dc @ year + ground_dc * ground + (seen * beam).sum(1)
+        means.append(h.mean() / 1000)
+    out["radiance"] = np.array(means)
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", default=os.path.join(ROOT, "docs"))
@@ -138,6 +191,7 @@ def main():
              "points of each cell (the centres of equal squares), under ISO 15469's luminance as in "
              "docs/cie_radiance.md, their mean over E_ref (an open horizontal point, 65536 rays)." % (
                  AMBIENT_RAYS, GRID, GRID), "",
+             "## Under three CIE skies", "",
              "| sky | cell | texels | pvacc seed 3 | ± σ | pvacc seed 4 | ± σ | Radiance | z (seed 3) | z (seed 4) "
              "| bake s |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     zs = []
@@ -152,8 +206,25 @@ def main():
                                        r["radiance"][cell], z[3], z[4], r["seconds"][3]))
     zs = np.array(zs)
     lines += ["", "RMS z %.2f over %d cell means (Radiance's own error, below, is not in z)." % (
-        np.sqrt(np.mean(zs ** 2)), len(zs)), "",
-        "Radiance's own error on the panel's orientation, open (64 sensors' mean against the exact open value, "
+        np.sqrt(np.mean(zs ** 2)), len(zs)), ""]
+    annual = compare_annual(seeds=(3, 4))
+    lines += ["## A year under chicago.epw", "",
+              "The same .blend baked with `--weather tests/data/chicago.epw --quality final --texel-size 0.05` (the "
+              "add-on's albedo 0.2), each cell's `irradiation_kwh_m2` and its stderr, against Radiance's mean over "
+              "the cell's %d x %d points as in docs/annual_radiance.md (sky patches' daylight coefficients times "
+              "gendaymtx's year, the sun's centre ray to each of pvacc's suns times DNI cos θ, ρ GHI / π of "
+              "ground).  kWh/m²." % (GRID, GRID), "",
+              "| cell | pvacc seed 3 | ± σ | pvacc seed 4 | ± σ | Radiance | difference (seed 3) | z (seed 3) "
+              "| z (seed 4) | open (pvacc) |", "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for cell in (0, 1):
+        pv3, pv4, rd = annual["pvacc"][3][cell], annual["pvacc"][4][cell], annual["radiance"][cell]
+        s3, s4 = annual["sigma"][3][cell], annual["sigma"][4][cell]
+        lines.append("| %d | %.2f | %.2f | %.2f | %.2f | %.2f | %+.3f %% | %+.2f | %+.2f | %.2f |" % (
+            cell + 1, pv3, s3, pv4, s4, rd, 100 * (pv3 / rd - 1), (pv3 - rd) / s3, (pv4 - rd) / s4,
+            annual["open"][3][cell]))
+    lines += ["", "## Radiance's own error", ""]
+    lines += [
+        "On the panel's orientation, open (64 sensors' mean against the exact open value, "
         "in Acc; its standard error in brackets).  Under the smoother skies a bias of a few 1e-4 that falls with "
         "the rays (hence %d a point above); under type 15's sharp aureole at a low sun, errors of a few 1e-3 that "
         "do not fall steadily (rtrace samples a glow source without importance sampling): the z of that sky's "
