@@ -1,8 +1,9 @@
-"""The street canyon that bench/annual_radiance.py and bench/cie_radiance.py
-bake with pvacc and with Radiance: two black walls and five planes in their
-shade, and what both tools need of it (the walls as pvacc's triangles and as
-Radiance's polygons, the pyradiance wheel's binaries).  +x east, +y north,
-+z up, metres."""
+"""The street canyon that bench/annual_radiance.py, bench/cie_radiance.py and
+bench/blender_radiance.py bake with pvacc and with Radiance: two black walls,
+five planes in their shade and a two-cell PV panel (bench/canyon_scene.py
+saves it as a .blend), and what both tools need of it (the walls as pvacc's
+triangles and as Radiance's polygons, the pyradiance wheel's binaries).
++x east, +y north, +z up, metres."""
 import os
 import subprocess
 
