@@ -130,23 +130,31 @@ static void cross(const double a[3], const double b[3], double out[3])
     out[0] = a[1] * b[2] - a[2] * b[1], out[1] = a[2] * b[0] - a[0] * b[2], out[2] = a[0] * b[1] - a[1] * b[0];
 }
 
+/* Whether triangles a and b (vertex indices) share an edge: two of a's
+ * corners are b's, and each keeps a corner of its own, its index in
+ * *lone_a, *lone_b.  (A triangle with a repeated index can share two
+ * indices yet have no corner of its own: no edge.) */
+static int lone_corners(const uint32_t a[3], const uint32_t b[3], int *lone_a, int *lone_b)
+{
+    int shared = 0;
+    *lone_a = *lone_b = -1;
+    for (int i = 0; i < 3; ++i) {
+        const int in_b = a[i] == b[0] || a[i] == b[1] || a[i] == b[2];
+        shared += in_b;
+        if (!in_b) *lone_a = i;
+        if (b[i] != a[0] && b[i] != a[1] && b[i] != a[2]) *lone_b = i;
+    }
+    return shared == 2 && *lone_a >= 0 && *lone_b >= 0;
+}
+
 /* Whether triangles p and q of a mesh share an edge (two vertex indices) and
  * make a planar convex quad: the fourth corner within 1e-7 of the quad's
  * size of the first triangle's plane, and the diagonal between the two lone
  * corners crossing the shared edge strictly inside both. */
 static int makes_quad(const pv_bounds_mesh *m, uint32_t p, uint32_t q)
 {
-    const uint32_t *a = m->triangles + 3 * (size_t)p, *b = m->triangles + 3 * (size_t)q;
-    int shared = 0, lone_a = -1, lone_b = -1;
-    for (int i = 0; i < 3; ++i) {
-        const int in_b = a[i] == b[0] || a[i] == b[1] || a[i] == b[2];
-        shared += in_b;
-        if (!in_b) lone_a = i;
-        if (b[i] != a[0] && b[i] != a[1] && b[i] != a[2]) lone_b = i;
-    }
-    /* a triangle with a repeated vertex index can share two of them and have
-     * no lone corner: no quad (and no corner -1 to read) */
-    if (shared != 2 || lone_a < 0 || lone_b < 0) return 0;
+    int lone_a, lone_b;
+    if (!lone_corners(m->triangles + 3 * (size_t)p, m->triangles + 3 * (size_t)q, &lone_a, &lone_b)) return 0;
     double x[3], e0[3], e1[3], y[3];
     vertex(m, p, lone_a, x);
     vertex(m, p, (lone_a + 1) % 3, e0);
@@ -846,12 +854,10 @@ static int spherical_quad(const pv_occluder_bounds *bounds, const leaf *f, uint3
     const uint32_t *tb = pm->mesh.triangles + 3 * (size_t)pm->order[f->first + j];
     double v[2][3][3];
     leaf_pair(bounds, f, i, j, point, v);
-    /* the corners in turn: i's lone corner, the shared edge's first end, j's lone corner, the other end */
-    int lone_a = 0, lone_b = 0;
-    for (int k = 0; k < 3; ++k) {
-        if (ta[k] != tb[0] && ta[k] != tb[1] && ta[k] != tb[2]) lone_a = k;
-        if (tb[k] != ta[0] && tb[k] != ta[1] && tb[k] != ta[2]) lone_b = k;
-    }
+    /* the corners in turn: i's lone corner, the shared edge's first end, j's lone corner, the other end
+     * (partners passed makes_quad: both lone corners exist) */
+    int lone_a, lone_b;
+    lone_corners(ta, tb, &lone_a, &lone_b);
     const double *corner[4] = {v[0][lone_a], v[0][(lone_a + 1) % 3], v[1][lone_b], v[0][(lone_a + 2) % 3]};
     out->edges = 4;
     for (int k = 0; k < 4; ++k) {
