@@ -32,7 +32,8 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "addon"))
 from pvacc.core import engine  # noqa: E402
-from radiance_canyon import PLANES, WALLS, pvacc_scene, radiance_env, radiance_octree, run, sensors, write_page  # noqa: E402,E501
+from radiance_canyon import (PLANES, WALLS, pvacc_scene, radiance_env, radiance_octree, run, sensors,  # noqa: E402
+                             sun_direction, write_page)
 
 EPW = os.path.join(ROOT, "tests", "data", "chicago.epw")
 ALBEDO = 0.2
@@ -106,8 +107,7 @@ def compare(epw=EPW, samples=65536, seed=3, ambient_rays=65536, sun_rays_per_hou
         sky = engine.WeatherSky(ctx, weather, 0, len(alt), albedo=ALBEDO)
         href, patches = sky.info["reference_wh_m2"], sky.info["patch_count"]
         sun_hours = sky.sun_hours()
-        a, z = np.radians(alt[sun_hours]), np.radians(az[sun_hours])
-        suns = np.stack([np.cos(a) * np.sin(z), np.cos(a) * np.cos(z), np.sin(a)], axis=1)
+        suns = sun_direction(alt[sun_hours], az[sun_hours])
         beam = hours["dni"][sun_hours] * np.clip(normals @ suns.T, 0, None)   # (planes, suns), Wh/m2
         ground_radiance = ALBEDO * hours["ghi"].sum() / np.pi
         for variant, walls in (("open", []), ("obstructed", WALLS)):

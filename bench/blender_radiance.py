@@ -29,12 +29,14 @@ ROOT = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(ROOT)
 sys.path.insert(0, os.path.join(ROOT, "bench"))
 import annual_radiance  # noqa: E402
-from cie_radiance import cie_sky, sun_direction  # noqa: E402
-from radiance_canyon import WALLS, panel_points, radiance_env, radiance_octree, run, write_page  # noqa: E402
+from cie_radiance import cie_sky  # noqa: E402
+from radiance_canyon import (WALLS, panel_points, radiance_env, radiance_octree, run, sun_direction,  # noqa: E402
+                             write_page)
 
 # (sky type, sun altitude, sun azimuth) baked and compared
 SKIES = [(12, 40.0, 200.0), (1, 40.0, 200.0), (15, 8.0, 100.0)]
 GRID = 8              # Radiance's points per side of a cell (the field is smooth at this scale)
+RTRACE_I = ["rtrace", "-h", "-I+", "-ab", "1", "-aa", "0", "-faa", "-ov"]   # irradiance at sensors
 AMBIENT_RAYS = 65536  # per point: rtrace -I on a tilted sensor errs high at fewer (the page's last table)
 
 
@@ -52,29 +54,43 @@ def blender(*args):
     return r.stdout
 
 
-def bake(blend, kind, altitude, azimuth, quality, seed, tmp):
-    """The command line's report of one bake (a user's call)."""
-    out = os.path.join(tmp, "bake_%d.json" % kind)
+def canyon_blend(tmp):
+    """The canyon saved as a .blend by bench/canyon_scene.py; its path."""
+    blend = os.path.join(tmp, "canyon.blend")
+    blender("--factory-startup", "--python-exit-code", "1", "-P", os.path.join(ROOT, "bench", "canyon_scene.py"),
+            "--", blend)
+    return blend
+
+
+def bake_panel(blend, tmp, *options):
+    """One bake by the command line, as a user calls it (options, then
+    --texel-size 0.05 and --json): the panel's cells from its report, in
+    cell order."""
+    out = os.path.join(tmp, "bake.json")
     blender(blend, "--factory-startup", "--python-exit-code", "1", "-P", os.path.join(ROOT, "addon", "pvacc", "cli.py"),
-            "--", "--sky", "cie:%d" % kind, "--sun-altitude", str(altitude), "--sun-azimuth", str(azimuth),
-            "--quality", quality, "--texel-size", "0.05", "--seed", str(seed), "--json", out)
+            "--", *[str(o) for o in options], "--texel-size", "0.05", "--json", out)
     with open(out) as f:
-        return json.load(f)
+        report = json.load(f)
+    return sorted((c for c in report["cells"] if c["object"] == "Panel"), key=lambda c: c["cell"])
+
+
+def open_e_ref(env, tmp, sky):
+    """Radiance's E_ref of a sky: rtrace -I at an open horizontal point."""
+    octree = radiance_octree(env, tmp, [], sky, name="open")
+    return float(run(env, RTRACE_I + ["-ad", "65536", "-lw", "1e-5", octree], b"0 0 0 0 0 1\n").split()[0])
 
 
 def radiance_cells(env, tmp, kind, sun):
     """Radiance's mean Acc over each cell of the panel: E at GRID^2 points a
     cell, over E_ref at an open horizontal point."""
     sky = cie_sky(tmp, kind, sun)
-    options = ["rtrace", "-h", "-I+", "-ab", "1", "-aa", "0", "-faa", "-ov"]
-    open_octree = radiance_octree(env, tmp, [], sky, name="open")
-    e_ref = float(run(env, options + ["-ad", "65536", "-lw", "1e-5", open_octree], b"0 0 0 0 0 1\n").split()[0])
+    e_ref = open_e_ref(env, tmp, sky)
     octree = radiance_octree(env, tmp, WALLS, sky, name="canyon")
     means = []
     for cell in (0, 1):
         points, normal = panel_points(cell, GRID)
         lines = "".join("%.9g %.9g %.9g %.9g %.9g %.9g\n" % (*p, *normal) for p in points)
-        e = np.array(run(env, options + ["-ad", str(AMBIENT_RAYS), "-lw", "%g" % (0.5 / AMBIENT_RAYS), octree],
+        e = np.array(run(env, RTRACE_I + ["-ad", str(AMBIENT_RAYS), "-lw", "%g" % (0.5 / AMBIENT_RAYS), octree],
                          lines.encode()).split(), dtype=float).reshape(-1, 3)[:, 0]
         means.append(e.mean() / e_ref)
     return np.array(means)
@@ -86,11 +102,10 @@ def radiance_open_error(env, tmp, kind, sun, normal, rays):
     sky.open_accessibility), and the standard error of that mean."""
     from pvacc.core import engine
     sky = cie_sky(tmp, kind, sun)
+    e_ref = open_e_ref(env, tmp, sky)
     octree = radiance_octree(env, tmp, [], sky, name="open_tilted")
-    options = ["rtrace", "-h", "-I+", "-ab", "1", "-aa", "0", "-faa", "-ov"]
-    e_ref = float(run(env, options + ["-ad", "65536", "-lw", "1e-5", octree], b"0 0 0 0 0 1\n").split()[0])
     lines = "".join("%g 0 0 %.12g %.12g %.12g\n" % (0.001 * i, *normal) for i in range(64)).encode()
-    e = np.array(run(env, options + ["-ad", str(rays), "-lw", "%g" % (0.5 / rays), octree], lines).split(),
+    e = np.array(run(env, RTRACE_I + ["-ad", str(rays), "-lw", "%g" % (0.5 / rays), octree], lines).split(),
                  dtype=float).reshape(-1, 3)[:, 0] / e_ref
     alt = np.degrees(np.arcsin(sun[2]))
     az = np.degrees(np.arctan2(sun[0], sun[1])) % 360
@@ -104,31 +119,21 @@ def compare(quality="final", seeds=(3,), skies=tuple(SKIES)):
     Radiance's means."""
     env = radiance_env()
     tmp = tempfile.mkdtemp(prefix="pvacc_blender_radiance_")
-    blend = os.path.join(tmp, "canyon.blend")
-    blender("--factory-startup", "--python-exit-code", "1", "-P", os.path.join(ROOT, "bench", "canyon_scene.py"),
-            "--", blend)
+    blend = canyon_blend(tmp)
     out = []
     for kind, altitude, azimuth in skies:
         r = {"sky": (kind, altitude, azimuth), "pvacc": {}, "sigma": {}, "seconds": {}}
         for seed in seeds:
             t0 = time.perf_counter()
-            report = bake(blend, kind, altitude, azimuth, quality, seed, tmp)
+            cells = bake_panel(blend, tmp, "--sky", "cie:%d" % kind, "--sun-altitude", altitude, "--sun-azimuth",
+                               azimuth, "--quality", quality, "--seed", seed)
             r["seconds"][seed] = time.perf_counter() - t0
-            cells = sorted((c for c in report["cells"] if c["object"] == "Panel"), key=lambda c: c["cell"])
             r["pvacc"][seed] = np.array([c["acc_mean"] for c in cells])
             r["sigma"][seed] = np.array([c["acc_mean_stderr"] for c in cells])
             r["points"], r["area"] = [c["points"] for c in cells], [c["area"] for c in cells]
         r["radiance"] = radiance_cells(env, tmp, kind, sun_direction(altitude, azimuth))
         out.append(r)
     return out
-
-
-def bake_weather(blend, epw, seed, tmp):
-    out = os.path.join(tmp, "weather_%d.json" % seed)
-    blender(blend, "--factory-startup", "--python-exit-code", "1", "-P", os.path.join(ROOT, "addon", "pvacc", "cli.py"),
-            "--", "--weather", epw, "--quality", "final", "--texel-size", "0.05", "--seed", str(seed), "--json", out)
-    with open(out) as f:
-        return json.load(f)
 
 
 def compare_annual(seeds=(3,), epw=annual_radiance.EPW):
@@ -140,15 +145,12 @@ def compare_annual(seeds=(3,), epw=annual_radiance.EPW):
     from pvacc.core import engine
     env = radiance_env()
     tmp = tempfile.mkdtemp(prefix="pvacc_blender_annual_")
-    blend = os.path.join(tmp, "canyon.blend")
-    blender("--factory-startup", "--python-exit-code", "1", "-P", os.path.join(ROOT, "bench", "canyon_scene.py"),
-            "--", blend)
+    blend = canyon_blend(tmp)
     out = {"pvacc": {}, "sigma": {}, "open": {}, "seconds": {}}
     for seed in seeds:
         t0 = time.perf_counter()
-        report = bake_weather(blend, epw, seed, tmp)
+        cells = bake_panel(blend, tmp, "--weather", epw, "--quality", "final", "--seed", seed)
         out["seconds"][seed] = time.perf_counter() - t0
-        cells = sorted((c for c in report["cells"] if c["object"] == "Panel"), key=lambda c: c["cell"])
         out["pvacc"][seed] = np.array([c["irradiation_kwh_m2"] for c in cells])
         out["sigma"][seed] = np.array([c["irradiation_kwh_m2_stderr"] for c in cells])
         out["open"][seed] = np.array([c["irradiation_open_kwh_m2"] for c in cells])
@@ -158,8 +160,7 @@ def compare_annual(seeds=(3,), epw=annual_radiance.EPW):
         alt, az = weather.sun()
         with engine.WeatherSky(ctx, weather, 0, len(alt), albedo=annual_radiance.ALBEDO) as sky:
             sun_hours = sky.sun_hours()
-    a, z = np.radians(alt[sun_hours]), np.radians(az[sun_hours])
-    suns = np.stack([np.cos(a) * np.sin(z), np.cos(a) * np.cos(z), np.sin(a)], axis=1)
+    suns = sun_direction(alt[sun_hours], az[sun_hours])
     ground = annual_radiance.ALBEDO * hours["ghi"].sum() / np.pi
     means = []
     for cell in (0, 1):

@@ -27,7 +27,8 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "addon"))
 from pvacc.core import engine  # noqa: E402
-from radiance_canyon import PLANES, WALLS, pvacc_scene, radiance_env, radiance_octree, run, sensors, write_page  # noqa: E402,E501
+from radiance_canyon import (PLANES, WALLS, pvacc_scene, radiance_env, radiance_octree, run, sensors,  # noqa: E402
+                             sun_direction, write_page)
 
 # ISO 15469:2004 / CIE S 011 (docs/cie-general-sky.md): gradation a, b; indicatrix c, d, e
 ISO_TYPES = {1: (4.0, -0.70, 0, -1.0, 0), 2: (4.0, -0.70, 2, -1.5, 0.15), 3: (1.1, -0.80, 0, -1.0, 0),
@@ -46,11 +47,6 @@ gradation = if(Dz - 1e-6, 1 + A1*exp(A2/Dz), 1);
 indicatrix = 1 + A3*(exp(A4*chi) - exp(A4*PI/2)) + A5*cos_chi*cos_chi;
 cie = if(Dz, gradation*indicatrix, 0);
 """
-
-
-def sun_direction(altitude, azimuth):
-    a, z = np.radians(altitude), np.radians(azimuth)
-    return np.array([np.cos(a) * np.sin(z), np.cos(a) * np.cos(z), np.sin(a)])
 
 
 def cie_sky(tmp, kind, sun):

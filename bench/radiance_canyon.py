@@ -47,6 +47,13 @@ def run(env, cmd, stdin=b""):
 
 
 
+def sun_direction(altitude, azimuth):
+    """Unit vector(s) towards a sun at altitude and azimuth (degrees,
+    clockwise from north; arrays give one row per sun)."""
+    a, z = np.radians(altitude), np.radians(azimuth)
+    return np.stack([np.cos(a) * np.sin(z), np.cos(a) * np.cos(z), np.sin(a)], axis=-1)
+
+
 def pvacc_scene(engine, ctx, walls):
     """A committed pvacc scene of the walls (black boxes)."""
     scene = engine.Scene(ctx)
