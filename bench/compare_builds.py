@@ -42,7 +42,11 @@ CASES = {
     "dwelling, uniform sky, preview": ("dwelling", 0.05, "uniform", False, "preview", "auto"),
     # the recess of docs/cycles.md, under the dome its AO bake sees
     "calculator, uniform sky, preview": ("calculator", None, "uniform", False, "preview", "auto"),
+    # annual bakes on chicago.epw (issue 8), the per-hour sun pass included
+    "dwelling, annual (chicago.epw), draft": ("dwelling", 0.02, "weather", False, "draft", "auto"),
+    "dwelling, annual (chicago.epw), final": ("dwelling", 0.05, "weather", False, "final", "auto"),
 }
+EPW = os.path.join(ROOT, "tests", "data", "chicago.epw")
 
 
 def child(case):
@@ -59,8 +63,12 @@ def child(case):
             pvacc.register()
         texel = bpy.context.scene.pvacc.texel_size
     kw = dict(samples=setting) if isinstance(setting, int) else dict(quality=setting)
-    opts = BakeOptions(texel_size=texel, seed=3, threads=2, sky=sky, sun_beam=sun, sun_beam_ratio=4.0,
-                       albedo=0.2 if sun else 0.0, write_images=False, sampler=sampler, **kw)
+    weather = sky == "weather"
+    if weather:
+        kw.update(weather=EPW)
+    opts = BakeOptions(texel_size=texel, seed=3, threads=2, sky="uniform" if weather else sky, sun_beam=sun,
+                       sun_beam_ratio=4.0, albedo=0.2 if sun or weather else 0.0, write_images=False, sampler=sampler,
+                       **kw)
     opts.validate()
     prepared = bake.gather(bpy.context, opts)
     run = bake.BakeRun(prepared, opts)
@@ -68,14 +76,18 @@ def child(case):
         wall, cpu = time.perf_counter(), time.process_time()
         run.start()
         run.wait()
+        hourly = run.job.cell_suns(opts.series_rays) if weather else ()
         wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
         p = run.job.point_results()
         st = run.job.stats()
+        tallies = run.job.cell_tallies() if weather else ()
     finally:
         run.close()
     digest = hashlib.sha256()
     for k in ("acc", "acc_stderr", "samples"):
         digest.update(np.ascontiguousarray(p[k]).tobytes())
+    for part in tuple(hourly) + tuple(np.atleast_1d(tallies)):  # a weather bake's hours and cell tallies too
+        digest.update(np.ascontiguousarray(part).tobytes())
     if os.environ.get("PVACC_COMPARE_SAVE"):  # the answers, for the parent to compare
         np.savez(os.environ["PVACC_COMPARE_SAVE"], acc=p["acc"], sd=p["acc_stderr"], n=p["samples"])
     print("RESULT " + json.dumps(dict(wall=wall, cpu=cpu, points=len(p["acc"]), digest=digest.hexdigest(),

@@ -1978,6 +1978,16 @@ int pv_estimate_point(const pv_estimator *e, pv_worker_state *s, const pv_point_
     return 1;
 }
 
+size_t pv_share_point(const double *cumulative, size_t lo, size_t hi, double x)
+{
+    while (lo < hi) {
+        size_t mid = lo + (hi - lo) / 2;
+        if (x < cumulative[mid]) hi = mid;
+        else lo = mid + 1;
+    }
+    return lo;
+}
+
 void pv_estimate_cell_sun(const pv_estimator *e, const pv_point_source *source, const pv_cell_points *cell,
                           uint32_t which, uint32_t rays, uint64_t seed, double *mean, double *stderr)
 {
@@ -1996,13 +2006,9 @@ void pv_estimate_cell_sun(const pv_estimator *e, const pv_point_source *source, 
         uint64_t bits = pv_hash3(seed, which, k);
         /* the point: stratified by weight share */
         double x = (k + shift) / rays;
-        size_t lo = 0, hi = cell->count - 1;
-        while (lo < hi) {
-            size_t mid = lo + (hi - lo) / 2;
-            if (x < cell->cumulative[mid]) hi = mid;
-            else lo = mid + 1;
-        }
-        size_t i = cell->points[lo];
+        size_t i = cell->stratum_first && cell->strata == rays /* the same point, from its stratum's range */
+                       ? cell->points[pv_share_point(cell->cumulative, cell->stratum_first[k], cell->stratum_first[k + 1], x)]
+                       : cell->points[pv_share_point(cell->cumulative, 0, cell->count - 1, x)];
         const double *n = source->normals + 3 * i;
         /* the direction: uniform on the disc */
         double u = pv_unit(bits), v = pv_unit(pv_mix64(bits));

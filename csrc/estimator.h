@@ -361,7 +361,16 @@ typedef struct pv_cell_points {
     const size_t *points;
     const double *cumulative; /* per point, the last one 1 */
     size_t count;
+    /* NULL, or for a pass of `strata` rays the points' range of each ray's
+     * stratum: stratum k's weight share [k, k + 1) / strata falls in
+     * points[stratum_first[k] .. stratum_first[k + 1]] (strata + 1 entries) */
+    const size_t *stratum_first;
+    uint32_t strata;
 } pv_cell_points;
+
+/* The first of cumulative[lo .. hi] above x (hi if none): the point whose
+ * weight share holds x, for a range known to hold it. */
+size_t pv_share_point(const double *cumulative, size_t lo, size_t hi, double x);
 
 /* Where a job's points are: positions, unit normals, sizes and (optional)
  * footprints, as in pvacc_job. */

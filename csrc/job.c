@@ -480,31 +480,75 @@ static const pv_footprint *footprint_of(const pvacc_job *job, size_t i, pv_footp
     return buffer;
 }
 
+/* A worker's running sums of one cell's tally row.  Committing every
+ * record with an atomic add on the shared row cost 7 % of an annual bake on
+ * two cores (both workers write the same cell's lines); the records go here
+ * instead and reach the shared row when the worker moves to another cell or
+ * ends its chunk.  Integer sums: the result is the same, in any order. */
+struct tally_row {
+    uint32_t cell;       /* the row's cell, or UINT32_MAX: none yet */
+    int64_t *sum;        /* tally_bins sums, zero where not touched */
+    uint32_t *touched;   /* the bins written since the last flush, each once */
+    unsigned char *listed; /* per bin: in touched */
+    uint32_t touched_count;
+};
+
+static void tally_row_flush(pvacc_job *job, struct tally_row *row)
+{
+    if (row->cell == UINT32_MAX) return;
+    _Atomic int64_t *shared = job->tallies + (size_t)row->cell * job->tally_bins;
+    for (uint32_t k = 0; k < row->touched_count; ++k) {
+        uint32_t bin = row->touched[k];
+        atomic_fetch_add_explicit(&shared[bin], row->sum[bin], memory_order_relaxed);
+        row->sum[bin] = 0, row->listed[bin] = 0;
+    }
+    row->touched_count = 0;
+    row->cell = UINT32_MAX;
+}
+
+/* llround(x), inline (libm's call cost 1.5 % of an annual bake): x less its
+ * truncation is exact below 2^53, and above it x is an integer. */
+static inline int64_t round_half_away(double x)
+{
+    const int64_t t = (int64_t)x;
+    const double rest = x - (double)t;
+    return t + (rest >= 0.5) - (rest <= -0.5);
+}
+
+/* Adds value to bin of cell c: in the worker's row, or, without one (no
+ * memory for it), straight to the shared row. */
+static void tally_add(pvacc_job *job, struct tally_row *row, uint32_t c, uint32_t bin, int64_t value)
+{
+    if (!row->sum) {
+        atomic_fetch_add_explicit(&job->tallies[(size_t)c * job->tally_bins + bin], value, memory_order_relaxed);
+        return;
+    }
+    if (row->cell != c) tally_row_flush(job, row), row->cell = c;
+    if (!row->listed[bin]) row->listed[bin] = 1, row->touched[row->touched_count++] = bin;
+    row->sum[bin] += value;
+}
+
 /* Adds the point's share of its cell mean, bin by bin. */
-static void commit_tallies(pvacc_job *job, pv_worker_state *state, size_t i, double scale)
+static void commit_tallies(pvacc_job *job, pv_worker_state *state, struct tally_row *row, size_t i, double scale)
 {
     uint32_t c = job->cells[i];
     double w = job->tally_cell_weight[c];
     if (!(w > 0)) return;
     double factor = scale * job->weights[i] / w * PV_TALLY_ONE;
-    _Atomic int64_t *row = job->tallies + (size_t)c * job->tally_bins;
     for (size_t k = 0; k < state->tally_count; ++k)
-        atomic_fetch_add_explicit(&row[state->tally_bin[k]], llround(state->tally_value[k] * factor),
-                                  memory_order_relaxed);
+        tally_add(job, row, c, state->tally_bin[k], round_half_away(state->tally_value[k] * factor));
     state->tally_count = 0;
 }
 
 /* Adds the exact suns' records the estimator gathered (pv_exact_suns_flush):
  * each a cell, a bin and the sum of its points' weights times the sun's light. */
-static void commit_exact_suns(pvacc_job *job, pv_worker_state *state)
+static void commit_exact_suns(pvacc_job *job, pv_worker_state *state, struct tally_row *row)
 {
     for (size_t r = 0; r < state->exact_out_count; ++r) {
         uint32_t c = state->exact_out_cell[r];
         double w = job->tally_cell_weight[c];
         if (!(w > 0)) continue;
-        _Atomic int64_t *row = job->tallies + (size_t)c * job->tally_bins;
-        atomic_fetch_add_explicit(&row[state->exact_out_bin[r]], llround(state->exact_out_value[r] / w * PV_TALLY_ONE),
-                                  memory_order_relaxed);
+        tally_add(job, row, c, state->exact_out_bin[r], round_half_away(state->exact_out_value[r] / w * PV_TALLY_ONE));
     }
     state->exact_out_count = 0;
 }
@@ -688,7 +732,39 @@ static int plan_pair_room(pvacc_job *job)
     return 1;
 }
 
+/* The worker's row for a job with tallies (its arrays NULL without them, or
+ * without memory for them: tally_add then adds to the shared row). */
+static void tally_row_init(const pvacc_job *job, struct tally_row *row)
+{
+    memset(row, 0, sizeof *row);
+    row->cell = UINT32_MAX;
+    if (!job->tallies) return;
+    row->sum = calloc(job->tally_bins, sizeof *row->sum);
+    row->touched = malloc(sizeof *row->touched * job->tally_bins);
+    row->listed = calloc(job->tally_bins, 1);
+    if (!row->sum || !row->touched || !row->listed) {
+        free(row->sum), free(row->touched), free(row->listed);
+        row->sum = NULL, row->touched = NULL, row->listed = NULL;
+    }
+}
+
+static void tally_row_free(pvacc_job *job, struct tally_row *row)
+{
+    if (row->sum) tally_row_flush(job, row);
+    free(row->sum), free(row->touched), free(row->listed);
+}
+
+static void chunks_of_main_pass(pvacc_job *job, pv_worker_state *state, struct tally_row *row);
+
 static void main_pass(pvacc_job *job, pv_worker_state *state)
+{
+    struct tally_row row;
+    tally_row_init(job, &row);
+    chunks_of_main_pass(job, state, &row);
+    tally_row_free(job, &row); /* its sums reach the shared rows before the passes after read them */
+}
+
+static void chunks_of_main_pass(pvacc_job *job, pv_worker_state *state, struct tally_row *row)
 {
     const uint64_t chunk_size = !job->estimator.pair_factor        ? PV_CHUNK
                                 : !(job->estimator.target_stderr > 0) ? PV_PAIRED_CHUNK
@@ -733,14 +809,14 @@ static void main_pass(pvacc_job *job, pv_worker_state *state)
                 q->batches[i] = r.batches, q->samples[i] = r.batch_samples;
                 q->sizer[i] = r.sizer == UINT64_MAX ? SIZE_MAX : (size_t)r.sizer;
             }
-            if (job->tallies) commit_tallies(job, state, i, r.tally_scale), commit_exact_suns(job, state);
+            if (job->tallies) commit_tallies(job, state, row, i, r.tally_scale), commit_exact_suns(job, state, row);
             take_excess(job, state);
         }
         pv_tile_finish(state); /* a tile ends with its chunk: chunks pair only among themselves */
         take_excess(job, state);
         if (job->tallies) { /* and so do the exact suns' gathered tallies */
             pv_exact_suns_flush(&job->estimator, state);
-            commit_exact_suns(job, state);
+            commit_exact_suns(job, state, row);
         }
         atomic_fetch_add_explicit(&job->points_done, last - first, memory_order_relaxed);
     }
@@ -1518,6 +1594,7 @@ pvacc_status pvacc_job_run_cell_suns(pvacc_job *job, uint32_t rays_per_cell_and_
     size_t *sorted = malloc(sizeof(size_t) * (job->count ? job->count : 1));
     double *cumulative = malloc(sizeof(double) * (job->count ? job->count : 1));
     size_t *start = calloc((size_t)job->cell_count + 1, sizeof(size_t));
+    size_t *strata = NULL; /* without memory for them, each ray searches its cell's points */
     pthread_t *threads = NULL;
     if (!job->cell_sun_mean || !job->cell_sun_stderr || !pass.cells || !sorted || !cumulative || !start) {
         status = pv_fail(ctx, PVACC_ERROR_OUT_OF_MEMORY, "cell suns: out of memory for %u cells x %u suns",
@@ -1549,6 +1626,22 @@ pvacc_status pvacc_job_run_cell_suns(pvacc_job *job, uint32_t rays_per_cell_and_
         pass.cells[c].cumulative = cumulative + start[c];
         pass.cells[c].count = start[c + 1] - start[c];
     }
+    /* Each ray's stratum's range of points, so that a ray searches a few
+     * points instead of its cell's all (the searches were half the pass's
+     * own time).  Only where the strata are not many more than the points. */
+    if ((uint64_t)rays_per_cell_and_sun <= 4 * (uint64_t)(job->count ? job->count : 1) / (job->cell_count ? job->cell_count : 1)) {
+        const size_t per_cell = (size_t)rays_per_cell_and_sun + 1;
+        strata = malloc(sizeof(size_t) * per_cell * (job->cell_count ? job->cell_count : 1));
+        for (uint32_t c = 0; strata && c < job->cell_count; ++c) {
+            if (!pass.cells[c].count) continue;
+            size_t *first = strata + per_cell * c;
+            for (uint32_t k = 0; k <= rays_per_cell_and_sun; ++k)
+                first[k] = pv_share_point(pass.cells[c].cumulative, k ? first[k - 1] : 0, pass.cells[c].count - 1,
+                                          (double)k / rays_per_cell_and_sun);
+            pass.cells[c].stratum_first = first;
+            pass.cells[c].strata = rays_per_cell_and_sun;
+        }
+    }
     pass.job = job;
     pass.sun_count = suns->count;
     pass.source.positions = job->positions, pass.source.normals = job->normals, pass.source.sizes = job->sizes;
@@ -1578,7 +1671,7 @@ done:
         free(job->cell_sun_mean), free(job->cell_sun_stderr);
         job->cell_sun_mean = job->cell_sun_stderr = NULL;
     }
-    free(threads), free(pass.cells), free(sorted), free(cumulative), free(start);
+    free(threads), free(pass.cells), free(sorted), free(cumulative), free(start), free(strata);
     return status;
 }
 
