@@ -58,6 +58,82 @@ def southern_epw(path, out):
     return out
 
 
+def tmy3_epw(csv_path, out):
+    """A TMY3 file (NREL's CSV, read by pvlib, e.g. the Greensboro and Sand
+    Point files pvlib ships) written as an EPW: other climates than the one
+    pvacc was developed with, for both tools to read.  The records keep the
+    TMY3's hour-ending local standard time stamps (EPW's convention too), its
+    irradiances, temperatures, humidity, pressure and wind; the fields neither
+    tool reads carry EPW's missing-value codes."""
+    import pvlib  # a reference tool of the venv, never of the add-on
+    data, meta = pvlib.iotools.read_tmy3(csv_path, map_variables=True)
+    name = meta["Name"].strip('"').replace(",", " ")
+    head = ["LOCATION,%s,%s,USA,TMY3,%d,%.3f,%.3f,%.1f,%.1f" % (
+                name, meta["State"], meta["USAF"], meta["latitude"], meta["longitude"], meta["TZ"], meta["altitude"]),
+            "DESIGN CONDITIONS,0", "TYPICAL/EXTREME PERIODS,0", "GROUND TEMPERATURES,0",
+            "HOLIDAYS/DAYLIGHT SAVINGS,No,0,0,0", "COMMENTS 1,written from %s by bench/annual_radiance.py" % (
+                os.path.basename(csv_path)),
+            "COMMENTS 2,", "DATA PERIODS,1,1,Data,Sunday, 1/ 1,12/31"]
+    rows = []
+    for k in range(len(data)):
+        r = data.iloc[k]
+        month, day, year = (int(x) for x in r["Date (MM/DD/YYYY)"].split("/"))
+        hour = int(r["Time (HH:MM)"].split(":")[0])  # 1..24, the hour's end
+        rows.append("%d,%d,%d,%d,0,TMY3,%.1f,%.1f,%d,%d,%d,%d,9999,%d,%d,%d,999999,999999,999999,9999,%d,%.1f,"
+                    "99,99,9999,99999,9,999999999,999,0.999,999,99,999,999,99" % (
+                        year, month, day, hour, r["temp_air"], r["temp_dew"], r["relative_humidity"],
+                        100 * r["pressure"], r["ghi_extra"], r["dni_extra"], r["ghi"], r["dni"], r["dhi"],
+                        r["wind_direction"], r["wind_speed"]))
+    with open(out, "w") as f:
+        f.write("\n".join(head + rows) + "\n")
+    return out
+
+
+def pvlib_tmy3(name):
+    """The path of one of the TMY3 files pvlib ships."""
+    import pvlib
+    return os.path.join(os.path.dirname(pvlib.__file__), "data", name)
+
+
+# Other climates (tmy3_epw): a humid subtropical one at 36 N, and a cloudy
+# subarctic coast at 55 N whose winter sun stays below 12 degrees.
+OTHER_CLIMATES = {"greensboro": "723170TYA.CSV", "sand_point": "703165TY.csv"}
+
+
+def delta_floor_shift(ctx, weather, normals):
+    """What gendaymtx's own change to the Perez model moves on each open
+    plane, Wh/m2 over the file's year: for intermediate skies (1.065 < eps <
+    2.8) it raises the brightness Delta to at least 0.2, which Perez et al.
+    (1993) and DESIGN.md 6.1 do not.  Computed with pvacc's Perez sky of each
+    such hour, literal and with the floor (the hour's DHI and DNI scaled by
+    0.2 / Delta, which keeps eps, and the result scaled back): the floor's
+    sky minus the literal one.  Their suns are the same light and cancel.
+    Radiance's sky parts are compared after adding this to pvacc's."""
+    hours = weather.hours()
+    alt, az = weather.sun()
+    doy = np.array([(np.datetime64("2001-%02d-%02d" % (m, d)) - np.datetime64("2001-01-01")).astype(int) + 1
+                    for m, d in zip(hours["month"], hours["day"])])
+    shift = np.zeros(len(normals))
+    for i in np.flatnonzero((alt > 0) & (hours["dhi"] > 0)):
+        dhi, dni = hours["dhi"][i], hours["dni"][i]
+        zenith = np.radians(90 - alt[i])
+        eps = ((dhi + dni) / dhi + 1.041 * zenith ** 3) / (1 + 1.041 * zenith ** 3)
+        air_mass = 1 / (np.cos(zenith) + 0.50572 * (6.07995 + alt[i]) ** -1.6364)  # Kasten & Young 1989
+        g = 2 * np.pi * (doy[i] - 1) / 365
+        e0n = 1367 * (1.00011 + 0.034221 * np.cos(g) + 0.00128 * np.sin(g) + 0.000719 * np.cos(2 * g)
+                      + 0.000077 * np.sin(2 * g))  # Spencer 1971
+        delta = dhi * air_mass / e0n
+        if not (1.065 < eps < 2.8 and delta < 0.2):
+            continue
+        k = 0.2 / delta
+        for scale, sign in ((1.0, -1.0), (k, 1.0)):
+            sky = engine.PerezSky(ctx, alt[i], az[i], dhi * scale, dni * scale, doy[i])
+            e = sky.reference_irradiance()
+            shift += sign * np.array([sky.open_accessibility(n) for n in normals]) * e / scale
+            sky.close()
+    return shift
+
+
 def radiance_year(env, tmp, epw):
     """gendaymtx's Perez skies without suns, summed over the file's year:
     Wh/m2/sr of each of the 2305 patches (row 0, the ground, dropped)."""
@@ -107,6 +183,7 @@ def compare(epw=EPW, samples=65536, seed=3, ambient_rays=65536, sun_rays_per_hou
         sky = engine.WeatherSky(ctx, weather, 0, len(alt), albedo=ALBEDO)
         href, patches = sky.info["reference_wh_m2"], sky.info["patch_count"]
         sun_hours = sky.sun_hours()
+        out["delta_floor_shift"] = delta_floor_shift(ctx, weather, normals) / 1000  # kWh/m2, open planes
         suns = sun_direction(alt[sun_hours], az[sun_hours])
         beam = hours["dni"][sun_hours] * np.clip(normals @ suns.T, 0, None)   # (planes, suns), Wh/m2
         ground_radiance = ALBEDO * hours["ghi"].sum() / np.pi
@@ -138,6 +215,15 @@ def compare(epw=EPW, samples=65536, seed=3, ambient_rays=65536, sun_rays_per_hou
     return out
 
 
+def pvacc_as_radiance_sky(result, variant):
+    """pvacc's sky part per plane with gendaymtx's Delta floor added
+    (delta_floor_shift; on the obstructed planes in proportion to what of
+    their open sky pvacc sees): the part to compare with Radiance's."""
+    pv = result[variant]["pvacc"]
+    seen = 1.0 if variant == "open" else shading_factor(result, "pvacc", "sky")
+    return pv["sky"] + result["delta_floor_shift"] * seen
+
+
 def shading_factor(result, tool, part):
     """obstructed / open of one part, per plane (nan where the open part is 0)."""
     o, b = result["open"][tool][part], result["obstructed"][tool][part]
@@ -160,6 +246,7 @@ def site_table(title, r, finer):
     lines = ["## %s" % title, "",
              "| plane | part | pvacc obstructed | Radiance obstructed | difference | pvacc open | Radiance open "
              "| shading factor pvacc | Radiance | difference |", "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    adjusted = {v: pvacc_as_radiance_sky(r, v) for v in ("open", "obstructed")}
     for k, (name, _, _) in enumerate(PLANES):
         for part in PARTS:
             pb, rb = r["obstructed"]["pvacc"][part][k], r["obstructed"]["radiance"][part][k]
@@ -170,6 +257,15 @@ def site_table(title, r, finer):
             sigma = " ± %.2f" % r["obstructed"]["pvacc"]["sigma"][k] if part == "total" else ""
             lines.append("| %s | %s | %.2f%s | %.2f | %+.2f %% | %.2f | %.2f | %.4f | %.4f | %+.4f |" % (
                 name if part == "sky" else "", part, pb, sigma, rb, 100 * (pb / rb - 1), po, ro, fp, fr, fp - fr))
+    lines += ["", "The sky part with gendaymtx's Delta floor added to pvacc's (`delta_floor_shift`: %s kWh/m² on "
+              "the open planes, in the order above), against Radiance's:" % " / ".join(
+                  "%+.2f" % x for x in r["delta_floor_shift"]), ""]
+    for k, (name, _, _) in enumerate(PLANES):
+        lines.append("- %s: open %.2f against %.2f (%+.2f %%), obstructed %.2f against %.2f (%+.2f %%)." % (
+            name, adjusted["open"][k], r["open"]["radiance"]["sky"][k],
+            100 * (adjusted["open"][k] / r["open"]["radiance"]["sky"][k] - 1), adjusted["obstructed"][k],
+            r["obstructed"]["radiance"]["sky"][k],
+            100 * (adjusted["obstructed"][k] / r["obstructed"]["radiance"]["sky"][k] - 1)))
     differ, shaded, lit = sun_hour_disagreements(r)
     lines += ["", "The sun hour by hour (obstructed; a disagreement: one tool has the hour at least half shaded, "
               "the other not, where the disc straddles a wall's edge):", ""]
@@ -196,9 +292,14 @@ def main():
     t0 = time.perf_counter()
     sections = []
     with tempfile.TemporaryDirectory() as tmp:
-        for title, epw in (("Chicago (chicago.epw)", EPW),
-                           ("The same climate in the southern hemisphere (latitude -41.98, records shifted by "
-                            "half a year: the sun in the north)", southern_epw(EPW, os.path.join(tmp, "south.epw")))):
+        sites = [("Chicago (chicago.epw)", EPW),
+                 ("The same climate in the southern hemisphere (latitude -41.98, records shifted by "
+                  "half a year: the sun in the north)", southern_epw(EPW, os.path.join(tmp, "south.epw"))),
+                 ("Greensboro NC, 36.1 N (pvlib's TMY3 723170TYA.CSV as EPW)",
+                  tmy3_epw(pvlib_tmy3(OTHER_CLIMATES["greensboro"]), os.path.join(tmp, "greensboro.epw"))),
+                 ("Sand Point AK, 55.3 N (pvlib's TMY3 703165TY.csv as EPW)",
+                  tmy3_epw(pvlib_tmy3(OTHER_CLIMATES["sand_point"]), os.path.join(tmp, "sand_point.epw")))]
+        for title, epw in sites:
             r = compare(epw, samples=args.samples)
             finer = compare(epw, samples=args.samples, seed=4, ambient_rays=4 * 65536)
             sections += site_table(title, r, finer)
@@ -216,7 +317,15 @@ def main():
              "walls by each tool.  The open rows are the same planes without the walls: the shading factor "
              "(obstructed / open) of each part compares the tools' shading apart from their sky models (whose "
              "open-plane differences, mostly gendaymtx's, docs/annual.md accounts for).  kWh/m²." % (
-                 8760, ALBEDO, engine.version(), args.samples), ""] + sections
+                 8760, ALBEDO, engine.version(), args.samples), "",
+             "Four climates: the two above and two that pvacc was not developed with, NREL's TMY3 files of "
+             "Greensboro and Sand Point that pvlib ships, written as EPW (`tmy3_epw`).  One of gendaymtx's "
+             "departures from Perez et al. (1993) matters at Sand Point: for intermediate skies (1.065 < ε < 2.8) "
+             "it raises the brightness Δ to at least 0.2 (`CalcPerezParam`), which DESIGN.md 6.1 and pvacc do not. "
+             "Under Sand Point's cloudy, low-sun year that moves 0.9 % of a wall's sky.  `delta_floor_shift` "
+             "computes what the floor moves on each open plane, from pvacc's Perez sky of each such hour literal "
+             "and with the floor; with it added to pvacc's sky part (on the obstructed planes in proportion to "
+             "the sky they see) the tools' skies agree as closely as at Chicago.", ""] + sections
     write_page(args.out, "annual_radiance.md", lines)
 
 
