@@ -1697,7 +1697,7 @@ static uint32_t allocate_sun_rays(const pv_estimator *e, const pv_worker_state *
  * has than the neighbour's run of batches of sized ones that sizes it: a
  * stratified batch's variance falls with its size, as size^-0.5 at a sharp
  * edge of visibility (a batch mean's error as size^-0.75) and more slowly
- * elsewhere (docs/accuracy.md: error slopes -0.61 to -0.71), so the growth
+ * elsewhere (docs/accuracy.md: error slopes -0.64 to -0.85), so the growth
  * sqrt(sized / size) errs on the side of more samples.  A pilot's batches are
  * never larger than the run's: 1. */
 static double variance_growth(int by_neighbour, uint32_t sized, uint32_t size)

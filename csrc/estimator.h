@@ -26,8 +26,16 @@
  * otherwise: 15 degrees of freedom. */
 #define PV_MIN_BATCHES 16
 /* The largest stratified batch at PV_MIN_BATCHES batches; with fewer
- * batches it grows alike (the same samples in fewer, larger nets). */
+ * batches it grows alike (the same samples in fewer, larger nets).  Runs of
+ * a fixed count take nets up to PV_FIXED_STRATIFIED_CAP: where visibility
+ * has edges a net's variance keeps falling with its size (the dwelling at
+ * 4096 samples, 16 nets of 256 instead of 64 of 64: 0.58x the variance at
+ * the same rays; the calculator at 8192: 0.71x).  Adaptive runs keep
+ * PV_STRATIFIED_CAP: their runs are sized from the pilot's small nets, and
+ * with larger ones the final preset traced 4 % more rays for the same
+ * error (stop 42). */
 #define PV_STRATIFIED_CAP 64
+#define PV_FIXED_STRATIFIED_CAP 1024
 /* Batches traced together, so that ray packets stay full even for small batches. */
 #define PV_GROUP 64
 
@@ -50,7 +58,7 @@ typedef struct pv_estimator {
     double half_extent;
     pvacc_sampler sampler;     /* resolved: never AUTO */
     uint32_t batch_size;       /* hemisphere samples per batch (replicate); the pilot's in adaptive mode */
-    uint32_t batch_cap;        /* largest batch: PV_STRATIFIED_CAP x PV_MIN_BATCHES / batches (8 unstratified) */
+    uint32_t batch_cap;        /* largest batch: PV_(FIXED_)STRATIFIED_CAP x PV_MIN_BATCHES / batches (8 unstratified) */
     uint32_t batches;          /* batches behind every estimate, at least (pvacc_job_set_batches) */
     uint32_t min_batches, max_batches; /* fixed mode: both the batch count; adaptive: pilot batches, and */
     uint32_t max_samples;      /* adaptive: the cap on all samples, pilot included */

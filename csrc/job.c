@@ -189,7 +189,8 @@ static void plan_batches(pv_estimator *e, const pvacc_settings *s, uint32_t batc
 {
     const int adaptive = s->target_stderr != 0;
     if (e->sampler == PVACC_SAMPLER_COSINE) batches = PV_MIN_BATCHES; /* independent samples gain nothing from size */
-    uint32_t cap = e->sampler == PVACC_SAMPLER_COSINE ? 8 : PV_STRATIFIED_CAP * PV_MIN_BATCHES / batches;
+    uint32_t cap = e->sampler == PVACC_SAMPLER_COSINE ? 8
+                   : (adaptive ? PV_STRATIFIED_CAP : PV_FIXED_STRATIFIED_CAP) * PV_MIN_BATCHES / batches;
     uint32_t batch = pv_batch_size(adaptive ? s->min_samples : s->samples, batches, cap);
     e->batches = batches;
     e->batch_size = batch;
