@@ -55,6 +55,17 @@ def quadrature(ctx, weather, normals, albedo):
     return quad
 
 
+def run_plane_job(ctx, scene, sky, positions, normals, samples, seed):
+    """One point per plane, each its own cell, with cell tallies: the job
+    after its run, and the run's seconds."""
+    job = engine.Job(ctx, scene, sky, positions, normals, cells=np.arange(len(normals), dtype=np.uint32),
+                     cell_count=len(normals), settings=engine.Settings(samples=samples, seed=seed))
+    job.enable_cell_tallies()
+    t0 = time.perf_counter()
+    job.run()
+    return job, time.perf_counter() - t0
+
+
 def bake(ctx, weather, period, normals, samples, seed, albedo):
     """One bake of the planes on the period's cumulative sky: the period's
     kWh/m2 and its sigma per plane, the hourly series (planes x the period's
@@ -66,12 +77,7 @@ def bake(ctx, weather, period, normals, samples, seed, albedo):
     scene = engine.Scene(ctx)
     scene.commit()
     pos = np.arange(len(normals))[:, None] * np.array([10.0, 0, 0])
-    job = engine.Job(ctx, scene, sky, pos, normals, cells=np.arange(len(normals), dtype=np.uint32),
-                     cell_count=len(normals), settings=engine.Settings(samples=samples, seed=seed))
-    job.enable_cell_tallies()
-    t0 = time.perf_counter()
-    job.run()
-    seconds = time.perf_counter() - t0
+    job, seconds = run_plane_job(ctx, scene, sky, pos, normals, samples, seed)
     pts = job.point_results()
     suns, _ = job.cell_suns(32)
     hourly = irradiation.hourly_irradiance(job.cell_tallies(), sky.patch_shares(), sky.sun_hours(), href, suns)

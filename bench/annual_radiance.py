@@ -32,6 +32,7 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "addon"))
 from pvacc.core import engine  # noqa: E402
+from annual_planes import run_plane_job  # noqa: E402
 from radiance_canyon import (PLANES, WALLS, pvacc_scene, radiance_env, radiance_octree, run, sensors,  # noqa: E402
                              sun_direction, write_page)
 
@@ -189,12 +190,7 @@ def compare(epw=EPW, samples=65536, seed=3, ambient_rays=65536, sun_rays_per_hou
         ground_radiance = ALBEDO * hours["ghi"].sum() / np.pi
         for variant, walls in (("open", []), ("obstructed", WALLS)):
             scene = pvacc_scene(engine, ctx, walls)
-            job = engine.Job(ctx, scene, sky, positions, normals, cells=np.arange(len(PLANES), dtype=np.uint32),
-                             cell_count=len(PLANES), settings=engine.Settings(samples=samples, seed=seed))
-            job.enable_cell_tallies()
-            t0 = time.perf_counter()
-            job.run()
-            seconds = time.perf_counter() - t0
+            job, seconds = run_plane_job(ctx, scene, sky, positions, normals, samples, seed)
             points = job.point_results()
             tallies = job.cell_tallies() * href / 1000
             sun_mean, _ = job.cell_suns(sun_rays_per_hour)
