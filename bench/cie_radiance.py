@@ -158,6 +158,18 @@ def main():
               "%d of its rows.  Against Radiance's first run, per plane (in the order of the table), RMS z at "
               "seed 5: %s (all %.2f); at seed 6: %s (all %.2f)." % (
                   len(r), ", ".join("%.2f" % x for x in per5), all5, ", ".join("%.2f" % x for x in per6), all6), ""]
+    # pvacc against itself, apart from Radiance's own error: seed 5 against seed 6
+    pair = np.array([(v["pvacc"]["obstructed"] - finer[key]["pvacc"]["obstructed"]) /
+                     np.hypot(v["pvacc"]["obstructed_sigma"], finer[key]["pvacc"]["obstructed_sigma"])
+                     for key, v in r.items()])
+    pair = np.where(np.isfinite(pair), pair, 0.0)  # cells exact at both seeds: equal values, sigma 0
+    per_pair = np.sqrt(np.mean(pair ** 2, axis=0))
+    lines += ["pvacc against itself, which Radiance's own error does not enter: seed 5 against seed 6, "
+              "z = (a − b) / sqrt(σa² + σb²): RMS %.2f over the %d values (per plane %s), largest |z| %.2f, "
+              "within 2 σ %.3f.  Where this is near 1 and the z against Radiance is not, the difference is "
+              "Radiance's (its 4x − first column)." % (
+                  np.sqrt(np.mean(pair ** 2)), pair.size, ", ".join("%.2f" % x for x in per_pair),
+                  np.abs(pair).max(), np.mean(np.abs(pair) < 2)), ""]
     write_page(args.out, "cie_radiance.md", lines)
 
 
