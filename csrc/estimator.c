@@ -1999,6 +1999,8 @@ void pv_estimate_cell_sun(const pv_estimator *e, const pv_point_source *source, 
     double st[3], sb[3];
     pv_basis(sun, st, sb);
     const double shift = pv_unit(pv_hash3(seed, which, 0x5117ull));
+    /* each ray's stratum's range of points, where the pass made them for this many rays (the same point) */
+    const size_t *strata = cell->stratum_first && cell->strata == rays ? cell->stratum_first : NULL;
     double sum = 0, sum2 = 0;
     pv_occluded_args args;
     pv_occluded_args_init(&args);
@@ -2006,9 +2008,8 @@ void pv_estimate_cell_sun(const pv_estimator *e, const pv_point_source *source, 
         uint64_t bits = pv_hash3(seed, which, k);
         /* the point: stratified by weight share */
         double x = (k + shift) / rays;
-        size_t i = cell->stratum_first && cell->strata == rays /* the same point, from its stratum's range */
-                       ? cell->points[pv_share_point(cell->cumulative, cell->stratum_first[k], cell->stratum_first[k + 1], x)]
-                       : cell->points[pv_share_point(cell->cumulative, 0, cell->count - 1, x)];
+        size_t i = cell->points[strata ? pv_share_point(cell->cumulative, strata[k], strata[k + 1], x)
+                                       : pv_share_point(cell->cumulative, 0, cell->count - 1, x)];
         const double *n = source->normals + 3 * i;
         /* the direction: uniform on the disc */
         double u = pv_unit(bits), v = pv_unit(pv_mix64(bits));

@@ -755,16 +755,6 @@ static void tally_row_free(pvacc_job *job, struct tally_row *row)
     free(row->sum), free(row->touched), free(row->listed);
 }
 
-static void chunks_of_main_pass(pvacc_job *job, pv_worker_state *state, struct tally_row *row);
-
-static void main_pass(pvacc_job *job, pv_worker_state *state)
-{
-    struct tally_row row;
-    tally_row_init(job, &row);
-    chunks_of_main_pass(job, state, &row);
-    tally_row_free(job, &row); /* its sums reach the shared rows before the passes after read them */
-}
-
 static void chunks_of_main_pass(pvacc_job *job, pv_worker_state *state, struct tally_row *row)
 {
     const uint64_t chunk_size = !job->estimator.pair_factor        ? PV_CHUNK
@@ -821,6 +811,15 @@ static void chunks_of_main_pass(pvacc_job *job, pv_worker_state *state, struct t
         }
         atomic_fetch_add_explicit(&job->points_done, last - first, memory_order_relaxed);
     }
+}
+
+
+static void main_pass(pvacc_job *job, pv_worker_state *state)
+{
+    struct tally_row row;
+    tally_row_init(job, &row);
+    chunks_of_main_pass(job, state, &row);
+    tally_row_free(job, &row); /* its sums reach the shared rows before the passes after read them */
 }
 
 /* Between the passes, on one thread: the main pass's error bars pooled
